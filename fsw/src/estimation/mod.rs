@@ -1,0 +1,1 @@
+//! Onboard COM identification (paper section 3).

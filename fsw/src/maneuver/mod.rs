@@ -1,0 +1,1 @@
+//! Calibration maneuver (paper section 2.2).

@@ -1,0 +1,2 @@
+//! comcal simulator library: truth models, sensors, and the software-in-the-loop driver.
+pub mod truth;

@@ -1,0 +1,3 @@
+fn main() {
+    println!("comcal: the command line arrives with the software-in-the-loop issue");
+}

@@ -1,0 +1,1 @@
+//! Truth models of the two-spacecraft constellation (SPEC.md "Truth models").
