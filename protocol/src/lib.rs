@@ -1,3 +1,18 @@
 #![no_std]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 //! Wire frames between comcal flight software and simulator.
+//!
+//! Each frame is `[version][kind][postcard payload][CRC-32C LE]`, COBS
+//! encoded and terminated by `0x00`, so a UART byte stream resynchronises at
+//! the next delimiter after any corruption. Decoding any byte sequence
+//! returns a typed [`DecodeError`] and never panics.
+
+pub mod codec;
+pub mod error;
+pub mod frames;
+pub mod stream;
+
+pub use codec::{decode, encode, encode_to_array, MAX_ENCODED, PROTOCOL_VERSION};
+pub use error::{DecodeError, EncodeError};
+pub use frames::*;
+pub use stream::StreamDecoder;

@@ -1,0 +1,141 @@
+//! Wire encoding: `[version][kind][postcard payload][CRC-32 LE]`, COBS
+//! encoded, terminated by a single `0x00`.
+//!
+//! The CRC (CRC-32/ISCSI, i.e. CRC-32C) covers version, kind and payload, so
+//! a corrupted header is caught as a bad CRC before it is read as a version.
+
+use crate::error::{DecodeError, EncodeError};
+use crate::frames::*;
+use crc::{Crc, CRC_32_ISCSI};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+
+/// Protocol version byte; bump it with every change to the wire format.
+pub const PROTOCOL_VERSION: u8 = 1;
+
+const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+const HEADER: usize = 2;
+const CRC_LEN: usize = 4;
+
+/// Largest unencoded frame (header, payload, CRC), bytes.
+pub const MAX_RAW: usize = HEADER + MAX_PAYLOAD + CRC_LEN;
+
+/// Largest encoded size of a frame with the given worst-case payload,
+/// COBS overhead and delimiter included.
+pub const fn max_encoded_len(max_payload: usize) -> usize {
+    cobs::max_encoding_length(HEADER + max_payload + CRC_LEN) + 1
+}
+
+/// Largest encoded [`SensorFrame`], bytes.
+pub const SENSOR_MAX_ENCODED: usize = max_encoded_len(SENSOR_MAX_PAYLOAD);
+/// Largest encoded [`CommandFrame`], bytes.
+pub const COMMAND_MAX_ENCODED: usize = max_encoded_len(COMMAND_MAX_PAYLOAD);
+/// Largest encoded [`EstimateFrame`], bytes.
+pub const ESTIMATE_MAX_ENCODED: usize = max_encoded_len(ESTIMATE_MAX_PAYLOAD);
+/// Largest encoded [`ConfigFrame`], bytes.
+pub const CONFIG_MAX_ENCODED: usize = max_encoded_len(CONFIG_MAX_PAYLOAD);
+/// Largest encoded frame of any kind, bytes: size UART buffers with this.
+pub const MAX_ENCODED: usize = max_encoded_len(MAX_PAYLOAD);
+
+/// Encode `frame` into `out`; returns the number of bytes written, the
+/// trailing `0x00` delimiter included.
+pub fn encode(frame: &Frame, out: &mut [u8]) -> Result<usize, EncodeError> {
+    let mut raw = [0u8; MAX_RAW];
+    let payload_len = match frame {
+        Frame::Sensor(f) => payload(f, &mut raw)?,
+        Frame::Command(f) => payload(f, &mut raw)?,
+        Frame::Estimate(f) => payload(f, &mut raw)?,
+        Frame::Config(f) => payload(f, &mut raw)?,
+    };
+    let crc_at = HEADER + payload_len;
+    let (head, _) = raw.split_at_mut(HEADER);
+    head.copy_from_slice(&[PROTOCOL_VERSION, frame.kind() as u8]);
+    let body = raw.get(..crc_at).ok_or(EncodeError::PayloadTooLarge)?;
+    let crc = CRC32.checksum(body).to_le_bytes();
+    raw.get_mut(crc_at..crc_at + CRC_LEN)
+        .ok_or(EncodeError::PayloadTooLarge)?
+        .copy_from_slice(&crc);
+    let raw_len = crc_at + CRC_LEN;
+    let src = raw.get(..raw_len).ok_or(EncodeError::PayloadTooLarge)?;
+    let n = cobs::try_encode(src, out).map_err(|_| EncodeError::BufferTooSmall)?;
+    let delim = out.get_mut(n).ok_or(EncodeError::BufferTooSmall)?;
+    *delim = 0;
+    Ok(n + 1)
+}
+
+/// Encode into a fixed buffer, returning it with its used length.
+pub fn encode_to_array(frame: &Frame) -> Result<([u8; MAX_ENCODED], usize), EncodeError> {
+    let mut out = [0u8; MAX_ENCODED];
+    let n = encode(frame, &mut out)?;
+    Ok((out, n))
+}
+
+fn payload<T: Serialize>(value: &T, raw: &mut [u8; MAX_RAW]) -> Result<usize, EncodeError> {
+    let dst = raw
+        .get_mut(HEADER..MAX_RAW - CRC_LEN)
+        .ok_or(EncodeError::PayloadTooLarge)?;
+    postcard::to_slice(value, dst)
+        .map(|s| s.len())
+        .map_err(|_| EncodeError::PayloadTooLarge)
+}
+
+/// Decode one encoded frame. The trailing `0x00` delimiter may be present or
+/// absent; any other `0x00` inside is a COBS error.
+pub fn decode(encoded: &[u8]) -> Result<Frame, DecodeError> {
+    let body = match encoded.split_last() {
+        Some((0, rest)) => rest,
+        Some(_) => encoded,
+        None => return Err(DecodeError::Empty),
+    };
+    if body.is_empty() {
+        return Err(DecodeError::Empty);
+    }
+    if body.len() > MAX_ENCODED {
+        return Err(DecodeError::Oversize);
+    }
+    if body.contains(&0) {
+        return Err(DecodeError::BadCobs);
+    }
+    let mut raw = [0u8; MAX_ENCODED];
+    let dst = raw.get_mut(..body.len()).ok_or(DecodeError::Oversize)?;
+    dst.copy_from_slice(body);
+    let n = cobs::decode_in_place(dst).map_err(|_| DecodeError::BadCobs)?;
+    let raw = dst.get(..n).ok_or(DecodeError::BadCobs)?;
+    decode_raw(raw)
+}
+
+fn decode_raw(raw: &[u8]) -> Result<Frame, DecodeError> {
+    if raw.len() < HEADER + CRC_LEN {
+        return Err(DecodeError::Truncated);
+    }
+    let (body, crc_bytes) = raw.split_at(raw.len() - CRC_LEN);
+    let mut crc = [0u8; CRC_LEN];
+    crc.copy_from_slice(crc_bytes);
+    if CRC32.checksum(body) != u32::from_le_bytes(crc) {
+        return Err(DecodeError::BadCrc);
+    }
+    let (head, payload) = body.split_at(HEADER);
+    let (version, tag) = match head {
+        [v, k] => (*v, *k),
+        _ => return Err(DecodeError::Truncated),
+    };
+    if version != PROTOCOL_VERSION {
+        return Err(DecodeError::UnknownVersion(version));
+    }
+    match FrameKind::from_tag(tag) {
+        Some(FrameKind::Sensor) => from_payload(payload).map(Frame::Sensor),
+        Some(FrameKind::Command) => from_payload(payload).map(Frame::Command),
+        Some(FrameKind::Estimate) => from_payload(payload).map(Frame::Estimate),
+        Some(FrameKind::Config) => from_payload(payload).map(Frame::Config),
+        None => Err(DecodeError::UnknownKind(tag)),
+    }
+}
+
+fn from_payload<T: DeserializeOwned>(payload: &[u8]) -> Result<T, DecodeError> {
+    match postcard::take_from_bytes::<T>(payload) {
+        Ok((value, [])) => Ok(value),
+        Ok((_, rest)) => Err(DecodeError::TrailingBytes(rest.len())),
+        Err(postcard::Error::DeserializeUnexpectedEnd) => Err(DecodeError::Truncated),
+        Err(_) => Err(DecodeError::BadPayload),
+    }
+}

@@ -1,0 +1,389 @@
+//! Every frame that crosses between flight software and simulator.
+//!
+//! Units are SI and carried in field names. Vectors are in the body frame of
+//! the spacecraft that sends or receives the frame (+X along the laser line
+//! of sight, +Z normal to the constellation plane) unless the name says `_n`
+//! (inertial). Quaternions are scalar-last `[q1 q2 q3 q4]`, body to inertial.
+//! Time is `u64` nanoseconds since scenario start.
+//!
+//! Floats on the wire are `f64` so that the wire never limits accuracy; the
+//! flight software converts to its own float type (`f32` or `f64`) inside.
+
+use heapless::Vec;
+use serde::{Deserialize, Serialize};
+
+/// Most thrusters a layout may have.
+pub const MAX_THRUSTERS: usize = 16;
+
+/// Sensor validity bits in [`SensorFrame::valid`].
+pub mod valid {
+    /// Gyro sample is valid.
+    pub const GYRO: u8 = 1 << 0;
+    /// Angular-acceleration output is valid.
+    pub const ANG_ACCEL: u8 = 1 << 1;
+    /// Accelerometer sample is valid.
+    pub const ACCEL: u8 = 1 << 2;
+    /// Beam-tilt sensor sample is valid.
+    pub const TILT: u8 = 1 << 3;
+    /// Star-tracker attitude is valid.
+    pub const STAR: u8 = 1 << 4;
+    /// All of the above.
+    pub const ALL: u8 = GYRO | ANG_ACCEL | ACCEL | TILT | STAR;
+}
+
+/// One control step of sensor data, simulator to flight software.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct SensorFrame {
+    /// Sequence number, incremented by one per frame sent.
+    pub seq: u32,
+    /// Sample time, ns since scenario start.
+    pub t_ns: u64,
+    /// Body rate relative to inertial, body axes, rad/s (instantaneous).
+    pub gyro_rad_s: [f64; 3],
+    /// Angular-acceleration output, body axes, rad/s^2 (mean over the last step).
+    pub ang_accel_rad_s2: [f64; 3],
+    /// Accelerometer: test mass relative to its housing, body axes, m/s^2
+    /// (mean over the last step).
+    pub accel_m_s2: [f64; 3],
+    /// Beam tilt from the line of sight about body Y and Z, rad.
+    pub tilt_rad: [f64; 2],
+    /// Star-tracker attitude, body to inertial, scalar last.
+    pub star_q_bn: [f64; 4],
+    /// Validity bits, see [`valid`].
+    pub valid: u8,
+}
+
+/// What the flight software is doing.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Not configured yet: no thrust.
+    Idle,
+    /// Holding the pointing, no excitation.
+    Hold,
+    /// Calibrating: excitation on, estimators running.
+    Calibrate,
+    /// Excitation stopped because no admissible command existed.
+    ExcitationStopped,
+}
+
+/// Command flag bits in [`CommandFrame::flags`].
+pub mod command_flags {
+    /// The allocator saturated and scaled the wanted wrench.
+    pub const SATURATED: u8 = 1 << 0;
+    /// The MPC scaled the excitation below its plan.
+    pub const EXCITATION_SCALED: u8 = 1 << 1;
+    /// The sensor frame was rejected (non-finite or invalid); the command
+    /// is the last good one.
+    pub const INPUT_REJECTED: u8 = 1 << 2;
+}
+
+/// Per-thruster force commands for the next step, flight software to simulator.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct CommandFrame {
+    /// Sequence number of the sensor frame this command answers.
+    pub seq: u32,
+    /// Time at which the command starts to apply, ns.
+    pub t_ns: u64,
+    /// Mode of the flight software.
+    pub mode: Mode,
+    /// Force per thruster, N, each in [0, max]; zero means off.
+    pub thrust_n: Vec<f64, MAX_THRUSTERS>,
+    /// Excitation scale applied by the MPC, 0..=1.
+    pub excitation_scale: f64,
+    /// Bits of [`command_flags`].
+    pub flags: u8,
+}
+
+/// One model's COM estimate.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Default)]
+pub struct ModelEstimate {
+    /// COM offset d, body axes, m (nominal COM to true COM).
+    pub d_m: [f64; 3],
+    /// 1-sigma of each component, m.
+    pub sigma_m: [f64; 3],
+}
+
+/// Estimator health bits in [`EstimateFrame::health`].
+pub mod health {
+    /// The accelerometer model has accepted at least one update.
+    pub const ACCEL_ACTIVE: u16 = 1 << 0;
+    /// The dynamics model has negligible information (net force about zero).
+    pub const DYN_UNINFORMATIVE: u16 = 1 << 1;
+    /// An estimator step failed since the last estimate frame.
+    pub const STEP_ERROR: u16 = 1 << 2;
+    /// A covariance failed its symmetry or positive-definite check.
+    pub const COVARIANCE_FAULT: u16 = 1 << 3;
+    /// The excitation was stopped by the MPC.
+    pub const EXCITATION_STOPPED: u16 = 1 << 4;
+    /// The input sensor frame was rejected.
+    pub const INPUT_REJECTED: u16 = 1 << 5;
+}
+
+/// Current COM estimate, flight software to simulator.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct EstimateFrame {
+    /// Sequence number of the sensor frame this estimate includes.
+    pub seq: u32,
+    /// Time of the last included sample, ns.
+    pub t_ns: u64,
+    /// Accelerometer-model estimate.
+    pub accel: ModelEstimate,
+    /// Dynamics-model estimate.
+    pub dynamics: ModelEstimate,
+    /// Fused estimate (eqs. 53-54).
+    pub fused: ModelEstimate,
+    /// Last innovation test ratio of the accelerometer model (NIS / gate).
+    pub test_ratio_accel: f64,
+    /// Last innovation test ratio of the dynamics model (NIS / gate).
+    pub test_ratio_dyn: f64,
+    /// Updates accepted by the accelerometer model.
+    pub updates_accel: u32,
+    /// Accelerometer-model measurements rejected as outliers.
+    pub outliers_accel: u32,
+    /// Dynamics-model measurements rejected as outliers.
+    pub outliers_dyn: u32,
+    /// Predicted pointing margin over the MPC horizon, rad (theta_max minus
+    /// the largest predicted tilt; negative means a predicted violation).
+    pub pointing_margin_rad: f64,
+    /// Excitation scale applied, 0..=1.
+    pub excitation_scale: f64,
+    /// Bits of [`health`].
+    pub health: u16,
+}
+
+/// One thruster: where it sits, which way it pushes, how hard it can.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct ThrusterSpec {
+    /// Position from the nominal COM, body axes, m.
+    pub r_m: [f64; 3],
+    /// Unit direction of the force on the spacecraft, body axes.
+    pub dir: [f64; 3],
+    /// Maximum force, N.
+    pub max_n: f64,
+}
+
+/// Excitation waveform of one axis (paper section 2.2.3).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Waveform {
+    /// No excitation on this axis.
+    Off,
+    /// `a sin(2 pi t / T + phase)`.
+    Sine,
+    /// `a cos(2 pi t / T + phase)`.
+    Cosine,
+    /// `+a` for the first half period, `-a` for the second (shifted by phase).
+    Square,
+}
+
+/// Excitation plan of one body axis.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct AxisExcitation {
+    /// Waveform.
+    pub waveform: Waveform,
+    /// Torque amplitude, N m.
+    pub amplitude_nm: f64,
+    /// Period, s.
+    pub period_s: f64,
+    /// Phase, rad.
+    pub phase_rad: f64,
+    /// Time the axis switches on (stepwise activation), s.
+    pub start_s: f64,
+}
+
+/// Source of the angular acceleration in the accelerometer-model regressor.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OmegaDotSource {
+    /// From the known commanded torque, J and the gyro (default).
+    CommandedTorque,
+    /// From the measured angular-acceleration output (the paper's reading).
+    Measured,
+}
+
+/// How the two models' estimates are weighted in the fusion.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub enum FusionWeights {
+    /// Inverse of each model's own covariance.
+    Covariance,
+    /// Fixed standard deviations s1 (accelerometer) and s2 (dynamics), m.
+    Fixed {
+        /// Accelerometer-model standard deviation, m.
+        s1_m: f64,
+        /// Dynamics-model standard deviation, m.
+        s2_m: f64,
+    },
+}
+
+/// Role of the spacecraft this flight software runs on.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// Calibrating spacecraft: excitation and estimation.
+    Primary,
+    /// Holds its pointing only.
+    Secondary,
+}
+
+/// Everything the onboard side must know, so one scenario configures both sides.
+#[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
+pub struct ConfigFrame {
+    /// Role of this spacecraft.
+    pub role: Role,
+    /// Control step, ns.
+    pub dt_ns: u64,
+    /// Inertia about the nominal COM, body axes, kg m^2, row major.
+    pub inertia_kg_m2: [[f64; 3]; 3],
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Thruster layout.
+    pub thrusters: Vec<ThrusterSpec, MAX_THRUSTERS>,
+    /// Excitation plan per body axis X, Y, Z.
+    pub excitation: [AxisExcitation; 3],
+    /// Time the excitation ends, s.
+    pub excitation_end_s: f64,
+    /// Pointing limit theta_max, rad.
+    pub theta_max_rad: f64,
+    /// Margin kept below theta_max by the MPC, rad.
+    pub mpc_margin_rad: f64,
+    /// MPC prediction horizon, control steps.
+    pub mpc_horizon_steps: u16,
+    /// Attitude-loop natural frequency for pitch and yaw, rad/s.
+    pub control_bandwidth_rad_s: f64,
+    /// Attitude-loop natural frequency for roll, rad/s.
+    pub roll_bandwidth_rad_s: f64,
+    /// Constellation-plane normal, inertial axes (unit).
+    pub plane_normal_n: [f64; 3],
+    /// Rotation rate of the line of sight about the plane normal, rad/s.
+    pub orbit_rate_rad_s: f64,
+    /// Accelerometer noise, 1-sigma per sample, m/s^2.
+    pub sigma_accel_m_s2: f64,
+    /// Angular-acceleration output noise, 1-sigma per sample, rad/s^2.
+    pub sigma_ang_accel_rad_s2: f64,
+    /// Gyro noise, 1-sigma per sample, rad/s.
+    pub sigma_gyro_rad_s: f64,
+    /// Beam-tilt sensor noise, 1-sigma per sample, rad.
+    pub sigma_tilt_rad: f64,
+    /// Star-tracker noise, 1-sigma per axis per sample, rad.
+    pub sigma_star_rad: f64,
+    /// Thrust noise per firing thruster, 1-sigma per sample, N.
+    pub sigma_thrust_n: f64,
+    /// Regressor angular-acceleration source.
+    pub omega_dot_source: OmegaDotSource,
+    /// Use the paper's per-sample inversion X1 = A^-1 a (eq. 50).
+    pub per_sample_inversion: bool,
+    /// Fusion weights (eqs. 53-54).
+    pub fusion: FusionWeights,
+    /// Outlier test significance (e.g. 0.01); 0 disables the test.
+    pub outlier_significance: f64,
+    /// Prior 1-sigma of each COM component, m.
+    pub prior_sigma_d_m: f64,
+    /// Send an estimate frame every this many control steps (0: never).
+    pub estimate_every_steps: u16,
+}
+
+/// Any frame, tagged by kind on the wire.
+// No allocator on the flight side, so the large config variant cannot be boxed.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Frame {
+    /// Sensor data, simulator to flight software.
+    Sensor(SensorFrame),
+    /// Thruster commands, flight software to simulator.
+    Command(CommandFrame),
+    /// COM estimate, flight software to simulator.
+    Estimate(EstimateFrame),
+    /// Configuration, simulator to flight software.
+    Config(ConfigFrame),
+}
+
+/// Frame kind tag, the second byte of every frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
+pub enum FrameKind {
+    /// [`SensorFrame`].
+    Sensor = 1,
+    /// [`CommandFrame`].
+    Command = 2,
+    /// [`EstimateFrame`].
+    Estimate = 3,
+    /// [`ConfigFrame`].
+    Config = 4,
+}
+
+impl FrameKind {
+    /// The kind for a tag byte, if known.
+    pub fn from_tag(tag: u8) -> Option<Self> {
+        match tag {
+            1 => Some(Self::Sensor),
+            2 => Some(Self::Command),
+            3 => Some(Self::Estimate),
+            4 => Some(Self::Config),
+            _ => None,
+        }
+    }
+}
+
+impl Frame {
+    /// This frame's kind tag.
+    pub fn kind(&self) -> FrameKind {
+        match self {
+            Frame::Sensor(_) => FrameKind::Sensor,
+            Frame::Command(_) => FrameKind::Command,
+            Frame::Estimate(_) => FrameKind::Estimate,
+            Frame::Config(_) => FrameKind::Config,
+        }
+    }
+}
+
+// Worst-case postcard sizes. postcard writes f64 as 8 bytes, u8 and bool as
+// 1, u16 as a varint of at most 3, u32 at most 5, u64 at most 10, enum
+// variant tags as varints (1 byte below 128), sequence lengths as varints.
+const F64: usize = 8;
+const U8: usize = 1;
+const U16: usize = 3;
+const U32: usize = 5;
+const U64: usize = 10;
+const TAG: usize = 1;
+const LEN16: usize = 1;
+
+/// Largest postcard payload of a [`SensorFrame`], bytes.
+pub const SENSOR_MAX_PAYLOAD: usize = U32 + U64 + 15 * F64 + U8;
+/// Largest postcard payload of a [`CommandFrame`], bytes.
+pub const COMMAND_MAX_PAYLOAD: usize = U32 + U64 + TAG + LEN16 + MAX_THRUSTERS * F64 + F64 + U8;
+const MODEL_ESTIMATE: usize = 6 * F64;
+/// Largest postcard payload of an [`EstimateFrame`], bytes.
+pub const ESTIMATE_MAX_PAYLOAD: usize =
+    U32 + U64 + 3 * MODEL_ESTIMATE + 2 * F64 + 3 * U32 + 2 * F64 + U16;
+const THRUSTER: usize = 7 * F64;
+const AXIS: usize = TAG + 4 * F64;
+/// Largest postcard payload of a [`ConfigFrame`], bytes.
+pub const CONFIG_MAX_PAYLOAD: usize = TAG
+    + U64
+    + 9 * F64
+    + F64
+    + LEN16
+    + MAX_THRUSTERS * THRUSTER
+    + 3 * AXIS
+    + 3 * F64
+    + U16
+    + 2 * F64
+    + 3 * F64
+    + F64
+    + 6 * F64
+    + TAG
+    + 1
+    + (TAG + 2 * F64)
+    + 2 * F64
+    + U16;
+
+/// Largest payload of any frame kind, bytes.
+pub const MAX_PAYLOAD: usize = max(
+    max(SENSOR_MAX_PAYLOAD, COMMAND_MAX_PAYLOAD),
+    max(ESTIMATE_MAX_PAYLOAD, CONFIG_MAX_PAYLOAD),
+);
+
+const fn max(a: usize, b: usize) -> usize {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}

@@ -1,0 +1,398 @@
+//! Wire-format tests: golden vectors, worst-case sizes, round trips, every
+//! decode error, and random bytes.
+
+use proptest::prelude::*;
+use protocol::codec::{
+    CONFIG_MAX_ENCODED, ESTIMATE_MAX_ENCODED, SENSOR_MAX_ENCODED, COMMAND_MAX_ENCODED,
+};
+use protocol::*;
+
+fn sensor() -> SensorFrame {
+    SensorFrame {
+        seq: 42,
+        t_ns: 4_200_000_000,
+        gyro_rad_s: [1.5e-9, -2.0e-8, 2.0e-5],
+        ang_accel_rad_s2: [1.9e-7, -3.4e-8, 6.1e-8],
+        accel_m_s2: [3.0e-8, -4.0e-11, 1.0e-10],
+        tilt_rad: [5.0e-9, -2.5e-9],
+        star_q_bn: [0.0, 0.0, 0.5, 0.866_025_403_784_438_6],
+        valid: valid::ALL,
+    }
+}
+
+fn command() -> CommandFrame {
+    let mut thrust_n = heapless::Vec::new();
+    for k in 0..12 {
+        let _ = thrust_n.push(1.0e-6 * f64::from(k));
+    }
+    CommandFrame {
+        seq: 42,
+        t_ns: 4_200_000_000,
+        mode: Mode::Calibrate,
+        thrust_n,
+        excitation_scale: 0.75,
+        flags: command_flags::EXCITATION_SCALED,
+    }
+}
+
+fn estimate() -> EstimateFrame {
+    let m = |s: f64| ModelEstimate {
+        d_m: [2.0e-4 * s, 1.9e-4 * s, 2.1e-4 * s],
+        sigma_m: [2.5e-5, 2.0e-5, 2.5e-5],
+    };
+    EstimateFrame {
+        seq: 36_000,
+        t_ns: 3_600_000_000_000,
+        accel: m(1.0),
+        dynamics: m(0.5),
+        fused: m(0.99),
+        test_ratio_accel: 0.3,
+        test_ratio_dyn: 0.1,
+        updates_accel: 35_990,
+        outliers_accel: 10,
+        outliers_dyn: 0,
+        pointing_margin_rad: 1.5e-9,
+        excitation_scale: 1.0,
+        health: health::ACCEL_ACTIVE | health::DYN_UNINFORMATIVE,
+    }
+}
+
+fn config() -> ConfigFrame {
+    let mut thrusters = heapless::Vec::new();
+    for k in 0..12 {
+        let s = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let _ = thrusters.push(ThrusterSpec {
+            r_m: [s, -s, 0.5 * s],
+            dir: [-s, 0.0, 0.0],
+            max_n: 1.0e-4,
+        });
+    }
+    let axis = |w, a, p| AxisExcitation {
+        waveform: w,
+        amplitude_nm: a,
+        period_s: p,
+        phase_rad: 0.0,
+        start_s: 10.0,
+    };
+    ConfigFrame {
+        role: Role::Primary,
+        dt_ns: 100_000_000,
+        inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
+        mass_kg: 600.0,
+        thrusters,
+        excitation: [
+            axis(Waveform::Cosine, 2.0e-4, 16.0),
+            axis(Waveform::Cosine, 6.2e-5, 1.7),
+            axis(Waveform::Square, 6.2e-5, 1.27),
+        ],
+        excitation_end_s: 3600.0,
+        theta_max_rad: 1.0e-8,
+        mpc_margin_rad: 1.0e-9,
+        mpc_horizon_steps: 30,
+        control_bandwidth_rad_s: 0.4,
+        roll_bandwidth_rad_s: 0.05,
+        plane_normal_n: [0.0, -0.5, 0.866_025_403_784_438_6],
+        orbit_rate_rad_s: 1.99e-5,
+        sigma_accel_m_s2: 4.14e-10,
+        sigma_ang_accel_rad_s2: 1.0e-6,
+        sigma_gyro_rad_s: 1.0e-8,
+        sigma_tilt_rad: 5.0e-10,
+        sigma_star_rad: 5.0e-6,
+        sigma_thrust_n: 3.0e-7,
+        omega_dot_source: OmegaDotSource::CommandedTorque,
+        per_sample_inversion: false,
+        fusion: FusionWeights::Fixed {
+            s1_m: 1.0e-6,
+            s2_m: 1.0e-5,
+        },
+        outlier_significance: 0.01,
+        prior_sigma_d_m: 1.0e-3,
+        estimate_every_steps: 10,
+    }
+}
+
+fn samples() -> [(&'static str, Frame); 4] {
+    [
+        ("sensor", Frame::Sensor(sensor())),
+        ("command", Frame::Command(command())),
+        ("estimate", Frame::Estimate(estimate())),
+        ("config", Frame::Config(config())),
+    ]
+}
+
+fn hex(bytes: &[u8]) -> String {
+    let mut s = String::new();
+    for (i, b) in bytes.iter().enumerate() {
+        s.push_str(&format!("{b:02x}"));
+        s.push(if i % 32 == 31 { '\n' } else { ' ' });
+    }
+    s.trim_end().to_string() + "\n"
+}
+
+fn enc(frame: &Frame) -> Vec<u8> {
+    let mut out = vec![0u8; MAX_ENCODED];
+    match encode(frame, &mut out) {
+        Ok(n) => out.truncate(n),
+        Err(e) => unreachable!("encode failed: {e}"),
+    }
+    out
+}
+
+/// The committed golden vectors pin the wire format: a change to any frame
+/// or to the framing must change these files on purpose
+/// (`UPDATE_GOLDEN=1 cargo test -p protocol --test wire` rewrites them).
+#[test]
+fn golden_vectors() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden");
+    let update = std::env::var_os("UPDATE_GOLDEN").is_some();
+    for (name, frame) in samples() {
+        let path = dir.join(format!("{name}.hex"));
+        let got = hex(&enc(&frame));
+        if update {
+            std::fs::create_dir_all(&dir).ok();
+            std::fs::write(&path, &got).ok();
+        }
+        let want = std::fs::read_to_string(&path).unwrap_or_default();
+        assert_eq!(got, want, "golden vector {name} differs from {}", path.display());
+        assert_eq!(decode(&enc(&frame)), Ok(frame), "{name} round trip");
+    }
+}
+
+#[test]
+fn every_frame_starts_with_version_and_kind() {
+    for (_, frame) in samples() {
+        let e = enc(&frame);
+        let mut raw = e[..e.len() - 1].to_vec();
+        let n = cobs::decode_in_place(&mut raw).unwrap_or(0);
+        assert!(n > 6);
+        assert_eq!(raw[0], PROTOCOL_VERSION);
+        assert_eq!(raw[1], frame.kind() as u8);
+        assert_eq!(*e.last().unwrap_or(&1), 0, "delimiter");
+        assert!(!e[..e.len() - 1].contains(&0), "no zero inside");
+    }
+}
+
+/// Worst-case frames (every varint at its longest, every vector full) must
+/// fit the compile-time maxima, and the maxima must not be loose by more
+/// than the COBS slack, so the constants track the frames.
+#[test]
+fn maximum_encoded_sizes_hold() {
+    let mut c = command();
+    c.seq = u32::MAX;
+    c.t_ns = u64::MAX;
+    c.flags = u8::MAX;
+    c.thrust_n.clear();
+    for _ in 0..MAX_THRUSTERS {
+        let _ = c.thrust_n.push(f64::MAX);
+    }
+    let mut s = sensor();
+    s.seq = u32::MAX;
+    s.t_ns = u64::MAX;
+    let mut e = estimate();
+    e.seq = u32::MAX;
+    e.t_ns = u64::MAX;
+    e.updates_accel = u32::MAX;
+    e.outliers_accel = u32::MAX;
+    e.outliers_dyn = u32::MAX;
+    e.health = u16::MAX;
+    let mut g = config();
+    g.dt_ns = u64::MAX;
+    g.mpc_horizon_steps = u16::MAX;
+    g.estimate_every_steps = u16::MAX;
+    while g.thrusters.push(g.thrusters[0]).is_ok() {}
+    let cases = [
+        (Frame::Sensor(s), SENSOR_MAX_ENCODED, SENSOR_MAX_PAYLOAD),
+        (Frame::Command(c), COMMAND_MAX_ENCODED, COMMAND_MAX_PAYLOAD),
+        (Frame::Estimate(e), ESTIMATE_MAX_ENCODED, ESTIMATE_MAX_PAYLOAD),
+        (Frame::Config(g), CONFIG_MAX_ENCODED, CONFIG_MAX_PAYLOAD),
+    ];
+    for (frame, max_enc, max_payload) in cases {
+        let n = enc(&frame).len();
+        assert!(n <= max_enc, "{:?}: {n} > {max_enc}", frame.kind());
+        assert!(max_enc <= MAX_ENCODED);
+        // Worst-case raw length is header + payload + CRC; COBS adds at most
+        // one byte per 254 plus one, and the delimiter one more.
+        assert!(
+            n + max_enc / 254 + 2 >= max_payload + 6,
+            "{:?}: max {max_payload} is loose (encoded {n})",
+            frame.kind()
+        );
+    }
+}
+
+fn raw_frame(version: u8, kind: u8, payload: &[u8]) -> Vec<u8> {
+    let mut raw = vec![version, kind];
+    raw.extend_from_slice(payload);
+    let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISCSI).checksum(&raw);
+    raw.extend_from_slice(&crc.to_le_bytes());
+    let mut out = vec![0u8; cobs::max_encoding_length(raw.len())];
+    let n = cobs::encode(&raw, &mut out);
+    out.truncate(n);
+    out.push(0);
+    out
+}
+
+#[test]
+fn every_decode_error_is_produced() {
+    assert_eq!(decode(&[]), Err(DecodeError::Empty));
+    assert_eq!(decode(&[0]), Err(DecodeError::Empty));
+    assert_eq!(decode(&vec![1u8; MAX_ENCODED + 1]), Err(DecodeError::Oversize));
+    assert_eq!(decode(&[3, 1, 0, 1, 0]), Err(DecodeError::BadCobs));
+    // A code byte pointing past the end.
+    assert_eq!(decode(&[9, 1, 2]), Err(DecodeError::BadCobs));
+
+    let good = enc(&Frame::Sensor(sensor()));
+    let mut flipped = good.clone();
+    flipped[10] ^= if flipped[10] == 1 { 3 } else { 1 };
+    assert_eq!(decode(&flipped), Err(DecodeError::BadCrc));
+
+    let payload = postcard::to_allocvec(&sensor()).unwrap_or_default();
+    assert_eq!(
+        decode(&raw_frame(PROTOCOL_VERSION + 1, 1, &payload)),
+        Err(DecodeError::UnknownVersion(PROTOCOL_VERSION + 1))
+    );
+    assert_eq!(
+        decode(&raw_frame(PROTOCOL_VERSION, 99, &payload)),
+        Err(DecodeError::UnknownKind(99))
+    );
+    assert_eq!(
+        decode(&raw_frame(PROTOCOL_VERSION, 1, &payload[..payload.len() - 3])),
+        Err(DecodeError::Truncated)
+    );
+    assert_eq!(decode(&raw_frame(1, 1, &[])), Err(DecodeError::Truncated));
+    assert_eq!(decode(&[2, 1, 0]), Err(DecodeError::Truncated));
+    let mut long = payload.clone();
+    long.extend_from_slice(&[7, 7]);
+    assert_eq!(
+        decode(&raw_frame(PROTOCOL_VERSION, 1, &long)),
+        Err(DecodeError::TrailingBytes(2))
+    );
+    // Mode tag 200 names no variant.
+    let mut bad = postcard::to_allocvec(&command()).unwrap_or_default();
+    let mode_at = 1 + 5; // seq varint (1 byte for 42), t_ns varint (5 bytes)
+    bad[mode_at] = 120;
+    assert_eq!(
+        decode(&raw_frame(PROTOCOL_VERSION, 2, &bad)),
+        Err(DecodeError::BadPayload)
+    );
+}
+
+#[test]
+fn encode_reports_small_buffer() {
+    let mut out = [0u8; 16];
+    assert_eq!(
+        encode(&Frame::Config(config()), &mut out),
+        Err(EncodeError::BufferTooSmall)
+    );
+}
+
+#[test]
+fn stream_decoder_resynchronises_after_garbage() {
+    let mut bytes = vec![0, 0, 5, 6, 7, 0];
+    for (_, f) in samples() {
+        bytes.extend(enc(&f));
+    }
+    bytes.extend(vec![1u8; MAX_ENCODED + 10]);
+    bytes.push(0);
+    bytes.extend(enc(&Frame::Sensor(sensor())));
+    let mut dec = StreamDecoder::new();
+    let mut out = Vec::new();
+    // Feed in odd-sized pieces, as a UART delivers them.
+    for chunk in bytes.chunks(7) {
+        let mut rest = chunk;
+        loop {
+            let (got, r) = dec.push(rest);
+            rest = r;
+            match got {
+                Some(x) => out.push(x),
+                None => break,
+            }
+        }
+    }
+    assert_eq!(out.len(), 7);
+    assert!(out[0].is_err());
+    for (i, (_, f)) in samples().into_iter().enumerate() {
+        assert_eq!(out[i + 1], Ok(f));
+    }
+    assert_eq!(out[5], Err(DecodeError::Oversize));
+    assert_eq!(out[6], Ok(Frame::Sensor(sensor())));
+    assert_eq!(dec.pending(), 0);
+}
+
+fn arb_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![any::<f64>().prop_filter("NaN breaks equality", |x| !x.is_nan()), -1e-3..1e-3f64]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn sensor_round_trip(seq in any::<u32>(), t in any::<u64>(), v in prop::array::uniform15(arb_f64()), valid in any::<u8>()) {
+        let f = SensorFrame {
+            seq, t_ns: t,
+            gyro_rad_s: [v[0], v[1], v[2]],
+            ang_accel_rad_s2: [v[3], v[4], v[5]],
+            accel_m_s2: [v[6], v[7], v[8]],
+            tilt_rad: [v[9], v[10]],
+            star_q_bn: [v[11], v[12], v[13], v[14]],
+            valid,
+        };
+        prop_assert_eq!(decode(&enc(&Frame::Sensor(f))), Ok(Frame::Sensor(f)));
+    }
+
+    #[test]
+    fn command_round_trip(seq in any::<u32>(), t in any::<u64>(), thrust in prop::collection::vec(arb_f64(), 0..=MAX_THRUSTERS), scale in arb_f64(), flags in any::<u8>(), mode in 0..4u8) {
+        let mode = [Mode::Idle, Mode::Hold, Mode::Calibrate, Mode::ExcitationStopped][usize::from(mode)];
+        let f = CommandFrame {
+            seq, t_ns: t, mode,
+            thrust_n: heapless::Vec::from_slice(&thrust).unwrap_or_default(),
+            excitation_scale: scale, flags,
+        };
+        prop_assert_eq!(decode(&enc(&Frame::Command(f.clone()))), Ok(Frame::Command(f)));
+    }
+
+    #[test]
+    fn estimate_round_trip(seq in any::<u32>(), v in prop::array::uniform20(arb_f64()), n in any::<(u32, u32, u32)>(), health in any::<u16>()) {
+        let m = |o: usize| ModelEstimate { d_m: [v[o], v[o + 1], v[o + 2]], sigma_m: [v[o + 3], v[o + 4], v[o + 5]] };
+        let f = EstimateFrame {
+            seq, t_ns: u64::from(seq) * 3,
+            accel: m(0), dynamics: m(6), fused: m(12),
+            test_ratio_accel: v[18], test_ratio_dyn: v[19],
+            updates_accel: n.0, outliers_accel: n.1, outliers_dyn: n.2,
+            pointing_margin_rad: v[0], excitation_scale: v[1], health,
+        };
+        prop_assert_eq!(decode(&enc(&Frame::Estimate(f))), Ok(Frame::Estimate(f)));
+    }
+
+    #[test]
+    fn config_round_trip(mass in arb_f64(), n in 0..=MAX_THRUSTERS, h in any::<u16>()) {
+        let mut c = config();
+        c.mass_kg = mass;
+        c.thrusters.truncate(n.min(c.thrusters.len()));
+        c.mpc_horizon_steps = h;
+        prop_assert_eq!(decode(&enc(&Frame::Config(c.clone()))), Ok(Frame::Config(c)));
+    }
+
+    /// Random bytes never panic the decoder; they decode to a frame only if
+    /// they happen to carry a valid CRC, which random data almost never does.
+    #[test]
+    fn random_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..(2 * MAX_ENCODED))) {
+        let _ = decode(&bytes);
+        let mut dec = StreamDecoder::new();
+        for b in &bytes {
+            let _ = dec.push_byte(*b);
+        }
+    }
+
+    /// Any single-bit flip of a valid frame is caught (COBS or CRC or a
+    /// structural error), never decoded as a different frame.
+    #[test]
+    fn bit_flips_are_detected(which in 0..4usize, byte in any::<prop::sample::Index>(), bit in 0..8u8) {
+        let (_, frame) = samples()[which].clone();
+        let mut e = enc(&frame);
+        let i = byte.index(e.len() - 1);
+        e[i] ^= 1 << bit;
+        let got = decode(&e);
+        prop_assert!(got.is_err() || got == Ok(frame));
+    }
+}
