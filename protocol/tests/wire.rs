@@ -3,7 +3,7 @@
 
 use proptest::prelude::*;
 use protocol::codec::{
-    CONFIG_MAX_ENCODED, ESTIMATE_MAX_ENCODED, SENSOR_MAX_ENCODED, COMMAND_MAX_ENCODED,
+    COMMAND_MAX_ENCODED, CONFIG_MAX_ENCODED, ESTIMATE_MAX_ENCODED, SENSOR_MAX_ENCODED,
 };
 use protocol::*;
 
@@ -153,7 +153,12 @@ fn golden_vectors() {
             std::fs::write(&path, &got).ok();
         }
         let want = std::fs::read_to_string(&path).unwrap_or_default();
-        assert_eq!(got, want, "golden vector {name} differs from {}", path.display());
+        assert_eq!(
+            got,
+            want,
+            "golden vector {name} differs from {}",
+            path.display()
+        );
         assert_eq!(decode(&enc(&frame)), Ok(frame), "{name} round trip");
     }
 }
@@ -203,7 +208,11 @@ fn maximum_encoded_sizes_hold() {
     let cases = [
         (Frame::Sensor(s), SENSOR_MAX_ENCODED, SENSOR_MAX_PAYLOAD),
         (Frame::Command(c), COMMAND_MAX_ENCODED, COMMAND_MAX_PAYLOAD),
-        (Frame::Estimate(e), ESTIMATE_MAX_ENCODED, ESTIMATE_MAX_PAYLOAD),
+        (
+            Frame::Estimate(e),
+            ESTIMATE_MAX_ENCODED,
+            ESTIMATE_MAX_PAYLOAD,
+        ),
         (Frame::Config(g), CONFIG_MAX_ENCODED, CONFIG_MAX_PAYLOAD),
     ];
     for (frame, max_enc, max_payload) in cases {
@@ -236,7 +245,10 @@ fn raw_frame(version: u8, kind: u8, payload: &[u8]) -> Vec<u8> {
 fn every_decode_error_is_produced() {
     assert_eq!(decode(&[]), Err(DecodeError::Empty));
     assert_eq!(decode(&[0]), Err(DecodeError::Empty));
-    assert_eq!(decode(&vec![1u8; MAX_ENCODED + 1]), Err(DecodeError::Oversize));
+    assert_eq!(
+        decode(&vec![1u8; MAX_ENCODED + 1]),
+        Err(DecodeError::Oversize)
+    );
     assert_eq!(decode(&[3, 1, 0, 1, 0]), Err(DecodeError::BadCobs));
     // A code byte pointing past the end.
     assert_eq!(decode(&[9, 1, 2]), Err(DecodeError::BadCobs));
@@ -256,7 +268,11 @@ fn every_decode_error_is_produced() {
         Err(DecodeError::UnknownKind(99))
     );
     assert_eq!(
-        decode(&raw_frame(PROTOCOL_VERSION, 1, &payload[..payload.len() - 3])),
+        decode(&raw_frame(
+            PROTOCOL_VERSION,
+            1,
+            &payload[..payload.len() - 3]
+        )),
         Err(DecodeError::Truncated)
     );
     assert_eq!(decode(&raw_frame(1, 1, &[])), Err(DecodeError::Truncated));
@@ -320,7 +336,10 @@ fn stream_decoder_resynchronises_after_garbage() {
 }
 
 fn arb_f64() -> impl Strategy<Value = f64> {
-    prop_oneof![any::<f64>().prop_filter("NaN breaks equality", |x| !x.is_nan()), -1e-3..1e-3f64]
+    prop_oneof![
+        any::<f64>().prop_filter("NaN breaks equality", |x| !x.is_nan()),
+        -1e-3..1e-3f64
+    ]
 }
 
 proptest! {
