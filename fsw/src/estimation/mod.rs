@@ -1,1 +1,681 @@
 //! Onboard COM identification (paper section 3).
+//!
+//! One entry point, [`Estimator`]: feed it one decoded sensor frame plus the
+//! command that was applied ([`EstimatorInput`]) per control step, read the
+//! current estimate with its 1-sigma and health ([`EstimateSummary`]).
+//!
+//! Default pipeline (what the physics allows, SPEC.md):
+//! - accelerometer model ([`accel_model`]): a 9-state Kalman filter over
+//!   `[l, alpha, beta]` with `H_k = [A_k, t_k I, I]`, the regressor built
+//!   from `omega_dot = J^-1 (tau_cmd - omega x J omega)` (the measured
+//!   angular acceleration is 10-650x noisier than the maneuver's own
+//!   `omega_dot`, and errors in the regressor shrink the estimate);
+//! - dynamics model ([`dyn_model`]): a 3-state filter over `d` with
+//!   `H = [F_net x]`, informative only under a net force;
+//! - innovation gate at a chi-square critical value ([`chi2`]) as the
+//!   per-measurement outlier test;
+//! - inverse-variance fusion ([`fusion`]) from each model's covariance.
+//!
+//! Paper-literal options: the measured `omega_dot` in the regressor, the
+//! per-sample inversions (eq. 50 and the minimum-norm reading of eq. 52)
+//! with Mahalanobis outlier rejection on the buffered results of both models
+//! ([`outlier`]) and `H = I` Kalman preprocessing, and fixed fusion weights.
+//!
+//! Sign convention: `d` is the offset from the nominal to the true COM
+//! (body, m); the test mass sits at the nominal COM, so `l = -d`.
+
+pub mod accel_model;
+pub mod chi2;
+pub mod dyn_model;
+pub mod fusion;
+pub mod kf;
+pub mod outlier;
+
+use nalgebra::{Cholesky, Matrix3, RealField, Vector3};
+
+use crate::math::{lit, to_f64, vec3_from_f64};
+use accel_model::{per_sample_inversion, rotation_regressor, AccelModel, AccelPrior};
+use dyn_model::{
+    euler_angular_acceleration, min_norm_offset, torque_residual, DirectFilter, DynModel,
+};
+pub use fusion::FusionMode;
+use kf::{KfCounters, KfError, UpdateReport};
+use outlier::{OutlierFilter, OutlierVerdict};
+
+/// Where the accelerometer model's regressor takes `omega_dot` from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OmegaDotSource {
+    /// `J^-1 (tau_cmd - omega x J omega)` with the gyro `omega` (default).
+    CommandedTorque,
+    /// The measured angular-acceleration output (the paper's reading).
+    Measured,
+}
+
+/// Where the dynamics model takes the measured `omega_dot` from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DynOmegaDotSource {
+    /// The angular-acceleration output (averaged over the step).
+    AngularAccelOutput,
+    /// Gyro differences `(omega_k - omega_{k-1}) / dt`.
+    GyroDifference,
+}
+
+/// Estimator configuration (SI units, f64).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorConfig {
+    /// Inertia about the COM, body axes (kg m^2), symmetric positive definite.
+    pub inertia_kg_m2: [[f64; 3]; 3],
+    /// Spacecraft mass (kg).
+    pub mass_kg: f64,
+    /// Accelerometer white noise per sample (m/s^2).
+    pub sigma_accel_m_s2: f64,
+    /// Angular-acceleration output noise per sample (rad/s^2).
+    pub sigma_ang_accel_rad_s2: f64,
+    /// Gyro noise per sample (rad/s).
+    pub sigma_gyro_rad_s: f64,
+    /// Thrust noise per firing thruster per sample (N).
+    pub sigma_thrust_n: f64,
+    /// Share of one thruster's noise variance that lands on each body axis:
+    /// 1.0 (default) is the conservative `n_firing sigma^2` per axis; a
+    /// layout whose thrusters each push along one axis, fired evenly over
+    /// the three, gives 1/3.
+    pub thrust_noise_axis_fraction: f64,
+    /// Moment arm of a thruster about the COM (m), for the thrust-noise
+    /// torque in the dynamics model.
+    pub thruster_arm_m: f64,
+    /// Source of `omega_dot` in the accelerometer regressor.
+    pub omega_dot_source: OmegaDotSource,
+    /// Source of the measured `omega_dot` in the dynamics model.
+    pub dyn_omega_dot_source: DynOmegaDotSource,
+    /// Run the paper's per-sample inversions (eqs. 50, 52) with outlier
+    /// rejection and `H = I` preprocessing, and fuse those.
+    pub per_sample_inversion: bool,
+    /// Fusion weights.
+    pub fusion: FusionMode,
+    /// Significance of the innovation gate (e.g. 0.001); `None` disables it.
+    pub gate_significance: Option<f64>,
+    /// Random walk of `d` (m^2/s); 0 for a constant state.
+    pub process_noise_d_m2_s: f64,
+    /// Random walk of the accelerometer bias `beta` ((m/s^2)^2/s).
+    pub process_noise_bias_m2_s5: f64,
+    /// Significance of the Mahalanobis outlier test (eq. 57).
+    pub outlier_significance: f64,
+    /// Length of the outlier buffer (at most 256).
+    pub outlier_window: usize,
+    /// Results buffered before the outlier test starts.
+    pub outlier_min_samples: usize,
+    /// Initial 1-sigma of each component of `d` (m).
+    pub initial_sigma_d_m: f64,
+    /// Initial 1-sigma of the accelerometer bias `beta` (m/s^2).
+    pub initial_sigma_bias_m_s2: f64,
+    /// Initial 1-sigma of the accelerometer drift rate `alpha` (m/s^3).
+    pub initial_sigma_drift_m_s3: f64,
+    /// Net force below which the dynamics model is not updated (N).
+    pub min_net_force_n: f64,
+    /// 1-sigma of one per-sample accelerometer result in the `H = I`
+    /// preprocessing filter (m; the paper's s1 = 1e-6).
+    pub paper_sigma_accel_m: f64,
+    /// Same for the dynamics model (m; the paper's s2 = 1e-5).
+    pub paper_sigma_dyn_m: f64,
+}
+
+impl Default for EstimatorConfig {
+    /// The paper scenario (COMMON.md) with the default pipeline.
+    fn default() -> Self {
+        Self {
+            inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
+            mass_kg: 600.0,
+            sigma_accel_m_s2: 1.85e-10 * 2.236_067_977_499_79,
+            sigma_ang_accel_rad_s2: 1e-6,
+            sigma_gyro_rad_s: 1e-8,
+            sigma_thrust_n: 0.3e-6,
+            thrust_noise_axis_fraction: 1.0,
+            thruster_arm_m: 1.5,
+            omega_dot_source: OmegaDotSource::CommandedTorque,
+            dyn_omega_dot_source: DynOmegaDotSource::AngularAccelOutput,
+            per_sample_inversion: false,
+            fusion: FusionMode::Covariance,
+            gate_significance: Some(1e-3),
+            process_noise_d_m2_s: 0.0,
+            process_noise_bias_m2_s5: 0.0,
+            outlier_significance: 0.01,
+            outlier_window: 256,
+            outlier_min_samples: 32,
+            initial_sigma_d_m: 1e-2,
+            initial_sigma_bias_m_s2: 1e-6,
+            initial_sigma_drift_m_s3: 1e-9,
+            min_net_force_n: 1e-7,
+            paper_sigma_accel_m: 1e-6,
+            paper_sigma_dyn_m: 1e-5,
+        }
+    }
+}
+
+/// One control step's input: a decoded sensor frame plus the applied command.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EstimatorInput {
+    /// Sample time (s), strictly increasing.
+    pub t_s: f64,
+    /// Gyro angular rate at `t_s` (body, rad/s).
+    pub gyro_rad_s: [f64; 3],
+    /// Angular-acceleration output, average over the step just ended (rad/s^2).
+    pub ang_accel_rad_s2: [f64; 3],
+    /// Accelerometer output, average over the step just ended (m/s^2).
+    pub accel_m_s2: [f64; 3],
+    /// Commanded torque (body, about the nominal COM, N m) applied over the
+    /// step that the accelerometer sample averages.
+    pub torque_cmd_nm: [f64; 3],
+    /// Commanded net thruster force over the same step (body, N).
+    pub force_cmd_n: [f64; 3],
+    /// Number of thrusters firing over the step.
+    pub n_firing: u8,
+    /// False when the frame is not to be used (skipped and counted).
+    pub valid: bool,
+}
+
+/// Why the estimator refused a configuration or an input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum EstimatorError {
+    /// A configuration value is out of range (the field is named).
+    InvalidConfig(&'static str),
+    /// The inertia matrix is not symmetric positive definite.
+    InvalidInertia,
+    /// A chi-square critical value could not be computed.
+    Chi2(chi2::Chi2Error),
+    /// A filter could not be initialised.
+    Filter(KfError),
+    /// An input holds a NaN or an infinity (nothing was changed).
+    NonFiniteInput,
+    /// `t_s` is not after the previous sample's (nothing was changed).
+    NonIncreasingTime,
+}
+
+impl core::fmt::Display for EstimatorError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::InvalidConfig(field) => write!(f, "invalid estimator configuration: {field}"),
+            Self::InvalidInertia => f.write_str("inertia not symmetric positive definite"),
+            Self::Chi2(e) => write!(f, "chi-square: {e}"),
+            Self::Filter(e) => write!(f, "filter: {e}"),
+            Self::NonFiniteInput => f.write_str("non-finite estimator input"),
+            Self::NonIncreasingTime => f.write_str("sample time not increasing"),
+        }
+    }
+}
+
+/// Health bits of [`EstimateSummary::health`].
+pub mod health {
+    /// No accelerometer update has been accepted yet.
+    pub const NO_ACCEL_DATA: u16 = 1 << 0;
+    /// The last step had no net force: the dynamics model got no information.
+    pub const DYN_NO_NET_FORCE: u16 = 1 << 1;
+    /// The dynamics model's 1-sigma is still above half its prior on some
+    /// axis: its information is negligible.
+    pub const DYN_WEAK_INFORMATION: u16 = 1 << 2;
+    /// The innovation gate rejected the last accelerometer update.
+    pub const ACCEL_GATED: u16 = 1 << 3;
+    /// The innovation gate rejected the last dynamics update.
+    pub const DYN_GATED: u16 = 1 << 4;
+    /// A filter update failed at the last step (state kept).
+    pub const FILTER_ERROR: u16 = 1 << 5;
+    /// The per-sample inversion found `A` singular at the last step.
+    pub const INVERSION_SINGULAR: u16 = 1 << 6;
+    /// The outlier test rejected a result at the last step.
+    pub const OUTLIER_REJECTED: u16 = 1 << 7;
+    /// Fusion failed; the fused estimate is the accelerometer model's.
+    pub const FUSION_FALLBACK: u16 = 1 << 8;
+    /// The last frame was marked invalid and skipped.
+    pub const INVALID_FRAME: u16 = 1 << 9;
+}
+
+/// One model's (or the fused) estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ModelEstimate {
+    /// COM offset `d` (body, m).
+    pub d_m: [f64; 3],
+    /// 1-sigma of each component of `d` (m).
+    pub sigma_m: [f64; 3],
+    /// Covariance of `d` (m^2).
+    pub cov_m2: [[f64; 3]; 3],
+    /// Last normalised innovation squared.
+    pub last_nis: f64,
+    /// Last `nis / gate` (0 without a gate).
+    pub last_test_ratio: f64,
+    /// Updates accepted.
+    pub accepted: u32,
+    /// Updates rejected by the innovation gate.
+    pub rejected_gate: u32,
+    /// Results rejected by the Mahalanobis outlier test.
+    pub rejected_outlier: u32,
+    /// Updates or per-sample solutions that failed (typed error, counted).
+    pub errors: u32,
+}
+
+/// The estimator's output.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimateSummary {
+    /// Accelerometer model, recursive 9-state filter.
+    pub accel: ModelEstimate,
+    /// Dynamics model, recursive filter with `H = [F x]`.
+    pub dynamics: ModelEstimate,
+    /// Per-sample inversion of the accelerometer model (eq. 50) after
+    /// outlier rejection and `H = I` preprocessing (paper-literal mode only).
+    pub accel_inversion: ModelEstimate,
+    /// Per-sample minimum-norm solution of the dynamics model (eq. 52) after
+    /// outlier rejection and `H = I` preprocessing (paper-literal mode only).
+    pub dynamics_inversion: ModelEstimate,
+    /// Fusion (eqs. 53-54) of the recursive pair, or of the inversion pair
+    /// in the paper-literal mode.
+    pub fused: ModelEstimate,
+    /// Health bits ([`health`]).
+    pub health: u16,
+    /// Valid frames processed.
+    pub frames: u32,
+    /// Frames marked invalid and skipped.
+    pub invalid_frames: u32,
+}
+
+/// Paper-literal per-sample path of one model.
+#[derive(Debug, Clone)]
+struct InversionPath<T: RealField + Copy> {
+    filter: DirectFilter<T>,
+    rejected_outlier: u32,
+    errors: u32,
+}
+
+/// The onboard COM estimator.
+#[derive(Debug, Clone)]
+pub struct Estimator<T: RealField + Copy> {
+    cfg: EstimatorConfig,
+    j: Matrix3<T>,
+    j_inv: Matrix3<T>,
+    gate: Option<T>,
+    accel: AccelModel<T>,
+    dynamics: DynModel<T>,
+    inv_accel: InversionPath<T>,
+    inv_dyn: InversionPath<T>,
+    outliers: OutlierFilter<T>,
+    last_t_s: Option<f64>,
+    prev_gyro: Option<Vector3<T>>,
+    health: u16,
+    frames: u32,
+    invalid_frames: u32,
+}
+
+fn positive(x: f64, name: &'static str) -> Result<(), EstimatorError> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(EstimatorError::InvalidConfig(name))
+    }
+}
+
+fn non_negative(x: f64, name: &'static str) -> Result<(), EstimatorError> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        Err(EstimatorError::InvalidConfig(name))
+    }
+}
+
+fn mat3_from_f64<T: RealField + Copy>(m: &[[f64; 3]; 3]) -> Matrix3<T> {
+    Matrix3::from_fn(|i, j| lit(m.get(i).and_then(|r| r.get(j)).copied().unwrap_or(f64::NAN)))
+}
+
+fn mat3_to_f64<T: RealField + Copy>(m: &Matrix3<T>) -> [[f64; 3]; 3] {
+    let mut out = [[0.0; 3]; 3];
+    for (i, row) in out.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = m.get((i, j)).map_or(f64::NAN, |x| to_f64(*x));
+        }
+    }
+    out
+}
+
+fn model_estimate<T: RealField + Copy>(d: &Vector3<T>, p: &Matrix3<T>) -> ModelEstimate {
+    let cov = mat3_to_f64(p);
+    let mut sigma = [0.0; 3];
+    for (i, s) in sigma.iter_mut().enumerate() {
+        let v = cov
+            .get(i)
+            .and_then(|r| r.get(i))
+            .copied()
+            .unwrap_or(f64::NAN);
+        *s = libm::sqrt(v.max(0.0));
+    }
+    ModelEstimate {
+        d_m: crate::math::vec3_to_f64(d),
+        sigma_m: sigma,
+        cov_m2: cov,
+        ..ModelEstimate::default()
+    }
+}
+
+fn with_counters<T: RealField + Copy>(
+    mut e: ModelEstimate,
+    c: KfCounters,
+    last: Option<UpdateReport<T>>,
+) -> ModelEstimate {
+    e.accepted = c.accepted;
+    e.rejected_gate = c.rejected_gate;
+    e.errors = c.errors;
+    if let Some(r) = last {
+        e.last_nis = to_f64(r.nis);
+        e.last_test_ratio = r.test_ratio.map_or(0.0, to_f64);
+    }
+    e
+}
+
+impl<T: RealField + Copy> Estimator<T> {
+    /// Build an estimator; every configuration value is checked.
+    pub fn new(cfg: &EstimatorConfig) -> Result<Self, EstimatorError> {
+        positive(cfg.mass_kg, "mass_kg")?;
+        positive(cfg.sigma_accel_m_s2, "sigma_accel_m_s2")?;
+        positive(cfg.sigma_ang_accel_rad_s2, "sigma_ang_accel_rad_s2")?;
+        positive(cfg.sigma_gyro_rad_s, "sigma_gyro_rad_s")?;
+        non_negative(cfg.sigma_thrust_n, "sigma_thrust_n")?;
+        non_negative(cfg.thrust_noise_axis_fraction, "thrust_noise_axis_fraction")?;
+        non_negative(cfg.thruster_arm_m, "thruster_arm_m")?;
+        non_negative(cfg.process_noise_d_m2_s, "process_noise_d_m2_s")?;
+        non_negative(cfg.process_noise_bias_m2_s5, "process_noise_bias_m2_s5")?;
+        positive(cfg.initial_sigma_d_m, "initial_sigma_d_m")?;
+        positive(cfg.initial_sigma_bias_m_s2, "initial_sigma_bias_m_s2")?;
+        positive(cfg.initial_sigma_drift_m_s3, "initial_sigma_drift_m_s3")?;
+        non_negative(cfg.min_net_force_n, "min_net_force_n")?;
+        positive(cfg.paper_sigma_accel_m, "paper_sigma_accel_m")?;
+        positive(cfg.paper_sigma_dyn_m, "paper_sigma_dyn_m")?;
+        if let FusionMode::Fixed { s1, s2 } = cfg.fusion {
+            positive(s1, "fusion.s1")?;
+            positive(s2, "fusion.s2")?;
+        }
+        let j64 = mat3_from_f64::<f64>(&cfg.inertia_kg_m2);
+        if !j64.iter().all(|v| v.is_finite()) || (j64 - j64.transpose()).norm() > 1e-9 * j64.norm()
+        {
+            return Err(EstimatorError::InvalidInertia);
+        }
+        let j_inv64 = Cholesky::new(j64)
+            .ok_or(EstimatorError::InvalidInertia)?
+            .inverse();
+        let gate = match cfg.gate_significance {
+            Some(s) => Some(lit::<T>(
+                chi2::chi2_critical(s, 3).map_err(EstimatorError::Chi2)?,
+            )),
+            None => None,
+        };
+        let outlier_threshold =
+            chi2::chi2_critical(cfg.outlier_significance, 3).map_err(EstimatorError::Chi2)?;
+        let prior = AccelPrior {
+            sigma_l_m: cfg.initial_sigma_d_m,
+            sigma_alpha_m_s3: cfg.initial_sigma_drift_m_s3,
+            sigma_beta_m_s2: cfg.initial_sigma_bias_m_s2,
+        };
+        let filt = EstimatorError::Filter;
+        Ok(Self {
+            cfg: *cfg,
+            j: j64.map(lit),
+            j_inv: j_inv64.map(lit),
+            gate,
+            accel: AccelModel::new(&prior).map_err(filt)?,
+            dynamics: DynModel::new(cfg.initial_sigma_d_m).map_err(filt)?,
+            inv_accel: InversionPath {
+                filter: DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_accel_m)
+                    .map_err(filt)?,
+                rejected_outlier: 0,
+                errors: 0,
+            },
+            inv_dyn: InversionPath {
+                filter: DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_dyn_m)
+                    .map_err(filt)?,
+                rejected_outlier: 0,
+                errors: 0,
+            },
+            outliers: OutlierFilter::new(
+                lit(outlier_threshold),
+                cfg.outlier_window,
+                cfg.outlier_min_samples,
+            ),
+            last_t_s: None,
+            prev_gyro: None,
+            health: health::NO_ACCEL_DATA,
+            frames: 0,
+            invalid_frames: 0,
+        })
+    }
+
+    /// The configuration in use.
+    pub fn config(&self) -> &EstimatorConfig {
+        &self.cfg
+    }
+
+    /// Process one control step. A non-finite input or a time that does not
+    /// increase returns an error and changes nothing. Numerical failures of
+    /// a model (a singular `A`, a failed update) keep that model's state,
+    /// are counted per model and flagged in the health bits; the step still
+    /// returns `Ok` so that the other model runs.
+    pub fn step(&mut self, input: &EstimatorInput) -> Result<(), EstimatorError> {
+        let finite = input.t_s.is_finite()
+            && crate::math::all_finite(&input.gyro_rad_s)
+            && crate::math::all_finite(&input.ang_accel_rad_s2)
+            && crate::math::all_finite(&input.accel_m_s2)
+            && crate::math::all_finite(&input.torque_cmd_nm)
+            && crate::math::all_finite(&input.force_cmd_n);
+        if !finite {
+            return Err(EstimatorError::NonFiniteInput);
+        }
+        if self.last_t_s.is_some_and(|t| input.t_s <= t) {
+            return Err(EstimatorError::NonIncreasingTime);
+        }
+        let keep = self.health & health::NO_ACCEL_DATA;
+        if !input.valid {
+            self.invalid_frames = self.invalid_frames.saturating_add(1);
+            self.health = keep | health::INVALID_FRAME;
+            self.last_t_s = Some(input.t_s);
+            self.prev_gyro = None;
+            return Ok(());
+        }
+        let mut flags = keep;
+        let dt_s = self.last_t_s.map(|t| input.t_s - t);
+        let omega: Vector3<T> = vec3_from_f64(input.gyro_rad_s);
+        // The accel and ang-accel samples average the step just ended: take
+        // omega at its middle when the previous gyro sample is known.
+        let omega_mid = self
+            .prev_gyro
+            .map_or(omega, |p| (p + omega) * lit::<T>(0.5));
+        let tau: Vector3<T> = vec3_from_f64(input.torque_cmd_nm);
+        let f_net: Vector3<T> = vec3_from_f64(input.force_cmd_n);
+        let ang_accel: Vector3<T> = vec3_from_f64(input.ang_accel_rad_s2);
+        let n_firing = f64::from(input.n_firing);
+
+        // Accelerometer model.
+        let omega_dot_reg = match self.cfg.omega_dot_source {
+            OmegaDotSource::CommandedTorque => {
+                euler_angular_acceleration(&self.j, &self.j_inv, &omega_mid, &tau)
+            }
+            OmegaDotSource::Measured => ang_accel,
+        };
+        let a_mat = rotation_regressor(&omega_mid, &omega_dot_reg);
+        let a_meas = vec3_from_f64::<T>(input.accel_m_s2) - f_net / lit::<T>(self.cfg.mass_kg);
+        let st = self.cfg.sigma_thrust_n / self.cfg.mass_kg;
+        let r_acc = self.cfg.sigma_accel_m_s2 * self.cfg.sigma_accel_m_s2
+            + n_firing * self.cfg.thrust_noise_axis_fraction * st * st;
+        if let Some(dt) = dt_s {
+            if self
+                .accel
+                .predict(
+                    dt,
+                    self.cfg.process_noise_d_m2_s,
+                    self.cfg.process_noise_bias_m2_s5,
+                )
+                .is_err()
+                || self
+                    .dynamics
+                    .predict(dt, self.cfg.process_noise_d_m2_s)
+                    .is_err()
+            {
+                flags |= health::FILTER_ERROR;
+            }
+        }
+        match self
+            .accel
+            .update(input.t_s, &a_meas, &a_mat, r_acc, self.gate)
+        {
+            Ok(rep) if rep.accepted => flags &= !health::NO_ACCEL_DATA,
+            Ok(_) => flags |= health::ACCEL_GATED,
+            Err(_) => flags |= health::FILTER_ERROR,
+        }
+
+        // Dynamics model: measured omega_dot.
+        let omega_dot_meas = match self.cfg.dyn_omega_dot_source {
+            DynOmegaDotSource::AngularAccelOutput => {
+                Some((ang_accel, self.cfg.sigma_ang_accel_rad_s2))
+            }
+            DynOmegaDotSource::GyroDifference => match (self.prev_gyro, dt_s) {
+                (Some(p), Some(dt)) if dt > 0.0 => Some((
+                    (omega - p) / lit::<T>(dt),
+                    core::f64::consts::SQRT_2 * self.cfg.sigma_gyro_rad_s / dt,
+                )),
+                _ => None,
+            },
+        };
+        let has_force = to_f64(f_net.norm()) > self.cfg.min_net_force_n;
+        if !has_force {
+            flags |= health::DYN_NO_NET_FORCE;
+        }
+        let y = omega_dot_meas.map(|(wd, _)| torque_residual(&self.j, &omega_mid, &wd, &tau));
+        if let (Some(y), Some((_, sig)), true) = (y, omega_dot_meas, has_force) {
+            // R = J (sig^2 I) J^T + thrust-noise torque.
+            let tn = self.cfg.sigma_thrust_n * self.cfg.thruster_arm_m;
+            let r = self.j * self.j.transpose() * lit::<T>(sig * sig)
+                + Matrix3::identity()
+                    * lit::<T>(n_firing * self.cfg.thrust_noise_axis_fraction * tn * tn);
+            match self.dynamics.update(&y, &f_net, &r, self.gate) {
+                Ok(rep) if rep.accepted => {}
+                Ok(_) => flags |= health::DYN_GATED,
+                Err(_) => flags |= health::FILTER_ERROR,
+            }
+        }
+
+        // Paper-literal per-sample paths.
+        if self.cfg.per_sample_inversion {
+            let a_rota = a_meas - self.accel.drift_m_s2(input.t_s);
+            match per_sample_inversion(&a_mat, &a_rota) {
+                Ok(l) => self.feed_inversion(true, &(-l), &mut flags),
+                Err(_) => {
+                    self.inv_accel.errors = self.inv_accel.errors.saturating_add(1);
+                    flags |= health::INVERSION_SINGULAR;
+                }
+            }
+            if let (Some(y), true) = (y, has_force) {
+                match min_norm_offset(&f_net, &y) {
+                    Some(d) => self.feed_inversion(false, &d, &mut flags),
+                    None => self.inv_dyn.errors = self.inv_dyn.errors.saturating_add(1),
+                }
+            }
+        }
+
+        let (_, p_dyn) = self.dynamics.d_m();
+        let lim = lit::<T>(0.25 * self.cfg.initial_sigma_d_m * self.cfg.initial_sigma_d_m);
+        if (0..3).any(|i| p_dyn.get((i, i)).is_none_or(|v| *v > lim)) {
+            flags |= health::DYN_WEAK_INFORMATION;
+        }
+        self.health = flags;
+        self.frames = self.frames.saturating_add(1);
+        self.last_t_s = Some(input.t_s);
+        self.prev_gyro = Some(omega);
+        Ok(())
+    }
+
+    fn feed_inversion(&mut self, accel: bool, d: &Vector3<T>, flags: &mut u16) {
+        let path = if accel {
+            &mut self.inv_accel
+        } else {
+            &mut self.inv_dyn
+        };
+        match self.outliers.test(d) {
+            Ok(OutlierVerdict::Rejected(_)) => {
+                path.rejected_outlier = path.rejected_outlier.saturating_add(1);
+                *flags |= health::OUTLIER_REJECTED;
+            }
+            Ok(_) => {
+                if path.filter.update(d).is_err() {
+                    *flags |= health::FILTER_ERROR;
+                }
+            }
+            Err(_) => path.errors = path.errors.saturating_add(1),
+        }
+    }
+
+    /// The current estimates, 1-sigma, counters and health.
+    pub fn estimate(&self) -> EstimateSummary {
+        let (l, p_l) = self.accel.l_m();
+        let d_acc = -l;
+        let accel = with_counters(
+            model_estimate(&d_acc, &p_l),
+            self.accel.filter().counters(),
+            self.accel.filter().last_report(),
+        );
+        let (d_dyn, p_dyn) = self.dynamics.d_m();
+        let dynamics = with_counters(
+            model_estimate(&d_dyn, &p_dyn),
+            self.dynamics.filter().counters(),
+            self.dynamics.filter().last_report(),
+        );
+        let inv = |p: &InversionPath<T>| {
+            let (d, c) = p.filter.d_m();
+            let mut e = with_counters(
+                model_estimate(&d, &c),
+                p.filter.filter().counters(),
+                p.filter.filter().last_report(),
+            );
+            e.rejected_outlier = p.rejected_outlier;
+            e.errors = e.errors.saturating_add(p.errors);
+            e
+        };
+        let accel_inversion = inv(&self.inv_accel);
+        let dynamics_inversion = inv(&self.inv_dyn);
+        let ((x1, p1), (x2, p2)) = if self.cfg.per_sample_inversion {
+            (self.inv_accel.filter.d_m(), self.inv_dyn.filter.d_m())
+        } else {
+            ((d_acc, p_l), (d_dyn, p_dyn))
+        };
+        let mut health = self.health;
+        let fused = match fusion::fuse(self.cfg.fusion, &x1, &p1, &x2, &p2) {
+            Ok((x, p)) => model_estimate(&x, &p),
+            Err(_) => {
+                health |= health::FUSION_FALLBACK;
+                model_estimate(&x1, &p1)
+            }
+        };
+        EstimateSummary {
+            accel,
+            dynamics,
+            accel_inversion,
+            dynamics_inversion,
+            fused,
+            health,
+            frames: self.frames,
+            invalid_frames: self.invalid_frames,
+        }
+    }
+}
+
+/// A concrete `f32` estimator (keeps the generic code honest in no_std).
+pub fn new_estimator_f32(cfg: &EstimatorConfig) -> Result<Estimator<f32>, EstimatorError> {
+    Estimator::new(cfg)
+}
+
+/// A concrete `f64` estimator.
+pub fn new_estimator_f64(cfg: &EstimatorConfig) -> Result<Estimator<f64>, EstimatorError> {
+    Estimator::new(cfg)
+}
+
+/// Concrete uses of the whole pipeline in both precisions.
+pub fn concrete_step_uses(
+    cfg: &EstimatorConfig,
+    input: &EstimatorInput,
+) -> (EstimateSummary, EstimateSummary) {
+    let run32 = new_estimator_f32(cfg).and_then(|mut e| e.step(input).map(|()| e.estimate()));
+    let run64 = new_estimator_f64(cfg).and_then(|mut e| e.step(input).map(|()| e.estimate()));
+    (run32.unwrap_or_default(), run64.unwrap_or_default())
+}

@@ -1,0 +1,217 @@
+//! Accelerometer model, paper eqs. 31-35 and 49-50.
+//!
+//! The test mass sits at the nominal COM, so its position from the true COM
+//! is `l = -d`. With `l` constant (eq. 32) the accelerometer reads
+//! `a = omega_dot x l + omega x (omega x l) + a_gg + a_ng + noise`, i.e.
+//! `a = A l + alpha t + beta` (eqs. 33, 35) where
+//! `A = [omega_dot x] + [omega x][omega x]`.
+//!
+//! **Eq. 34 is misprinted in the paper**: the diagonal of `[omega x]^2` is
+//! `-(w_y^2 + w_z^2)`, `-(w_x^2 + w_z^2)`, `-(w_x^2 + w_y^2)` (the paper drops
+//! the minus signs), and its off-diagonal `(1,2)` entry is
+//! `w_x w_y - wdot_z` while `(2,1)` is `w_x w_y + wdot_z` (the paper writes
+//! `wdot_z - w_x w_y` for `(1,2)`, which cannot hold together with its
+//! `(2,1)`). [`rotation_regressor`] builds `A` from the two cross products,
+//! which is eq. 34 as it should read.
+//!
+//! The drift `alpha t + beta` (gravity gradient, SRP, anything slow) is
+//! estimated together with `l`: state `x = [l, alpha, beta]`,
+//! `H_k = [A_k, t_k I, I]`.
+//!
+//! Internal scaling (so that `f32` has the dynamic range it needs):
+//! `l` in micrometres, accelerations in units of 1e-10 m/s^2, time in
+//! kiloseconds from the first sample, so `alpha` is in 1e-10 m/s^2 per ks.
+//! In these units `A` is multiplied by [`REGRESSOR_SCALE`] (1e4).
+
+use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector3};
+
+use super::kf::{ConstantKf, KfError, UpdateReport};
+use crate::math::{lit, skew};
+
+/// Micrometres per metre (unit of `l` inside the filter).
+pub const L_UNITS_PER_M: f64 = 1e6;
+/// Internal acceleration units per m/s^2 (unit 1e-10 m/s^2).
+pub const ACC_UNITS_PER_M_S2: f64 = 1e10;
+/// Seconds per internal time unit (kiloseconds).
+pub const TIME_UNIT_S: f64 = 1e3;
+/// `A` [1/s^2] times this maps `l` [um] to acceleration units [1e-10 m/s^2].
+pub const REGRESSOR_SCALE: f64 = ACC_UNITS_PER_M_S2 / L_UNITS_PER_M;
+
+/// Why a per-sample inversion (eq. 50) failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum InversionError {
+    /// `A` is singular or too ill-conditioned to invert in this precision
+    /// (`A = [omega_dot x]` alone is always rank 2).
+    SingularRegressor,
+    /// The result is not finite.
+    NonFinite,
+}
+
+/// `A(omega, omega_dot) = [omega_dot x] + [omega x][omega x]`, eq. 34 (as it
+/// should read: see the module doc), so that `A l = omega_dot x l +
+/// omega x (omega x l)` (eq. 32).
+pub fn rotation_regressor<T: RealField + Copy>(
+    omega: &Vector3<T>,
+    omega_dot: &Vector3<T>,
+) -> Matrix3<T> {
+    let w = skew(omega);
+    skew(omega_dot) + w * w
+}
+
+/// Eq. 35 without noise: `A l + alpha t + beta` (any consistent units).
+pub fn accelerometer_prediction<T: RealField + Copy>(
+    a_mat: &Matrix3<T>,
+    l: &Vector3<T>,
+    alpha: &Vector3<T>,
+    beta: &Vector3<T>,
+    t: T,
+) -> Vector3<T> {
+    a_mat * l + alpha * t + beta
+}
+
+/// Eq. 50: the paper's per-sample inversion `X1 = A^-1 a_rota`, with
+/// `a_rota = a - alpha t - beta` (eq. 49). Typed error when `A` is singular
+/// to working precision (relative determinant below `1e3 eps`).
+pub fn per_sample_inversion<T: RealField + Copy>(
+    a_mat: &Matrix3<T>,
+    a_rota: &Vector3<T>,
+) -> Result<Vector3<T>, InversionError> {
+    let norm = a_mat.norm();
+    let det = a_mat.determinant();
+    let tol = lit::<T>(1e3) * T::default_epsilon() * norm * norm * norm;
+    if !det.is_finite() || norm <= T::zero() || det.abs() <= tol {
+        return Err(InversionError::SingularRegressor);
+    }
+    let inv = a_mat
+        .try_inverse()
+        .ok_or(InversionError::SingularRegressor)?;
+    let x = inv * a_rota;
+    if x.iter().all(|v| v.is_finite()) {
+        Ok(x)
+    } else {
+        Err(InversionError::NonFinite)
+    }
+}
+
+/// Measurement matrix `H_k = [A_k, t_k I, I]` in internal units.
+pub fn accel_measurement_matrix<T: RealField + Copy>(
+    a_scaled: &Matrix3<T>,
+    t_ks: T,
+) -> SMatrix<T, 3, 9> {
+    let mut h = SMatrix::<T, 3, 9>::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(a_scaled);
+    h.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(Matrix3::identity() * t_ks));
+    h.fixed_view_mut::<3, 3>(0, 6)
+        .copy_from(&Matrix3::identity());
+    h
+}
+
+/// The accelerometer-model filter over `[l, alpha, beta]` (internal units).
+#[derive(Debug, Clone)]
+pub struct AccelModel<T: RealField + Copy> {
+    kf: ConstantKf<T, 9>,
+    t0_s: Option<f64>,
+}
+
+/// Initial uncertainties of the accelerometer model (SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccelPrior {
+    /// 1-sigma of each component of `l` (m).
+    pub sigma_l_m: f64,
+    /// 1-sigma of each component of the drift rate `alpha` (m/s^3).
+    pub sigma_alpha_m_s3: f64,
+    /// 1-sigma of each component of the bias `beta` (m/s^2).
+    pub sigma_beta_m_s2: f64,
+}
+
+impl<T: RealField + Copy> AccelModel<T> {
+    /// A filter at `l = alpha = beta = 0` with the given prior.
+    pub fn new(prior: &AccelPrior) -> Result<Self, KfError> {
+        let sl = prior.sigma_l_m * L_UNITS_PER_M;
+        let sa = prior.sigma_alpha_m_s3 * ACC_UNITS_PER_M_S2 * TIME_UNIT_S;
+        let sb = prior.sigma_beta_m_s2 * ACC_UNITS_PER_M_S2;
+        let mut diag = SVector::<T, 9>::zeros();
+        for (i, v) in diag.iter_mut().enumerate() {
+            let s = match i {
+                0..=2 => sl,
+                3..=5 => sa,
+                _ => sb,
+            };
+            *v = lit(s * s);
+        }
+        Ok(Self {
+            kf: ConstantKf::new(SVector::zeros(), SMatrix::from_diagonal(&diag))?,
+            t0_s: None,
+        })
+    }
+
+    /// Time in internal units (ks from the first sample).
+    fn t_ks(&self, t_s: f64) -> f64 {
+        (t_s - self.t0_s.unwrap_or(t_s)) / TIME_UNIT_S
+    }
+
+    /// Prediction with process noise on `l` (random walk, m^2/s) and on
+    /// `beta` ((m/s^2)^2/s) over `dt_s`.
+    pub fn predict(&mut self, dt_s: f64, q_l_m2_s: f64, q_beta_m2_s5: f64) -> Result<(), KfError> {
+        if q_l_m2_s <= 0.0 && q_beta_m2_s5 <= 0.0 {
+            return Ok(());
+        }
+        let ql = q_l_m2_s * dt_s * L_UNITS_PER_M * L_UNITS_PER_M;
+        let qb = q_beta_m2_s5 * dt_s * ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
+        let mut q = SMatrix::<T, 9, 9>::zeros();
+        for i in 0..3 {
+            if let Some(v) = q.get_mut((i, i)) {
+                *v = lit(ql);
+            }
+            if let Some(v) = q.get_mut((i + 6, i + 6)) {
+                *v = lit(qb);
+            }
+        }
+        self.kf.predict(&q)
+    }
+
+    /// Update with one accelerometer sample `a_m_s2` (the commanded
+    /// net-force acceleration already removed), the regressor `a_mat`
+    /// [1/s^2], per-axis noise variance `r_m2_s4` [(m/s^2)^2] and the gate.
+    pub fn update(
+        &mut self,
+        t_s: f64,
+        a_m_s2: &Vector3<T>,
+        a_mat: &Matrix3<T>,
+        r_m2_s4: f64,
+        gate: Option<T>,
+    ) -> Result<UpdateReport<T>, KfError> {
+        let t0 = self.t0_s.unwrap_or(t_s);
+        let t_ks: T = lit((t_s - t0) / TIME_UNIT_S);
+        let z = a_m_s2 * lit::<T>(ACC_UNITS_PER_M_S2);
+        let h = accel_measurement_matrix(&(a_mat * lit::<T>(REGRESSOR_SCALE)), t_ks);
+        let r = SMatrix::<T, 3, 3>::identity()
+            * lit::<T>(r_m2_s4 * ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2);
+        let rep = self.kf.update(&z, &h, &r, gate)?;
+        self.t0_s = Some(t0);
+        Ok(rep)
+    }
+
+    /// The estimated drift `alpha t + beta` at `t_s` (m/s^2).
+    pub fn drift_m_s2(&self, t_s: f64) -> Vector3<T> {
+        let x = self.kf.state();
+        let alpha = x.fixed_rows::<3>(3).into_owned();
+        let beta = x.fixed_rows::<3>(6).into_owned();
+        (alpha * lit::<T>(self.t_ks(t_s)) + beta) / lit::<T>(ACC_UNITS_PER_M_S2)
+    }
+
+    /// `l` (m) and its covariance (m^2).
+    pub fn l_m(&self) -> (Vector3<T>, Matrix3<T>) {
+        let s = lit::<T>(1.0 / L_UNITS_PER_M);
+        let l = self.kf.state().fixed_rows::<3>(0).into_owned() * s;
+        let p = self.kf.covariance().fixed_view::<3, 3>(0, 0).into_owned() * (s * s);
+        (l, p)
+    }
+
+    /// The underlying filter (internal units).
+    pub fn filter(&self) -> &ConstantKf<T, 9> {
+        &self.kf
+    }
+}

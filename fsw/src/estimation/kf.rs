@@ -1,0 +1,227 @@
+//! Kalman filter for a (nearly) constant state, paper eqs. 42-48.
+//!
+//! State transition `F = I` (eq. 42: the state is constant; a random walk
+//! enters only through the process noise `Q`), prediction eq. 45, gain
+//! eq. 46, state update eq. 47, Joseph-form covariance update eq. 48 followed
+//! by re-symmetrisation. Every update is fallible and on error leaves the
+//! state and covariance exactly as they were. The normalised innovation
+//! squared `nu^T S^-1 nu` is published per update and, with a gate, an update
+//! whose NIS exceeds the gate is rejected, counted and reported.
+
+use nalgebra::{Cholesky, RealField, SMatrix, SVector};
+
+use crate::math::lit;
+
+/// Why a Kalman filter step failed (state and covariance unchanged).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum KfError {
+    /// The measurement, its matrix, its noise or the process noise holds a
+    /// NaN or an infinity.
+    NonFiniteInput,
+    /// The innovation covariance `S = H P H^T + R` is not positive definite
+    /// (its Cholesky factorisation failed).
+    SingularInnovation,
+    /// The updated (or initial, or predicted) covariance is not finite or not
+    /// positive definite.
+    NotPositiveDefinite,
+}
+
+impl core::fmt::Display for KfError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NonFiniteInput => f.write_str("non-finite Kalman filter input"),
+            Self::SingularInnovation => f.write_str("innovation covariance not positive definite"),
+            Self::NotPositiveDefinite => f.write_str("covariance not positive definite"),
+        }
+    }
+}
+
+/// What one update did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateReport<T> {
+    /// Normalised innovation squared `nu^T S^-1 nu` (chi-square with M dof
+    /// when the filter is consistent).
+    pub nis: T,
+    /// `nis / gate` when a gate was given (above 1 means rejected).
+    pub test_ratio: Option<T>,
+    /// False when the gate rejected the update (state unchanged).
+    pub accepted: bool,
+}
+
+/// Counters of a filter's updates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct KfCounters {
+    /// Updates applied.
+    pub accepted: u32,
+    /// Updates rejected by the innovation gate.
+    pub rejected_gate: u32,
+    /// Updates (or predictions) that failed with an error.
+    pub errors: u32,
+}
+
+/// `(m + m^T) / 2`.
+fn symmetrised<T: RealField + Copy, const N: usize>(m: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
+    (m + m.transpose()) * lit::<T>(0.5)
+}
+
+fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
+
+/// A Kalman filter over a constant state of size `N`; the measurement size
+/// `M` is chosen per update.
+#[derive(Debug, Clone)]
+pub struct ConstantKf<T: RealField + Copy, const N: usize> {
+    x: SVector<T, N>,
+    p: SMatrix<T, N, N>,
+    counters: KfCounters,
+    last: Option<UpdateReport<T>>,
+}
+
+impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
+    /// A filter at `x0` with covariance `p0` (finite, positive definite).
+    pub fn new(x0: SVector<T, N>, p0: SMatrix<T, N, N>) -> Result<Self, KfError> {
+        if !all_finite(&x0) || !all_finite(&p0) {
+            return Err(KfError::NonFiniteInput);
+        }
+        let p = symmetrised(&p0);
+        if Cholesky::new(p).is_none() {
+            return Err(KfError::NotPositiveDefinite);
+        }
+        Ok(Self {
+            x: x0,
+            p,
+            counters: KfCounters::default(),
+            last: None,
+        })
+    }
+
+    /// The state estimate.
+    pub fn state(&self) -> &SVector<T, N> {
+        &self.x
+    }
+
+    /// The state covariance.
+    pub fn covariance(&self) -> &SMatrix<T, N, N> {
+        &self.p
+    }
+
+    /// Update counters.
+    pub fn counters(&self) -> KfCounters {
+        self.counters
+    }
+
+    /// The report of the last update that did not fail.
+    pub fn last_report(&self) -> Option<UpdateReport<T>> {
+        self.last
+    }
+
+    /// Prediction, eqs. 42 and 45 with `F = I`: `x` unchanged, `P + Q`.
+    pub fn predict(&mut self, q: &SMatrix<T, N, N>) -> Result<(), KfError> {
+        if !all_finite(q) {
+            self.counters.errors = self.counters.errors.saturating_add(1);
+            return Err(KfError::NonFiniteInput);
+        }
+        let p = symmetrised(&(self.p + q));
+        if !all_finite(&p) || Cholesky::new(p).is_none() {
+            self.counters.errors = self.counters.errors.saturating_add(1);
+            return Err(KfError::NotPositiveDefinite);
+        }
+        self.p = p;
+        Ok(())
+    }
+
+    /// Measurement update with `z = H x + v`, `v ~ N(0, R)` (eqs. 43-48),
+    /// rejected when `gate` is given and the NIS exceeds it.
+    pub fn update<const M: usize>(
+        &mut self,
+        z: &SVector<T, M>,
+        h: &SMatrix<T, M, N>,
+        r: &SMatrix<T, M, M>,
+        gate: Option<T>,
+    ) -> Result<UpdateReport<T>, KfError> {
+        let result = self.try_update(z, h, r, gate);
+        match &result {
+            Ok(rep) => {
+                if rep.accepted {
+                    self.counters.accepted = self.counters.accepted.saturating_add(1);
+                } else {
+                    self.counters.rejected_gate = self.counters.rejected_gate.saturating_add(1);
+                }
+                self.last = Some(*rep);
+            }
+            Err(_) => self.counters.errors = self.counters.errors.saturating_add(1),
+        }
+        result
+    }
+
+    fn try_update<const M: usize>(
+        &mut self,
+        z: &SVector<T, M>,
+        h: &SMatrix<T, M, N>,
+        r: &SMatrix<T, M, M>,
+        gate: Option<T>,
+    ) -> Result<UpdateReport<T>, KfError> {
+        if !all_finite(z)
+            || !all_finite(h)
+            || !all_finite(r)
+            || gate.is_some_and(|g| !g.is_finite())
+        {
+            return Err(KfError::NonFiniteInput);
+        }
+        // Eq. 44: predicted measurement; innovation and its covariance.
+        let nu = z - h * self.x;
+        let pht = self.p * h.transpose();
+        let s = symmetrised(&(h * pht + r));
+        let chol = Cholesky::new(s).ok_or(KfError::SingularInnovation)?;
+        let nis = nu.dot(&chol.solve(&nu));
+        if !nis.is_finite() {
+            return Err(KfError::SingularInnovation);
+        }
+        let test_ratio = gate.map(|g| nis / g);
+        if gate.is_some_and(|g| nis > g) {
+            return Ok(UpdateReport {
+                nis,
+                test_ratio,
+                accepted: false,
+            });
+        }
+        // Eq. 46: K = P H^T S^-1 = (S^-1 H P)^T since P and S are symmetric.
+        let k: SMatrix<T, N, M> = chol.solve(&pht.transpose()).transpose();
+        // Eq. 47.
+        let x = self.x + k * nu;
+        // Eq. 48 (Joseph form), then re-symmetrised.
+        let ikh = SMatrix::<T, N, N>::identity() - k * h;
+        let p = symmetrised(&(ikh * self.p * ikh.transpose() + k * r * k.transpose()));
+        if !all_finite(&x) || !all_finite(&p) || Cholesky::new(p).is_none() {
+            return Err(KfError::NotPositiveDefinite);
+        }
+        self.x = x;
+        self.p = p;
+        Ok(UpdateReport {
+            nis,
+            test_ratio,
+            accepted: true,
+        })
+    }
+}
+
+/// Concrete f32 and f64 instantiations keep the generic code honest in the
+/// no_std build (see the toolchain note).
+pub fn concrete_uses() -> (Option<f32>, Option<f64>) {
+    fn one<T: RealField + Copy>() -> Option<T> {
+        let mut kf = ConstantKf::<T, 1>::new(SVector::zeros(), SMatrix::identity()).ok()?;
+        kf.predict(&SMatrix::zeros()).ok()?;
+        let rep = kf
+            .update(
+                &SVector::<T, 1>::repeat(T::one()),
+                &SMatrix::identity(),
+                &SMatrix::identity(),
+                None,
+            )
+            .ok()?;
+        Some(rep.nis)
+    }
+    (one::<f32>(), one::<f64>())
+}
