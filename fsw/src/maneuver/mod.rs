@@ -1,1 +1,438 @@
-//! Calibration maneuver (paper section 2.2).
+//! Calibration maneuver (paper section 2.2): excitation, thruster
+//! allocation, the closed attitude loop, the pointing cone and the MPC guard,
+//! behind one entry point, [`Maneuver`].
+//!
+//! Sign conventions at this boundary: `tilt_rad = [about body +Y, about body
+//! +Z]` is the body attitude relative to the line-of-sight frame (the frame
+//! with +X on the true LOS and +Z on the plane normal), small angles, so a
+//! positive body rotation about +Y increases `tilt_rad[0]`. The star-tracker
+//! quaternion is scalar last, body to inertial.
+
+pub mod allocation;
+pub mod control;
+pub mod excitation;
+pub mod mpc;
+pub mod pointing;
+
+use heapless::Vec;
+use nalgebra::{Matrix3, RealField, Vector2, Vector3};
+
+use crate::math::{all_finite, lit, quat_from_scalar_last, to_f64, vec3_from_f64, vec3_to_f64};
+pub use allocation::{default_layout, AllocationError, Allocator, ThrusterSpec, MAX_THRUSTERS};
+use control::{roll_error_rad, steady_kalman_gain, AxisLoop};
+pub use excitation::{Channel, ExcitationPlan, Waveform};
+use mpc::{AxisModel, MAX_HORIZON, MAX_TAIL};
+
+/// Configuration of the maneuver (SI units, f64 at this boundary).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ManeuverConfig {
+    /// Control step, s.
+    pub dt_s: f64,
+    /// Inertia about the nominal COM, body, kg m^2.
+    pub inertia_kgm2: [[f64; 3]; 3],
+    /// Thruster layout.
+    pub thrusters: Vec<ThrusterSpec, MAX_THRUSTERS>,
+    /// Excitation plan (torque channels about X, Y, Z; force channels).
+    pub plan: ExcitationPlan,
+    /// Pointing cone half-angle, rad.
+    pub theta_max_rad: f64,
+    /// Constellation-plane normal, inertial (unit).
+    pub plane_normal_n: [f64; 3],
+    /// Orbital rate about the plane normal (LOS rotation rate), rad/s.
+    pub orbit_rate_rad_s: f64,
+    /// Controller natural frequency per axis (roll, pitch, yaw), rad/s.
+    pub natural_freq_rad_s: [f64; 3],
+    /// Controller damping ratio.
+    pub damping: f64,
+    /// Tilt-sensor white noise per sample, rad (observer design).
+    pub tilt_noise_rad: f64,
+    /// Star-tracker roll noise per sample, rad (observer design).
+    pub star_noise_rad: f64,
+    /// Thrust-noise torque per sample, N m (observer design).
+    pub torque_noise_nm: f64,
+    /// Disturbance-acceleration random walk per sample, rad/s^2 (sets the
+    /// speed of the integral action).
+    pub bias_walk_rad_s2: f64,
+    /// Initial estimate of the constant disturbance torque (for example the
+    /// modelled gravity-gradient torque), body, N m; the integral action
+    /// starts from it instead of from zero (it converges in about 30 s
+    /// either way, but an unmodelled 4e-7 N m holds yaw about 4 nrad off
+    /// meanwhile).
+    pub initial_disturbance_nm: [f64; 3],
+    /// MPC on (off: the excitation is applied at full scale, unguarded).
+    pub mpc_enabled: bool,
+    /// MPC horizon, s (at most 64 steps).
+    pub mpc_horizon_s: f64,
+    /// MPC stop tail (prediction after the horizon with the reference
+    /// dropped), s (at most 160 steps).
+    pub mpc_tail_s: f64,
+    /// Noise margin kept inside the cone, rad.
+    pub mpc_margin_rad: f64,
+    /// Bandwidth of the capture reference used when excitation stops
+    /// (critically damped, fed forward), rad/s.
+    pub mpc_capture_rad_s: f64,
+    /// Hold pointing only (the secondary): no excitation.
+    pub hold_only: bool,
+}
+
+impl ManeuverConfig {
+    /// The paper scenario with the default layout, J = diag(1020, 1823,
+    /// 1018), 10 Hz, plane normal +Z inertial, and the given plan.
+    pub fn paper(plan: ExcitationPlan) -> Self {
+        Self {
+            dt_s: 0.1,
+            inertia_kgm2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
+            thrusters: default_layout(),
+            plan,
+            theta_max_rad: 10e-9,
+            plane_normal_n: [0.0, 0.0, 1.0],
+            orbit_rate_rad_s: libm::sqrt(3.986_004_418e14 / 1.0e24),
+            natural_freq_rad_s: [0.05, 0.4, 0.4],
+            damping: 0.7,
+            tilt_noise_rad: 0.5e-9,
+            star_noise_rad: 5e-6,
+            torque_noise_nm: 6e-7,
+            bias_walk_rad_s2: 1e-12,
+            initial_disturbance_nm: [0.0; 3],
+            mpc_enabled: true,
+            mpc_horizon_s: 3.0,
+            mpc_tail_s: 10.0,
+            mpc_margin_rad: 2e-9,
+            mpc_capture_rad_s: 3.0,
+            hold_only: false,
+        }
+    }
+}
+
+/// One control step's input (sensor frame), f64 at the boundary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ManeuverInput {
+    /// Sample time since scenario start, s.
+    pub t_s: f64,
+    /// Gyro, body, rad/s (checked only: too noisy for a nrad loop).
+    pub gyro_rad_s: [f64; 3],
+    /// Beam tilt about body Y and Z, rad.
+    pub tilt_rad: [f64; 2],
+    /// Star tracker, scalar last, body to inertial.
+    pub star_q_bn: [f64; 4],
+    /// Sensors valid this step (false: propagate only).
+    pub valid: bool,
+}
+
+/// One control step's output (command frame), f64 at the boundary.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ManeuverOutput {
+    /// Per-thruster force, N (first `n_thrusters` used).
+    pub thrust_n: [f64; MAX_THRUSTERS],
+    /// Number of thrusters in the layout.
+    pub n_thrusters: u8,
+    /// Torque the thrusters produce about the nominal COM, body, N m
+    /// (excitation plus control: what the estimator should use).
+    pub torque_cmd_nm: [f64; 3],
+    /// Net force the thrusters produce, body, N.
+    pub force_cmd_n: [f64; 3],
+    /// Thrusters commanded above zero.
+    pub n_firing: u8,
+    /// Scale applied to the pitch/yaw excitation, in [0, 1].
+    pub excitation_scale: f64,
+    /// Predicted distance to the cone edge over the MPC horizon and its stop
+    /// tail, rad (NaN when the MPC is off).
+    pub predicted_margin_rad: f64,
+    /// The allocation had to scale the wanted wrench down.
+    pub saturated: bool,
+    /// No admissible excitation: pitch/yaw excitation stopped this step.
+    pub excitation_stopped: bool,
+}
+
+/// Maneuver failures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ManeuverError {
+    /// A configuration value is out of range or non-finite.
+    BadConfig,
+    /// The inertia matrix is not invertible.
+    SingularInertia,
+    /// The observer gain design did not converge.
+    ObserverDesign,
+    /// An input value is non-finite or the quaternion is zero.
+    BadInput,
+    /// Thruster allocation failed.
+    Allocation(AllocationError),
+}
+
+impl From<AllocationError> for ManeuverError {
+    fn from(e: AllocationError) -> Self {
+        ManeuverError::Allocation(e)
+    }
+}
+
+/// The onboard maneuver: one `step` per control period.
+#[derive(Debug, Clone)]
+pub struct Maneuver<T: RealField + Copy> {
+    cfg_plan: ExcitationPlan,
+    j: Matrix3<T>,
+    j_inv: Matrix3<T>,
+    alloc: Allocator<T>,
+    axes: [AxisLoop<T>; 3],
+    n_inertial: Vector3<T>,
+    orbit_rate: T,
+    dt_s: f64,
+    theta_max: T,
+    rho: T,
+    capture: T,
+    horizon: usize,
+    tail: usize,
+    mpc_enabled: bool,
+    hold_only: bool,
+}
+
+impl<T: RealField + Copy> Maneuver<T> {
+    /// Build from the configuration.
+    pub fn new(cfg: &ManeuverConfig) -> Result<Self, ManeuverError> {
+        let scalars = [
+            cfg.dt_s,
+            cfg.theta_max_rad,
+            cfg.orbit_rate_rad_s,
+            cfg.damping,
+            cfg.tilt_noise_rad,
+            cfg.star_noise_rad,
+            cfg.torque_noise_nm,
+            cfg.bias_walk_rad_s2,
+            cfg.mpc_horizon_s,
+            cfg.mpc_tail_s,
+            cfg.mpc_margin_rad,
+            cfg.mpc_capture_rad_s,
+        ];
+        let positive = [
+            cfg.dt_s,
+            cfg.theta_max_rad,
+            cfg.damping,
+            cfg.tilt_noise_rad,
+            cfg.star_noise_rad,
+            cfg.mpc_capture_rad_s,
+        ];
+        if !all_finite(&scalars)
+            || positive.iter().any(|v| *v <= 0.0)
+            || !cfg
+                .natural_freq_rad_s
+                .iter()
+                .all(|v| v.is_finite() && *v > 0.0)
+            || !cfg.inertia_kgm2.iter().flatten().all(|v| v.is_finite())
+            || !all_finite(&cfg.plane_normal_n)
+            || !all_finite(&cfg.initial_disturbance_nm)
+            || !cfg.plan.is_valid()
+            || cfg.mpc_margin_rad < 0.0
+            || cfg.mpc_margin_rad >= cfg.theta_max_rad
+            || cfg.torque_noise_nm <= 0.0
+            || cfg.bias_walk_rad_s2 < 0.0
+        {
+            return Err(ManeuverError::BadConfig);
+        }
+        let steps = |s: f64| libm::round(s / cfg.dt_s);
+        let (h, tl) = (steps(cfg.mpc_horizon_s), steps(cfg.mpc_tail_s));
+        if !(0.0..=MAX_HORIZON as f64).contains(&h) || !(0.0..=MAX_TAIL as f64).contains(&tl) {
+            return Err(ManeuverError::BadConfig);
+        }
+        let jf = Matrix3::from_fn(|r, c| {
+            cfg.inertia_kgm2
+                .get(r)
+                .and_then(|row| row.get(c))
+                .copied()
+                .unwrap_or(f64::NAN)
+        });
+        let jf_inv = jf.try_inverse().ok_or(ManeuverError::SingularInertia)?;
+        let n = Vector3::from(cfg.plane_normal_n);
+        let nn = n.norm();
+        if nn <= 0.0 {
+            return Err(ManeuverError::BadConfig);
+        }
+        let alloc = Allocator::new(&cfg.thrusters)?;
+        let meas = [cfg.star_noise_rad, cfg.tilt_noise_rad, cfg.tilt_noise_rad];
+        let mut axes = [AxisLoop::new([0.0; 3], 1.0, 1.0, cfg.dt_s); 3];
+        for (k, ax) in axes.iter_mut().enumerate() {
+            let jkk = jf.get((k, k)).copied().unwrap_or(f64::NAN);
+            if jkk.is_nan() || jkk <= 0.0 {
+                return Err(ManeuverError::BadConfig);
+            }
+            let sigma_a = cfg.torque_noise_nm / jkk;
+            let m = meas.get(k).copied().unwrap_or(f64::NAN);
+            let g = steady_kalman_gain(cfg.dt_s, sigma_a, cfg.bias_walk_rad_s2, m)
+                .ok_or(ManeuverError::ObserverDesign)?;
+            let wn = cfg.natural_freq_rad_s.get(k).copied().unwrap_or(f64::NAN);
+            *ax = AxisLoop::new(g, wn, cfg.damping, cfg.dt_s);
+        }
+        let b0 = jf_inv * Vector3::from(cfg.initial_disturbance_nm);
+        for (ax, b) in axes.iter_mut().zip(b0.iter()) {
+            ax.bias = lit(*b);
+        }
+        Ok(Self {
+            cfg_plan: cfg.plan,
+            j: jf.map(lit),
+            j_inv: jf_inv.map(lit),
+            alloc,
+            axes,
+            n_inertial: vec3_from_f64(cfg.plane_normal_n) / lit::<T>(nn),
+            orbit_rate: lit(cfg.orbit_rate_rad_s),
+            dt_s: cfg.dt_s,
+            theta_max: lit(cfg.theta_max_rad),
+            rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
+            capture: lit(cfg.mpc_capture_rad_s),
+            horizon: h as usize,
+            tail: tl as usize,
+            mpc_enabled: cfg.mpc_enabled,
+            hold_only: cfg.hold_only,
+        })
+    }
+
+    /// Estimated attitude error from the LOS frame (roll, pitch, yaw), rad.
+    pub fn estimated_angles_rad(&self) -> [f64; 3] {
+        self.axes.each_ref().map(|a| to_f64(a.theta))
+    }
+
+    /// Estimated constant disturbance torque (J times the observer bias),
+    /// body, N m.
+    pub fn estimated_disturbance_nm(&self) -> [f64; 3] {
+        let b = Vector3::new(self.axes[0].bias, self.axes[1].bias, self.axes[2].bias);
+        vec3_to_f64(&(self.j * b))
+    }
+
+    /// Excitation acceleration held over the step starting at `t_s`. The
+    /// waveform is sampled at the middle of the step: a left-point
+    /// zero-order hold of a cosine carries a constant rate error `a(0) dt /
+    /// 2` (1e-8 rad/s for the 2e-4 N m roll cosine: 40 urad in 4000 s), the
+    /// midpoint hold has none.
+    fn excitation_alpha(&self, t_s: f64) -> Vector3<T> {
+        self.j_inv * vec3_from_f64::<T>(self.cfg_plan.torque_nm(t_s + 0.5 * self.dt_s))
+    }
+
+    /// One control step. On error nothing changes.
+    pub fn step(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
+        if !input.t_s.is_finite()
+            || !all_finite(&input.gyro_rad_s)
+            || !all_finite(&input.tilt_rad)
+            || !all_finite(&input.star_q_bn)
+        {
+            return Err(ManeuverError::BadInput);
+        }
+        let q = quat_from_scalar_last(input.star_q_bn.map(lit::<T>));
+        let uq = nalgebra::UnitQuaternion::try_new(q, T::default_epsilon())
+            .ok_or(ManeuverError::BadInput)?;
+        let roll = roll_error_rad(&q, &self.n_inertial).ok_or(ManeuverError::BadInput)?;
+        // Work on a copy so that an error leaves the state untouched.
+        let mut next = self.axes;
+        if input.valid {
+            let [ax, ay, az] = &mut next;
+            ax.update(roll);
+            ay.update(lit(input.tilt_rad[0]));
+            az.update(lit(input.tilt_rad[1]));
+        }
+        let alpha_exc = if self.hold_only {
+            Vector3::zeros()
+        } else {
+            self.excitation_alpha(input.t_s)
+        };
+        let mut decision = mpc::MpcDecision {
+            scale: if self.hold_only { T::zero() } else { T::one() },
+            predicted_margin_rad: T::zero(),
+            stopped: false,
+        };
+        if self.mpc_enabled || self.hold_only {
+            let mut plan = [Vector2::<T>::zeros(); MAX_HORIZON];
+            if !self.hold_only {
+                for (j, p) in plan.iter_mut().enumerate().take(self.horizon) {
+                    let a = self.excitation_alpha(input.t_s + self.dt_s * j as f64);
+                    *p = Vector2::new(a.y, a.z);
+                }
+            }
+            let model = [1usize, 2].map(|k| {
+                let a = next.get(k).copied().unwrap_or(next[1]);
+                AxisModel {
+                    theta: a.theta,
+                    omega: a.omega,
+                    theta_ref: a.theta_ref,
+                    omega_ref: a.omega_ref,
+                    kp: a.kp,
+                    kd: a.kd,
+                }
+            });
+            let horizon = if self.hold_only { 0 } else { self.horizon };
+            let plan_slice = plan.get(..horizon).unwrap_or(&[]);
+            decision = mpc::guard(
+                &model,
+                plan_slice,
+                self.tail,
+                lit(self.dt_s),
+                self.capture,
+                self.rho,
+                self.theta_max,
+            );
+        }
+        if self.hold_only {
+            decision.scale = T::zero();
+        }
+        let s = decision.scale;
+        let roll_scale = if self.hold_only { T::zero() } else { T::one() };
+        let (ey, ez) = if decision.stopped {
+            (
+                next[1].capture_accel(self.capture),
+                next[2].capture_accel(self.capture),
+            )
+        } else {
+            (alpha_exc.y * s, alpha_exc.z * s)
+        };
+        let exc = Vector3::new(alpha_exc.x * roll_scale, ey, ez);
+        let acc = Vector3::new(
+            next[0].command(exc.x),
+            next[1].command(exc.y),
+            next[2].command(exc.z),
+        );
+        // Rate relative to inertial: the LOS frame turns at the orbit rate
+        // about the plane normal; the gyroscopic torque is fed forward.
+        let n_b = uq.inverse_transform_vector(&self.n_inertial);
+        let w = n_b * self.orbit_rate + Vector3::new(next[0].omega, next[1].omega, next[2].omega);
+        let gyro_torque = w.cross(&(self.j * w));
+        let torque = self.j * acc + gyro_torque;
+        let force = if self.hold_only {
+            Vector3::zeros()
+        } else {
+            vec3_from_f64::<T>(self.cfg_plan.force_n(input.t_s + 0.5 * self.dt_s))
+        };
+        let al = self.alloc.allocate(&force, &torque)?;
+        let applied = self.j_inv * (al.torque_nm - gyro_torque);
+        for ((ax, a_app), a_exc) in next.iter_mut().zip(applied.iter()).zip(exc.iter()) {
+            ax.propagate(*a_app, *a_exc);
+        }
+        self.axes = next;
+        let mut thrust_n = [0.0; MAX_THRUSTERS];
+        for (o, f) in thrust_n.iter_mut().zip(al.forces_n.iter()) {
+            *o = to_f64(*f);
+        }
+        let margin = if self.mpc_enabled || self.hold_only {
+            to_f64(decision.predicted_margin_rad)
+        } else {
+            f64::NAN
+        };
+        Ok(ManeuverOutput {
+            thrust_n,
+            n_thrusters: u8::try_from(al.count).unwrap_or(u8::MAX),
+            torque_cmd_nm: vec3_to_f64(&al.torque_nm),
+            force_cmd_n: vec3_to_f64(&al.force_n),
+            n_firing: al.n_firing,
+            excitation_scale: to_f64(s),
+            predicted_margin_rad: margin,
+            saturated: al.saturated,
+            excitation_stopped: decision.stopped,
+        })
+    }
+}
+
+/// Concrete f32 and f64 instances keep the generic code honest in no_std
+/// builds (see the toolchain note).
+pub type ManeuverF32 = Maneuver<f32>;
+/// See [`ManeuverF32`].
+pub type ManeuverF64 = Maneuver<f64>;
+
+/// A concrete use of both widths (compiled into the library).
+pub fn build_both(cfg: &ManeuverConfig) -> Result<(ManeuverF32, ManeuverF64), ManeuverError> {
+    Ok((Maneuver::new(cfg)?, Maneuver::new(cfg)?))
+}

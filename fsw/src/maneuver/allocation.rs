@@ -1,0 +1,433 @@
+//! Thruster allocation: from a wanted body wrench (force, and torque about the
+//! nominal COM) to push-only per-thruster forces in `[0, max]`.
+//!
+//! Every firing thruster adds its own thrust noise to the net force seen by
+//! the accelerometer, so the allocation fires as few thrusters as it can: it
+//! solves the linear program `min sum f_k  s.t.  B f = w, f >= 0` by a two-phase
+//! simplex with Bland's rule and a fixed iteration budget. A basic solution
+//! fires at most six thrusters; in the default layout a pure couple fires two.
+//! The upper bounds `f_k <= max_k` are rows of the same LP. When no bounded
+//! solution exists (the wrench is beyond capability) the wrench is scaled,
+//! direction kept, to the largest feasible fraction (bisection between the
+//! scaled unbounded solution, always feasible, and 1) and saturation is
+//! reported.
+
+use heapless::Vec;
+use nalgebra::{RealField, SMatrix, Vector3};
+
+use crate::math::{lit, vec3_from_f64};
+
+/// Largest number of thrusters.
+pub const MAX_THRUSTERS: usize = 16;
+/// Wrench rows.
+const WR: usize = 6;
+/// Tableau rows: the wrench, then one upper-bound row `x_k + s_k = u_k` per
+/// thruster.
+const ROWS: usize = WR + MAX_THRUSTERS;
+/// Columns: thrusts, bound slacks, wrench artificials, right-hand side.
+const SLACK0: usize = MAX_THRUSTERS;
+const ART0: usize = 2 * MAX_THRUSTERS;
+const COLS: usize = ART0 + WR + 1;
+const RHS: usize = COLS - 1;
+const ITER_BUDGET: usize = 160;
+const BISECTIONS: usize = 12;
+
+/// One thruster: position from the nominal COM (m, body), unit push
+/// direction on the spacecraft (body), and maximum force (N).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThrusterSpec {
+    /// Position from the nominal COM, body axes, m.
+    pub r_m: [f64; 3],
+    /// Direction of the force on the spacecraft, body axes (unit).
+    pub dir: [f64; 3],
+    /// Maximum force, N.
+    pub max_n: f64,
+}
+
+/// The default (benchmark) layout of COMMON.md: four clusters at
+/// `(sx, sy, sx sy / 2)` m, three inward thrusters each, 100 uN, index
+/// `3 * cluster + axis`.
+pub fn default_layout() -> Vec<ThrusterSpec, MAX_THRUSTERS> {
+    let mut v = Vec::new();
+    for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+        let r_m = [sx, sy, sx * sy * 0.5];
+        for dir in [[-sx, 0.0, 0.0], [0.0, -sy, 0.0], [0.0, 0.0, -sx * sy]] {
+            // 12 < 16: cannot fail; ignore the impossible error.
+            let _ = v.push(ThrusterSpec {
+                r_m,
+                dir,
+                max_n: 100e-6,
+            });
+        }
+    }
+    v
+}
+
+/// Allocation failures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum AllocationError {
+    /// No thrusters, too many, or a non-finite / non-positive spec.
+    BadLayout,
+    /// The wanted wrench is non-finite.
+    NonFinite,
+    /// The layout cannot produce this wrench direction with push-only thrust.
+    Infeasible,
+    /// The simplex did not finish within its iteration budget.
+    IterationBudget,
+}
+
+/// Result of one allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Allocation<T: RealField + Copy> {
+    /// Per-thruster force, N (first `count` entries used).
+    pub forces_n: [T; MAX_THRUSTERS],
+    /// Number of thrusters in the layout.
+    pub count: usize,
+    /// Net force actually produced, body, N.
+    pub force_n: Vector3<T>,
+    /// Torque about the nominal COM actually produced, body, N m.
+    pub torque_nm: Vector3<T>,
+    /// Factor applied to the wanted wrench (1 unless saturated).
+    pub scale: T,
+    /// True when the wanted wrench had to be scaled down.
+    pub saturated: bool,
+    /// Thrusters with a command > 0.
+    pub n_firing: u8,
+}
+
+/// The allocator for one layout.
+#[derive(Debug, Clone)]
+pub struct Allocator<T: RealField + Copy> {
+    /// Columns `[dir; r x dir]` per unit force.
+    b: SMatrix<T, WR, MAX_THRUSTERS>,
+    max_n: [T; MAX_THRUSTERS],
+    count: usize,
+    f_ref: T,
+}
+
+impl<T: RealField + Copy> Allocator<T> {
+    /// Build from a layout (1 to 16 thrusters).
+    pub fn new(layout: &[ThrusterSpec]) -> Result<Self, AllocationError> {
+        if layout.is_empty() || layout.len() > MAX_THRUSTERS {
+            return Err(AllocationError::BadLayout);
+        }
+        let mut b = SMatrix::<T, WR, MAX_THRUSTERS>::zeros();
+        let mut max_n = [T::zero(); MAX_THRUSTERS];
+        let mut f_ref = 0.0_f64;
+        for ((spec, mut col), mx) in layout.iter().zip(b.column_iter_mut()).zip(max_n.iter_mut()) {
+            let ok = spec
+                .r_m
+                .iter()
+                .chain(spec.dir.iter())
+                .all(|v| v.is_finite())
+                && spec.max_n.is_finite()
+                && spec.max_n > 0.0;
+            if !ok {
+                return Err(AllocationError::BadLayout);
+            }
+            let d = vec3_from_f64::<T>(spec.dir);
+            let dn = d.norm();
+            if dn <= T::zero() {
+                return Err(AllocationError::BadLayout);
+            }
+            let d = d / dn;
+            let r = vec3_from_f64::<T>(spec.r_m);
+            let t = r.cross(&d);
+            col.fixed_rows_mut::<3>(0).copy_from(&d);
+            col.fixed_rows_mut::<3>(3).copy_from(&t);
+            *mx = lit(spec.max_n);
+            f_ref = f_ref.max(spec.max_n);
+        }
+        Ok(Self {
+            b,
+            max_n,
+            count: layout.len(),
+            f_ref: lit(f_ref),
+        })
+    }
+
+    /// Number of thrusters.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// The wrench `(force, torque about nominal COM)` of per-thruster forces.
+    pub fn wrench(&self, forces_n: &[T; MAX_THRUSTERS]) -> (Vector3<T>, Vector3<T>) {
+        let mut w = nalgebra::Vector6::<T>::zeros();
+        for (col, f) in self.b.column_iter().zip(forces_n.iter()).take(self.count) {
+            w += col * *f;
+        }
+        (
+            w.fixed_rows::<3>(0).into_owned(),
+            w.fixed_rows::<3>(3).into_owned(),
+        )
+    }
+
+    /// Allocate the wanted force (N) and torque (N m, about the nominal COM).
+    pub fn allocate(
+        &self,
+        force_n: &Vector3<T>,
+        torque_nm: &Vector3<T>,
+    ) -> Result<Allocation<T>, AllocationError> {
+        if !force_n
+            .iter()
+            .chain(torque_nm.iter())
+            .all(|v| v.is_finite())
+        {
+            return Err(AllocationError::NonFinite);
+        }
+        let mut rhs = [T::zero(); WR];
+        for (r, v) in rhs.iter_mut().zip(force_n.iter().chain(torque_nm.iter())) {
+            *r = *v / self.f_ref;
+        }
+        // Bounded minimum-thrust LP first; if the wrench is beyond the
+        // layout's capability, the largest feasible fraction of it (same
+        // direction) by bisection between the scaled unbounded solution
+        // (always feasible) and 1.
+        let (x, scale) = match self.min_thrust(&rhs, T::one(), true) {
+            Ok(x) => (x, T::one()),
+            Err(AllocationError::Infeasible) => {
+                let xu = self.min_thrust(&rhs, T::one(), false)?;
+                let mut lo = T::one();
+                for (xv, mx) in xu.iter().zip(self.max_n.iter()).take(self.count) {
+                    let u = *mx / self.f_ref;
+                    if *xv > u {
+                        lo = lo.min(u / *xv);
+                    }
+                }
+                let mut best = xu.map(|v| v * lo);
+                let mut hi = T::one();
+                for _ in 0..BISECTIONS {
+                    let mid = (lo + hi) * lit::<T>(0.5);
+                    match self.min_thrust(&rhs, mid, true) {
+                        Ok(x) => {
+                            lo = mid;
+                            best = x;
+                        }
+                        Err(AllocationError::Infeasible) => hi = mid,
+                        Err(e) => return Err(e),
+                    }
+                }
+                (best, lo)
+            }
+            Err(e) => return Err(e),
+        };
+        let mut forces_n = [T::zero(); MAX_THRUSTERS];
+        for ((f, xv), mx) in forces_n
+            .iter_mut()
+            .zip(x.iter())
+            .zip(self.max_n.iter())
+            .take(self.count)
+        {
+            *f = (*xv * self.f_ref).max(T::zero()).min(*mx);
+        }
+        let saturated = scale < T::one();
+        let n_firing = forces_n.iter().filter(|f| **f > T::zero()).count();
+        let n_firing = u8::try_from(n_firing).unwrap_or(u8::MAX);
+        let (f_out, t_out) = self.wrench(&forces_n);
+        Ok(Allocation {
+            forces_n,
+            count: self.count,
+            force_n: f_out,
+            torque_nm: t_out,
+            scale,
+            saturated,
+            n_firing,
+        })
+    }
+
+    /// Two-phase simplex, Bland's rule: `min sum x s.t. B x = lambda rhs,
+    /// 0 <= x (<= u when `bounded`)`.
+    fn min_thrust(
+        &self,
+        rhs: &[T; WR],
+        lambda: T,
+        bounded: bool,
+    ) -> Result<[T; MAX_THRUSTERS], AllocationError> {
+        let n = self.count;
+        let eps = T::default_epsilon().sqrt() * lit::<T>(0.01);
+        let mut tab = [[T::zero(); COLS]; ROWS + 1];
+        let mut basis = [0usize; ROWS];
+        for (i, (row, bv)) in tab.iter_mut().zip(rhs.iter()).enumerate() {
+            let bv = *bv * lambda;
+            let sign = if bv < T::zero() { -T::one() } else { T::one() };
+            for (cell, bij) in row.iter_mut().zip(self.b.row(i).iter()).take(n) {
+                *cell = *bij * sign;
+            }
+            if let Some(a) = row.get_mut(ART0 + i) {
+                *a = T::one();
+            }
+            if let Some(r) = row.get_mut(RHS) {
+                *r = bv * sign;
+            }
+            if let Some(bs) = basis.get_mut(i) {
+                *bs = ART0 + i;
+            }
+        }
+        for (k, (row, bs)) in tab
+            .iter_mut()
+            .skip(WR)
+            .zip(basis.iter_mut().skip(WR))
+            .enumerate()
+        {
+            *bs = SLACK0 + k;
+            if let Some(sl) = row.get_mut(SLACK0 + k) {
+                *sl = T::one();
+            }
+            if bounded && k < n {
+                if let Some(xk) = row.get_mut(k) {
+                    *xk = T::one();
+                }
+                if let (Some(r), Some(mx)) = (row.get_mut(RHS), self.max_n.get(k)) {
+                    *r = *mx / self.f_ref;
+                }
+            }
+        }
+        // Phase 1: minimise the sum of artificials.
+        let mut obj = [T::zero(); COLS];
+        for row in tab.iter().take(WR) {
+            for (o, (j, v)) in obj.iter_mut().zip(row.iter().enumerate()) {
+                if j < ART0 || j == RHS {
+                    *o -= *v;
+                }
+            }
+        }
+        if let Some(last) = tab.get_mut(ROWS) {
+            *last = obj;
+        }
+        let allowed = |j: usize| j < n || (bounded && (SLACK0..SLACK0 + n).contains(&j));
+        run_simplex(&mut tab, &mut basis, &allowed, eps)?;
+        let resid = -tab
+            .get(ROWS)
+            .and_then(|r| r.get(RHS))
+            .copied()
+            .unwrap_or(T::zero());
+        let scale_b = rhs.iter().fold(T::one(), |a, v| a + v.abs());
+        if resid > eps * lit::<T>(100.0) * scale_b {
+            return Err(AllocationError::Infeasible);
+        }
+        // Drive artificials at zero level out of the basis where possible.
+        for i in 0..ROWS {
+            let Some(&bi) = basis.get(i) else { continue };
+            if bi < ART0 {
+                continue;
+            }
+            let col = tab.get(i).and_then(|row| {
+                (0..ART0).find(|&j| allowed(j) && row.get(j).is_some_and(|v| v.abs() > eps))
+            });
+            if let Some(j) = col {
+                pivot(&mut tab, &mut basis, i, j);
+            }
+        }
+        // Phase 2: minimise total thrust.
+        let mut obj = [T::zero(); COLS];
+        for o in obj.iter_mut().take(n) {
+            *o = T::one();
+        }
+        for (row, &bi) in tab.iter().take(ROWS).zip(basis.iter()) {
+            if bi < n {
+                for (o, v) in obj.iter_mut().zip(row.iter()) {
+                    *o -= *v;
+                }
+            }
+        }
+        if let Some(last) = tab.get_mut(ROWS) {
+            *last = obj;
+        }
+        run_simplex(&mut tab, &mut basis, &allowed, eps)?;
+        let mut x = [T::zero(); MAX_THRUSTERS];
+        for (row, &bi) in tab.iter().take(ROWS).zip(basis.iter()) {
+            if let (Some(xv), Some(v)) = (x.get_mut(bi), row.get(RHS)) {
+                *xv = *v;
+            }
+        }
+        Ok(x)
+    }
+}
+
+type Tableau<T> = [[T; COLS]; ROWS + 1];
+
+fn run_simplex<T: RealField + Copy>(
+    tab: &mut Tableau<T>,
+    basis: &mut [usize; ROWS],
+    allowed: &dyn Fn(usize) -> bool,
+    eps: T,
+) -> Result<(), AllocationError> {
+    for _ in 0..ITER_BUDGET {
+        let Some(obj) = tab.get(ROWS) else {
+            return Err(AllocationError::IterationBudget);
+        };
+        // Bland: lowest-index column with a negative reduced cost.
+        let enter = (0..RHS).find(|&j| allowed(j) && obj.get(j).is_some_and(|v| *v < -eps));
+        let Some(j) = enter else { return Ok(()) };
+        let mut best: Option<(usize, T)> = None;
+        for (i, row) in tab.iter().take(ROWS).enumerate() {
+            let (Some(&a), Some(&r)) = (row.get(j), row.get(RHS)) else {
+                continue;
+            };
+            if a > eps {
+                let ratio = r / a;
+                let better = match best {
+                    None => true,
+                    Some((bi, br)) => {
+                        ratio < br
+                            || (ratio <= br
+                                && basis.get(i).copied().unwrap_or(usize::MAX)
+                                    < basis.get(bi).copied().unwrap_or(usize::MAX))
+                    }
+                };
+                if better {
+                    best = Some((i, ratio));
+                }
+            }
+        }
+        let Some((i, _)) = best else {
+            // Unbounded cannot happen for a non-negative cost; treat as failure.
+            return Err(AllocationError::Infeasible);
+        };
+        pivot(tab, basis, i, j);
+    }
+    Err(AllocationError::IterationBudget)
+}
+
+fn pivot<T: RealField + Copy>(tab: &mut Tableau<T>, basis: &mut [usize; ROWS], i: usize, j: usize) {
+    let Some(prow) = tab.get(i).copied() else {
+        return;
+    };
+    let Some(&p) = prow.get(j) else { return };
+    if p == T::zero() {
+        return;
+    }
+    let prow: [T; COLS] = prow.map(|v| v / p);
+    for (k, row) in tab.iter_mut().enumerate() {
+        if k == i {
+            *row = prow;
+            continue;
+        }
+        let f = row.get(j).copied().unwrap_or(T::zero());
+        if f != T::zero() {
+            for (c, pv) in row.iter_mut().zip(prow.iter()) {
+                *c -= f * *pv;
+            }
+        }
+    }
+    if let Some(b) = basis.get_mut(i) {
+        *b = j;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pure_couple_fires_two_thrusters() -> Result<(), AllocationError> {
+        let a = Allocator::<f64>::new(&default_layout())?;
+        let r = a.allocate(&Vector3::zeros(), &Vector3::new(3e-5, 0.0, 0.0))?;
+        assert_eq!(r.n_firing, 2);
+        assert!(r.force_n.norm() < 1e-18);
+        assert!((r.torque_nm.x - 3e-5).abs() < 1e-18);
+        Ok(())
+    }
+}

@@ -1,0 +1,212 @@
+//! Attitude loop kept closed during calibration.
+//!
+//! Per axis (small angles, the axes decouple: the gyroscopic term is fed
+//! forward from the model) a three-state observer `[theta, omega, b]` (angle
+//! error from the line-of-sight frame, its rate, and a constant disturbance
+//! acceleration such as the gravity-gradient torque over J) is propagated with
+//! the known applied torque and corrected by the angle sensor: the beam tilt
+//! sensors for pitch (Y) and yaw (Z), the star tracker for roll (X). The
+//! observer gain is the steady-state Kalman gain for the thrust-noise torque
+//! and the sensor noise. The law is
+//! `alpha = s alpha_exc - kp (theta - theta_ref) - kd (omega - omega_ref) - b`
+//! with `kp = wn^2`, `kd = 2 zeta wn`: the excitation is fed forward and its
+//! free-body motion is the reference, so the loop tracks the excitation
+//! instead of fighting it; `-b` is the integral action that cancels the
+//! constant gravity-gradient torque (about 4e-7 N m about Z). With the
+//! default bias random walk (1e-12 rad/s^2 per sample) the bias pole of the
+//! observer sits at 0.997 per step: a 33 s time constant (1e-13 gave 330 s).
+//!
+//! # Why the rate comes from an observer, not the gyro
+//! A derivative gain `kd J = 2 * 0.7 * 0.4 * 1823 = 1.0e3 N m s` times the
+//! gyro noise of 1e-8 rad/s gives 1e-5 N m of torque noise per sample, thirty
+//! times the thrust-noise torque (about 3e-7 N m): the gyro would be the
+//! loudest noise source in a nrad loop. The gyro input is only checked.
+//!
+//! # Bandwidth
+//! Thrust noise: 0.3 uN per firing thruster at about 1 m arm, a few firing:
+//! `sigma_tau ~ 6e-7 N m` per 0.1 s sample, `sigma_alpha = sigma_tau / J ~
+//! 3.3e-10 rad/s^2` on pitch, intensity `q = sigma_alpha^2 dt ~ 1.1e-20
+//! rad^2/s^3`. Left open this random-walks the angle by `sigma_alpha dt^2
+//! N^1.5 / sqrt(3)` = 30 nrad in 60 s. A second-order loop holds the error to
+//! `sqrt(q / (4 zeta wn^3))` from the torque noise and about `sigma_m
+//! sqrt(2 B dt)` from a 0.5 nrad tilt-sensor noise with noise bandwidth
+//! `B = wn (1 + 4 zeta^2) / (8 zeta)` (Hz, rad/s over 2 pi is absorbed in the
+//! estimate). At `wn = 0.4 rad/s`, `zeta = 0.7`: 0.25 nrad + 0.1 nrad, so the
+//! jitter is about 0.3 nrad rms; at 0.1 rad/s the torque term alone is 2 nrad.
+//! 0.4 rad/s is far below the excitation frequencies (2 pi / 1.27..1.70 s =
+//! 3.7..4.9 rad/s), whose motion is fed forward anyway. Roll sees the 5 urad
+//! star tracker and has no pointing limit: it gets a low bandwidth (0.05
+//! rad/s) so its sensor noise does not become torque noise.
+
+use nalgebra::{Quaternion, RealField, Vector3};
+
+use crate::math::lit;
+
+/// Steady-state Kalman gain `[k_theta, k_omega, k_bias]` of the three-state
+/// per-axis model (`F` constant-acceleration with a constant bias, white
+/// acceleration noise `sigma_alpha` per sample, bias random walk
+/// `sigma_bias` per sample, angle noise `sigma_meas`), by Riccati iteration in
+/// f64 (done once at start-up). `None` if it does not converge.
+pub fn steady_kalman_gain(
+    dt_s: f64,
+    sigma_alpha: f64,
+    sigma_bias: f64,
+    sigma_meas: f64,
+) -> Option<[f64; 3]> {
+    use nalgebra::{Matrix3, RowVector3};
+    let f = Matrix3::new(1.0, dt_s, 0.5 * dt_s * dt_s, 0.0, 1.0, dt_s, 0.0, 0.0, 1.0);
+    let g = Vector3::new(0.5 * dt_s * dt_s, dt_s, 0.0);
+    let q = g * g.transpose() * (sigma_alpha * sigma_alpha)
+        + Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, sigma_bias * sigma_bias));
+    let h = RowVector3::new(1.0, 0.0, 0.0);
+    let r = sigma_meas * sigma_meas;
+    // Start from a wide prior scaled to the problem.
+    let mut p = Matrix3::from_diagonal(&Vector3::new(r * 1e4, r * 1e2, r));
+    let mut k_prev = Vector3::zeros();
+    for it in 0..200_000 {
+        let pp = f * p * f.transpose() + q;
+        let s = (h * pp * h.transpose())[(0, 0)] + r;
+        if !(s.is_finite() && s > 0.0) {
+            return None;
+        }
+        let k = pp * h.transpose() / s;
+        p = (Matrix3::identity() - k * h) * pp;
+        p = (p + p.transpose()) * 0.5;
+        let dk = (k - k_prev).abs();
+        let converged = dk
+            .iter()
+            .zip(k.iter())
+            .all(|(d, kv)| *d <= 1e-12 * kv.abs().max(1e-300));
+        if it > 100 && converged {
+            return Some([k.x, k.y, k.z]);
+        }
+        k_prev = k;
+    }
+    None
+}
+
+/// One axis of the attitude loop.
+#[derive(Debug, Clone, Copy)]
+pub struct AxisLoop<T: RealField + Copy> {
+    /// Estimated angle from the LOS frame, rad.
+    pub theta: T,
+    /// Estimated rate relative to the LOS frame, rad/s.
+    pub omega: T,
+    /// Estimated constant disturbance acceleration, rad/s^2.
+    pub bias: T,
+    /// Reference angle (free-body motion of the applied excitation), rad.
+    pub theta_ref: T,
+    /// Reference rate, rad/s.
+    pub omega_ref: T,
+    gain: [T; 3],
+    /// Proportional gain `wn^2`, 1/s^2.
+    pub kp: T,
+    /// Derivative gain `2 zeta wn`, 1/s.
+    pub kd: T,
+    dt: T,
+    initialised: bool,
+}
+
+impl<T: RealField + Copy> AxisLoop<T> {
+    /// New loop with observer gain `gain` and controller `wn`, `zeta`.
+    pub fn new(gain: [f64; 3], wn_rad_s: f64, zeta: f64, dt_s: f64) -> Self {
+        let z = T::zero();
+        Self {
+            theta: z,
+            omega: z,
+            bias: z,
+            theta_ref: z,
+            omega_ref: z,
+            gain: gain.map(lit),
+            kp: lit(wn_rad_s * wn_rad_s),
+            kd: lit(2.0 * zeta * wn_rad_s),
+            dt: lit(dt_s),
+            initialised: false,
+        }
+    }
+
+    /// Measurement update with the angle `meas_rad` (the first one sets the
+    /// angle directly).
+    pub fn update(&mut self, meas_rad: T) {
+        if !self.initialised {
+            self.theta = meas_rad;
+            self.initialised = true;
+            return;
+        }
+        let innov = meas_rad - self.theta;
+        let [k0, k1, k2] = self.gain;
+        self.theta += k0 * innov;
+        self.omega += k1 * innov;
+        self.bias += k2 * innov;
+    }
+
+    /// Commanded angular acceleration for the fed-forward excitation
+    /// acceleration `alpha_exc` (already scaled), rad/s^2.
+    pub fn command(&self, alpha_exc: T) -> T {
+        alpha_exc
+            - self.kp * (self.theta - self.theta_ref)
+            - self.kd * (self.omega - self.omega_ref)
+            - self.bias
+    }
+
+    /// Zero-order-hold propagation over one step with the acceleration the
+    /// thrusters actually produce (`alpha_applied`, without the bias) and the
+    /// excitation acceleration that drives the reference.
+    pub fn propagate(&mut self, alpha_applied: T, alpha_exc: T) {
+        let half_dt2 = self.dt * self.dt * lit::<T>(0.5);
+        let a = alpha_applied + self.bias;
+        self.theta += self.omega * self.dt + a * half_dt2;
+        self.omega += a * self.dt;
+        self.theta_ref += self.omega_ref * self.dt + alpha_exc * half_dt2;
+        self.omega_ref += alpha_exc * self.dt;
+    }
+
+    /// Acceleration of the capture reference at `ws` rad/s (see
+    /// [`crate::maneuver::mpc::capture_accel`]), rad/s^2.
+    pub fn capture_accel(&self, ws: T) -> T {
+        crate::maneuver::mpc::capture_accel(self.theta_ref, self.omega_ref, ws)
+    }
+}
+
+/// Roll error about body X from the star tracker (`q_bn`, body to inertial)
+/// and the constellation-plane normal `n` (inertial): with body +Z meant to
+/// lie along `n`, a roll `phi` puts `n` at `(., sin phi, cos phi)` in body
+/// axes, so `phi = atan2(n_b.y, n_b.z)`. `None` for a zero quaternion.
+pub fn roll_error_rad<T: RealField + Copy>(
+    q_bn: &Quaternion<T>,
+    n_inertial: &Vector3<T>,
+) -> Option<T> {
+    let uq = nalgebra::UnitQuaternion::try_new(*q_bn, T::default_epsilon())?;
+    let n_b = uq.inverse_transform_vector(n_inertial);
+    Some(n_b.y.atan2(n_b.z))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kalman_gain_converges_and_is_stable() {
+        let k = steady_kalman_gain(0.1, 3.3e-10, 1e-12, 0.5e-9);
+        assert!(k.is_some());
+        let k = k.unwrap_or([0.0; 3]);
+        assert!(k.iter().all(|v| *v > 0.0 && v.is_finite()));
+        // Error dynamics (I - K H) F must be stable: spectral radius < 1.
+        let f = nalgebra::Matrix3::new(1.0, 0.1, 0.005, 0.0, 1.0, 0.1, 0.0, 0.0, 1.0);
+        let kh = nalgebra::Matrix3::new(k[0], 0.0, 0.0, k[1], 0.0, 0.0, k[2], 0.0, 0.0);
+        let a = (nalgebra::Matrix3::identity() - kh) * f;
+        let radius = a
+            .complex_eigenvalues()
+            .iter()
+            .fold(0.0_f64, |m, c| m.max((c.re * c.re + c.im * c.im).sqrt()));
+        assert!(radius < 0.999, "{radius}");
+    }
+
+    #[test]
+    fn roll_error_sign() {
+        // Body rotated by +1e-3 rad about X relative to the plane frame.
+        let uq = nalgebra::UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 1e-3_f64);
+        let r = roll_error_rad(uq.quaternion(), &Vector3::z());
+        assert!(r.is_some_and(|v| (v - 1e-3).abs() < 1e-12));
+    }
+}

@@ -1,0 +1,104 @@
+//! Thruster allocation: produced wrench, bounds, pure couples, minimum thrust.
+
+use fsw::maneuver::allocation::{default_layout, AllocationError, Allocator, ThrusterSpec};
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_pcg::Pcg64;
+
+fn rand_vec(rng: &mut Pcg64, m: f64) -> Vector3<f64> {
+    Vector3::new(
+        rng.random_range(-m..m),
+        rng.random_range(-m..m),
+        rng.random_range(-m..m),
+    )
+}
+
+#[test]
+fn random_wrenches_within_capability_are_met_exactly() -> Result<(), AllocationError> {
+    let layout = default_layout();
+    let a = Allocator::<f64>::new(&layout)?;
+    let mut rng = Pcg64::seed_from_u64(0xa110c);
+    for _ in 0..20_000 {
+        let f = rand_vec(&mut rng, 20e-6);
+        let t = rand_vec(&mut rng, 20e-6);
+        let r = a.allocate(&f, &t)?;
+        assert!(!r.saturated);
+        let scale = f.norm() + t.norm();
+        // Produced wrench recomputed here from the layout, independently.
+        let (mut pf, mut pt) = (Vector3::zeros(), Vector3::zeros());
+        for (spec, fk) in layout.iter().zip(r.forces_n.iter()) {
+            assert!(*fk >= 0.0 && *fk <= spec.max_n);
+            let d = Vector3::from(spec.dir) * *fk;
+            pf += d;
+            pt += Vector3::from(spec.r_m).cross(&d);
+        }
+        assert!((pf - f).norm() <= 1e-9 * scale, "force {pf} vs {f}");
+        assert!((pt - t).norm() <= 1e-9 * scale, "torque {pt} vs {t}");
+        assert!((r.force_n - pf).norm() <= 1e-12 * scale);
+        assert!(
+            r.n_firing <= 6,
+            "a basic solution fires at most 6, got {}",
+            r.n_firing
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn pure_torques_make_no_net_force_with_minimum_thrust() -> Result<(), AllocationError> {
+    let a = Allocator::<f64>::new(&default_layout())?;
+    let mut rng = Pcg64::seed_from_u64(0x7043);
+    for _ in 0..5_000 {
+        let t = rand_vec(&mut rng, 50e-6);
+        let r = a.allocate(&Vector3::zeros(), &t)?;
+        assert!(r.force_n.norm() <= 1e-12 * t.norm(), "{}", r.force_n);
+        assert!((r.torque_nm - t).norm() <= 1e-9 * t.norm());
+    }
+    // Single-axis couples: in this layout one newton gives at most 1 N m
+    // about any one axis, so sum f >= |tau|; the 1 m couples reach it.
+    for axis in 0..3 {
+        for sign in [1.0, -1.0] {
+            let mut t = Vector3::zeros();
+            t[axis] = sign * 40e-6;
+            let r = a.allocate(&Vector3::zeros(), &t)?;
+            let total: f64 = r.forces_n.iter().sum();
+            assert!((total - 40e-6).abs() < 1e-15, "axis {axis}: {total}");
+            assert_eq!(r.n_firing, 2);
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn saturation_scales_the_wrench_and_is_reported() -> Result<(), AllocationError> {
+    let a = Allocator::<f64>::new(&default_layout())?;
+    let t = Vector3::new(0.0, 0.0, 1e-3); // five times what 1 m couples give
+    let r = a.allocate(&Vector3::zeros(), &t)?;
+    assert!(r.saturated && r.scale < 1.0);
+    // Four thrusters give +tau_z at 1 m each with cancelling forces: the
+    // capability is 4e-4 N m, so the largest feasible fraction is 0.4.
+    assert!((r.scale - 0.4).abs() < 1e-3, "{}", r.scale);
+    assert!(r.forces_n.iter().all(|f| *f <= 100e-6 * (1.0 + 1e-12)));
+    assert!((r.torque_nm - t * r.scale).norm() <= 1e-9 * t.norm());
+    Ok(())
+}
+
+#[test]
+fn infeasible_direction_is_an_error_and_f32_works() -> Result<(), AllocationError> {
+    let one = [ThrusterSpec {
+        r_m: [1.0, 0.0, 0.0],
+        dir: [0.0, 1.0, 0.0],
+        max_n: 1e-4,
+    }];
+    let a = Allocator::<f64>::new(&one)?;
+    let r = a.allocate(
+        &Vector3::new(0.0, -1e-5, 0.0),
+        &Vector3::new(0.0, 0.0, -1e-5),
+    );
+    assert_eq!(r.err(), Some(AllocationError::Infeasible));
+    let a32 = Allocator::<f32>::new(&default_layout())?;
+    let t = Vector3::new(1e-5_f32, -2e-5, 3e-5);
+    let r = a32.allocate(&Vector3::new(5e-6, 0.0, -5e-6), &t)?;
+    assert!((r.torque_nm - t).norm() <= 1e-4 * t.norm());
+    Ok(())
+}

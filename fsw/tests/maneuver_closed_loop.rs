@@ -1,0 +1,263 @@
+//! Closed-loop runs of `Maneuver` against a small independent rigid-body
+//! harness (three axes, small angles relative to the line-of-sight frame,
+//! exact zero-order-hold integration of J omega_dot = tau - omega x J omega),
+//! with thrust noise per firing thruster (0.3 uN), the COM offset in the
+//! torque (eq. 23), a constant gravity-gradient torque about Z, and sensors
+//! with their noise. The full two-spacecraft truth is sim-host's.
+
+use fsw::maneuver::{
+    Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, ManeuverInput, Waveform,
+};
+use nalgebra::{RealField, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_pcg::Pcg64;
+
+const J: [f64; 3] = [1020.0, 1823.0, 1018.0];
+const D_M: [f64; 3] = [200e-6, 200e-6, 200e-6];
+const GG_TORQUE_NM: [f64; 3] = [0.0, 0.0, 4e-7];
+
+#[derive(Debug, Default)]
+struct Stats {
+    max_tilt_rad: f64,
+    mean_scale: f64,
+    stopped_steps: usize,
+    saturated_steps: usize,
+    max_roll_rad: f64,
+    mean_firing: f64,
+    step_wall_s: f64,
+}
+
+fn cosine(amplitude: f64, period_s: f64, start_s: f64) -> Channel {
+    Channel {
+        waveform: Waveform::Cosine,
+        amplitude,
+        period_s,
+        start_s,
+        ..Channel::OFF
+    }
+}
+
+/// Paper scenario: roll cosine 2e-4 N m at 16 s; pitch and yaw cosines at
+/// 1.70 s and 1.27 s with a free-body peak of 5 nrad (peak = 2 a / Omega^2),
+/// switched on one after the other.
+fn paper_plan() -> ExcitationPlan {
+    let peak = 5e-9;
+    let tau = |period: f64, j: f64| {
+        let w = 2.0 * core::f64::consts::PI / period;
+        0.5 * peak * w * w * j
+    };
+    let mut plan = ExcitationPlan::NONE;
+    plan.torque = [
+        cosine(2e-4, 16.0, 0.0),
+        cosine(tau(1.70, J[1]), 1.70, 60.0),
+        cosine(tau(1.27, J[2]), 1.27, 70.0),
+    ];
+    plan
+}
+
+fn run<T: RealField + Copy>(
+    cfg: &ManeuverConfig,
+    duration_s: f64,
+    seed: u64,
+) -> Result<Stats, ManeuverError> {
+    let mut m = Maneuver::<T>::new(cfg)?;
+    let mut rng = Pcg64::seed_from_u64(seed);
+    let n01 = Normal::new(0.0, 1.0).unwrap_or_else(|_| unreachable!());
+    let jm = Vector3::from(J);
+    let d = Vector3::from(D_M);
+    let w_orb = cfg.orbit_rate_rad_s;
+    let (mut th, mut w) = (Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
+    let steps = (duration_s / cfg.dt_s).round() as usize;
+    let mut st = Stats::default();
+    for k in 0..steps {
+        let t = k as f64 * cfg.dt_s;
+        // Truth tilt of the beam (+X body) from the LOS, independent of fsw.
+        let q_rel = UnitQuaternion::from_scaled_axis(th);
+        let beam = q_rel.transform_vector(&Vector3::x());
+        let tilt = beam.cross(&Vector3::x()).norm().atan2(beam.x);
+        st.max_tilt_rad = st.max_tilt_rad.max(tilt);
+        st.max_roll_rad = st.max_roll_rad.max(th.x.abs());
+        // Sensors.
+        let mut noise = || n01.sample(&mut rng);
+        let tilt_rad = [th.y + 0.5e-9 * noise(), th.z + 0.5e-9 * noise()];
+        let st_err = Vector3::new(noise(), noise(), noise()) * 5e-6;
+        let q_los = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), w_orb * t);
+        let q_bn = q_los * UnitQuaternion::from_scaled_axis(th + st_err);
+        let gyro =
+            w + Vector3::new(0.0, 0.0, w_orb) + Vector3::new(noise(), noise(), noise()) * 1e-8;
+        let qv = q_bn.quaternion();
+        let input = ManeuverInput {
+            t_s: t,
+            gyro_rad_s: [gyro.x, gyro.y, gyro.z],
+            tilt_rad,
+            star_q_bn: [qv.i, qv.j, qv.k, qv.w],
+            valid: true,
+        };
+        let t_wall = std::time::Instant::now();
+        let out = m.step(&input)?;
+        st.step_wall_s += t_wall.elapsed().as_secs_f64();
+        st.mean_scale += out.excitation_scale;
+        st.mean_firing += f64::from(out.n_firing);
+        st.stopped_steps += usize::from(out.excitation_stopped);
+        st.saturated_steps += usize::from(out.saturated);
+        // Truth thrusters: noise on every firing one; torque about the true COM.
+        let mut tau = Vector3::from(GG_TORQUE_NM);
+        for (spec, f) in cfg.thrusters.iter().zip(out.thrust_n.iter()) {
+            if *f > 0.0 {
+                let fk = *f + 0.3e-6 * noise();
+                let fv = Vector3::from(spec.dir) * fk;
+                tau += (Vector3::from(spec.r_m) - d).cross(&fv);
+            }
+        }
+        let w_in = w + Vector3::new(0.0, 0.0, w_orb);
+        let jw = w_in.component_mul(&jm);
+        let acc = (tau - w_in.cross(&jw)).component_div(&jm);
+        th += w * cfg.dt_s + acc * (0.5 * cfg.dt_s * cfg.dt_s);
+        w += acc * cfg.dt_s;
+    }
+    st.mean_scale /= steps as f64;
+    st.mean_firing /= steps as f64;
+    Ok(st)
+}
+
+#[test]
+fn paper_scenario_4000_s_stays_in_the_cone_f64() -> Result<(), ManeuverError> {
+    let cfg = ManeuverConfig::paper(paper_plan());
+    let st = run::<f64>(&cfg, 4000.0, 11)?;
+    println!("paper f64: {st:?}");
+    assert!(
+        st.max_tilt_rad <= 10e-9,
+        "max tilt {} nrad",
+        st.max_tilt_rad * 1e9
+    );
+    // The pitch/yaw excitation is kept (not silently cut to nothing).
+    assert!(st.mean_scale > 0.5, "{st:?}");
+    Ok(())
+}
+
+#[test]
+fn paper_scenario_4000_s_stays_in_the_cone_f32() -> Result<(), ManeuverError> {
+    let cfg = ManeuverConfig::paper(paper_plan());
+    let st = run::<f32>(&cfg, 4000.0, 12)?;
+    println!("paper f32: {st:?}");
+    assert!(
+        st.max_tilt_rad <= 10e-9,
+        "max tilt {} nrad",
+        st.max_tilt_rad * 1e9
+    );
+    Ok(())
+}
+
+#[test]
+fn hold_only_secondary_stays_near_the_los() -> Result<(), ManeuverError> {
+    let mut cfg = ManeuverConfig::paper(paper_plan());
+    cfg.hold_only = true;
+    let st = run::<f64>(&cfg, 1000.0, 13)?;
+    println!("hold: {st:?}");
+    assert!(st.max_tilt_rad <= 5e-9, "{st:?}");
+    assert_eq!(st.mean_scale, 0.0);
+    Ok(())
+}
+
+/// Table 1 with the MPC on: u = 100 uN cos/sin/square(2 pi t / 16) on a pitch
+/// couple (torque 2 u * 1 m). Left alone these reach 1.4 urad (cosine) and
+/// drift (sine, square); the guard must keep every sample in the cone.
+#[test]
+fn table1_waveforms_with_mpc_stay_in_the_cone() -> Result<(), ManeuverError> {
+    let mut report = [(Waveform::Cosine, 0.0, 0.0, 0usize); 3];
+    for (slot, wf) in report
+        .iter_mut()
+        .zip([Waveform::Cosine, Waveform::Sine, Waveform::Square])
+    {
+        let mut plan = ExcitationPlan::NONE;
+        plan.torque[1] = Channel {
+            waveform: wf,
+            amplitude: 2.0 * 100e-6 * 1.0,
+            period_s: 16.0,
+            start_s: 5.0,
+            ..Channel::OFF
+        };
+        let cfg = ManeuverConfig::paper(plan);
+        let st = run::<f64>(&cfg, 800.0, 21)?;
+        assert!(st.max_tilt_rad <= 10e-9, "{wf:?}: {st:?}");
+        *slot = (wf, st.mean_scale, st.max_tilt_rad, st.stopped_steps);
+    }
+    for (wf, s, tilt, stopped) in report {
+        println!("table1 {wf:?}: mean excitation scale {s:.5}, max tilt {:.2} nrad, stopped steps {stopped}", tilt * 1e9);
+    }
+    Ok(())
+}
+
+#[test]
+fn without_the_mpc_the_table1_cosine_leaves_the_cone() -> Result<(), ManeuverError> {
+    // The control case for the test above: the same cosine unguarded peaks
+    // near 2 a / Omega^2 = 1.4 urad, far outside.
+    let mut plan = ExcitationPlan::NONE;
+    plan.torque[1] = Channel {
+        waveform: Waveform::Cosine,
+        amplitude: 2e-4,
+        period_s: 16.0,
+        start_s: 5.0,
+        ..Channel::OFF
+    };
+    let mut cfg = ManeuverConfig::paper(plan);
+    cfg.mpc_enabled = false;
+    let st = run::<f64>(&cfg, 40.0, 22)?;
+    let free_peak = 2.0 * (2e-4 / J[1]) / (2.0 * core::f64::consts::PI / 16.0).powi(2);
+    assert!(
+        (st.max_tilt_rad - free_peak).abs() < 0.05 * free_peak,
+        "{st:?} vs {free_peak}"
+    );
+    assert_eq!(st.mean_scale, 1.0);
+    Ok(())
+}
+
+#[test]
+fn non_finite_input_is_rejected_and_changes_nothing() -> Result<(), ManeuverError> {
+    let cfg = ManeuverConfig::paper(paper_plan());
+    let mut m = Maneuver::<f64>::new(&cfg)?;
+    let good = ManeuverInput {
+        t_s: 0.0,
+        gyro_rad_s: [0.0; 3],
+        tilt_rad: [1e-9, -2e-9],
+        star_q_bn: [0.0, 0.0, 0.0, 1.0],
+        valid: true,
+    };
+    let mut twin = m.clone();
+    let bad = ManeuverInput {
+        tilt_rad: [f64::NAN, 0.0],
+        ..good
+    };
+    assert_eq!(m.step(&bad).err(), Some(ManeuverError::BadInput));
+    let zero_q = ManeuverInput {
+        star_q_bn: [0.0; 4],
+        ..good
+    };
+    assert_eq!(m.step(&zero_q).err(), Some(ManeuverError::BadInput));
+    // Same next output as a twin that never saw the bad inputs.
+    let a = m.step(&good)?;
+    let b = twin.step(&good)?;
+    assert_eq!(a, b);
+    Ok(())
+}
+
+/// Per-step cost of `Maneuver::step` on the host (printed, not asserted):
+/// `cargo test -p fsw --test maneuver_closed_loop step_timing -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn step_timing_host() -> Result<(), ManeuverError> {
+    let cfg = ManeuverConfig::paper(paper_plan());
+    let steps = 20_000.0;
+    let a = run::<f64>(&cfg, steps * cfg.dt_s, 5)?;
+    let b = run::<f32>(&cfg, steps * cfg.dt_s, 5)?;
+    println!(
+        "Maneuver::<f64>::step {:.2} us",
+        a.step_wall_s / steps * 1e6
+    );
+    println!(
+        "Maneuver::<f32>::step {:.2} us",
+        b.step_wall_s / steps * 1e6
+    );
+    Ok(())
+}
