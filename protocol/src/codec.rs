@@ -40,23 +40,43 @@ pub const MAX_ENCODED: usize = max_encoded_len(MAX_PAYLOAD);
 /// Encode `frame` into `out`; returns the number of bytes written, the
 /// trailing `0x00` delimiter included.
 pub fn encode(frame: &Frame, out: &mut [u8]) -> Result<usize, EncodeError> {
-    let mut raw = [0u8; MAX_RAW];
-    let payload_len = match frame {
-        Frame::Sensor(f) => payload(f, &mut raw)?,
-        Frame::Command(f) => payload(f, &mut raw)?,
-        Frame::Estimate(f) => payload(f, &mut raw)?,
-        Frame::Config(f) => payload(f, &mut raw)?,
-    };
+    // Scratch sized per kind: zeroing a config-sized buffer for every
+    // sensor frame would cost more than the encoding itself.
+    const fn raw(payload: usize) -> usize {
+        HEADER + payload + CRC_LEN
+    }
+    let kind = frame.kind() as u8;
+    match frame {
+        Frame::Sensor(f) => encode_payload::<{ raw(SENSOR_MAX_PAYLOAD) }, _>(kind, f, out),
+        Frame::Command(f) => encode_payload::<{ raw(COMMAND_MAX_PAYLOAD) }, _>(kind, f, out),
+        Frame::Estimate(f) => encode_payload::<{ raw(ESTIMATE_MAX_PAYLOAD) }, _>(kind, f, out),
+        Frame::Config(f) => encode_payload::<{ raw(CONFIG_MAX_PAYLOAD) }, _>(kind, f, out),
+    }
+}
+
+fn encode_payload<const RAW: usize, T: Serialize>(
+    kind: u8,
+    value: &T,
+    out: &mut [u8],
+) -> Result<usize, EncodeError> {
+    let mut raw = [0u8; RAW];
+    let dst = raw
+        .get_mut(HEADER..RAW - CRC_LEN)
+        .ok_or(EncodeError::PayloadTooLarge)?;
+    let payload_len = postcard::to_slice(value, dst)
+        .map(|s| s.len())
+        .map_err(|_| EncodeError::PayloadTooLarge)?;
     let crc_at = HEADER + payload_len;
     let (head, _) = raw.split_at_mut(HEADER);
-    head.copy_from_slice(&[PROTOCOL_VERSION, frame.kind() as u8]);
+    head.copy_from_slice(&[PROTOCOL_VERSION, kind]);
     let body = raw.get(..crc_at).ok_or(EncodeError::PayloadTooLarge)?;
     let crc = CRC32.checksum(body).to_le_bytes();
     raw.get_mut(crc_at..crc_at + CRC_LEN)
         .ok_or(EncodeError::PayloadTooLarge)?
         .copy_from_slice(&crc);
-    let raw_len = crc_at + CRC_LEN;
-    let src = raw.get(..raw_len).ok_or(EncodeError::PayloadTooLarge)?;
+    let src = raw
+        .get(..crc_at + CRC_LEN)
+        .ok_or(EncodeError::PayloadTooLarge)?;
     let n = cobs::try_encode(src, out).map_err(|_| EncodeError::BufferTooSmall)?;
     let delim = out.get_mut(n).ok_or(EncodeError::BufferTooSmall)?;
     *delim = 0;
@@ -68,15 +88,6 @@ pub fn encode_to_array(frame: &Frame) -> Result<([u8; MAX_ENCODED], usize), Enco
     let mut out = [0u8; MAX_ENCODED];
     let n = encode(frame, &mut out)?;
     Ok((out, n))
-}
-
-fn payload<T: Serialize>(value: &T, raw: &mut [u8; MAX_RAW]) -> Result<usize, EncodeError> {
-    let dst = raw
-        .get_mut(HEADER..MAX_RAW - CRC_LEN)
-        .ok_or(EncodeError::PayloadTooLarge)?;
-    postcard::to_slice(value, dst)
-        .map(|s| s.len())
-        .map_err(|_| EncodeError::PayloadTooLarge)
 }
 
 /// Decode one encoded frame. The trailing `0x00` delimiter may be present or
@@ -96,9 +107,10 @@ pub fn decode(encoded: &[u8]) -> Result<Frame, DecodeError> {
     if body.contains(&0) {
         return Err(DecodeError::BadCobs);
     }
-    let mut raw = [0u8; MAX_ENCODED];
-    let dst = raw.get_mut(..body.len()).ok_or(DecodeError::Oversize)?;
-    dst.copy_from_slice(body);
+    // Copies only the frame's bytes (no zeroing of the whole capacity).
+    let mut raw =
+        heapless::Vec::<u8, MAX_ENCODED>::from_slice(body).map_err(|_| DecodeError::Oversize)?;
+    let dst = raw.as_mut_slice();
     let n = cobs::decode_in_place(dst).map_err(|_| DecodeError::BadCobs)?;
     let raw = dst.get(..n).ok_or(DecodeError::BadCobs)?;
     decode_raw(raw)

@@ -188,6 +188,8 @@ pub struct AxisExcitation {
     pub phase_rad: f64,
     /// Time the axis switches on (stepwise activation), s.
     pub start_s: f64,
+    /// Linear ramp of the amplitude from zero after `start_s`, s (0: none).
+    pub ramp_s: f64,
 }
 
 /// Source of the angular acceleration in the accelerometer-model regressor.
@@ -235,8 +237,11 @@ pub struct ConfigFrame {
     pub mass_kg: f64,
     /// Thruster layout.
     pub thrusters: Vec<ThrusterSpec, MAX_THRUSTERS>,
-    /// Excitation plan per body axis X, Y, Z.
+    /// Torque excitation plan per body axis X, Y, Z (amplitudes in N m).
     pub excitation: [AxisExcitation; 3],
+    /// Net-force excitation per body axis X, Y, Z (amplitudes in N): what
+    /// gives the dynamics model information about d.
+    pub force_excitation: [AxisExcitation; 3],
     /// Time the excitation ends, s.
     pub excitation_end_s: f64,
     /// Pointing limit theta_max, rad.
@@ -353,7 +358,7 @@ const MODEL_ESTIMATE: usize = 6 * F64;
 pub const ESTIMATE_MAX_PAYLOAD: usize =
     U32 + U64 + 3 * MODEL_ESTIMATE + 2 * F64 + 3 * U32 + 2 * F64 + U16;
 const THRUSTER: usize = 7 * F64;
-const AXIS: usize = TAG + 4 * F64;
+const AXIS: usize = TAG + 5 * F64;
 /// Largest postcard payload of a [`ConfigFrame`], bytes.
 pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + U64
@@ -361,7 +366,7 @@ pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + F64
     + LEN16
     + MAX_THRUSTERS * THRUSTER
-    + 3 * AXIS
+    + 6 * AXIS
     + 3 * F64
     + U16
     + 2 * F64

@@ -73,6 +73,7 @@ fn config() -> ConfigFrame {
         period_s: p,
         phase_rad: 0.0,
         start_s: 10.0,
+        ramp_s: 5.0,
     };
     ConfigFrame {
         role: Role::Primary,
@@ -84,6 +85,11 @@ fn config() -> ConfigFrame {
             axis(Waveform::Cosine, 2.0e-4, 16.0),
             axis(Waveform::Cosine, 6.2e-5, 1.7),
             axis(Waveform::Square, 6.2e-5, 1.27),
+        ],
+        force_excitation: [
+            axis(Waveform::Off, 0.0, 1.0),
+            axis(Waveform::Sine, 5.0e-5, 20.0),
+            axis(Waveform::Off, 0.0, 1.0),
         ],
         excitation_end_s: 3600.0,
         theta_max_rad: 1.0e-8,
