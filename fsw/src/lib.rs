@@ -8,3 +8,4 @@
 pub mod estimation;
 pub mod maneuver;
 pub mod math;
+pub mod onboard;

@@ -1,0 +1,516 @@
+//! The flight-software boundary: frames in, frames out.
+//!
+//! [`Onboard`] is the whole onboard loop behind one call per frame: a
+//! configuration frame builds the maneuver and the estimator; each sensor
+//! frame runs the estimator on the step that just ended (with the command
+//! that was applied over it), then the maneuver for the next step, and
+//! answers with a command frame and, when due, an estimate frame. [`Link`]
+//! puts the wire codec around it, so the simulator (in process) and the
+//! firmware (over a UART) run byte for byte the same code.
+
+use crate::estimation::fusion::FusionMode;
+use crate::estimation::{
+    self, EstimateSummary, Estimator, EstimatorConfig, EstimatorError, EstimatorInput,
+};
+use crate::maneuver::{
+    Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, ManeuverInput,
+    ManeuverOutput, ThrusterSpec, Waveform, MAX_THRUSTERS,
+};
+use nalgebra::RealField;
+use protocol::{
+    command_flags, health, valid, AxisExcitation, CommandFrame, ConfigFrame, EstimateFrame, Frame,
+    FrameKind, FusionWeights, Mode, ModelEstimate, OmegaDotSource, Role, SensorFrame,
+    StreamDecoder, MAX_ENCODED,
+};
+
+/// Why a frame could not be acted on. The onboard state is unchanged by a
+/// frame that returns an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum OnboardError {
+    /// A sensor frame arrived before any configuration.
+    NotConfigured,
+    /// A frame kind the flight software does not take (command, estimate).
+    UnexpectedFrame(FrameKind),
+    /// The configuration frame has a value out of range (field named).
+    BadConfig(&'static str),
+    /// The maneuver rejected its configuration or input.
+    Maneuver(ManeuverError),
+    /// The estimator rejected its configuration.
+    Estimator(EstimatorError),
+    /// Sensor time did not increase.
+    TimeNotIncreasing,
+}
+
+impl core::fmt::Display for OnboardError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NotConfigured => f.write_str("sensor frame before configuration"),
+            Self::UnexpectedFrame(k) => write!(f, "unexpected frame kind {k:?}"),
+            Self::BadConfig(field) => write!(f, "bad configuration: {field}"),
+            Self::Maneuver(e) => write!(f, "maneuver: {e:?}"),
+            Self::Estimator(e) => write!(f, "estimator: {e}"),
+            Self::TimeNotIncreasing => f.write_str("sensor time not increasing"),
+        }
+    }
+}
+
+/// What a frame produced.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Replies {
+    /// Command for the next step.
+    pub command: Option<CommandFrame>,
+    /// Estimate, when one is due.
+    pub estimate: Option<EstimateFrame>,
+}
+
+/// What was applied over the step that the next sensor frame closes.
+#[derive(Debug, Clone, Copy)]
+struct Applied {
+    torque_nm: [f64; 3],
+    force_n: [f64; 3],
+    n_firing: u8,
+}
+
+#[derive(Debug, Clone)]
+struct Active<T: RealField + Copy> {
+    role: Role,
+    maneuver: Maneuver<T>,
+    estimator: Option<Estimator<T>>,
+    estimate_every: u16,
+    since_estimate: u16,
+    applied: Option<Applied>,
+    last: ManeuverOutput,
+    last_t_ns: Option<u64>,
+    sticky_health: u16,
+    min_margin_rad: f64,
+}
+
+/// The onboard loop.
+#[derive(Debug, Clone, Default)]
+pub struct Onboard<T: RealField + Copy> {
+    active: Option<Active<T>>,
+}
+
+fn channel(a: &AxisExcitation, stop_s: f64) -> Channel {
+    Channel {
+        waveform: match a.waveform {
+            protocol::Waveform::Off => Waveform::Off,
+            protocol::Waveform::Sine => Waveform::Sine,
+            protocol::Waveform::Cosine => Waveform::Cosine,
+            protocol::Waveform::Square => Waveform::Square,
+        },
+        amplitude: a.amplitude_nm,
+        period_s: a.period_s,
+        phase_rad: a.phase_rad,
+        start_s: a.start_s,
+        ramp_s: a.ramp_s,
+        stop_s,
+    }
+}
+
+/// The maneuver configuration a configuration frame asks for.
+pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> {
+    let dt_s = c.dt_ns as f64 * 1e-9;
+    let mut thrusters = heapless::Vec::<ThrusterSpec, MAX_THRUSTERS>::new();
+    for t in &c.thrusters {
+        thrusters
+            .push(ThrusterSpec {
+                r_m: t.r_m,
+                dir: t.dir,
+                max_n: t.max_n,
+            })
+            .map_err(|_| OnboardError::BadConfig("thrusters"))?;
+    }
+    let stop = c.excitation_end_s;
+    let [ex, ey, ez] = &c.excitation;
+    let [fx, fy, fz] = &c.force_excitation;
+    let plan = ExcitationPlan {
+        torque: [channel(ex, stop), channel(ey, stop), channel(ez, stop)],
+        force: [channel(fx, stop), channel(fy, stop), channel(fz, stop)],
+    };
+    let mut m = ManeuverConfig::paper(plan);
+    m.dt_s = dt_s;
+    m.inertia_kgm2 = c.inertia_kg_m2;
+    m.thrusters = thrusters;
+    m.theta_max_rad = c.theta_max_rad;
+    m.plane_normal_n = c.plane_normal_n;
+    m.orbit_rate_rad_s = c.orbit_rate_rad_s;
+    m.natural_freq_rad_s = [
+        c.roll_bandwidth_rad_s,
+        c.control_bandwidth_rad_s,
+        c.control_bandwidth_rad_s,
+    ];
+    m.tilt_noise_rad = c.sigma_tilt_rad;
+    m.star_noise_rad = c.sigma_star_rad;
+    // The observer's torque noise: two thrusters of a couple, 1 m arm, each
+    // with the per-thruster thrust noise, in quadrature.
+    m.torque_noise_nm = c.sigma_thrust_n * core::f64::consts::SQRT_2 * 1.0;
+    m.mpc_horizon_s = f64::from(c.mpc_horizon_steps) * dt_s;
+    m.mpc_margin_rad = c.mpc_margin_rad;
+    m.hold_only = c.role == Role::Secondary;
+    Ok(m)
+}
+
+/// The estimator configuration a configuration frame asks for.
+pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
+    let arm_m = c
+        .thrusters
+        .iter()
+        .map(|t| libm::sqrt(t.r_m.iter().map(|x| x * x).sum::<f64>()))
+        .fold(0.0_f64, f64::max);
+    let significance = (c.outlier_significance > 0.0).then_some(c.outlier_significance);
+    EstimatorConfig {
+        inertia_kg_m2: c.inertia_kg_m2,
+        mass_kg: c.mass_kg,
+        sigma_accel_m_s2: c.sigma_accel_m_s2,
+        sigma_ang_accel_rad_s2: c.sigma_ang_accel_rad_s2,
+        sigma_gyro_rad_s: c.sigma_gyro_rad_s,
+        sigma_thrust_n: c.sigma_thrust_n,
+        thruster_arm_m: arm_m,
+        omega_dot_source: match c.omega_dot_source {
+            OmegaDotSource::CommandedTorque => estimation::OmegaDotSource::CommandedTorque,
+            OmegaDotSource::Measured => estimation::OmegaDotSource::Measured,
+        },
+        per_sample_inversion: c.per_sample_inversion,
+        fusion: match c.fusion {
+            FusionWeights::Covariance => FusionMode::Covariance,
+            FusionWeights::Fixed { s1_m, s2_m } => FusionMode::Fixed { s1: s1_m, s2: s2_m },
+        },
+        gate_significance: significance,
+        // With the test off, the gate is off; the buffered test (used only
+        // by the per-sample inversion) keeps the default significance.
+        outlier_significance: significance
+            .unwrap_or(EstimatorConfig::default().outlier_significance),
+        initial_sigma_d_m: c.prior_sigma_d_m,
+        ..EstimatorConfig::default()
+    }
+}
+
+fn wire_estimate(m: &estimation::ModelEstimate) -> ModelEstimate {
+    ModelEstimate {
+        d_m: m.d_m,
+        sigma_m: m.sigma_m,
+    }
+}
+
+impl<T: RealField + Copy> Onboard<T> {
+    /// Not configured: every sensor frame is answered by an idle command.
+    pub const fn new() -> Self {
+        Self { active: None }
+    }
+
+    /// The current estimate, if this is a configured primary.
+    pub fn summary(&self) -> Option<EstimateSummary> {
+        self.active
+            .as_ref()
+            .and_then(|a| a.estimator.as_ref())
+            .map(Estimator::estimate)
+    }
+
+    /// Act on one decoded frame.
+    pub fn handle(&mut self, frame: &Frame) -> Result<Replies, OnboardError> {
+        match frame {
+            Frame::Config(c) => self.configure(c).map(|()| Replies::default()),
+            Frame::Sensor(s) => self.sense(s),
+            other => Err(OnboardError::UnexpectedFrame(other.kind())),
+        }
+    }
+
+    fn configure(&mut self, c: &ConfigFrame) -> Result<(), OnboardError> {
+        if c.dt_ns == 0 {
+            return Err(OnboardError::BadConfig("dt_ns"));
+        }
+        let maneuver = Maneuver::new(&maneuver_config(c)?).map_err(OnboardError::Maneuver)?;
+        let estimator = match c.role {
+            Role::Primary => {
+                Some(Estimator::new(&estimator_config(c)).map_err(OnboardError::Estimator)?)
+            }
+            Role::Secondary => None,
+        };
+        self.active = Some(Active {
+            role: c.role,
+            maneuver,
+            estimator,
+            estimate_every: c.estimate_every_steps,
+            since_estimate: 0,
+            applied: None,
+            last: ManeuverOutput {
+                thrust_n: [0.0; MAX_THRUSTERS],
+                n_thrusters: 0,
+                torque_cmd_nm: [0.0; 3],
+                force_cmd_n: [0.0; 3],
+                n_firing: 0,
+                excitation_scale: 0.0,
+                predicted_margin_rad: c.theta_max_rad,
+                saturated: false,
+                excitation_stopped: false,
+            },
+            last_t_ns: None,
+            sticky_health: 0,
+            min_margin_rad: f64::INFINITY,
+        });
+        Ok(())
+    }
+
+    fn sense(&mut self, s: &SensorFrame) -> Result<Replies, OnboardError> {
+        let a = self.active.as_mut().ok_or(OnboardError::NotConfigured)?;
+        if a.last_t_ns.is_some_and(|t| s.t_ns <= t) {
+            return Err(OnboardError::TimeNotIncreasing);
+        }
+        a.last_t_ns = Some(s.t_ns);
+        let t_s = s.t_ns as f64 * 1e-9;
+        let mut flags = 0u8;
+
+        // The accelerometer sample closes the step over which `applied` acted.
+        if let (Some(est), Some(applied)) = (a.estimator.as_mut(), a.applied) {
+            let input = EstimatorInput {
+                t_s,
+                gyro_rad_s: s.gyro_rad_s,
+                ang_accel_rad_s2: s.ang_accel_rad_s2,
+                accel_m_s2: s.accel_m_s2,
+                torque_cmd_nm: applied.torque_nm,
+                force_cmd_n: applied.force_n,
+                n_firing: applied.n_firing,
+                valid: s.valid & (valid::GYRO | valid::ACCEL) == (valid::GYRO | valid::ACCEL),
+            };
+            if est.step(&input).is_err() {
+                a.sticky_health |= health::STEP_ERROR;
+            }
+        }
+
+        let input = ManeuverInput {
+            t_s,
+            gyro_rad_s: s.gyro_rad_s,
+            tilt_rad: s.tilt_rad,
+            star_q_bn: s.star_q_bn,
+            valid: s.valid & (valid::TILT | valid::STAR) == (valid::TILT | valid::STAR),
+        };
+        match a.maneuver.step(&input) {
+            Ok(out) => a.last = out,
+            Err(_) => {
+                // Non-finite sensors: keep the last command rather than drop
+                // the thrusters, and say so.
+                flags |= command_flags::INPUT_REJECTED;
+                a.sticky_health |= health::INPUT_REJECTED;
+            }
+        }
+        let out = a.last;
+        a.applied = Some(Applied {
+            torque_nm: out.torque_cmd_nm,
+            force_n: out.force_cmd_n,
+            n_firing: out.n_firing,
+        });
+        a.min_margin_rad = a.min_margin_rad.min(out.predicted_margin_rad);
+        if out.saturated {
+            flags |= command_flags::SATURATED;
+        }
+        if out.excitation_scale < 1.0 {
+            flags |= command_flags::EXCITATION_SCALED;
+        }
+        if out.excitation_stopped {
+            a.sticky_health |= health::EXCITATION_STOPPED;
+        }
+        let mode = match (a.role, out.excitation_stopped) {
+            (Role::Secondary, _) => Mode::Hold,
+            (Role::Primary, true) => Mode::ExcitationStopped,
+            (Role::Primary, false) => Mode::Calibrate,
+        };
+        let n = usize::from(out.n_thrusters).min(MAX_THRUSTERS);
+        let thrust_n =
+            heapless::Vec::from_slice(out.thrust_n.get(..n).unwrap_or(&[])).unwrap_or_default();
+        let command = CommandFrame {
+            seq: s.seq,
+            t_ns: s.t_ns,
+            mode,
+            thrust_n,
+            excitation_scale: out.excitation_scale,
+            flags,
+        };
+
+        let mut estimate = None;
+        if let Some(est) = a.estimator.as_ref() {
+            a.since_estimate = a.since_estimate.saturating_add(1);
+            if a.estimate_every > 0 && a.since_estimate >= a.estimate_every {
+                a.since_estimate = 0;
+                let e = est.estimate();
+                let mut h = a.sticky_health;
+                a.sticky_health = 0;
+                if e.accel.accepted > 0 {
+                    h |= health::ACCEL_ACTIVE;
+                }
+                if e.health & estimation::health::DYN_WEAK_INFORMATION != 0 {
+                    h |= health::DYN_UNINFORMATIVE;
+                }
+                if e.health & estimation::health::FILTER_ERROR != 0 {
+                    h |= health::STEP_ERROR;
+                }
+                let (accel, dynamics) = if estimator_uses_inversion(est) {
+                    (e.accel_inversion, e.dynamics_inversion)
+                } else {
+                    (e.accel, e.dynamics)
+                };
+                estimate = Some(EstimateFrame {
+                    seq: s.seq,
+                    t_ns: s.t_ns,
+                    accel: wire_estimate(&accel),
+                    dynamics: wire_estimate(&dynamics),
+                    fused: wire_estimate(&e.fused),
+                    test_ratio_accel: accel.last_test_ratio,
+                    test_ratio_dyn: dynamics.last_test_ratio,
+                    updates_accel: accel.accepted,
+                    outliers_accel: accel.rejected_gate.saturating_add(accel.rejected_outlier),
+                    outliers_dyn: dynamics
+                        .rejected_gate
+                        .saturating_add(dynamics.rejected_outlier),
+                    pointing_margin_rad: a.min_margin_rad,
+                    excitation_scale: out.excitation_scale,
+                    health: h,
+                });
+                a.min_margin_rad = f64::INFINITY;
+            }
+        }
+        Ok(Replies {
+            command: Some(command),
+            estimate,
+        })
+    }
+}
+
+fn estimator_uses_inversion<T: RealField + Copy>(e: &Estimator<T>) -> bool {
+    e.config().per_sample_inversion
+}
+
+/// Encoded replies of one frame: at most a command and an estimate.
+pub const MAX_REPLY_BYTES: usize = 2 * MAX_ENCODED;
+
+/// What the link did with the bytes it was given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkCounters {
+    /// Frames decoded and accepted.
+    pub frames_in: u32,
+    /// Frames that failed to decode (COBS, CRC, version, kind, ...).
+    pub decode_errors: u32,
+    /// Frames that decoded but were refused ([`OnboardError`]).
+    pub refused: u32,
+    /// Frames sent.
+    pub frames_out: u32,
+}
+
+/// The onboard loop behind the wire codec: bytes in, bytes out.
+#[derive(Debug, Default)]
+pub struct Link<T: RealField + Copy> {
+    decoder: StreamDecoder,
+    onboard: Onboard<T>,
+    counters: LinkCounters,
+    last_error: Option<OnboardError>,
+}
+
+impl<T: RealField + Copy> Link<T> {
+    /// A link to an unconfigured onboard loop.
+    pub const fn new() -> Self {
+        Self {
+            decoder: StreamDecoder::new(),
+            onboard: Onboard::new(),
+            counters: LinkCounters {
+                frames_in: 0,
+                decode_errors: 0,
+                refused: 0,
+                frames_out: 0,
+            },
+            last_error: None,
+        }
+    }
+
+    /// Counters since start.
+    pub fn counters(&self) -> LinkCounters {
+        self.counters
+    }
+
+    /// The last refusal, if any.
+    pub fn last_error(&self) -> Option<OnboardError> {
+        self.last_error
+    }
+
+    /// The onboard loop.
+    pub fn onboard(&self) -> &Onboard<T> {
+        &self.onboard
+    }
+
+    /// Feed one received byte; when it completes a frame, the replies are
+    /// encoded into `out` and their length returned. A refused sensor frame
+    /// is answered with an idle, zero-thrust command flagged
+    /// `INPUT_REJECTED`, so the other side always hears why.
+    pub fn push_byte(&mut self, byte: u8, out: &mut [u8]) -> usize {
+        let Some(decoded) = self.decoder.push_byte(byte) else {
+            return 0;
+        };
+        let frame = match decoded {
+            Ok(f) => f,
+            Err(_) => {
+                self.counters.decode_errors = self.counters.decode_errors.saturating_add(1);
+                return 0;
+            }
+        };
+        let replies = match self.onboard.handle(&frame) {
+            Ok(r) => {
+                self.counters.frames_in = self.counters.frames_in.saturating_add(1);
+                r
+            }
+            Err(e) => {
+                self.counters.refused = self.counters.refused.saturating_add(1);
+                self.last_error = Some(e);
+                match frame {
+                    Frame::Sensor(s) => Replies {
+                        command: Some(CommandFrame {
+                            seq: s.seq,
+                            t_ns: s.t_ns,
+                            mode: Mode::Idle,
+                            thrust_n: heapless::Vec::new(),
+                            excitation_scale: 0.0,
+                            flags: command_flags::INPUT_REJECTED,
+                        }),
+                        estimate: None,
+                    },
+                    _ => Replies::default(),
+                }
+            }
+        };
+        let mut n = 0;
+        let frames = [
+            replies.command.map(Frame::Command),
+            replies.estimate.map(Frame::Estimate),
+        ];
+        for f in frames.iter().flatten() {
+            if let Some(dst) = out.get_mut(n..) {
+                if let Ok(k) = protocol::encode(f, dst) {
+                    n += k;
+                    self.counters.frames_out = self.counters.frames_out.saturating_add(1);
+                }
+            }
+        }
+        n
+    }
+
+    /// Feed a run of bytes; replies of every frame completed are appended
+    /// to `out`. Returns the bytes written.
+    pub fn push(&mut self, bytes: &[u8], out: &mut [u8]) -> usize {
+        let mut n = 0;
+        for &b in bytes {
+            let dst = out.get_mut(n..).unwrap_or(&mut []);
+            n += self.push_byte(b, dst);
+        }
+        n
+    }
+}
+
+/// Concrete uses keep the generic code honest in `no_std` builds (see the
+/// toolchain note: a missing `libm` feature only shows on a concrete type).
+pub fn link_f32() -> Link<f32> {
+    Link::new()
+}
+
+/// See [`link_f32`].
+pub fn link_f64() -> Link<f64> {
+    Link::new()
+}
