@@ -1,1 +1,81 @@
 //! Truth models of the two-spacecraft constellation (SPEC.md "Truth models").
+//!
+//! - [`attitude`]: Euler's equations and quaternion kinematics (eqs. 6-8,
+//!   17-18), relative attitude and rate (eqs. 10-12, 19), RK4.
+//! - [`thrusters`]: layout, clamping, noise, torque about the true COM (eq. 23).
+//! - [`gravity`]: EGM96 to degree 8 (eq. 41), gravity-gradient torque.
+//! - [`orbit`]: RK4 of the translational state.
+//! - [`srp`]: polyhedral solar radiation pressure (eqs. 36-40).
+//! - [`pointing`]: beam tilt from the line of sight, relative measure (eqs. 13-15).
+//! - [`world`]: both spacecraft, sensors, the API the driver steps.
+
+pub mod attitude;
+pub mod gravity;
+pub mod orbit;
+pub mod pointing;
+pub mod srp;
+pub mod table1;
+pub mod thrusters;
+pub mod world;
+
+pub use world::{
+    write_truth_csv_header, AppliedLoads, OrbitConfig, PlantState, PointingTruth, SensorNoise,
+    SensorSample, SpacecraftConfig, SrpConfig, StepTruth, TruthConfig, TruthRow, TruthRowSc, World,
+};
+
+/// A truth configuration or call that cannot be honoured.
+#[derive(Debug, Clone, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum TruthError {
+    /// The control step is not finite and positive.
+    BadStep,
+    /// Inertia not symmetric positive definite (which spacecraft).
+    BadInertia(&'static str),
+    /// Mass not finite and positive.
+    BadMass(&'static str),
+    /// COM offset or box size not finite (box edges must be positive).
+    BadGeometry(&'static str),
+    /// A thruster with non-finite position, negative or non-finite maximum,
+    /// or a direction that is not a unit vector.
+    BadThruster(&'static str),
+    /// A noise level negative or not finite.
+    BadNoise,
+    /// Orbit radius below the Earth, non-finite angles, zero separation, or
+    /// a harmonic degree above 8.
+    BadOrbit,
+    /// SRP irradiance, Sun direction or optical coefficients invalid (they
+    /// must be non-negative and sum to 1, eq. 37).
+    BadSrp,
+    /// A thrust command vector of the wrong length.
+    ThrustLength {
+        /// Thrusters in the layout.
+        expected: usize,
+        /// Commands given.
+        got: usize,
+    },
+    /// A thrust command that is NaN or infinite.
+    NonFiniteCommand,
+}
+
+impl core::fmt::Display for TruthError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::BadStep => write!(f, "control step must be finite and positive"),
+            Self::BadInertia(w) => write!(f, "{w}: inertia must be symmetric positive definite"),
+            Self::BadMass(w) => write!(f, "{w}: mass must be finite and positive"),
+            Self::BadGeometry(w) => write!(f, "{w}: COM offset or box size invalid"),
+            Self::BadThruster(w) => {
+                write!(f, "{w}: thruster position, direction or maximum invalid")
+            }
+            Self::BadNoise => write!(f, "noise levels must be finite and non-negative"),
+            Self::BadOrbit => write!(f, "orbit configuration invalid"),
+            Self::BadSrp => write!(f, "SRP configuration invalid"),
+            Self::ThrustLength { expected, got } => {
+                write!(f, "expected {expected} thrust commands, got {got}")
+            }
+            Self::NonFiniteCommand => write!(f, "thrust command not finite"),
+        }
+    }
+}
+
+impl std::error::Error for TruthError {}
