@@ -1,2 +1,10 @@
 //! comcal simulator library: truth models, sensors, and the software-in-the-loop driver.
+pub mod cli;
+pub mod montecarlo;
+pub mod plots;
+pub mod replay;
+pub mod rng;
+pub mod scenario;
+pub mod sil;
+pub mod telemetry;
 pub mod truth;

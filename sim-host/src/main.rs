@@ -1,3 +1,194 @@
-fn main() {
-    println!("comcal: the command line arrives with the software-in-the-loop issue");
+//! `comcal`: centre-of-mass calibration, software in the loop.
+
+use clap::{Args, Parser, Subcommand};
+use sim_host::cli;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Centre-of-mass calibration of a drag-free spacecraft while every laser
+/// link stays within 10 nrad: two-spacecraft truth, flight software driven
+/// through encoded frames, telemetry record and bit-exact replay.
+#[derive(Parser, Debug)]
+#[command(name = "comcal", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one calibration and print its summary (estimate, truth, error,
+    /// 1-sigma in um; beam tilt in nrad; frames; timing).
+    Run(RunArgs),
+    /// List the built-in scenarios, or print one as TOML (`show NAME`).
+    Scenarios {
+        #[command(subcommand)]
+        what: Option<ScenarioCmd>,
+    },
+    /// Re-run the flight software from a telemetry log and check that every
+    /// reply is bit-identical to the recorded one.
+    Replay(ReplayArgs),
+    /// Run many seeds in parallel and print error statistics.
+    Montecarlo(McArgs),
+    /// Merge Monte Carlo shard files (`montecarlo --out`) into one result.
+    MontecarloMerge(MergeArgs),
+    /// Measure the simulated/wall ratio, Monte Carlo runs per second and
+    /// replay frames per second.
+    Bench(BenchArgs),
+}
+
+#[derive(Subcommand, Debug)]
+enum ScenarioCmd {
+    /// Print one scenario as TOML (what `--scenario FILE.toml` reads back).
+    Show {
+        /// Built-in scenario name.
+        name: String,
+    },
+}
+
+/// Scenario and overrides shared by `run` and `montecarlo`.
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioArgs {
+    /// Built-in scenario name, or a path to a scenario .toml file.
+    #[arg(long, default_value = "paper")]
+    scenario: String,
+    /// Simulated duration, s (overrides the scenario).
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+    /// Thrust noise per firing thruster per sample, uN (both spacecraft).
+    #[arg(long, value_name = "X")]
+    thrust_noise_un: Option<f64>,
+    /// True COM offset of the primary, um, as X,Y,Z.
+    #[arg(long, value_name = "X,Y,Z")]
+    offset_um: Option<String>,
+    /// Float type of the flight software.
+    #[arg(long, value_name = "f32|f64")]
+    float: Option<String>,
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Master seed of every random stream (overrides the scenario's).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Write the telemetry log (every frame of the primary's link) here.
+    #[arg(long, value_name = "FILE")]
+    log: Option<PathBuf>,
+    /// Write the truth CSV (one row per control step) here.
+    #[arg(long, value_name = "FILE")]
+    truth_csv: Option<PathBuf>,
+    /// Print the summary as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+    /// Write the figures (SVG) into this directory.
+    #[arg(long, value_name = "DIR")]
+    plots: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args, Debug)]
+struct ReplayArgs {
+    /// Telemetry log written by `comcal run --log`.
+    file: PathBuf,
+    /// Print the summary as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct McArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Number of runs (ignored with --seed-range).
+    #[arg(long, default_value_t = 20)]
+    runs: u64,
+    /// Campaign master seed; run i's seed is derived from it and printed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Only runs A..B of the campaign (a shard for a batch scheduler).
+    #[arg(long, value_name = "A..B")]
+    seed_range: Option<String>,
+    /// Write every run's result here (input to `montecarlo-merge`).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Print the statistics as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args, Debug)]
+struct MergeArgs {
+    /// Shard files written by `montecarlo --out`.
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Print the statistics as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct BenchArgs {
+    /// Simulated duration of each timed run, s.
+    #[arg(long, default_value_t = 3600.0)]
+    duration: f64,
+    /// Monte Carlo runs to time.
+    #[arg(long, default_value_t = 8)]
+    runs: u64,
+}
+
+impl ScenarioArgs {
+    fn to_cli(&self) -> cli::Overrides {
+        cli::Overrides {
+            scenario: self.scenario.clone(),
+            duration_s: self.duration,
+            thrust_noise_un: self.thrust_noise_un,
+            offset_um: self.offset_um.clone(),
+            float: self.float.clone(),
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let args = Cli::parse();
+    let result = match args.command {
+        Command::Run(a) => cli::run(&cli::RunRequest {
+            overrides: a.scenario.to_cli(),
+            seed: a.seed,
+            log: a.log,
+            truth_csv: a.truth_csv,
+            json: a.json,
+            plots: a.plots,
+            quiet: a.quiet,
+        }),
+        Command::Scenarios { what: None } => cli::list_scenarios(),
+        Command::Scenarios {
+            what: Some(ScenarioCmd::Show { name }),
+        } => cli::show_scenario(&name),
+        Command::Replay(a) => cli::replay(&a.file, a.json),
+        Command::Montecarlo(a) => cli::montecarlo(&cli::McRequest {
+            overrides: a.scenario.to_cli(),
+            runs: a.runs,
+            seed: a.seed,
+            seed_range: a.seed_range,
+            out: a.out,
+            json: a.json,
+            quiet: a.quiet,
+        }),
+        Command::MontecarloMerge(a) => cli::merge(&a.files, a.json),
+        Command::Bench(a) => cli::bench(a.duration, a.runs),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("comcal: error: {e}");
+            ExitCode::from(2)
+        }
+    }
 }

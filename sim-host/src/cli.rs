@@ -1,0 +1,578 @@
+//! The `comcal` subcommands (argument parsing is in `main.rs`).
+
+use crate::montecarlo::{self, McStats, Shard};
+use crate::plots::{decimate, draw, Panel, Series};
+use crate::replay::replay_bytes;
+use crate::scenario::{builtins, FswFloat, Scenario};
+use crate::sil::{self, RunOptions, RunResult, RunSummary};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::OnceLock;
+use std::time::Instant;
+
+/// A failed subcommand, printed as `comcal: error: ...`.
+pub type CliError = Box<dyn std::error::Error>;
+
+/// Scenario selection and overrides.
+#[derive(Debug, Clone)]
+pub struct Overrides {
+    /// Built-in name or .toml path.
+    pub scenario: String,
+    /// Duration, s.
+    pub duration_s: Option<f64>,
+    /// Thrust noise, uN.
+    pub thrust_noise_un: Option<f64>,
+    /// Offset, um, "X,Y,Z".
+    pub offset_um: Option<String>,
+    /// "f32" or "f64".
+    pub float: Option<String>,
+}
+
+fn err(msg: impl Into<String>) -> CliError {
+    msg.into().into()
+}
+
+impl Overrides {
+    /// The scenario with the overrides applied and validated.
+    pub fn scenario(&self) -> Result<Scenario, CliError> {
+        let mut s = Scenario::load(&self.scenario)?;
+        if let Some(d) = self.duration_s {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(err(format!(
+                    "--duration {d}: must be a positive number of seconds"
+                )));
+            }
+            s.duration_s = d;
+        }
+        if let Some(x) = self.thrust_noise_un {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(err(format!("--thrust-noise-un {x}: must be >= 0 uN")));
+            }
+            s.truth.primary.thrust_noise_n = x * 1e-6;
+            s.truth.secondary.thrust_noise_n = x * 1e-6;
+        }
+        if let Some(text) = &self.offset_um {
+            let v: Result<Vec<f64>, _> = text.split(',').map(|p| p.trim().parse::<f64>()).collect();
+            match v.as_deref() {
+                Ok([x, y, z]) if [x, y, z].iter().all(|c| c.is_finite()) => {
+                    s.truth.primary.com_offset_m = [x * 1e-6, y * 1e-6, z * 1e-6];
+                }
+                _ => {
+                    return Err(err(format!(
+                        "--offset-um '{text}': expected three numbers in um, e.g. 200,200,200"
+                    )))
+                }
+            }
+        }
+        if let Some(f) = &self.float {
+            s.onboard.float = match f.as_str() {
+                "f32" => FswFloat::F32,
+                "f64" => FswFloat::F64,
+                other => return Err(err(format!("--float '{other}': expected f32 or f64"))),
+            };
+        }
+        s.validate()?;
+        Ok(s)
+    }
+}
+
+/// `comcal run` arguments.
+#[derive(Debug, Clone)]
+pub struct RunRequest {
+    /// Scenario and overrides.
+    pub overrides: Overrides,
+    /// Seed override.
+    pub seed: Option<u64>,
+    /// Telemetry log path.
+    pub log: Option<PathBuf>,
+    /// Truth CSV path.
+    pub truth_csv: Option<PathBuf>,
+    /// JSON summary.
+    pub json: bool,
+    /// Figure directory.
+    pub plots: Option<PathBuf>,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+static BAR: OnceLock<ProgressBar> = OnceLock::new();
+
+fn bar_tick(fraction: f64) {
+    if let Some(b) = BAR.get() {
+        b.set_position((fraction * 1000.0) as u64);
+    }
+}
+
+fn progress_bar(len: u64, quiet: bool, what: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let b = ProgressBar::new(len);
+    if let Ok(style) = ProgressStyle::with_template(&format!(
+        "{what} [{{bar:40}}] {{percent:>3}}% {{elapsed}} (eta {{eta}})"
+    )) {
+        b.set_style(style);
+    }
+    b
+}
+
+/// `comcal run`.
+pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
+    let mut s = req.overrides.scenario()?;
+    if let Some(seed) = req.seed {
+        s.seed = seed;
+    }
+    eprintln!(
+        "comcal run: scenario '{}', seed {}, {:.0} s simulated, fsw {}",
+        s.name, s.seed, s.duration_s, s.onboard.float
+    );
+    let bar = BAR.get_or_init(|| progress_bar(1000, req.quiet, "simulating"));
+    let opts = RunOptions {
+        log: req.log.clone(),
+        truth_csv: req.truth_csv.clone(),
+        record_series: req.plots.is_some(),
+        progress: (!req.quiet).then_some(bar_tick as fn(f64)),
+    };
+    let result = crate::sil::run(&s, &opts)?;
+    bar.finish_and_clear();
+    if req.json {
+        println!("{}", serde_json::to_string(&result.summary)?);
+    } else {
+        print_summary(&result.summary, &s);
+    }
+    if let Some(p) = &req.log {
+        eprintln!("telemetry log: {}", p.display());
+    }
+    if let Some(p) = &req.truth_csv {
+        eprintln!("truth CSV: {}", p.display());
+    }
+    if let Some(dir) = &req.plots {
+        let written = write_plots(dir, &s, &result)?;
+        for w in written {
+            eprintln!("figure: {}", w.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn v3(v: [f64; 3]) -> String {
+    format!("[{:>8.2}, {:>8.2}, {:>8.2}]", v[0], v[1], v[2])
+}
+
+/// The human-readable summary.
+pub fn print_summary(r: &RunSummary, s: &Scenario) {
+    println!(
+        "scenario {}  seed {}  fsw {}",
+        r.scenario, r.seed, r.fsw_float
+    );
+    println!("  {}", s.description);
+    println!("COM offset (body X, Y, Z), um:");
+    println!("  fused estimate   {}", v3(r.estimate_um));
+    println!("  truth            {}", v3(r.truth_um));
+    println!("  error            {}", v3(r.error_um));
+    println!("  1-sigma          {}", v3(r.sigma_um));
+    println!("  RMS error        {:.2} um", r.rms_error_um);
+    println!(
+        "  accelerometer model  estimate {}  1-sigma {}",
+        v3(r.accel_model.estimate_um),
+        v3(r.accel_model.sigma_um)
+    );
+    println!(
+        "  dynamics model       estimate {}  1-sigma {}",
+        v3(r.dynamics_model.estimate_um),
+        v3(r.dynamics_model.sigma_um)
+    );
+    println!(
+        "  accelerometer samples accepted {}, outliers rejected {} (accel) {} (dynamics)",
+        r.updates_accel, r.outliers_accel, r.outliers_dyn
+    );
+    println!(
+        "pointing (limit {:.1} nrad):",
+        s.onboard.theta_max_rad * 1e9
+    );
+    println!(
+        "  max beam tilt    primary {:.2} nrad, secondary {:.2} nrad; samples over limit {}",
+        r.max_tilt_nrad.primary, r.max_tilt_nrad.secondary, r.samples_over_limit
+    );
+    println!(
+        "  max relative beam angle (x^T y') {:.2} nrad",
+        r.max_relative_nrad
+    );
+    println!(
+        "  smallest predicted margin {:.2} nrad, mean excitation scale {:.3}",
+        r.min_margin_nrad, r.mean_excitation_scale
+    );
+    println!(
+        "frames: sent {}, received {}, rejected {}; secondary link rejected {}; clamped thrust commands {}",
+        r.frames_sent, r.frames_received, r.frames_rejected, r.secondary_frames_rejected, r.clamped_commands
+    );
+    for (why, n) in &r.rejected_by_reason {
+        println!("  rejected {n}: {why}");
+    }
+    println!(
+        "time: {:.1} s simulated in {:.2} s wall, ratio {:.0}",
+        r.sim_s, r.wall_s, r.sim_wall_ratio
+    );
+}
+
+/// `comcal scenarios`.
+pub fn list_scenarios() -> Result<ExitCode, CliError> {
+    for s in builtins() {
+        println!("{:<16} {:>6.0} s  {}", s.name, s.duration_s, s.description);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `comcal scenarios show NAME`.
+pub fn show_scenario(name: &str) -> Result<ExitCode, CliError> {
+    let s = Scenario::load(name)?;
+    print!("{}", s.to_toml()?);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `comcal replay FILE`.
+pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
+    let bytes = std::fs::read(file).map_err(|e| err(format!("{}: {e}", file.display())))?;
+    let r = replay_bytes(&bytes)?;
+    for d in &r.damage {
+        eprintln!(
+            "replay: damaged frame ending at byte {}: {} (skipped)",
+            d.offset, d.what
+        );
+    }
+    if r.trailing_partial_bytes > 0 {
+        eprintln!(
+            "replay: log ends inside a frame ({} bytes): truncated log",
+            r.trailing_partial_bytes
+        );
+    }
+    if r.footer_missing {
+        eprintln!("replay: no intact truth footer: beam tilt figures unavailable (shown as 0)");
+    }
+    if json {
+        println!("{}", serde_json::to_string(&r.summary)?);
+    } else {
+        print_summary(&r.summary, &r.scenario);
+    }
+    eprintln!(
+        "replay: {} frames replayed, {} replies compared, {} differ{}; {:.0} frames/s",
+        r.frames_replayed,
+        r.compared,
+        r.mismatches,
+        r.first_mismatch_seq
+            .map(|q| format!(" (first at seq {q})"))
+            .unwrap_or_default(),
+        r.frames_replayed as f64 / r.wall_s.max(1e-9)
+    );
+    if r.mismatches > 0 {
+        eprintln!("replay: NOT bit-identical to the recorded run");
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `comcal montecarlo` arguments.
+#[derive(Debug, Clone)]
+pub struct McRequest {
+    /// Scenario and overrides.
+    pub overrides: Overrides,
+    /// Runs.
+    pub runs: u64,
+    /// Campaign seed.
+    pub seed: u64,
+    /// Shard range "A..B".
+    pub seed_range: Option<String>,
+    /// Shard output.
+    pub out: Option<PathBuf>,
+    /// JSON output.
+    pub json: bool,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+fn print_stats(st: &McStats) {
+    println!(
+        "Monte Carlo: scenario {}, campaign seed {}, {} runs",
+        st.scenario, st.seed, st.runs
+    );
+    println!("  mean error         {} um", v3(st.mean_error_um));
+    println!("  RMS error per axis {} um", v3(st.rms_error_axis_um));
+    println!("  mean 1-sigma       {} um", v3(st.mean_sigma_um));
+    println!("  RMS error          {:.2} um", st.rms_error_um);
+    println!(
+        "  within 3 sigma on every axis: {} of {} runs",
+        st.runs_within_3_sigma, st.runs
+    );
+    println!(
+        "  worst beam tilt    primary {:.2} nrad, secondary {:.2} nrad",
+        st.max_tilt_nrad.primary, st.max_tilt_nrad.secondary
+    );
+    println!("  frames rejected    {}", st.frames_rejected);
+}
+
+/// `comcal montecarlo`.
+pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
+    let s = req.overrides.scenario()?;
+    let range = match &req.seed_range {
+        Some(r) => montecarlo::parse_range(r).map_err(err)?,
+        None => {
+            if req.runs == 0 {
+                return Err(err("--runs must be at least 1"));
+            }
+            (0, req.runs)
+        }
+    };
+    eprintln!(
+        "comcal montecarlo: scenario '{}', campaign seed {}, runs {}..{} on {} threads",
+        s.name,
+        req.seed,
+        range.0,
+        range.1,
+        rayon::current_num_threads()
+    );
+    let bar = progress_bar(range.1 - range.0, req.quiet, "runs");
+    let started = Instant::now();
+    let shard = montecarlo::campaign(&s, req.seed, range, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    for r in &shard.runs {
+        eprintln!(
+            "  run {:>4} seed {:>20}: error {} um, 1-sigma {} um, max tilt {:.2}/{:.2} nrad",
+            r.index,
+            r.seed,
+            v3(r.summary.error_um),
+            v3(r.summary.sigma_um),
+            r.summary.max_tilt_nrad.primary,
+            r.summary.max_tilt_nrad.secondary
+        );
+    }
+    eprintln!(
+        "{} runs in {:.1} s wall: {:.2} runs/s",
+        shard.runs.len(),
+        wall,
+        shard.runs.len() as f64 / wall.max(1e-9)
+    );
+    if let Some(p) = &req.out {
+        std::fs::write(p, serde_json::to_string_pretty(&shard)?)
+            .map_err(|e| err(format!("{}: {e}", p.display())))?;
+        eprintln!("shard written: {}", p.display());
+    }
+    let st = montecarlo::stats(&s.name, req.seed, &shard.runs);
+    if req.json {
+        println!("{}", serde_json::to_string(&st)?);
+    } else {
+        print_stats(&st);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `comcal montecarlo-merge`.
+pub fn merge(files: &[PathBuf], json: bool) -> Result<ExitCode, CliError> {
+    let mut shards = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(f).map_err(|e| err(format!("{}: {e}", f.display())))?;
+        let shard: Shard = serde_json::from_str(&text)
+            .map_err(|e| err(format!("{}: not a shard file: {e}", f.display())))?;
+        shards.push(shard);
+    }
+    let st = montecarlo::merge(&shards).map_err(err)?;
+    if json {
+        println!("{}", serde_json::to_string(&st)?);
+    } else {
+        print_stats(&st);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `comcal bench`: the performance figures.
+pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
+    let mut s = crate::scenario::paper();
+    s.duration_s = duration_s;
+    let dir = std::env::temp_dir().join(format!("comcal-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let log = dir.join("bench.tlm");
+    let r = sil::run(&s, &RunOptions::default())?;
+    println!(
+        "run (paper, {:.0} s, no log): {:.2} s wall, simulated/wall ratio {:.0}",
+        duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
+    );
+    let r = sil::run(
+        &s,
+        &RunOptions {
+            log: Some(log.clone()),
+            ..RunOptions::default()
+        },
+    )?;
+    println!(
+        "run (paper, {:.0} s, with log): {:.2} s wall, simulated/wall ratio {:.0}",
+        duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
+    );
+    let bytes = std::fs::read(&log)?;
+    let t = Instant::now();
+    let rep = replay_bytes(&bytes)?;
+    let wall = t.elapsed().as_secs_f64();
+    println!(
+        "replay: {} frames in {:.2} s: {:.0} frames/s ({} replies compared, {} differ)",
+        rep.frames_replayed,
+        wall,
+        rep.frames_replayed as f64 / wall.max(1e-9),
+        rep.compared,
+        rep.mismatches
+    );
+    let t = Instant::now();
+    let shard = montecarlo::campaign(&s, 1, (0, runs), &|| {})?;
+    let wall = t.elapsed().as_secs_f64();
+    println!(
+        "montecarlo: {} runs of {:.0} s on {} threads in {:.2} s: {:.2} runs/s",
+        shard.runs.len(),
+        duration_s,
+        rayon::current_num_threads(),
+        wall,
+        shard.runs.len() as f64 / wall.max(1e-9)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Figures 11-14 of the paper for one run; figure 13 (without outlier
+/// removal) and the single-model curves come from re-running the same
+/// scenario and seed with the outlier test off.
+pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBuf>, CliError> {
+    std::fs::create_dir_all(dir).map_err(|e| err(format!("{}: {e}", dir.display())))?;
+    let Some(series) = &r.series else {
+        return Ok(Vec::new());
+    };
+    let n = 4000;
+    let limit = s.onboard.theta_max_rad * 1e9;
+    let t_end = series.t_s.last().copied().unwrap_or(0.0);
+    let tilt = |f: fn(&crate::sil::TiltPair) -> f64| {
+        decimate(
+            &series
+                .t_s
+                .iter()
+                .zip(&series.tilt_nrad)
+                .map(|(t, p)| (*t, f(p)))
+                .collect::<Vec<_>>(),
+            n,
+        )
+    };
+    let mut out = Vec::new();
+    let p = dir.join("fig11_beam_tilt.svg");
+    draw(
+        &p,
+        &[Panel {
+            title: format!(
+                "Figure 11: beam tilt from the line of sight ({}, seed {})",
+                s.name, s.seed
+            ),
+            x_label: "time (s)".into(),
+            y_label: "beam tilt (nrad)".into(),
+            series: vec![
+                Series::new("primary", tilt(|p| p.primary)),
+                Series::new("secondary", tilt(|p| p.secondary)),
+                Series::thin("limit 10 nrad", vec![(0.0, limit), (t_end, limit)]),
+            ],
+            y_range: Some((0.0, limit * 1.2)),
+        }],
+    )
+    .map_err(err)?;
+    out.push(p);
+
+    let truth = s.truth.primary.com_offset_m;
+    let axes = ["X", "Y", "Z"];
+    let err_series = |est: &[protocol::EstimateFrame],
+                      pick: fn(&protocol::EstimateFrame) -> protocol::ModelEstimate,
+                      i: usize| {
+        let pts: Vec<(f64, f64)> = est
+            .iter()
+            .map(|e| (e.t_ns as f64 * 1e-9, (pick(e).d_m[i] - truth[i]) * 1e6))
+            .collect();
+        let sig: Vec<(f64, f64)> = est
+            .iter()
+            .map(|e| (e.t_ns as f64 * 1e-9, pick(e).sigma_m[i] * 1e6))
+            .collect();
+        (pts, sig)
+    };
+    let fused = |e: &protocol::EstimateFrame| e.fused;
+    let accel = |e: &protocol::EstimateFrame| e.accel;
+    let dynm = |e: &protocol::EstimateFrame| e.dynamics;
+    // Skip the first estimates, whose prior-sized sigma would flatten the axes.
+    let est: Vec<_> = series
+        .estimates
+        .iter()
+        .filter(|e| e.t_ns as f64 * 1e-9 > 100.0)
+        .copied()
+        .collect();
+    let mut panels = Vec::new();
+    for (i, name) in axes.iter().enumerate() {
+        let (pts, sig) = err_series(&est, fused, i);
+        let neg: Vec<(f64, f64)> = sig.iter().map(|(t, s)| (*t, -s)).collect();
+        panels.push(Panel {
+            title: format!("Figure 12: fused estimation error, {name} axis"),
+            x_label: "time (s)".into(),
+            y_label: format!("error {name} (um)"),
+            series: vec![
+                Series::new("fused error", pts),
+                Series::thin("+1 sigma", sig),
+                Series::thin("-1 sigma", neg),
+            ],
+            y_range: None,
+        });
+    }
+    let p = dir.join("fig12_error.svg");
+    draw(&p, &panels).map_err(err)?;
+    out.push(p);
+
+    let mut no_outlier = s.clone();
+    no_outlier.onboard.outlier_significance = 0.0;
+    let r2 = sil::run(
+        &no_outlier,
+        &RunOptions {
+            record_series: true,
+            ..RunOptions::default()
+        },
+    )?;
+    let est2: Vec<_> = r2
+        .series
+        .map(|x| x.estimates)
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|e| e.t_ns as f64 * 1e-9 > 100.0)
+        .collect();
+    let mut panels = Vec::new();
+    for (i, name) in axes.iter().enumerate() {
+        panels.push(Panel {
+            title: format!("Figure 13: {name} error with and without outlier removal"),
+            x_label: "time (s)".into(),
+            y_label: format!("error {name} (um)"),
+            series: vec![
+                Series::new("with outlier removal", err_series(&est, fused, i).0),
+                Series::new("without", err_series(&est2, fused, i).0),
+            ],
+            y_range: None,
+        });
+    }
+    let p = dir.join("fig13_outliers.svg");
+    draw(&p, &panels).map_err(err)?;
+    out.push(p);
+
+    let mut panels = Vec::new();
+    for (i, name) in axes.iter().enumerate() {
+        panels.push(Panel {
+            title: format!("Figure 14: {name} error, single models against fused"),
+            x_label: "time (s)".into(),
+            y_label: format!("error {name} (um)"),
+            series: vec![
+                Series::new("fused", err_series(&est, fused, i).0),
+                Series::new("accelerometer model", err_series(&est, accel, i).0),
+                Series::thin("dynamics model", err_series(&est, dynm, i).0),
+            ],
+            y_range: None,
+        });
+    }
+    let p = dir.join("fig14_models.svg");
+    draw(&p, &panels).map_err(err)?;
+    out.push(p);
+    Ok(out)
+}

@@ -1,0 +1,429 @@
+//! Scenarios: one file configures both the truth and the flight software.
+//!
+//! A scenario is TOML (`comcal scenarios show NAME` prints one; `--scenario
+//! FILE.toml` reads one back). The onboard configuration frame is derived
+//! from it, so the two sides cannot disagree about the layout, the inertia or
+//! the noise the onboard filters assume.
+
+use crate::truth::{TruthConfig, World};
+use protocol::{
+    AxisExcitation, ConfigFrame, FusionWeights, OmegaDotSource, Role, ThrusterSpec, Waveform,
+    MAX_THRUSTERS,
+};
+use serde::{Deserialize, Serialize};
+
+/// Float type the flight software runs in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FswFloat {
+    /// Single precision (the Cortex-M4F's FPU).
+    F32,
+    /// Double precision (software double on the M4F).
+    #[default]
+    F64,
+}
+
+impl std::fmt::Display for FswFloat {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Self::F32 => "f32",
+            Self::F64 => "f64",
+        })
+    }
+}
+
+/// What the flight software is told beyond what follows from the truth
+/// (layout, inertia, mass, sensor noise levels are copied from the truth).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OnboardSettings {
+    /// Float type of the flight software.
+    pub float: FswFloat,
+    /// Torque excitation of the primary, body axes X (roll), Y (pitch), Z (yaw), N m.
+    pub excitation: [AxisExcitation; 3],
+    /// Net-force excitation of the primary, body axes, N.
+    pub force_excitation: [AxisExcitation; 3],
+    /// Time the excitation ends, s.
+    pub excitation_end_s: f64,
+    /// Pointing limit, rad.
+    pub theta_max_rad: f64,
+    /// Margin the MPC keeps below the limit, rad.
+    pub mpc_margin_rad: f64,
+    /// MPC horizon, control steps.
+    pub mpc_horizon_steps: u16,
+    /// Pitch/yaw loop natural frequency, rad/s.
+    pub control_bandwidth_rad_s: f64,
+    /// Roll loop natural frequency, rad/s.
+    pub roll_bandwidth_rad_s: f64,
+    /// Regressor angular acceleration source.
+    pub omega_dot_source: OmegaDotSource,
+    /// The paper's per-sample inversion (eq. 50).
+    pub per_sample_inversion: bool,
+    /// Fusion weights (eqs. 53-54).
+    pub fusion: FusionWeights,
+    /// Outlier test significance; 0 disables it.
+    pub outlier_significance: f64,
+    /// Prior 1-sigma of each COM component, m.
+    pub prior_sigma_d_m: f64,
+    /// Estimate frame every this many steps.
+    pub estimate_every_steps: u16,
+}
+
+/// A complete scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Name (built-in or from the file).
+    pub name: String,
+    /// One line on what it shows.
+    pub description: String,
+    /// Master seed of every random stream.
+    pub seed: u64,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Truth models.
+    pub truth: TruthConfig,
+    /// Flight software settings.
+    pub onboard: OnboardSettings,
+}
+
+/// Why a scenario cannot be used.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScenarioError {
+    /// No built-in scenario has this name.
+    Unknown(String),
+    /// The TOML does not parse or does not match the schema.
+    Parse(String),
+    /// A value is out of range.
+    Invalid(String),
+}
+
+impl std::fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Unknown(n) => write!(
+                f,
+                "no built-in scenario '{n}' (see `comcal scenarios`); a file must end in .toml"
+            ),
+            Self::Parse(e) => write!(f, "scenario file: {e}"),
+            Self::Invalid(e) => write!(f, "scenario: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+const fn axis(
+    waveform: Waveform,
+    amplitude_nm: f64,
+    period_s: f64,
+    start_s: f64,
+) -> AxisExcitation {
+    AxisExcitation {
+        waveform,
+        amplitude_nm,
+        period_s,
+        phase_rad: 0.0,
+        start_s,
+        ramp_s: 0.0,
+    }
+}
+
+/// Torque amplitude of a cosine that, applied from rest, swings the axis
+/// between 0 and `peak_rad`: theta = (tau/J)/Omega^2 (1 - cos Omega t), so
+/// the peak is 2 tau / (J Omega^2).
+pub fn cosine_torque_for_peak_nm(peak_rad: f64, inertia_kg_m2: f64, period_s: f64) -> f64 {
+    let omega = 2.0 * std::f64::consts::PI / period_s;
+    0.5 * peak_rad * inertia_kg_m2 * omega * omega
+}
+
+/// The paper-consistent default (SPEC.md "paper").
+pub fn paper() -> Scenario {
+    let truth = TruthConfig::default();
+    let j = truth.primary.inertia_kg_m2;
+    let pitch = cosine_torque_for_peak_nm(5e-9, j[1][1], 1.70);
+    let yaw = cosine_torque_for_peak_nm(5e-9, j[2][2], 1.27);
+    Scenario {
+        name: "paper".into(),
+        description: "Paper-consistent: roll cosine 2e-4 N m at 16 s, pitch and yaw cosines at 1.70 s and 1.27 s (5 nrad peak each), 0.3 uN thrust noise, d = 200 um".into(),
+        seed: 1,
+        duration_s: 3600.0,
+        truth,
+        onboard: OnboardSettings {
+            float: FswFloat::F64,
+            excitation: [
+                axis(Waveform::Cosine, 2.0e-4, 16.0, 20.0),
+                axis(Waveform::Cosine, pitch, 1.70, 30.0),
+                axis(Waveform::Cosine, yaw, 1.27, 40.0),
+            ],
+            force_excitation: [axis(Waveform::Off, 0.0, 1.0, 0.0); 3],
+            excitation_end_s: f64::INFINITY,
+            theta_max_rad: 10e-9,
+            mpc_margin_rad: 1.5e-9,
+            mpc_horizon_steps: 30,
+            control_bandwidth_rad_s: 0.4,
+            roll_bandwidth_rad_s: 0.05,
+            omega_dot_source: OmegaDotSource::CommandedTorque,
+            per_sample_inversion: false,
+            fusion: FusionWeights::Covariance,
+            outlier_significance: 0.01,
+            prior_sigma_d_m: 1e-2,
+            estimate_every_steps: 10,
+        },
+    }
+}
+
+fn variant(name: &str, description: &str, f: impl FnOnce(&mut Scenario)) -> Scenario {
+    let mut s = paper();
+    s.name = name.into();
+    s.description = description.into();
+    f(&mut s);
+    s
+}
+
+fn table1(waveform: Waveform, name: &str) -> Scenario {
+    variant(
+        name,
+        "Table 1: u = 100 uN on a pitch couple (2e-4 N m), period 16 s, MPC on; no roll or yaw",
+        |s| {
+            s.onboard.excitation = [
+                axis(Waveform::Off, 0.0, 16.0, 0.0),
+                axis(waveform, 2.0e-4, 16.0, 20.0),
+                axis(Waveform::Off, 0.0, 16.0, 0.0),
+            ];
+            s.duration_s = 600.0;
+        },
+    )
+}
+
+/// Every built-in scenario.
+pub fn builtins() -> Vec<Scenario> {
+    let mut v = vec![
+        paper(),
+        variant(
+            "paper-literal",
+            "The paper at its word: u = 100 cos(2 pi t/16) uN couples on all axes, measured omega_dot, per-sample inversion, fixed s1/s2 fusion",
+            |s| {
+                s.onboard.excitation = [
+                    axis(Waveform::Cosine, 2.0e-4, 16.0, 20.0),
+                    axis(Waveform::Cosine, 2.0e-4, 16.0, 30.0),
+                    axis(Waveform::Cosine, 2.0e-4, 16.0, 40.0),
+                ];
+                s.onboard.omega_dot_source = OmegaDotSource::Measured;
+                s.onboard.per_sample_inversion = true;
+                s.onboard.fusion = FusionWeights::Fixed {
+                    s1_m: 1e-6,
+                    s2_m: 1e-5,
+                };
+            },
+        ),
+        table1(Waveform::Cosine, "table1-cosine"),
+        table1(Waveform::Sine, "table1-sine"),
+        table1(Waveform::Square, "table1-square"),
+    ];
+    for (name, sigma) in [
+        ("table3-0.3un", 0.3e-6),
+        ("table3-0.8un", 0.8e-6),
+        ("table3-1.5un", 1.5e-6),
+    ] {
+        v.push(variant(
+            name,
+            "Table 3: paper scenario at this thrust noise",
+            |s| {
+                s.truth.primary.thrust_noise_n = sigma;
+                s.truth.secondary.thrust_noise_n = sigma;
+            },
+        ));
+    }
+    for (name, d) in [
+        ("table4-neg150", [-150e-6; 3]),
+        ("table4-250", [250e-6; 3]),
+        ("table4-mixed", [150e-6, 200e-6, 250e-6]),
+    ] {
+        v.push(variant(
+            name,
+            "Table 4: paper scenario with this COM offset",
+            |s| {
+                s.truth.primary.com_offset_m = d;
+            },
+        ));
+    }
+    v
+}
+
+impl Scenario {
+    /// A built-in by name, or a `.toml` file by path.
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if name_or_path.ends_with(".toml") {
+            let text = std::fs::read_to_string(name_or_path)
+                .map_err(|e| ScenarioError::Parse(format!("{name_or_path}: {e}")))?;
+            let s = Self::from_toml(&text)?;
+            s.validate()?;
+            return Ok(s);
+        }
+        builtins()
+            .into_iter()
+            .find(|s| s.name == name_or_path)
+            .ok_or_else(|| ScenarioError::Unknown(name_or_path.into()))
+    }
+
+    /// Parse TOML.
+    pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
+        toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))
+    }
+
+    /// Print as TOML. Infinite times are written as `inf`, which TOML allows.
+    pub fn to_toml(&self) -> Result<String, ScenarioError> {
+        toml::to_string(self).map_err(|e| ScenarioError::Invalid(e.to_string()))
+    }
+
+    /// Checks that neither side would reject later with a less clear error.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        let bad = |m: &str| Err(ScenarioError::Invalid(m.into()));
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return bad("duration_s must be finite and positive");
+        }
+        if self.duration_s / self.truth.dt_s > f64::from(u32::MAX) {
+            return bad("duration_s / dt_s exceeds the 32-bit step counter");
+        }
+        if self.truth.primary.thrusters.len() > MAX_THRUSTERS {
+            return bad("more thrusters than the protocol carries (16)");
+        }
+        let o = &self.onboard;
+        if !(o.theta_max_rad.is_finite() && o.theta_max_rad > 0.0) {
+            return bad("onboard.theta_max_rad must be finite and positive");
+        }
+        for (i, a) in o
+            .excitation
+            .iter()
+            .chain(o.force_excitation.iter())
+            .enumerate()
+        {
+            let ok = a.amplitude_nm.is_finite()
+                && a.period_s.is_finite()
+                && a.period_s > 0.0
+                && a.phase_rad.is_finite()
+                && a.start_s.is_finite()
+                && a.ramp_s.is_finite()
+                && a.ramp_s >= 0.0;
+            if !ok {
+                return Err(ScenarioError::Invalid(format!(
+                    "onboard excitation channel {i} (0-2 torque, 3-5 force): amplitude, period (> 0), phase, start and ramp (>= 0) must be finite"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The configuration frame for one spacecraft. The constellation normal
+    /// and the line-of-sight rate are read from the truth's initial state
+    /// (body +Z and the body rate about it), which is what an onboard
+    /// ephemeris would give.
+    pub fn config_frame(&self, role: Role, world: &World) -> Result<ConfigFrame, ScenarioError> {
+        let which = match role {
+            Role::Primary => 0,
+            Role::Secondary => 1,
+        };
+        let sc = match role {
+            Role::Primary => &self.truth.primary,
+            Role::Secondary => &self.truth.secondary,
+        };
+        let plant = world
+            .plant(which)
+            .ok_or_else(|| ScenarioError::Invalid("truth has no such spacecraft".into()))?;
+        let q = plant.attitude.q_bn;
+        let z_b = nalgebra::Vector3::z();
+        let normal_n = q * z_b;
+        let rate = plant.attitude.omega_rad_s.dot(&z_b);
+        let mut thrusters = heapless::Vec::new();
+        for t in &sc.thrusters {
+            thrusters
+                .push(ThrusterSpec {
+                    r_m: t.r_m,
+                    dir: t.dir,
+                    max_n: t.max_n,
+                })
+                .map_err(|_| ScenarioError::Invalid("more than 16 thrusters".into()))?;
+        }
+        let o = &self.onboard;
+        let off = axis(Waveform::Off, 0.0, 1.0, 0.0);
+        let n = &self.truth.noise;
+        Ok(ConfigFrame {
+            role,
+            dt_ns: (self.truth.dt_s * 1e9).round() as u64,
+            inertia_kg_m2: sc.inertia_kg_m2,
+            mass_kg: sc.mass_kg,
+            thrusters,
+            excitation: match role {
+                Role::Primary => o.excitation,
+                Role::Secondary => [off; 3],
+            },
+            force_excitation: match role {
+                Role::Primary => o.force_excitation,
+                Role::Secondary => [off; 3],
+            },
+            excitation_end_s: o.excitation_end_s.min(self.duration_s),
+            theta_max_rad: o.theta_max_rad,
+            mpc_margin_rad: o.mpc_margin_rad,
+            mpc_horizon_steps: o.mpc_horizon_steps,
+            control_bandwidth_rad_s: o.control_bandwidth_rad_s,
+            roll_bandwidth_rad_s: o.roll_bandwidth_rad_s,
+            plane_normal_n: [normal_n.x, normal_n.y, normal_n.z],
+            orbit_rate_rad_s: rate,
+            sigma_accel_m_s2: n.accel_m_s2,
+            sigma_ang_accel_rad_s2: n.ang_accel_rad_s2,
+            sigma_gyro_rad_s: n.gyro_rad_s,
+            sigma_tilt_rad: n.tilt_rad,
+            sigma_star_rad: n.star_rad,
+            sigma_thrust_n: sc.thrust_noise_n,
+            omega_dot_source: o.omega_dot_source,
+            per_sample_inversion: o.per_sample_inversion,
+            fusion: o.fusion,
+            outlier_significance: o.outlier_significance,
+            prior_sigma_d_m: o.prior_sigma_d_m,
+            estimate_every_steps: o.estimate_every_steps,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_round_trips_through_toml() {
+        for s in builtins() {
+            let text = s.to_toml().unwrap_or_default();
+            let back = Scenario::from_toml(&text);
+            assert_eq!(back.as_ref().ok(), Some(&s), "{}: {text}", s.name);
+            assert_eq!(s.validate(), Ok(()), "{}", s.name);
+        }
+    }
+
+    #[test]
+    fn cosine_peak_matches_the_free_body_response() {
+        // theta(t) = a/W^2 (1 - cos W t) peaks at 2 a / W^2 with a = tau / J.
+        let tau = cosine_torque_for_peak_nm(5e-9, 1823.0, 1.7);
+        let w = 2.0 * std::f64::consts::PI / 1.7;
+        assert!((2.0 * tau / 1823.0 / (w * w) - 5e-9).abs() < 1e-20);
+    }
+
+    #[test]
+    fn unknown_names_and_bad_files_are_clear_errors() {
+        assert!(matches!(
+            Scenario::load("nope"),
+            Err(ScenarioError::Unknown(_))
+        ));
+        assert!(matches!(
+            Scenario::load("/nonexistent.toml"),
+            Err(ScenarioError::Parse(_))
+        ));
+        assert!(matches!(
+            Scenario::from_toml("name = 3"),
+            Err(ScenarioError::Parse(_))
+        ));
+        let mut s = paper();
+        s.duration_s = -1.0;
+        assert!(matches!(s.validate(), Err(ScenarioError::Invalid(_))));
+    }
+}
