@@ -136,6 +136,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> 
     m.theta_max_rad = c.theta_max_rad;
     m.plane_normal_n = c.plane_normal_n;
     m.orbit_rate_rad_s = c.orbit_rate_rad_s;
+    m.initial_disturbance_nm = c.disturbance_ff_nm;
     m.natural_freq_rad_s = [
         c.roll_bandwidth_rad_s,
         c.control_bandwidth_rad_s,

@@ -258,6 +258,10 @@ pub struct ConfigFrame {
     pub plane_normal_n: [f64; 3],
     /// Rotation rate of the line of sight about the plane normal, rad/s.
     pub orbit_rate_rad_s: f64,
+    /// Modelled constant disturbance torque (gravity gradient from the
+    /// ephemeris), body axes, N m: fed forward so the attitude loop does not
+    /// wait for its integral action to learn it.
+    pub disturbance_ff_nm: [f64; 3],
     /// Accelerometer noise, 1-sigma per sample, m/s^2.
     pub sigma_accel_m_s2: f64,
     /// Angular-acceleration output noise, 1-sigma per sample, rad/s^2.
@@ -372,6 +376,7 @@ pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + 2 * F64
     + 3 * F64
     + F64
+    + 3 * F64
     + 6 * F64
     + TAG
     + 1

@@ -99,6 +99,7 @@ fn config() -> ConfigFrame {
         roll_bandwidth_rad_s: 0.05,
         plane_normal_n: [0.0, -0.5, 0.866_025_403_784_438_6],
         orbit_rate_rad_s: 1.99e-5,
+        disturbance_ff_nm: [0.0, 1.0e-9, 4.1e-7],
         sigma_accel_m_s2: 4.14e-10,
         sigma_ang_accel_rad_s2: 1.0e-6,
         sigma_gyro_rad_s: 1.0e-8,

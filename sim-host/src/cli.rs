@@ -204,8 +204,12 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) {
         r.min_margin_nrad, r.mean_excitation_scale
     );
     println!(
-        "frames: sent {}, received {}, rejected {}; secondary link rejected {}; clamped thrust commands {}",
-        r.frames_sent, r.frames_received, r.frames_rejected, r.secondary_frames_rejected, r.clamped_commands
+        "frames: sent {}, received {}, rejected {}; secondary link rejected {}",
+        r.frames_sent, r.frames_received, r.frames_rejected, r.secondary_frames_rejected
+    );
+    println!(
+        "thrusters: {} commands saturated (wrench scaled by the allocator), {} clamped by the truth",
+        r.saturated_commands, r.clamped_commands
     );
     for (why, n) in &r.rejected_by_reason {
         println!("  rejected {n}: {why}");

@@ -9,7 +9,7 @@ use std::process::ExitCode;
 /// link stays within 10 nrad: two-spacecraft truth, flight software driven
 /// through encoded frames, telemetry record and bit-exact replay.
 #[derive(Parser, Debug)]
-#[command(name = "comcal", version, about, long_about = None)]
+#[command(name = "comcal", version)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

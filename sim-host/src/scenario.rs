@@ -173,7 +173,7 @@ pub fn paper() -> Scenario {
     }
 }
 
-fn variant(name: &str, description: &str, f: impl FnOnce(&mut Scenario)) -> Scenario {
+fn variant(name: &str, description: impl Into<String>, f: impl FnOnce(&mut Scenario)) -> Scenario {
     let mut s = paper();
     s.name = name.into();
     s.description = description.into();
@@ -184,7 +184,7 @@ fn variant(name: &str, description: &str, f: impl FnOnce(&mut Scenario)) -> Scen
 fn table1(waveform: Waveform, name: &str) -> Scenario {
     variant(
         name,
-        "Table 1: u = 100 uN on a pitch couple (2e-4 N m), period 16 s, MPC on; no roll or yaw",
+        format!("Table 1: u = 100 uN {waveform:?} on a pitch couple (2e-4 N m), period 16 s, MPC on; no roll or yaw"),
         |s| {
             s.onboard.excitation = [
                 axis(Waveform::Off, 0.0, 16.0, 0.0),
@@ -194,6 +194,30 @@ fn table1(waveform: Waveform, name: &str) -> Scenario {
             s.duration_s = 600.0;
         },
     )
+}
+
+/// Beyond the paper: pitch and yaw in quadrature at one period, so the beam
+/// cones at a constant tilt `radius_rad` instead of peaking at the vector
+/// sum of two offset cosines. Both channels are sines with a linear ramp
+/// (a ramped sine leaves no mean rate, a ramped cosine would drift), the
+/// yaw one started a quarter period later.
+pub fn coning(radius_rad: f64, period_s: f64) -> Scenario {
+    let mut s = paper();
+    let j = s.truth.primary.inertia_kg_m2;
+    let omega = 2.0 * std::f64::consts::PI / period_s;
+    let a = radius_rad * omega * omega;
+    let ramp = |mut x: AxisExcitation| {
+        x.ramp_s = 30.0;
+        x
+    };
+    s.onboard.excitation[1] = ramp(axis(Waveform::Sine, a * j[1][1], period_s, 30.0));
+    s.onboard.excitation[2] = ramp(axis(
+        Waveform::Sine,
+        a * j[2][2],
+        period_s,
+        30.0 + 0.25 * period_s,
+    ));
+    s
 }
 
 /// Every built-in scenario.
@@ -217,6 +241,12 @@ pub fn builtins() -> Vec<Scenario> {
                 };
             },
         ),
+        {
+            let mut s = coning(7e-9, 0.8);
+            s.name = "coning".into();
+            s.description = "Beyond the paper: pitch/yaw coning at 7 nrad constant tilt, 0.8 s period, roll as in paper".into();
+            s
+        },
         table1(Waveform::Cosine, "table1-cosine"),
         table1(Waveform::Sine, "table1-sine"),
         table1(Waveform::Square, "table1-square"),
@@ -228,7 +258,10 @@ pub fn builtins() -> Vec<Scenario> {
     ] {
         v.push(variant(
             name,
-            "Table 3: paper scenario at this thrust noise",
+            format!(
+                "Table 3: paper scenario at {:.1} uN thrust noise per thruster",
+                sigma * 1e6
+            ),
             |s| {
                 s.truth.primary.thrust_noise_n = sigma;
                 s.truth.secondary.thrust_noise_n = sigma;
@@ -242,7 +275,12 @@ pub fn builtins() -> Vec<Scenario> {
     ] {
         v.push(variant(
             name,
-            "Table 4: paper scenario with this COM offset",
+            format!(
+                "Table 4: paper scenario with d = [{:.0}, {:.0}, {:.0}] um",
+                d[0] * 1e6,
+                d[1] * 1e6,
+                d[2] * 1e6
+            ),
             |s| {
                 s.truth.primary.com_offset_m = d;
             },
@@ -335,6 +373,16 @@ impl Scenario {
         let z_b = nalgebra::Vector3::z();
         let normal_n = q * z_b;
         let rate = plant.attitude.omega_rad_s.dot(&z_b);
+        // What an onboard ephemeris gives: the gravity-gradient torque at
+        // the start, nearly constant in the body frame since the body turns
+        // with the line of sight.
+        let r_b = q.inverse_transform_vector(&plant.orbit.r_m);
+        let j = nalgebra::Matrix3::from_fn(|r, c| sc.inertia_kg_m2[r][c]);
+        let gg = crate::truth::gravity::gravity_gradient_torque_nm(
+            crate::truth::gravity::EGM96_GM_M3_S2,
+            &r_b,
+            &j,
+        );
         let mut thrusters = heapless::Vec::new();
         for t in &sc.thrusters {
             thrusters
@@ -370,6 +418,11 @@ impl Scenario {
             roll_bandwidth_rad_s: o.roll_bandwidth_rad_s,
             plane_normal_n: [normal_n.x, normal_n.y, normal_n.z],
             orbit_rate_rad_s: rate,
+            disturbance_ff_nm: if self.truth.gravity_gradient_torque {
+                [gg.x, gg.y, gg.z]
+            } else {
+                [0.0; 3]
+            },
             sigma_accel_m_s2: n.accel_m_s2,
             sigma_ang_accel_rad_s2: n.ang_accel_rad_s2,
             sigma_gyro_rad_s: n.gyro_rad_s,

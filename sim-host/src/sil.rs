@@ -204,6 +204,8 @@ pub struct RunSummary {
     pub secondary_frames_rejected: u64,
     /// Thrust commands the truth clamped to [0, max].
     pub clamped_commands: u64,
+    /// Commands whose wanted wrench the allocator had to scale down.
+    pub saturated_commands: u64,
     /// Accelerometer-model samples accepted.
     pub updates_accel: u32,
     /// Accelerometer-model samples rejected as outliers.
@@ -260,6 +262,8 @@ pub struct Tally {
     pub scale_sum: f64,
     /// Commands counted.
     pub commands: u64,
+    /// Commands the allocator had to scale (saturated thrusters).
+    pub saturated: u64,
     /// Every estimate, when series are kept.
     pub estimates: Option<Vec<EstimateFrame>>,
 }
@@ -293,6 +297,9 @@ impl Tally {
                     self.reject("sim->fsw refused by flight software");
                 }
                 self.commands += 1;
+                if c.flags & command_flags::SATURATED != 0 {
+                    self.saturated += 1;
+                }
                 self.scale_sum += c.excitation_scale;
                 Some(c.thrust_n.to_vec())
             }
@@ -366,6 +373,7 @@ impl Tally {
             rejected_by_reason: self.rejected.clone(),
             secondary_frames_rejected: truth.secondary_frames_rejected,
             clamped_commands: truth.clamped_commands,
+            saturated_commands: self.saturated,
             updates_accel: e.updates_accel,
             outliers_accel: e.outliers_accel,
             outliers_dyn: e.outliers_dyn,
