@@ -443,9 +443,28 @@ impl<T: RealField + Copy> Link<T> {
     /// is answered with an idle, zero-thrust command flagged
     /// `INPUT_REJECTED`, so the other side always hears why.
     pub fn push_byte(&mut self, byte: u8, out: &mut [u8]) -> usize {
-        let Some(decoded) = self.decoder.push_byte(byte) else {
-            return 0;
-        };
+        match self.decoder.push_byte(byte) {
+            Some(decoded) => self.answer(decoded, out),
+            None => 0,
+        }
+    }
+
+    /// Feed a run of bytes; replies of every frame completed are written to
+    /// `out` one after another. Returns the bytes written.
+    pub fn push(&mut self, mut bytes: &[u8], out: &mut [u8]) -> usize {
+        let mut n = 0;
+        loop {
+            let (decoded, rest) = self.decoder.push(bytes);
+            bytes = rest;
+            let Some(decoded) = decoded else {
+                return n;
+            };
+            let dst = out.get_mut(n..).unwrap_or(&mut []);
+            n += self.answer(decoded, dst);
+        }
+    }
+
+    fn answer(&mut self, decoded: Result<Frame, protocol::DecodeError>, out: &mut [u8]) -> usize {
         let frame = match decoded {
             Ok(f) => f,
             Err(_) => {
@@ -489,17 +508,6 @@ impl<T: RealField + Copy> Link<T> {
                     self.counters.frames_out = self.counters.frames_out.saturating_add(1);
                 }
             }
-        }
-        n
-    }
-
-    /// Feed a run of bytes; replies of every frame completed are appended
-    /// to `out`. Returns the bytes written.
-    pub fn push(&mut self, bytes: &[u8], out: &mut [u8]) -> usize {
-        let mut n = 0;
-        for &b in bytes {
-            let dst = out.get_mut(n..).unwrap_or(&mut []);
-            n += self.push_byte(b, dst);
         }
         n
     }

@@ -4,6 +4,7 @@
 //! The CRC (CRC-32/ISCSI, i.e. CRC-32C) covers version, kind and payload, so
 //! a corrupted header is caught as a bad CRC before it is read as a version.
 
+use crate::cobs_fast;
 use crate::error::{DecodeError, EncodeError};
 use crate::frames::*;
 use crc::{Crc, CRC_32_ISCSI};
@@ -23,7 +24,7 @@ pub const MAX_RAW: usize = HEADER + MAX_PAYLOAD + CRC_LEN;
 /// Largest encoded size of a frame with the given worst-case payload,
 /// COBS overhead and delimiter included.
 pub const fn max_encoded_len(max_payload: usize) -> usize {
-    cobs::max_encoding_length(HEADER + max_payload + CRC_LEN) + 1
+    cobs_fast::max_encoded_len(HEADER + max_payload + CRC_LEN) + 1
 }
 
 /// Largest encoded [`SensorFrame`], bytes.
@@ -77,7 +78,7 @@ fn encode_payload<const RAW: usize, T: Serialize>(
     let src = raw
         .get(..crc_at + CRC_LEN)
         .ok_or(EncodeError::PayloadTooLarge)?;
-    let n = cobs::try_encode(src, out).map_err(|_| EncodeError::BufferTooSmall)?;
+    let n = cobs_fast::encode(src, out).ok_or(EncodeError::BufferTooSmall)?;
     let delim = out.get_mut(n).ok_or(EncodeError::BufferTooSmall)?;
     *delim = 0;
     Ok(n + 1)
@@ -93,6 +94,14 @@ pub fn encode_to_array(frame: &Frame) -> Result<([u8; MAX_ENCODED], usize), Enco
 /// Decode one encoded frame. The trailing `0x00` delimiter may be present or
 /// absent; any other `0x00` inside is a COBS error.
 pub fn decode(encoded: &[u8]) -> Result<Frame, DecodeError> {
+    let body = strip_delimiter(encoded)?;
+    let mut raw = [0u8; MAX_ENCODED];
+    let dst = raw.get_mut(..body.len()).ok_or(DecodeError::Oversize)?;
+    dst.copy_from_slice(body);
+    decode_in_place(dst)
+}
+
+fn strip_delimiter(encoded: &[u8]) -> Result<&[u8], DecodeError> {
     let body = match encoded.split_last() {
         Some((0, rest)) => rest,
         Some(_) => encoded,
@@ -104,15 +113,21 @@ pub fn decode(encoded: &[u8]) -> Result<Frame, DecodeError> {
     if body.len() > MAX_ENCODED {
         return Err(DecodeError::Oversize);
     }
-    if body.contains(&0) {
-        return Err(DecodeError::BadCobs);
+    Ok(body)
+}
+
+/// Decode one encoded frame (without its delimiter) in the buffer that
+/// holds it, which is overwritten: the streaming decoder's path, with no
+/// copy.
+pub fn decode_in_place(body: &mut [u8]) -> Result<Frame, DecodeError> {
+    if body.is_empty() {
+        return Err(DecodeError::Empty);
     }
-    // Copies only the frame's bytes (no zeroing of the whole capacity).
-    let mut raw =
-        heapless::Vec::<u8, MAX_ENCODED>::from_slice(body).map_err(|_| DecodeError::Oversize)?;
-    let dst = raw.as_mut_slice();
-    let n = cobs::decode_in_place(dst).map_err(|_| DecodeError::BadCobs)?;
-    let raw = dst.get(..n).ok_or(DecodeError::BadCobs)?;
+    if body.len() > MAX_ENCODED {
+        return Err(DecodeError::Oversize);
+    }
+    let n = cobs_fast::decode_in_place(body).ok_or(DecodeError::BadCobs)?;
+    let raw = body.get(..n).ok_or(DecodeError::BadCobs)?;
     decode_raw(raw)
 }
 

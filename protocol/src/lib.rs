@@ -7,6 +7,7 @@
 //! the next delimiter after any corruption. Decoding any byte sequence
 //! returns a typed [`DecodeError`] and never panics.
 
+pub mod cobs_fast;
 pub mod codec;
 pub mod error;
 pub mod frames;

@@ -1,27 +1,34 @@
 //! Streaming decoder: bytes arrive in arbitrary pieces (a UART), frames come
 //! out at each `0x00` delimiter.
 
-use crate::codec::{decode, MAX_ENCODED};
+use crate::codec::{decode_in_place, MAX_ENCODED};
 use crate::error::DecodeError;
 use crate::frames::Frame;
-use heapless::Vec;
 
 /// Collects bytes up to each delimiter and decodes the frame between.
 ///
 /// A frame that overruns the buffer is discarded up to its delimiter and
 /// reported once as [`DecodeError::Oversize`]; the decoder then resumes with
 /// the next frame, so one bad frame never loses the ones after it.
-#[derive(Debug, Default)]
+#[derive(Debug)]
 pub struct StreamDecoder {
-    buf: Vec<u8, MAX_ENCODED>,
+    buf: [u8; MAX_ENCODED],
+    len: usize,
     overflowed: bool,
+}
+
+impl Default for StreamDecoder {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl StreamDecoder {
     /// An empty decoder.
     pub const fn new() -> Self {
         Self {
-            buf: Vec::new(),
+            buf: [0; MAX_ENCODED],
+            len: 0,
             overflowed: false,
         }
     }
@@ -30,37 +37,57 @@ impl StreamDecoder {
     /// Delimiters with nothing before them (idle line) yield nothing.
     pub fn push_byte(&mut self, byte: u8) -> Option<Result<Frame, DecodeError>> {
         if byte != 0 {
-            if self.buf.push(byte).is_err() {
-                self.overflowed = true;
-            }
+            self.extend(&[byte]);
             return None;
         }
         let out = if self.overflowed {
             Some(Err(DecodeError::Oversize))
-        } else if self.buf.is_empty() {
+        } else if self.len == 0 {
             None
         } else {
-            Some(decode(&self.buf))
+            let frame = self.buf.get_mut(..self.len).unwrap_or(&mut []);
+            Some(decode_in_place(frame))
         };
-        self.buf.clear();
+        self.len = 0;
         self.overflowed = false;
         out
     }
 
     /// Feed bytes until a frame (or error) completes; returns it with the
     /// bytes not yet consumed, or `None` with an empty rest when all bytes
-    /// went into a partial frame.
-    pub fn push<'a>(&mut self, bytes: &'a [u8]) -> (Option<Result<Frame, DecodeError>>, &'a [u8]) {
-        for (i, &b) in bytes.iter().enumerate() {
-            if let Some(out) = self.push_byte(b) {
-                return (Some(out), bytes.get(i + 1..).unwrap_or(&[]));
+    /// went into a partial frame. Runs up to each delimiter are copied in
+    /// one piece, not byte by byte.
+    pub fn push<'a>(
+        &mut self,
+        mut bytes: &'a [u8],
+    ) -> (Option<Result<Frame, DecodeError>>, &'a [u8]) {
+        loop {
+            let Some(at) = bytes.iter().position(|&b| b == 0) else {
+                self.extend(bytes);
+                return (None, &[]);
+            };
+            let (run, rest) = bytes.split_at(at);
+            self.extend(run);
+            let rest = rest.get(1..).unwrap_or(&[]);
+            if let Some(out) = self.push_byte(0) {
+                return (Some(out), rest);
             }
+            bytes = rest;
         }
-        (None, &[])
+    }
+
+    fn extend(&mut self, run: &[u8]) {
+        match self.buf.get_mut(self.len..self.len + run.len()) {
+            Some(dst) => {
+                dst.copy_from_slice(run);
+                self.len += run.len();
+            }
+            None => self.overflowed = true,
+        }
     }
 
     /// Bytes buffered of the frame in progress.
     pub fn pending(&self) -> usize {
-        self.buf.len()
+        self.len
     }
 }

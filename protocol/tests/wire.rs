@@ -136,6 +136,36 @@ fn hex(bytes: &[u8]) -> String {
     s.trim_end().to_string() + "\n"
 }
 
+#[test]
+fn block_cobs_edge_cases() {
+    use protocol::cobs_fast::{decode_in_place, encode, max_encoded_len};
+    let long: Vec<u8> = (0..600).map(|i| (i % 255 + 1) as u8).collect();
+    for data in [
+        vec![],
+        vec![0],
+        vec![0, 0],
+        vec![1],
+        vec![1, 0],
+        long[..254].to_vec(),
+        long[..255].to_vec(),
+        long.clone(),
+    ] {
+        let mut out = vec![0u8; max_encoded_len(data.len())];
+        let n = encode(&data, &mut out).unwrap_or(usize::MAX);
+        assert_eq!(out[..n], cobs::encode_vec(&data)[..], "{data:?}");
+        let mut back = out[..n].to_vec();
+        assert_eq!(decode_in_place(&mut back), Some(data.len()));
+        assert_eq!(back[..data.len()], data[..]);
+    }
+    assert_eq!(
+        encode(&[1, 2, 3], &mut [0u8; 3]),
+        None,
+        "too small a buffer"
+    );
+    assert_eq!(decode_in_place(&mut [5, 1, 2]), None, "code past the end");
+    assert_eq!(decode_in_place(&mut [3, 0, 1]), None, "zero inside");
+}
+
 fn enc(frame: &Frame) -> Vec<u8> {
     let mut out = vec![0u8; MAX_ENCODED];
     match encode(frame, &mut out) {
@@ -407,6 +437,34 @@ proptest! {
         let mut dec = StreamDecoder::new();
         for b in &bytes {
             let _ = dec.push_byte(*b);
+        }
+    }
+
+    /// The block-wise COBS gives exactly the `cobs` crate's encoding, and
+    /// each decodes the other's (runs of zeros and of 254+ non-zero bytes
+    /// are the edge cases, so both are generated often).
+    #[test]
+    fn block_cobs_matches_the_cobs_crate(data in prop::collection::vec(prop_oneof![Just(0u8), 1..=255u8, 1..=255u8, 1..=255u8], 0..1200)) {
+        let mut ours = vec![0u8; protocol::cobs_fast::max_encoded_len(data.len())];
+        let n = protocol::cobs_fast::encode(&data, &mut ours);
+        prop_assert!(n.is_some());
+        let n = n.unwrap_or(0);
+        ours.truncate(n);
+        let theirs = cobs::encode_vec(&data);
+        prop_assert_eq!(&ours, &theirs);
+        prop_assert!(!ours.contains(&0));
+        let mut back = ours.clone();
+        let m = protocol::cobs_fast::decode_in_place(&mut back);
+        prop_assert_eq!(m, Some(data.len()));
+        prop_assert_eq!(&back[..data.len()], &data[..]);
+    }
+
+    /// Garbage never panics the decoder and never decodes past its input.
+    #[test]
+    fn block_cobs_decode_rejects_or_shrinks(mut data in prop::collection::vec(any::<u8>(), 0..600)) {
+        let len = data.len();
+        if let Some(m) = protocol::cobs_fast::decode_in_place(&mut data) {
+            prop_assert!(m <= len);
         }
     }
 

@@ -12,8 +12,7 @@ use crate::telemetry::{LogError, LogWriter};
 use crate::truth::{write_truth_csv_header, TruthError, World};
 use fsw::onboard::{Link, MAX_REPLY_BYTES};
 use protocol::{
-    command_flags, encode_to_array, valid, DecodeError, EstimateFrame, Frame, Role, SensorFrame,
-    StreamDecoder,
+    command_flags, valid, DecodeError, EstimateFrame, Frame, Role, SensorFrame, StreamDecoder,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -101,13 +100,11 @@ impl InProcess {
 
 impl FswLink for InProcess {
     fn exchange(&mut self, request: &[u8], reply: &mut Vec<u8>) -> Result<(), SimError> {
-        for &b in request {
-            let n = match &mut self.link {
-                FloatLink::F32(l) => l.push_byte(b, &mut self.out),
-                FloatLink::F64(l) => l.push_byte(b, &mut self.out),
-            };
-            reply.extend_from_slice(self.out.get(..n).unwrap_or(&[]));
-        }
+        let n = match &mut self.link {
+            FloatLink::F32(l) => l.push(request, &mut self.out),
+            FloatLink::F64(l) => l.push(request, &mut self.out),
+        };
+        reply.extend_from_slice(self.out.get(..n).unwrap_or(&[]));
         Ok(())
     }
 }
@@ -394,9 +391,29 @@ impl Tally {
     }
 }
 
-fn encode(frame: &Frame) -> Result<Vec<u8>, SimError> {
-    let (buf, n) = encode_to_array(frame).map_err(|e| SimError::Link(e.to_string()))?;
-    Ok(buf.get(..n).unwrap_or(&[]).to_vec())
+/// An encoding buffer reused across frames (no allocation or zeroing per frame).
+struct Wire {
+    buf: Vec<u8>,
+    len: usize,
+}
+
+impl Wire {
+    fn new() -> Self {
+        Self {
+            buf: vec![0; protocol::MAX_ENCODED],
+            len: 0,
+        }
+    }
+
+    fn encode(&mut self, frame: &Frame) -> Result<&[u8], SimError> {
+        self.len =
+            protocol::encode(frame, &mut self.buf).map_err(|e| SimError::Link(e.to_string()))?;
+        Ok(self.bytes())
+    }
+
+    fn bytes(&self) -> &[u8] {
+        self.buf.get(..self.len).unwrap_or(&[])
+    }
 }
 
 /// Run a scenario with the in-process flight software.
@@ -453,16 +470,17 @@ pub fn run_with<L: FswLink>(
     let mut dec = StreamDecoder::new();
 
     for (i, role) in [Role::Primary, Role::Secondary].into_iter().enumerate() {
-        let bytes = encode(&Frame::Config(s.config_frame(role, &world)?))?;
+        let mut wire = Wire::new();
+        let bytes = wire.encode(&Frame::Config(s.config_frame(role, &world)?))?;
         reply.clear();
         let link = links
             .get_mut(i)
             .ok_or_else(|| SimError::Link("no link".into()))?;
-        link.exchange(&bytes, &mut reply)?;
+        link.exchange(bytes, &mut reply)?;
         if i == 0 {
             tally.frames_sent += 1;
             if let Some(l) = log.as_mut() {
-                l.frames(&bytes)?;
+                l.frames(bytes)?;
                 l.frames(&reply)?;
             }
         }
@@ -471,6 +489,7 @@ pub fn run_with<L: FswLink>(
     let mut thrust = [vec![0.0; n_thr[0]], vec![0.0; n_thr[1]]];
     let theta_max = s.onboard.theta_max_rad;
     let progress_every = (steps / 200).max(1);
+    let mut wire = Wire::new();
     for k in 0..steps {
         let samples = world.sense();
         let t_ns = k * dt_ns;
@@ -485,12 +504,12 @@ pub fn run_with<L: FswLink>(
                 star_q_bn: smp.star_q_bn,
                 valid: valid::ALL,
             });
-            let bytes = encode(&frame)?;
+            let bytes = wire.encode(&frame)?;
             reply.clear();
             let link = links
                 .get_mut(i)
                 .ok_or_else(|| SimError::Link("no link".into()))?;
-            link.exchange(&bytes, &mut reply)?;
+            link.exchange(bytes, &mut reply)?;
             let mut got_command = false;
             let mut rest: &[u8] = &reply;
             while let (Some(f), r) = dec.push(rest) {
@@ -520,7 +539,7 @@ pub fn run_with<L: FswLink>(
                     tally.reject("no command in reply (previous command held)");
                 }
                 if let Some(l) = log.as_mut() {
-                    l.frames(&bytes)?;
+                    l.frames(wire.bytes())?;
                     l.frames(&reply)?;
                 }
             } else if !got_command {
