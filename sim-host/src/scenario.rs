@@ -247,6 +247,14 @@ pub fn builtins() -> Vec<Scenario> {
             s.description = "Beyond the paper: pitch/yaw coning at 7 nrad constant tilt, 0.8 s period, roll as in paper".into();
             s
         },
+        variant(
+            "glitches",
+            "Paper scenario plus accelerometer glitches: 1 sample in 1000 carries a 300-sigma spike (the outliers of figure 13)",
+            |s| {
+                s.truth.noise.accel_glitch_rate = 1e-3;
+                s.truth.noise.accel_glitch_m_s2 = 300.0 * s.truth.noise.accel_m_s2;
+            },
+        ),
         table1(Waveform::Cosine, "table1-cosine"),
         table1(Waveform::Sine, "table1-sine"),
         table1(Waveform::Square, "table1-square"),

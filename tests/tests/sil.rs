@@ -186,3 +186,50 @@ fn estimates_are_consistent_with_their_sigma_over_seeds() {
         "sigma inconsistent with the errors: {mean}"
     );
 }
+
+/// Figure 13's claim, with real outliers: accelerometer glitches in 1
+/// sample of 1000 (1000 sigma here, so that one seed decides) are rejected
+/// by the innovation gate, which leaves the estimate consistent with its
+/// sigma; without the gate they pull it outside. The threshold is the 99.9%
+/// quantile of chi-square with 3 degrees of freedom (16.27).
+#[test]
+fn outlier_removal_rejects_glitches() {
+    let Ok(mut s) = Scenario::load("glitches") else {
+        unreachable!("built in")
+    };
+    s.duration_s = 1800.0;
+    s.truth.noise.accel_glitch_m_s2 = 1000.0 * s.truth.noise.accel_m_s2;
+    let Ok(with) = run(&s, &RunOptions::default()) else {
+        unreachable!("run failed")
+    };
+    s.onboard.outlier_significance = 0.0;
+    let Ok(without) = run(&s, &RunOptions::default()) else {
+        unreachable!("run failed")
+    };
+    let nees = |m: &RunSummary| {
+        (0..3)
+            .map(|i| (m.error_um[i] / m.sigma_um[i]).powi(2))
+            .sum::<f64>()
+    };
+    let (w, wo) = (&with.summary, &without.summary);
+    println!(
+        "glitches: with removal RMS {:.1} um, NEES {:.2} ({} rejected); without RMS {:.1} um, NEES {:.1}",
+        w.rms_error_um,
+        nees(w),
+        w.outliers_accel,
+        wo.rms_error_um,
+        nees(wo)
+    );
+    // About 18 glitches are expected in 18,000 samples.
+    assert!(
+        w.outliers_accel >= 10,
+        "too few rejected: {}",
+        w.outliers_accel
+    );
+    assert!(
+        nees(w) < 16.27,
+        "with removal the estimate must match its sigma"
+    );
+    assert_eq!(wo.outliers_accel, 0);
+    assert!(nees(wo) > 16.27, "without removal the glitches must show");
+}

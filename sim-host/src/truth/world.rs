@@ -77,6 +77,14 @@ pub struct SensorNoise {
     pub tilt_rad: f64,
     /// Star tracker, each body axis, rad.
     pub star_rad: f64,
+    /// Probability per sample of an accelerometer glitch (a single-sample
+    /// spike on top of the white noise, the outliers of the paper's
+    /// figure 13); 0 for none.
+    #[serde(default)]
+    pub accel_glitch_rate: f64,
+    /// 1-sigma of a glitch on each axis, m/s^2.
+    #[serde(default)]
+    pub accel_glitch_m_s2: f64,
 }
 
 impl Default for SensorNoise {
@@ -87,6 +95,8 @@ impl Default for SensorNoise {
             accel_m_s2: 1.85e-10 * 5.0_f64.sqrt(),
             tilt_rad: 0.5e-9,
             star_rad: 5e-6,
+            accel_glitch_rate: 0.0,
+            accel_glitch_m_s2: 0.0,
         }
     }
 }
@@ -340,6 +350,7 @@ struct Craft {
     rng_gyro: Pcg64,
     rng_ang_accel: Pcg64,
     rng_accel: Pcg64,
+    rng_glitch: Pcg64,
     rng_tilt: Pcg64,
     rng_star: Pcg64,
 }
@@ -412,9 +423,11 @@ impl World {
             n.accel_m_s2,
             n.tilt_rad,
             n.star_rad,
+            n.accel_glitch_m_s2,
         ]
         .iter()
         .all(|x| finite_nonneg(*x))
+            || !(0.0..=1.0).contains(&n.accel_glitch_rate)
         {
             return Err(TruthError::BadNoise);
         }
@@ -498,6 +511,7 @@ impl World {
                 rng_gyro: rng("gyro"),
                 rng_ang_accel: rng("angaccel"),
                 rng_accel: rng("accel"),
+                rng_glitch: rng("accel_glitch"),
                 rng_tilt: rng("tilt"),
                 rng_star: rng("star"),
             }
@@ -674,7 +688,12 @@ impl World {
             };
             let gyro = c.state.attitude.omega_rad_s + g(&mut c.rng_gyro, n.gyro_rad_s);
             let wd = c.avg_omega_dot + g(&mut c.rng_ang_accel, n.ang_accel_rad_s2);
-            let acc = c.avg_accel + g(&mut c.rng_accel, n.accel_m_s2);
+            let mut acc = c.avg_accel + g(&mut c.rng_accel, n.accel_m_s2);
+            // Its own stream, drawn only when glitches are on, so turning
+            // them on leaves every other noise sample as it was.
+            if n.accel_glitch_rate > 0.0 && c.rng_glitch.random::<f64>() < n.accel_glitch_rate {
+                acc += g(&mut c.rng_glitch, n.accel_glitch_m_s2);
+            }
             let tn = g(&mut c.rng_tilt, n.tilt_rad);
             let dth = g(&mut c.rng_star, n.star_rad);
             let q_star = c.state.attitude.q_bn * UnitQuaternion::from_scaled_axis(dth);
