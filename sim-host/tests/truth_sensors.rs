@@ -28,6 +28,7 @@ fn sensor_noise_std_matches_configuration() {
             accel_m_s2: 7e-10,
             tilt_rad: 0.8e-9,
             star_rad: 4e-6,
+            ..SensorNoise::default()
         },
         ..TruthConfig::default()
     };
