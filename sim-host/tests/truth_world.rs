@@ -129,6 +129,8 @@ fn accelerometer_sees_thrust_over_mass_and_the_com_lever_arm() {
             accel_m_s2: 0.0,
             tilt_rad: 0.0,
             star_rad: 0.0,
+            accel_glitch_rate: 0.0,
+            accel_glitch_m_s2: 0.0,
         },
         gravity_gradient_torque: false,
         ..TruthConfig::default()
