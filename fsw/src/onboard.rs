@@ -84,6 +84,7 @@ struct Active<T: RealField + Copy> {
     last_t_ns: Option<u64>,
     sticky_health: u16,
     min_margin_rad: f64,
+    plan_scale: f64,
 }
 
 /// The onboard loop.
@@ -151,6 +152,52 @@ pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> 
     m.mpc_margin_rad = c.mpc_margin_rad;
     m.hold_only = c.role == Role::Secondary;
     Ok(m)
+}
+
+/// Share of the thrusters' capability the excitation plan may take; the
+/// rest is left to the attitude loop (disturbances, noise, capture).
+pub const PLAN_CAPABILITY_SHARE: f64 = 0.9;
+
+/// Scale the excitation plan so that its peak wrench, in every sign
+/// combination of the axes, is within [`PLAN_CAPABILITY_SHARE`] of what the
+/// thrusters can make. The MPC predicts the motion the plan commands; a
+/// plan the allocator has to cut is a plan the MPC mispredicts, and the cone
+/// breaks (measured: a coning plan at 0.8 s that asked for 8e-4 N m of
+/// pitch ran 13 nrad out of a 10 nrad cone). The feasible wrenches are a
+/// convex polytope, so checking the corners of the plan's peak box is
+/// enough. Returns the scale applied (1 when the plan fits).
+pub fn fit_plan_to_thrusters(m: &mut ManeuverConfig) -> Result<f64, OnboardError> {
+    if m.hold_only {
+        return Ok(1.0);
+    }
+    let alloc = crate::maneuver::Allocator::<f64>::new(&m.thrusters)
+        .map_err(|_| OnboardError::BadConfig("thrusters"))?;
+    let peak = |c: &Channel| {
+        if c.waveform == Waveform::Off {
+            0.0
+        } else {
+            libm::fabs(c.amplitude)
+        }
+    };
+    let tau = m.plan.torque.each_ref().map(peak);
+    let force = m.plan.force.each_ref().map(peak);
+    let mut worst = f64::INFINITY;
+    for corner in 0u32..64 {
+        let sign = |bit: u32| if corner & (1 << bit) == 0 { 1.0 } else { -1.0 };
+        let t = nalgebra::Vector3::new(sign(0) * tau[0], sign(1) * tau[1], sign(2) * tau[2]);
+        let f = nalgebra::Vector3::new(sign(3) * force[0], sign(4) * force[1], sign(5) * force[2]);
+        let a = alloc
+            .allocate(&f, &t)
+            .map_err(|_| OnboardError::BadConfig("excitation plan not allocatable"))?;
+        worst = worst.min(a.scale);
+    }
+    let scale = (PLAN_CAPABILITY_SHARE * worst).min(1.0);
+    if scale < 1.0 {
+        for ch in m.plan.torque.iter_mut().chain(m.plan.force.iter_mut()) {
+            ch.amplitude *= scale;
+        }
+    }
+    Ok(scale)
 }
 
 /// The estimator configuration a configuration frame asks for.
@@ -222,7 +269,9 @@ impl<T: RealField + Copy> Onboard<T> {
         if c.dt_ns == 0 {
             return Err(OnboardError::BadConfig("dt_ns"));
         }
-        let maneuver = Maneuver::new(&maneuver_config(c)?).map_err(OnboardError::Maneuver)?;
+        let mut mcfg = maneuver_config(c)?;
+        let plan_scale = fit_plan_to_thrusters(&mut mcfg)?;
+        let maneuver = Maneuver::new(&mcfg).map_err(OnboardError::Maneuver)?;
         let estimator = match c.role {
             Role::Primary => {
                 Some(Estimator::new(&estimator_config(c)).map_err(OnboardError::Estimator)?)
@@ -250,6 +299,7 @@ impl<T: RealField + Copy> Onboard<T> {
             last_t_ns: None,
             sticky_health: 0,
             min_margin_rad: f64::INFINITY,
+            plan_scale,
         });
         Ok(())
     }
@@ -306,7 +356,9 @@ impl<T: RealField + Copy> Onboard<T> {
         if out.saturated {
             flags |= command_flags::SATURATED;
         }
-        if out.excitation_scale < 1.0 {
+        // What the plan keeps overall: its fit to the thrusters times the MPC's cut.
+        let excitation_scale = out.excitation_scale * a.plan_scale;
+        if excitation_scale < 1.0 {
             flags |= command_flags::EXCITATION_SCALED;
         }
         if out.excitation_stopped {
@@ -325,7 +377,7 @@ impl<T: RealField + Copy> Onboard<T> {
             t_ns: s.t_ns,
             mode,
             thrust_n,
-            excitation_scale: out.excitation_scale,
+            excitation_scale,
             flags,
         };
 
@@ -365,7 +417,7 @@ impl<T: RealField + Copy> Onboard<T> {
                         .rejected_gate
                         .saturating_add(dynamics.rejected_outlier),
                     pointing_margin_rad: a.min_margin_rad,
-                    excitation_scale: out.excitation_scale,
+                    excitation_scale,
                     health: h,
                 });
                 a.min_margin_rad = f64::INFINITY;
