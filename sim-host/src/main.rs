@@ -53,13 +53,13 @@ pub struct ScenarioArgs {
     #[arg(long, default_value = "paper")]
     scenario: String,
     /// Simulated duration, s (overrides the scenario).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
     duration: Option<f64>,
     /// Thrust noise per firing thruster per sample, uN (both spacecraft).
-    #[arg(long, value_name = "X")]
+    #[arg(long, value_name = "X", allow_negative_numbers = true)]
     thrust_noise_un: Option<f64>,
-    /// True COM offset of the primary, um, as X,Y,Z.
-    #[arg(long, value_name = "X,Y,Z")]
+    /// True COM offset of the primary, um, as X,Y,Z (e.g. -150,-150,-150).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     offset_um: Option<String>,
     /// Float type of the flight software.
     #[arg(long, value_name = "f32|f64")]

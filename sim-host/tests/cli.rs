@@ -1,0 +1,229 @@
+//! The `comcal` command as a user meets it: JSON fields, round trips of
+//! scenario files, clear errors for bad input, replay, Monte Carlo shards.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn comcal(args: &[&str]) -> Output {
+    match Command::new(env!("CARGO_BIN_EXE_comcal"))
+        .args(args)
+        .output()
+    {
+        Ok(o) => o,
+        Err(e) => unreachable!("cannot start comcal: {e}"),
+    }
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("comcal-cli-{}", std::process::id()));
+    let _ = std::fs::create_dir_all(&dir);
+    dir.join(name)
+}
+
+fn json(o: &Output) -> serde_json::Value {
+    serde_json::from_str(stdout(o).trim()).unwrap_or(serde_json::Value::Null)
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap_or_default()
+}
+
+#[test]
+fn run_json_has_the_documented_fields() {
+    let o = comcal(&[
+        "run",
+        "--duration",
+        "20",
+        "--json",
+        "--quiet",
+        "--seed",
+        "5",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&o);
+    for k in [
+        "scenario",
+        "seed",
+        "estimate_um",
+        "truth_um",
+        "error_um",
+        "sigma_um",
+        "rms_error_um",
+        "max_tilt_nrad",
+        "frames_sent",
+        "frames_rejected",
+        "sim_s",
+        "wall_s",
+    ] {
+        assert!(v.get(k).is_some(), "missing {k} in {v}");
+    }
+    assert_eq!(v["seed"], 5);
+    assert_eq!(v["scenario"], "paper");
+    assert_eq!(v["estimate_um"].as_array().map(Vec::len), Some(3));
+    assert!(v["max_tilt_nrad"]["primary"].as_f64().is_some());
+    assert!(v["max_tilt_nrad"]["secondary"].as_f64().is_some());
+    assert_eq!(v["sim_s"].as_f64(), Some(20.0));
+    assert!(stderr(&o).contains("seed 5"), "the seed is printed");
+}
+
+#[test]
+fn scenario_show_round_trips_through_a_file() {
+    let o = comcal(&["scenarios", "show", "table4-mixed"]);
+    assert!(o.status.success());
+    let file = tmp("mixed.toml");
+    let _ = std::fs::write(&file, stdout(&o));
+    let o = comcal(&[
+        "run",
+        "--scenario",
+        path(&file),
+        "--duration",
+        "5",
+        "--json",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v = json(&o);
+    assert_eq!(v["scenario"], "table4-mixed");
+    let truth: Vec<f64> = v["truth_um"]
+        .as_array()
+        .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
+        .unwrap_or_default();
+    assert_eq!(truth.len(), 3);
+    for (t, want) in truth.iter().zip([150.0, 200.0, 250.0]) {
+        assert!((t - want).abs() < 1e-9, "{t} vs {want}");
+    }
+    let o = comcal(&["scenarios"]);
+    for name in [
+        "paper",
+        "paper-literal",
+        "table1-cosine",
+        "table3-0.8un",
+        "table4-250",
+    ] {
+        assert!(stdout(&o).contains(name), "{name} listed");
+    }
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let cases: [(&[&str], &str); 6] = [
+        (&["run", "--offset-um", "1,2"], "--offset-um"),
+        (&["run", "--duration", "-3"], "--duration"),
+        (&["run", "--scenario", "nosuch"], "no built-in scenario"),
+        (
+            &["run", "--scenario", "/nonexistent/x.toml"],
+            "scenario file",
+        ),
+        (&["run", "--float", "f16"], "--float"),
+        (&["montecarlo", "--seed-range", "5..2"], "--seed-range"),
+    ];
+    for (args, want) in cases {
+        let o = comcal(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(want), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{args:?}");
+    }
+    let bad = tmp("bad.toml");
+    let _ = std::fs::write(&bad, "name = 3\n");
+    let o = comcal(&["run", "--scenario", path(&bad)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("scenario file"), "{}", stderr(&o));
+}
+
+#[test]
+fn replay_matches_the_run_and_reports_damage() {
+    let log = tmp("run.tlm");
+    let o = comcal(&[
+        "run",
+        "--duration",
+        "30",
+        "--json",
+        "--quiet",
+        "--log",
+        path(&log),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut ran = json(&o);
+    let r = comcal(&["replay", path(&log), "--json"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(stderr(&r).contains(" 0 differ"), "{}", stderr(&r));
+    let mut replayed = json(&r);
+    for v in [&mut ran, &mut replayed] {
+        if let Some(o) = v.as_object_mut() {
+            o.remove("wall_s");
+            o.remove("sim_wall_ratio");
+        }
+    }
+    assert_eq!(ran, replayed);
+
+    let mut bytes = std::fs::read(&log).unwrap_or_default();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    let damaged = tmp("damaged.tlm");
+    let _ = std::fs::write(&damaged, &bytes);
+    let r = comcal(&["replay", path(&damaged)]);
+    assert!(
+        stderr(&r).contains("damaged frame ending at byte"),
+        "{}",
+        stderr(&r)
+    );
+    assert!(!stderr(&r).contains("panicked"));
+
+    let o = comcal(&["replay", "/nonexistent.tlm"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn montecarlo_shards_merge_to_the_unsharded_statistics() {
+    let common = [
+        "--scenario",
+        "paper",
+        "--duration",
+        "20",
+        "--seed",
+        "9",
+        "--json",
+        "--quiet",
+    ];
+    let all = comcal(&[&["montecarlo", "--runs", "4"][..], &common[..]].concat());
+    assert!(all.status.success(), "{}", stderr(&all));
+    let (a, b) = (tmp("a.json"), tmp("b.json"));
+    for (range, out) in [("0..1", &a), ("1..4", &b)] {
+        let o = comcal(
+            &[
+                &["montecarlo", "--seed-range", range, "--out", path(out)][..],
+                &common[..],
+            ]
+            .concat(),
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let merged = comcal(&["montecarlo-merge", path(&a), path(&b), "--json"]);
+    assert!(merged.status.success(), "{}", stderr(&merged));
+    let (x, y) = (json(&all), json(&merged));
+    for k in [
+        "runs",
+        "mean_error_um",
+        "rms_error_axis_um",
+        "mean_sigma_um",
+        "rms_error_um",
+        "max_tilt_nrad",
+    ] {
+        assert_eq!(x[k], y[k], "{k}");
+    }
+    assert_eq!(x["runs"], 4);
+    let again = comcal(&["montecarlo-merge", path(&a), path(&a)]);
+    assert_eq!(
+        again.status.code(),
+        Some(2),
+        "overlapping shards are refused"
+    );
+}
