@@ -69,6 +69,26 @@ fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(m: &SMatrix<T
     m.iter().all(|v| v.is_finite())
 }
 
+/// Joseph-form covariance update, eq. 48: `(I - K H) P (I - K H)^T + K R
+/// K^T`, with the products associated so that no N x N x N product is
+/// formed: `(I - K H) P = P - K (P H^T)^T` (P symmetric, `P H^T` is already
+/// at hand from the gain) and `X (I - K H)^T = X - (X H^T) K^T`. The same
+/// expression term for term (it does not use the optimal-gain identity
+/// that turns it into `(I - K H) P`), so it keeps the Joseph form's
+/// robustness to gain error; about a third of the multiplications for N =
+/// 9, M = 3.
+fn joseph<T: RealField + Copy, const N: usize, const M: usize>(
+    p: &SMatrix<T, N, N>,
+    pht: &SMatrix<T, N, M>,
+    k: &SMatrix<T, N, M>,
+    h: &SMatrix<T, M, N>,
+    r: &SMatrix<T, M, M>,
+) -> SMatrix<T, N, N> {
+    let ikh_p = p - k * pht.transpose();
+    let x_ht = ikh_p * h.transpose();
+    ikh_p - x_ht * k.transpose() + k * (r * k.transpose())
+}
+
 /// A Kalman filter over a constant state of size `N`; the measurement size
 /// `M` is chosen per update.
 #[derive(Debug, Clone)]
@@ -192,8 +212,7 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         // Eq. 47.
         let x = self.x + k * nu;
         // Eq. 48 (Joseph form), then re-symmetrised.
-        let ikh = SMatrix::<T, N, N>::identity() - k * h;
-        let p = symmetrised(&(ikh * self.p * ikh.transpose() + k * r * k.transpose()));
+        let p = symmetrised(&joseph(&self.p, &pht, &k, h, r));
         if !all_finite(&x) || !all_finite(&p) || Cholesky::new(p).is_none() {
             return Err(KfError::NotPositiveDefinite);
         }

@@ -18,7 +18,9 @@ use heapless::Vec;
 use nalgebra::{Matrix3, RealField, Vector2, Vector3};
 
 use crate::math::{all_finite, lit, quat_from_scalar_last, to_f64, vec3_from_f64, vec3_to_f64};
-pub use allocation::{default_layout, AllocationError, Allocator, ThrusterSpec, MAX_THRUSTERS};
+pub use allocation::{
+    default_layout, AllocationError, Allocator, ThrusterSpec, WarmStart, MAX_THRUSTERS,
+};
 use control::{roll_error_rad, steady_kalman_gain, AxisLoop};
 pub use excitation::{Channel, ExcitationPlan, Waveform};
 use mpc::{AxisModel, MAX_HORIZON, MAX_TAIL};
@@ -184,6 +186,22 @@ pub struct Maneuver<T: RealField + Copy> {
     tail: usize,
     mpc_enabled: bool,
     hold_only: bool,
+    plan_cache: PlanCache<T>,
+}
+
+/// The planned pitch/yaw excitation over the horizon, kept from step to
+/// step: the plan is a pure function of time, and consecutive steps share
+/// all but one of its samples, so a step evaluates one new sample (three
+/// waveforms) instead of `horizon` of them. A memo, not state: whatever it
+/// holds, the plan it yields is the one recomputed from scratch (up to the
+/// rounding of `t + j dt` against `t_prev + (j + 1) dt`).
+#[derive(Debug, Clone)]
+struct PlanCache<T: RealField + Copy> {
+    /// Sample `j` (at `t_s + j dt`) lives at `ring[(head + j) % horizon]`.
+    ring: [Vector2<T>; MAX_HORIZON],
+    head: usize,
+    /// Step time the ring was built for.
+    t_s: Option<f64>,
 }
 
 impl<T: RealField + Copy> Maneuver<T> {
@@ -281,6 +299,11 @@ impl<T: RealField + Copy> Maneuver<T> {
             tail: tl as usize,
             mpc_enabled: cfg.mpc_enabled,
             hold_only: cfg.hold_only,
+            plan_cache: PlanCache {
+                ring: [Vector2::zeros(); MAX_HORIZON],
+                head: 0,
+                t_s: None,
+            },
         })
     }
 
@@ -305,7 +328,55 @@ impl<T: RealField + Copy> Maneuver<T> {
         self.j_inv * vec3_from_f64::<T>(self.cfg_plan.torque_nm(t_s + 0.5 * self.dt_s))
     }
 
-    /// One control step. On error nothing changes.
+    /// The planned pitch/yaw excitation of the step the cache was last
+    /// brought to, in time order: `first` (the sample applied this step),
+    /// then the ring from sample 1 on.
+    fn cached_plan(
+        &self,
+        first: Vector2<T>,
+        horizon: usize,
+    ) -> impl Iterator<Item = Vector2<T>> + '_ {
+        let ring = self.plan_cache.ring.get(..horizon).unwrap_or(&[]);
+        let (older, newer) = ring.split_at(self.plan_cache.head.min(ring.len()));
+        core::iter::once(first)
+            .chain(newer.iter().chain(older.iter()).skip(1).copied())
+            .take(horizon)
+    }
+
+    /// Bring the plan cache to the step at `t_s`: shift by one sample when
+    /// `t_s` is the previous step plus `dt` (to 1e-6 dt), else rebuild.
+    fn refresh_plan(&mut self, t_s: f64) {
+        let h = self.horizon.min(MAX_HORIZON);
+        if h == 0 {
+            return;
+        }
+        let dt = self.dt_s;
+        let next = self
+            .plan_cache
+            .t_s
+            .is_some_and(|tp| libm::fabs(t_s - (tp + dt)) <= 1e-6 * dt);
+        if next {
+            // The slot of the old sample 0 takes the new last sample.
+            let slot = self.plan_cache.head;
+            let a = self.excitation_alpha(t_s + dt * (h - 1) as f64);
+            if let Some(r) = self.plan_cache.ring.get_mut(slot) {
+                *r = Vector2::new(a.y, a.z);
+            }
+            self.plan_cache.head = if slot + 1 >= h { 0 } else { slot + 1 };
+        } else {
+            for j in 0..h {
+                let a = self.excitation_alpha(t_s + dt * j as f64);
+                if let Some(r) = self.plan_cache.ring.get_mut(j) {
+                    *r = Vector2::new(a.y, a.z);
+                }
+            }
+            self.plan_cache.head = 0;
+        }
+        self.plan_cache.t_s = Some(t_s);
+    }
+
+    /// One control step. On error nothing changes (but for the plan
+    /// cache, which is a memo of a function of time).
     pub fn step(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
         if !input.t_s.is_finite()
             || !all_finite(&input.gyro_rad_s)
@@ -337,12 +408,8 @@ impl<T: RealField + Copy> Maneuver<T> {
             stopped: false,
         };
         if self.mpc_enabled || self.hold_only {
-            let mut plan = [Vector2::<T>::zeros(); MAX_HORIZON];
             if !self.hold_only {
-                for (j, p) in plan.iter_mut().enumerate().take(self.horizon) {
-                    let a = self.excitation_alpha(input.t_s + self.dt_s * j as f64);
-                    *p = Vector2::new(a.y, a.z);
-                }
+                self.refresh_plan(input.t_s);
             }
             let model = [1usize, 2].map(|k| {
                 let a = next.get(k).copied().unwrap_or(next[1]);
@@ -356,10 +423,12 @@ impl<T: RealField + Copy> Maneuver<T> {
                 }
             });
             let horizon = if self.hold_only { 0 } else { self.horizon };
-            let plan_slice = plan.get(..horizon).unwrap_or(&[]);
-            decision = mpc::guard(
+            // Sample 0 is the excitation applied this step; the rest come
+            // from the ring in time order.
+            let plan = self.cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), horizon);
+            decision = mpc::guard_iter(
                 &model,
-                plan_slice,
+                plan,
                 self.tail,
                 lit(self.dt_s),
                 self.capture,
@@ -435,4 +504,50 @@ pub type ManeuverF64 = Maneuver<f64>;
 /// A concrete use of both widths (compiled into the library).
 pub fn build_both(cfg: &ManeuverConfig) -> Result<(ManeuverF32, ManeuverF64), ManeuverError> {
     Ok((Maneuver::new(cfg)?, Maneuver::new(cfg)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cached_plan_is_the_plan_recomputed_from_scratch() -> Result<(), ManeuverError> {
+        // Three cosines with incommensurate periods, switched on at
+        // different times; steps in sequence, then a time jump (rebuild).
+        let cos = |amplitude: f64, period_s: f64, start_s: f64| Channel {
+            waveform: Waveform::Cosine,
+            amplitude,
+            period_s,
+            start_s,
+            ..Channel::OFF
+        };
+        let mut plan = ExcitationPlan::NONE;
+        plan.torque = [
+            cos(2e-4, 16.0, 0.0),
+            cos(1e-4, 1.7, 0.35),
+            cos(8e-5, 1.27, 2.0),
+        ];
+        let mut m = Maneuver::<f64>::new(&ManeuverConfig::paper(plan))?;
+        let h = m.horizon;
+        assert!(h > 2);
+        let times = (0..200)
+            .map(|k| f64::from(k) * 0.1)
+            .chain([50.0, 50.1, 50.2]);
+        for t in times {
+            m.refresh_plan(t);
+            let a0 = m.excitation_alpha(t);
+            let got: heapless::Vec<Vector2<f64>, MAX_HORIZON> =
+                m.cached_plan(Vector2::new(a0.y, a0.z), h).collect();
+            assert_eq!(got.len(), h);
+            for (j, g) in got.iter().enumerate() {
+                let a = m.excitation_alpha(t + 0.1 * j as f64);
+                let want = Vector2::new(a.y, a.z);
+                assert!(
+                    (g - want).norm() <= 1e-9 * want.norm() + 1e-30,
+                    "t {t} j {j}: {g} vs {want}"
+                );
+            }
+        }
+        Ok(())
+    }
 }

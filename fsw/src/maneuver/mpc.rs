@@ -57,33 +57,6 @@ pub struct AxisModel<T: RealField + Copy> {
     pub kd: T,
 }
 
-#[derive(Debug, Clone, Copy)]
-struct St<T> {
-    th: T,
-    w: T,
-    thr: T,
-    wr: T,
-}
-
-impl<T: RealField + Copy> St<T> {
-    /// One step of the capture reference (critically damped at `ws`), fed
-    /// forward like an excitation: linear in the state, so P and Q still
-    /// superpose.
-    fn step_capture(&mut self, kp: T, kd: T, ws: T, dt: T) {
-        let a = capture_accel(self.thr, self.wr, ws);
-        self.step(kp, kd, a, dt);
-    }
-
-    fn step(&mut self, kp: T, kd: T, a_exc: T, dt: T) {
-        let h = dt * dt * lit::<T>(0.5);
-        let u = a_exc - kp * (self.th - self.thr) - kd * (self.w - self.wr);
-        self.th += self.w * dt + u * h;
-        self.w += u * dt;
-        self.thr += self.wr * dt + a_exc * h;
-        self.wr += a_exc * dt;
-    }
-}
-
 /// Result of one MPC evaluation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MpcDecision<T> {
@@ -95,6 +68,116 @@ pub struct MpcDecision<T> {
     /// captured back to the LOS (`predicted_margin_rad` is then that of the
     /// capture).
     pub stopped: bool,
+}
+
+/// Steps of one prediction (horizon plus tail), at most.
+pub const MAX_STEPS: usize = MAX_HORIZON + MAX_TAIL;
+
+/// One-step transition `[x, v] -> [x + v dt + u h, v + u dt]` of a double
+/// integrator under the feedback `u = -k0 x - k1 v` (ZOH, `h = dt^2 / 2`).
+#[derive(Debug, Clone, Copy)]
+struct Loop2<T> {
+    a11: T,
+    a12: T,
+    a21: T,
+    a22: T,
+}
+
+impl<T: RealField + Copy> Loop2<T> {
+    fn new(k0: T, k1: T, dt: T) -> Self {
+        let h = dt * dt * lit::<T>(0.5);
+        Self {
+            a11: T::one() - k0 * h,
+            a12: dt - k1 * h,
+            a21: -(k0 * dt),
+            a22: T::one() - k1 * dt,
+        }
+    }
+
+    fn apply(&self, x: &mut T, v: &mut T) {
+        let (x0, v0) = (*x, *v);
+        *x = self.a11 * x0 + self.a12 * v0;
+        *v = self.a21 * x0 + self.a22 * v0;
+    }
+}
+
+/// The prediction of one axis split the way the loop is built: the
+/// tracking error `e = theta - theta_ref` obeys the closed loop alone,
+/// whatever the fed-forward acceleration is (the law cancels it: `u - a =
+/// -kp e - kd e_dot`), and the reference is a free double integrator of the
+/// planned excitation over the horizon, then the capture loop (also a
+/// `Loop2`, gains `ws^2`, `2 ws`) over the tail. So the free response P is
+/// `e` (closed loop from the present error) plus the reference coasting at
+/// its present rate, and the excitation response Q is the reference alone
+/// driven from rest; both are a few multiply-adds per step.
+#[derive(Debug, Clone, Copy)]
+struct AxisPrediction<T> {
+    err: Loop2<T>,
+    cap: Loop2<T>,
+    e: T,
+    e_dot: T,
+    p_ref: T,
+    p_ref_dot: T,
+    q_ref: T,
+    q_ref_dot: T,
+}
+
+impl<T: RealField + Copy> AxisPrediction<T> {
+    fn new(a: &AxisModel<T>, dt: T, ws: T) -> Self {
+        let z = T::zero();
+        Self {
+            err: Loop2::new(a.kp, a.kd, dt),
+            cap: Loop2::new(ws * ws, lit::<T>(2.0) * ws, dt),
+            e: a.theta - a.theta_ref,
+            e_dot: a.omega - a.omega_ref,
+            p_ref: a.theta_ref,
+            p_ref_dot: a.omega_ref,
+            q_ref: z,
+            q_ref_dot: z,
+        }
+    }
+
+    /// A horizon step with the planned (unscaled) excitation `a_exc`;
+    /// returns the predicted `(P, Q)` angle.
+    fn plan_step(&mut self, a_exc: T, dt: T, h: T) -> (T, T) {
+        self.err.apply(&mut self.e, &mut self.e_dot);
+        self.p_ref += self.p_ref_dot * dt;
+        self.q_ref += self.q_ref_dot * dt + a_exc * h;
+        self.q_ref_dot += a_exc * dt;
+        (self.p_ref + self.e, self.q_ref)
+    }
+
+    /// A tail step (reference captured back to the LOS).
+    fn tail_step(&mut self) -> (T, T) {
+        self.err.apply(&mut self.e, &mut self.e_dot);
+        self.cap.apply(&mut self.p_ref, &mut self.p_ref_dot);
+        self.cap.apply(&mut self.q_ref, &mut self.q_ref_dot);
+        (self.p_ref + self.e, self.q_ref)
+    }
+}
+
+/// One predicted step as the quadratic `|p + s q|^2` (radius-normalised):
+/// `a = |q|^2`, `b = p . q`, `pp = |p|^2`.
+#[derive(Debug, Clone, Copy)]
+struct Quad<T> {
+    a: T,
+    b: T,
+    pp: T,
+}
+
+impl<T: RealField + Copy> Quad<T> {
+    fn new(py: T, pz: T, qy: T, qz: T) -> Self {
+        Self {
+            a: qy * qy + qz * qz,
+            b: py * qy + pz * qz,
+            pp: py * py + pz * pz,
+        }
+    }
+
+    /// `|p + s q|^2`.
+    fn at(&self, s: T) -> T {
+        (self.a * s + self.b * lit::<T>(2.0)) * s + self.pp
+    }
 }
 
 /// Evaluate the guard. `alpha_exc[j]` = planned unscaled excitation
@@ -109,107 +192,115 @@ pub fn guard<T: RealField + Copy>(
     rho: T,
     theta_max: T,
 ) -> MpcDecision<T> {
-    let run = |axes: &[AxisModel<T>; 2], with_plan: bool| -> (T, T, T) {
-        // Returns (lo, hi, worst tilt at s = 0) for this start, or an empty
-        // interval; evaluated twice (plan, then stopped).
-        let mut p = axes.map(|a| St {
-            th: a.theta,
-            w: a.omega,
-            thr: a.theta_ref,
-            wr: a.omega_ref,
-        });
-        let z = T::zero();
-        let mut q = [St {
-            th: z,
-            w: z,
-            thr: z,
-            wr: z,
-        }; 2];
-        let (mut lo, mut hi) = (z, T::one());
-        let mut worst_p = z;
-        let mut check = |p: &[St<T>; 2], q: &[St<T>; 2], lo: &mut T, hi: &mut T| {
-            let pv = Vector2::new(p[0].th, p[1].th) / rho;
-            let qv = Vector2::new(q[0].th, q[1].th) / rho;
-            worst_p = worst_p.max(pv.norm());
-            let (l, h) = disc_interval(&pv, &qv);
-            *lo = lo.max(l);
-            *hi = hi.min(h);
-        };
-        if with_plan {
-            for a in alpha_exc.iter().take(MAX_HORIZON) {
-                for (k, ax) in axes.iter().enumerate() {
-                    if let (Some(ps), Some(qs), Some(ak)) = (p.get_mut(k), q.get_mut(k), a.get(k)) {
-                        ps.step(ax.kp, ax.kd, z, dt);
-                        qs.step(ax.kp, ax.kd, *ak, dt);
-                    }
-                }
-                check(&p, &q, &mut lo, &mut hi);
-            }
-        }
-        for _ in 0..tail_steps.min(MAX_TAIL) {
-            for (k, ax) in axes.iter().enumerate() {
-                if let (Some(ps), Some(qs)) = (p.get_mut(k), q.get_mut(k)) {
-                    ps.step_capture(ax.kp, ax.kd, capture_rad_s, dt);
-                    qs.step_capture(ax.kp, ax.kd, capture_rad_s, dt);
-                }
-            }
-            check(&p, &q, &mut lo, &mut hi);
-        }
-        (lo, hi, worst_p)
+    guard_iter(
+        axes,
+        alpha_exc.iter().copied(),
+        tail_steps,
+        dt,
+        capture_rad_s,
+        rho,
+        theta_max,
+    )
+}
+
+/// [`guard`] with the plan as an iterator (at most [`MAX_HORIZON`] items
+/// are used), so that a caller can feed it from a ring buffer.
+///
+/// Every predicted step `j` admits the interval of `s` where `|P_j + s
+/// Q_j| <= rho` (convex in `s`); the answer is the top of their
+/// intersection with `[0, 1]`, or a stop when it is empty. Instead of
+/// solving all of them (a square root and two divisions each), the steps
+/// are first tested at `s = 1` (a few multiply-adds each) and only the
+/// violated ones are solved, which sets `s* <= 1`. Every other step
+/// contains 1 in its interval; at `s*` it is either inside (then `s*` is
+/// admissible for all steps, and the largest such: it is the top of a
+/// superset's intersection) or outside, which for an interval holding 1
+/// means its lower end is above `s*`, so the full intersection is empty and
+/// the guard stops. Both are exactly what intersecting all the intervals
+/// gives, so the guarantee (every predicted step inside the disc of radius
+/// `rho`) is unchanged.
+pub fn guard_iter<T: RealField + Copy, I: IntoIterator<Item = Vector2<T>>>(
+    axes: &[AxisModel<T>; 2],
+    alpha_exc: I,
+    tail_steps: usize,
+    dt: T,
+    capture_rad_s: T,
+    rho: T,
+    theta_max: T,
+) -> MpcDecision<T> {
+    let [ay, az] = axes;
+    let inv_rho = T::one() / rho;
+    let h = dt * dt * lit::<T>(0.5);
+    let mut py = AxisPrediction::new(ay, dt, capture_rad_s);
+    let mut pz = AxisPrediction::new(az, dt, capture_rad_s);
+    let mut quads: heapless::Vec<Quad<T>, MAX_STEPS> = heapless::Vec::new();
+    let mut push = |(p1, q1): (T, T), (p2, q2): (T, T)| {
+        let q = Quad::new(p1 * inv_rho, p2 * inv_rho, q1 * inv_rho, q2 * inv_rho);
+        // Capacity is MAX_HORIZON + MAX_TAIL and both loops are capped.
+        let _ = quads.push(q);
     };
-    let margin_at = |axes: &[AxisModel<T>; 2], s: T, with_plan: bool| -> T {
-        // Worst predicted tilt at scale s (re-run: cheap, and keeps the
-        // published margin independent of the interval arithmetic).
-        let mut st = axes.map(|a| St {
-            th: a.theta,
-            w: a.omega,
-            thr: a.theta_ref,
-            wr: a.omega_ref,
-        });
-        let mut worst = Vector2::new(st[0].th, st[1].th).norm();
-        if with_plan {
-            for a in alpha_exc.iter().take(MAX_HORIZON) {
-                for (k, ax) in axes.iter().enumerate() {
-                    if let (Some(ps), Some(ak)) = (st.get_mut(k), a.get(k)) {
-                        ps.step(ax.kp, ax.kd, *ak * s, dt);
-                    }
-                }
-                worst = worst.max(Vector2::new(st[0].th, st[1].th).norm());
-            }
+    for a in alpha_exc.into_iter().take(MAX_HORIZON) {
+        push(py.plan_step(a.x, dt, h), pz.plan_step(a.y, dt, h));
+    }
+    for _ in 0..tail_steps.min(MAX_TAIL) {
+        push(py.tail_step(), pz.tail_step());
+    }
+    let one = T::one();
+    let (mut lo, mut hi) = (T::zero(), one);
+    for q in quads.iter() {
+        if q.at(one) > one {
+            let (l, u) = disc_interval_quad(q.a, q.b, q.pp - one);
+            lo = lo.max(l);
+            hi = hi.min(u);
         }
-        for _ in 0..tail_steps.min(MAX_TAIL) {
-            for (k, ax) in axes.iter().enumerate() {
-                if let Some(ps) = st.get_mut(k) {
-                    ps.step_capture(ax.kp, ax.kd, capture_rad_s, dt);
-                }
+    }
+    let theta0 = Vector2::new(ay.theta, az.theta).norm();
+    let mut feasible = lo <= hi;
+    let s = hi;
+    let mut worst2 = T::zero();
+    if feasible {
+        for q in quads.iter() {
+            let v = q.at(s);
+            if q.at(one) <= one && v > one {
+                feasible = false;
+                break;
             }
-            worst = worst.max(Vector2::new(st[0].th, st[1].th).norm());
+            worst2 = worst2.max(v);
         }
-        theta_max - worst
-    };
-    let (lo, hi, _) = run(axes, true);
-    if lo <= hi && hi >= T::zero() && lo <= T::one() {
-        let s = hi.min(T::one());
+    }
+    if feasible {
         return MpcDecision {
             scale: s,
-            predicted_margin_rad: margin_at(axes, s, true),
+            predicted_margin_rad: theta_max - theta0.max(rho * worst2.max(T::zero()).sqrt()),
             stopped: false,
         };
     }
+    // Stopped: the margin is that of capturing from the present state.
+    let mut py = AxisPrediction::new(ay, dt, capture_rad_s);
+    let mut pz = AxisPrediction::new(az, dt, capture_rad_s);
+    let mut worst = theta0;
+    for _ in 0..tail_steps.min(MAX_TAIL) {
+        let ((p1, _), (p2, _)) = (py.tail_step(), pz.tail_step());
+        worst = worst.max(Vector2::new(p1, p2).norm());
+    }
     MpcDecision {
         scale: T::zero(),
-        predicted_margin_rad: margin_at(axes, T::zero(), false),
+        predicted_margin_rad: theta_max - worst,
         stopped: true,
     }
 }
 
 /// The interval of `s` with `|p + s q| <= 1` (`p`, `q` already divided by
 /// the radius); an empty set is returned with `lo > hi`.
+#[cfg(test)]
 fn disc_interval<T: RealField + Copy>(p: &Vector2<T>, q: &Vector2<T>) -> (T, T) {
+    disc_interval_quad(q.norm_squared(), p.dot(q), p.norm_squared() - T::one())
+}
+
+/// The interval of `s` with `a s^2 + 2 b s + c <= 0` (`a = |q|^2`, `b =
+/// p . q`, `c = |p|^2 - 1`); an empty set is returned with `lo > hi`.
+fn disc_interval_quad<T: RealField + Copy>(a: T, b: T, c: T) -> (T, T) {
     let big = lit::<T>(1e30);
-    let a = q.norm_squared();
-    let b = p.dot(q);
-    let c = p.norm_squared() - T::one();
     let tiny = T::default_epsilon() * T::default_epsilon();
     if a <= tiny {
         return if c <= T::zero() {
@@ -277,6 +368,91 @@ mod tests {
         };
         let d = guard(&[out, axis], &plan, 0, 0.1, 3.0, rho, 2.0 * rho);
         assert!(d.stopped && d.scale == 0.0);
+    }
+
+    /// Direct simulation of the full closed-loop state (angle, rate,
+    /// reference angle, reference rate per axis) at one scale `s`, the way
+    /// the controller runs it: the worst predicted tilt over the horizon
+    /// and the tail (the present sample excluded).
+    fn simulated_worst(
+        axes: &[AxisModel<f64>; 2],
+        plan: &[Vector2<f64>],
+        tail: usize,
+        s: f64,
+        ws: f64,
+    ) -> f64 {
+        let dt = 0.1;
+        let h = 0.5 * dt * dt;
+        let mut st = axes.map(|a| [a.theta, a.omega, a.theta_ref, a.omega_ref]);
+        let mut worst = 0.0_f64;
+        let mut step = |st: &mut [[f64; 4]; 2], acc: [Option<f64>; 2]| {
+            for ((x, ax), a_plan) in st.iter_mut().zip(axes.iter()).zip(acc) {
+                let [th, w, thr, wr] = *x;
+                let a = a_plan.unwrap_or(-(ws * ws * thr) - 2.0 * ws * wr);
+                let u = a - ax.kp * (th - thr) - ax.kd * (w - wr);
+                *x = [
+                    th + w * dt + u * h,
+                    w + u * dt,
+                    thr + wr * dt + a * h,
+                    wr + a * dt,
+                ];
+            }
+            worst = worst.max(Vector2::new(st[0][0], st[1][0]).norm());
+        };
+        for a in plan {
+            step(&mut st, [Some(a.x * s), Some(a.y * s)]);
+        }
+        for _ in 0..tail {
+            step(&mut st, [None, None]);
+        }
+        worst
+    }
+
+    #[test]
+    fn guard_scale_is_the_largest_admissible_by_direct_simulation() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let rho = 8e-9;
+        let (mut scaled, mut stops) = (0, 0);
+        for _ in 0..300 {
+            let mut u = |scale: f64| scale * (2.0 * rng.random::<f64>() - 1.0);
+            let mut axis = || AxisModel {
+                theta: u(6e-9),
+                omega: u(3e-9),
+                theta_ref: u(6e-9),
+                omega_ref: u(1e-8),
+                kp: 0.16,
+                kd: 0.56,
+            };
+            let axes = [axis(), axis()];
+            let (amp_y, amp_z) = (u(4e-7), u(4e-7));
+            let (wy, wz) = (3.7 + u(1.0), 4.9 + u(1.0));
+            let plan: [Vector2<f64>; 30] = core::array::from_fn(|j| {
+                let t = (j as f64 + 0.5) * 0.1;
+                Vector2::new(amp_y * (wy * t).cos(), amp_z * (wz * t).sin())
+            });
+            let d = guard(&axes, &plan, 100, 0.1, 3.0, rho, 10e-9);
+            if d.stopped {
+                stops += 1;
+                // No scale in [0, 1] is admissible.
+                for i in 0..=200 {
+                    let s = f64::from(i) / 200.0;
+                    assert!(simulated_worst(&axes, &plan, 100, s, 3.0) > rho * (1.0 - 1e-9));
+                }
+                continue;
+            }
+            scaled += usize::from(d.scale < 1.0);
+            let worst = simulated_worst(&axes, &plan, 100, d.scale, 3.0);
+            assert!(worst <= rho * (1.0 + 1e-9), "{worst} at {}", d.scale);
+            let w0 = Vector2::new(axes[0].theta, axes[1].theta).norm();
+            assert!((d.predicted_margin_rad - (10e-9 - worst.max(w0))).abs() < 1e-15);
+            if d.scale < 1.0 {
+                let s_up = (d.scale + 1e-6).min(1.0);
+                assert!(simulated_worst(&axes, &plan, 100, s_up, 3.0) > rho);
+            }
+        }
+        // Both branches were exercised.
+        assert!(scaled > 10 && stops > 10, "{scaled} {stops}");
     }
 
     #[test]
