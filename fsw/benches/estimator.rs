@@ -20,6 +20,7 @@ fn input(k: u64) -> EstimatorInput {
         torque_cmd_nm: [2e-4 * c, 1.2e-4 * (t * 3.7).cos(), 1.2e-4 * (t * 4.9).cos()],
         force_cmd_n: [1e-6, 0.0, 0.0],
         n_firing: 6,
+        firing_axes: [6.0; 3],
         valid: true,
     }
 }

@@ -70,6 +70,7 @@ struct Applied {
     torque_nm: [f64; 3],
     force_n: [f64; 3],
     n_firing: u8,
+    firing_axes: [f64; 3],
 }
 
 #[derive(Debug, Clone)]
@@ -85,6 +86,7 @@ struct Active<T: RealField + Copy> {
     sticky_health: u16,
     min_margin_rad: f64,
     plan_scale: f64,
+    thruster_dirs: heapless::Vec<[f64; 3], MAX_THRUSTERS>,
 }
 
 /// The onboard loop.
@@ -300,6 +302,7 @@ impl<T: RealField + Copy> Onboard<T> {
             sticky_health: 0,
             min_margin_rad: f64::INFINITY,
             plan_scale,
+            thruster_dirs: c.thrusters.iter().map(|t| t.dir).collect(),
         });
         Ok(())
     }
@@ -323,6 +326,7 @@ impl<T: RealField + Copy> Onboard<T> {
                 torque_cmd_nm: applied.torque_nm,
                 force_cmd_n: applied.force_n,
                 n_firing: applied.n_firing,
+                firing_axes: applied.firing_axes,
                 valid: s.valid & (valid::GYRO | valid::ACCEL) == (valid::GYRO | valid::ACCEL),
             };
             if est.step(&input).is_err() {
@@ -347,10 +351,20 @@ impl<T: RealField + Copy> Onboard<T> {
             }
         }
         let out = a.last;
+        // Each firing thruster's noise lands on the axes it points along.
+        let mut firing_axes = [0.0; 3];
+        for (f, dir) in out.thrust_n.iter().zip(a.thruster_dirs.iter()) {
+            if *f > 0.0 {
+                for (acc, c) in firing_axes.iter_mut().zip(dir.iter()) {
+                    *acc += c * c;
+                }
+            }
+        }
         a.applied = Some(Applied {
             torque_nm: out.torque_cmd_nm,
             force_n: out.force_cmd_n,
             n_firing: out.n_firing,
+            firing_axes,
         });
         a.min_margin_rad = a.min_margin_rad.min(out.predicted_margin_rad);
         if out.saturated {

@@ -119,6 +119,7 @@ fn simulate_with(seed: u64, duration_s: f64, axis_fraction: f64) -> Scenario {
             torque_cmd_nm: tau.into(),
             force_cmd_n: [0.0; 3],
             n_firing: N_FIRING,
+            firing_axes: [f64::from(N_FIRING); 3],
             valid: true,
         });
     }

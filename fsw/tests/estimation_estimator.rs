@@ -22,6 +22,7 @@ fn quiet_input(t_s: f64) -> EstimatorInput {
         torque_cmd_nm: [1e-4, 0.0, 0.0],
         force_cmd_n: [0.0; 3],
         n_firing: 6,
+        firing_axes: [6.0; 3],
         valid: true,
     }
 }
@@ -215,6 +216,7 @@ fn dynamics_model_with_net_force(source: DynOmegaDotSource) {
             torque_cmd_nm: tau_cmd.into(),
             force_cmd_n: f.into(),
             n_firing: 3,
+            firing_axes: [3.0; 3],
             valid: true,
         };
         assert!(e.step(&inp).is_ok());

@@ -180,15 +180,16 @@ impl<T: RealField + Copy> AccelModel<T> {
         t_s: f64,
         a_m_s2: &Vector3<T>,
         a_mat: &Matrix3<T>,
-        r_m2_s4: f64,
+        r_m2_s4: [f64; 3],
         gate: Option<T>,
     ) -> Result<UpdateReport<T>, KfError> {
         let t0 = self.t0_s.unwrap_or(t_s);
         let t_ks: T = lit((t_s - t0) / TIME_UNIT_S);
         let z = a_m_s2 * lit::<T>(ACC_UNITS_PER_M_S2);
         let h = accel_measurement_matrix(&(a_mat * lit::<T>(REGRESSOR_SCALE)), t_ks);
-        let r = SMatrix::<T, 3, 3>::identity()
-            * lit::<T>(r_m2_s4 * ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2);
+        let u2 = ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
+        let r =
+            SMatrix::<T, 3, 3>::from_diagonal(&Vector3::from(r_m2_s4.map(|v| lit::<T>(v * u2))));
         let rep = self.kf.update(&z, &h, &r, gate)?;
         self.t0_s = Some(t0);
         Ok(rep)

@@ -75,10 +75,8 @@ pub struct EstimatorConfig {
     pub sigma_gyro_rad_s: f64,
     /// Thrust noise per firing thruster per sample (N).
     pub sigma_thrust_n: f64,
-    /// Share of one thruster's noise variance that lands on each body axis:
-    /// 1.0 (default) is the conservative `n_firing sigma^2` per axis; a
-    /// layout whose thrusters each push along one axis, fired evenly over
-    /// the three, gives 1/3.
+    /// Multiplier on the per-axis thrust-noise variance of
+    /// [`EstimatorInput::firing_axes`] (1.0: as given).
     pub thrust_noise_axis_fraction: f64,
     /// Moment arm of a thruster about the COM (m), for the thrust-noise
     /// torque in the dynamics model.
@@ -169,6 +167,12 @@ pub struct EstimatorInput {
     pub force_cmd_n: [f64; 3],
     /// Number of thrusters firing over the step.
     pub n_firing: u8,
+    /// Force noise per body axis over the step, in firing thrusters: the
+    /// sum over the firing thrusters of their squared direction cosines
+    /// (a thruster pushing along X counts 1 on X and 0 on Y and Z). The
+    /// thrust noise variance on axis i is `sigma_thrust^2 * firing_axes[i]`;
+    /// `[n_firing; 3]` is the conservative isotropic bound.
+    pub firing_axes: [f64; 3],
     /// False when the frame is not to be used (skipped and counted).
     pub valid: bool,
 }
@@ -497,8 +501,12 @@ impl<T: RealField + Copy> Estimator<T> {
         let a_mat = rotation_regressor(&omega_mid, &omega_dot_reg);
         let a_meas = vec3_from_f64::<T>(input.accel_m_s2) - f_net / lit::<T>(self.cfg.mass_kg);
         let st = self.cfg.sigma_thrust_n / self.cfg.mass_kg;
-        let r_acc = self.cfg.sigma_accel_m_s2 * self.cfg.sigma_accel_m_s2
-            + n_firing * self.cfg.thrust_noise_axis_fraction * st * st;
+        // The thrusters' net-force noise reaches the accelerometer axis by
+        // axis, as the firing thrusters point.
+        let r_acc = input.firing_axes.map(|share| {
+            self.cfg.sigma_accel_m_s2 * self.cfg.sigma_accel_m_s2
+                + share * self.cfg.thrust_noise_axis_fraction * st * st
+        });
         if let Some(dt) = dt_s {
             if self
                 .accel
