@@ -94,6 +94,10 @@ pub struct RunRequest {
     pub plots: Option<PathBuf>,
     /// No progress bar.
     pub quiet: bool,
+    /// "inprocess" or "qemu".
+    pub fsw: String,
+    /// Firmware ELF for QEMU.
+    pub firmware: PathBuf,
 }
 
 static BAR: OnceLock<ProgressBar> = OnceLock::new();
@@ -134,7 +138,37 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         record_series: req.plots.is_some(),
         progress: (!req.quiet).then_some(bar_tick as fn(f64)),
     };
-    let result = crate::sil::run(&s, &opts)?;
+    let result = match req.fsw.as_str() {
+        "inprocess" => crate::sil::run(&s, &opts)?,
+        "qemu" => {
+            use crate::qemu::{firmware_float, AnyLink, QemuLink};
+            match firmware_float(&req.firmware)? {
+                Some(f) if f == s.onboard.float => {}
+                Some(f) => {
+                    return Err(err(format!(
+                        "{} is a {f} build but the run asks for {} (use --float {f}, or build with `cargo firmware{}`)",
+                        req.firmware.display(),
+                        s.onboard.float,
+                        if s.onboard.float == FswFloat::F64 { "-f64" } else { "" }
+                    )))
+                }
+                None => {
+                    return Err(err(format!(
+                        "{} is not a comcal firmware ELF (build it with `cargo firmware`)",
+                        req.firmware.display()
+                    )))
+                }
+            }
+            eprintln!("starting QEMU with {}", req.firmware.display());
+            // QEMU stops when the link drops, on success, error or panic.
+            let mut links = [
+                AnyLink::Qemu(Box::new(QemuLink::start(&req.firmware)?)),
+                AnyLink::InProcess(crate::sil::InProcess::new(s.onboard.float)),
+            ];
+            crate::sil::run_with(&s, &opts, &mut links)?
+        }
+        other => return Err(err(format!("--fsw '{other}': expected inprocess or qemu"))),
+    };
     bar.finish_and_clear();
     if req.json {
         println!("{}", serde_json::to_string(&result.summary)?);

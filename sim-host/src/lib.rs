@@ -2,6 +2,7 @@
 pub mod cli;
 pub mod montecarlo;
 pub mod plots;
+pub mod qemu;
 pub mod replay;
 pub mod rng;
 pub mod scenario;

@@ -88,6 +88,18 @@ struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Where the primary's flight software runs: in this process, or as
+    /// firmware on an emulated Cortex-M4F (QEMU mps2-an386) over its UART.
+    #[arg(long, value_name = "inprocess|qemu", default_value = "inprocess")]
+    fsw: String,
+    /// Firmware ELF for `--fsw qemu` (built by `cargo firmware`, or
+    /// `cargo firmware-f64` for `--float f64`).
+    #[arg(
+        long,
+        value_name = "ELF",
+        default_value = "target/thumbv7em-none-eabihf/release/firmware"
+    )]
+    firmware: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -166,6 +178,8 @@ fn main() -> ExitCode {
             json: a.json,
             plots: a.plots,
             quiet: a.quiet,
+            fsw: a.fsw,
+            firmware: a.firmware,
         }),
         Command::Scenarios { what: None } => cli::list_scenarios(),
         Command::Scenarios {

@@ -1,0 +1,156 @@
+//! Cost figures measured on the target itself, printed over semihosting:
+//! the stack high-water mark (by painting) and the instructions per control
+//! step. QEMU's DWT cycle counter reads 0, but under `-icount shift=0` one
+//! virtual nanosecond is one instruction, so the SysTick (running on the
+//! virtual core clock) counts instructions; the ratio is calibrated at start
+//! against a loop of known length. Instructions, not cycles.
+
+use cortex_m::peripheral::SYST;
+use cortex_m_semihosting::hprintln;
+
+/// Painted below the stack pointer at start.
+const PAINT: u32 = 0x5afe_c0de;
+/// How far below the start-time stack pointer to paint, bytes. The RAM goal
+/// is 16 KiB; a high-water mark at the bottom of the window is reported as
+/// "at least".
+const PAINT_WINDOW: usize = 256 * 1024;
+/// Headroom left unpainted under the painter's own frame, bytes.
+const PAINT_GUARD: usize = 256;
+/// SysTick counter width.
+const SYST_MASK: u32 = 0x00ff_ffff;
+/// Instructions in the calibration loop (`cortex_m::asm::delay` runs
+/// `1 + n/2` iterations of `subs; bne`: n + 2 instructions).
+const CAL_INSTRUCTIONS: u32 = 1_000_002;
+/// Print the figures every this many control steps.
+const REPORT_EVERY: u32 = 100;
+
+extern "C" {
+    /// Top of the stack (cortex-m-rt's `link.x`).
+    static _stack_start: u32;
+}
+
+/// SysTick now (counts down).
+pub fn now() -> u32 {
+    SYST::get_current()
+}
+
+fn ticks_since(t0: u32) -> u32 {
+    t0.wrapping_sub(now()) & SYST_MASK
+}
+
+/// Running figures.
+#[derive(Debug)]
+pub struct Meter {
+    cal_ticks: u32,
+    stack_top: usize,
+    paint_bottom: usize,
+    frame_ticks: u64,
+    steps: u32,
+    sum_ticks: u64,
+    max_ticks: u32,
+    min_ticks: u32,
+}
+
+impl Meter {
+    /// Paint the stack, calibrate the counter.
+    pub fn start() -> Self {
+        let (stack_top, paint_bottom) = paint();
+        let t0 = now();
+        cortex_m::asm::delay(CAL_INSTRUCTIONS - 2);
+        let cal_ticks = ticks_since(t0).max(1);
+        hprintln!(
+            "cost: calibration {} ticks per {} instructions",
+            cal_ticks,
+            CAL_INSTRUCTIONS
+        );
+        Self {
+            cal_ticks,
+            stack_top,
+            paint_bottom,
+            frame_ticks: 0,
+            steps: 0,
+            sum_ticks: 0,
+            max_ticks: 0,
+            min_ticks: u32::MAX,
+        }
+    }
+
+    fn instructions(&self, ticks: u64) -> u64 {
+        ticks * u64::from(CAL_INSTRUCTIONS) / u64::from(self.cal_ticks)
+    }
+
+    /// The bytes of a frame went through the link since `t0`; `delimiter`
+    /// when they closed it, `replied` when it was answered. A control step
+    /// is one sensor frame through decode, the onboard loop and the
+    /// encoding of the replies (not the UART waits).
+    pub fn frame_done(&mut self, t0: u32, delimiter: bool, replied: bool) {
+        self.frame_ticks += u64::from(ticks_since(t0));
+        if !delimiter {
+            return;
+        }
+        let ticks = u32::try_from(self.frame_ticks).unwrap_or(u32::MAX);
+        self.frame_ticks = 0;
+        // Config frames (no reply) and idle delimiters are not control
+        // steps; every sensor frame is answered.
+        if !replied {
+            return;
+        }
+        self.steps += 1;
+        self.sum_ticks += u64::from(ticks);
+        self.max_ticks = self.max_ticks.max(ticks);
+        self.min_ticks = self.min_ticks.min(ticks);
+        if self.steps.is_multiple_of(REPORT_EVERY) {
+            self.report();
+        }
+    }
+
+    fn report(&self) {
+        let mean = self.sum_ticks / u64::from(self.steps.max(1));
+        let (hw, clipped) = high_water(self.stack_top, self.paint_bottom);
+        hprintln!(
+            "cost: steps {} instructions/step mean {} max {} min {} stack high-water {}{} bytes",
+            self.steps,
+            self.instructions(mean),
+            self.instructions(u64::from(self.max_ticks)),
+            self.instructions(u64::from(self.min_ticks)),
+            if clipped { ">=" } else { "" },
+            hw
+        );
+    }
+}
+
+/// Paint the stack below the current stack pointer; returns the stack top
+/// and the bottom of the painted window.
+#[inline(never)]
+#[allow(unsafe_code)]
+fn paint() -> (usize, usize) {
+    // Only the address of the linker symbol is taken.
+    let top = core::ptr::addr_of!(_stack_start) as usize;
+    let sp = cortex_m::register::msp::read() as usize;
+    let hi = (sp - PAINT_GUARD) & !3;
+    let lo = hi.saturating_sub(PAINT_WINDOW);
+    let mut p = lo;
+    while p < hi {
+        // SAFETY: [lo, hi) lies below the live stack (interrupts are off, so
+        // nothing else uses it) and inside the 4 MiB of RAM for any stack
+        // top the board's memory.x allows; words are aligned.
+        unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
+        p += 4;
+    }
+    (top, lo)
+}
+
+/// Bytes of stack ever used, from the lowest word no longer painted; `true`
+/// when the paint was used up to the bottom of the window.
+#[allow(unsafe_code)]
+fn high_water(top: usize, bottom: usize) -> (usize, bool) {
+    let mut p = bottom;
+    while p < top {
+        // SAFETY: reads aligned words of RAM painted by `paint`.
+        if unsafe { core::ptr::read_volatile(p as *const u32) } != PAINT {
+            break;
+        }
+        p += 4;
+    }
+    (top - p, p == bottom)
+}

@@ -1,0 +1,272 @@
+//! Processor-in-the-loop against software-in-the-loop: the paper scenario
+//! run once with the flight software in process and once with the primary's
+//! flight software as firmware on an emulated Cortex-M4F (QEMU
+//! `mps2-an386`), over its UART. Same scenario, seed and float type, so the
+//! two telemetry logs (every frame of the primary's link, both ways, and the
+//! truth footer) must be byte-identical: the host takes its math from libm
+//! as the target does, so any difference is a real divergence between the
+//! host build and the target build of the flight software.
+//!
+//! Needs `qemu-system-arm` and a firmware ELF built beforehand (`.ci/pil`
+//! does both): `COMCAL_FIRMWARE_ELF` for the f32 build, optionally
+//! `COMCAL_FIRMWARE_ELF_F64` for the f64 build. Without them the test is
+//! skipped with a note, unless `CI` is set, where it fails.
+
+use sim_host::qemu::{self, AnyLink, QemuLink};
+use sim_host::scenario::{self, FswFloat, Scenario};
+use sim_host::sil::{self, InProcess, RunOptions, RunSummary};
+use std::path::{Path, PathBuf};
+
+/// Simulated time of the comparison, s (200 control steps, 20 estimates);
+/// `COMCAL_PIL_DURATION_S` asks for a longer one (e.g. the full 3600 s).
+const DURATION_S: f64 = 20.0;
+
+fn duration_s() -> f64 {
+    std::env::var("COMCAL_PIL_DURATION_S")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .unwrap_or(DURATION_S)
+}
+
+fn in_ci() -> bool {
+    std::env::var_os("CI").is_some_and(|v| !v.is_empty())
+}
+
+/// The firmware ELF named by `var`, or `None` (after a note) when the test
+/// cannot run here. In CI a missing tool or ELF fails the test.
+fn firmware(var: &str, required_in_ci: bool) -> Option<PathBuf> {
+    let ci = in_ci() && required_in_ci;
+    if !qemu::qemu_available(Path::new(qemu::QEMU_PROGRAM)) {
+        assert!(
+            !ci,
+            "{} not found on PATH: CI must install it (apt-get install -y qemu-system-arm, see .ci/pil)",
+            qemu::QEMU_PROGRAM
+        );
+        eprintln!(
+            "note: {} not on PATH, processor-in-the-loop test skipped",
+            qemu::QEMU_PROGRAM
+        );
+        return None;
+    }
+    let Some(elf) = std::env::var_os(var).map(PathBuf::from) else {
+        assert!(
+            !ci,
+            "{var} is not set: CI must build the firmware first and point {var} at the ELF (see .ci/pil)"
+        );
+        eprintln!("note: {var} not set, processor-in-the-loop test skipped (run .ci/pil)");
+        return None;
+    };
+    assert!(elf.is_file(), "{var}={} is not a file", elf.display());
+    Some(elf)
+}
+
+fn short_paper(float: FswFloat) -> Scenario {
+    let mut s = scenario::paper();
+    s.duration_s = duration_s();
+    s.onboard.float = float;
+    s
+}
+
+fn log_path(tag: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("comcal-pil-{}-{tag}.log", std::process::id()))
+}
+
+/// The index of the first differing byte, if any.
+fn first_difference(a: &[u8], b: &[u8]) -> Option<usize> {
+    a.iter()
+        .zip(b)
+        .position(|(x, y)| x != y)
+        .or((a.len() != b.len()).then(|| a.len().min(b.len())))
+}
+
+fn run_logged(
+    s: &Scenario,
+    log: &Path,
+    links: &mut [AnyLink; 2],
+) -> Result<RunSummary, sil::SimError> {
+    let opts = RunOptions {
+        log: Some(log.to_path_buf()),
+        ..RunOptions::default()
+    };
+    sil::run_with(s, &opts, links).map(|r| r.summary)
+}
+
+fn in_process_and_qemu_logs_identical(elf: &Path, float: FswFloat) {
+    assert_eq!(
+        qemu::firmware_float(elf),
+        Ok(Some(float)),
+        "{} is not an {float} firmware build",
+        elf.display()
+    );
+    let s = short_paper(float);
+    let sil_log = log_path(&format!("{float}-sil"));
+    let pil_log = log_path(&format!("{float}-pil"));
+
+    let mut in_process = [
+        AnyLink::InProcess(InProcess::new(float)),
+        AnyLink::InProcess(InProcess::new(float)),
+    ];
+    let sil = run_logged(&s, &sil_log, &mut in_process);
+    assert!(
+        sil.is_ok(),
+        "in-process run failed: {:?}",
+        sil.as_ref().err()
+    );
+
+    let qemu = QemuLink::start(elf);
+    assert!(
+        qemu.is_ok(),
+        "QEMU did not start: {:?}",
+        qemu.as_ref().err()
+    );
+    let Ok(qemu) = qemu else { return };
+    let mut mixed = [
+        AnyLink::Qemu(Box::new(qemu)),
+        AnyLink::InProcess(InProcess::new(float)),
+    ];
+    let pil = run_logged(&s, &pil_log, &mut mixed);
+    // Stops QEMU before the assertions, whatever they find.
+    drop(mixed);
+    assert!(pil.is_ok(), "QEMU run failed: {:?}", pil.as_ref().err());
+    let (Ok(sil), Ok(pil)) = (sil, pil) else {
+        return;
+    };
+
+    // The comparison means something only if the firmware did the work:
+    // every sensor frame answered, estimates flowing, none refused.
+    let steps = (s.duration_s / s.truth.dt_s).round() as u64;
+    let estimates = steps / u64::from(s.onboard.estimate_every_steps);
+    assert_eq!(
+        pil.frames_sent,
+        steps + 1,
+        "config plus one sensor frame per step"
+    );
+    assert_eq!(
+        pil.frames_received,
+        steps + estimates,
+        "a command per step plus the estimates"
+    );
+    assert_eq!(
+        pil.frames_rejected, 0,
+        "rejections: {:?}",
+        pil.rejected_by_reason
+    );
+    assert!(pil.estimate_um.iter().all(|x| x.is_finite()));
+
+    let (a, b) = (std::fs::read(&sil_log), std::fs::read(&pil_log));
+    assert!(
+        a.is_ok() && b.is_ok(),
+        "telemetry logs not written: {:?} {:?}",
+        a.as_ref().err(),
+        b.as_ref().err()
+    );
+    let (Ok(a), Ok(b)) = (a, b) else { return };
+    let diff = first_difference(&a, &b);
+    assert!(
+        diff.is_none(),
+        "{float}: in-process log ({} bytes, {}) and QEMU log ({} bytes, {}) differ first at byte {diff:?}",
+        a.len(),
+        sil_log.display(),
+        b.len(),
+        pil_log.display()
+    );
+    // Bit-identical estimates follow from identical logs; said plainly.
+    assert_eq!(
+        sil.estimate_um.map(f64::to_bits),
+        pil.estimate_um.map(f64::to_bits)
+    );
+    let _ = std::fs::remove_file(&sil_log);
+    let _ = std::fs::remove_file(&pil_log);
+}
+
+#[test]
+fn paper_f32_in_process_and_qemu_logs_are_byte_identical() {
+    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF", true) {
+        in_process_and_qemu_logs_identical(&elf, FswFloat::F32);
+    }
+}
+
+#[test]
+fn paper_f64_in_process_and_qemu_logs_are_byte_identical() {
+    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF_F64", false) {
+        in_process_and_qemu_logs_identical(&elf, FswFloat::F64);
+    }
+}
+
+#[test]
+fn a_missing_firmware_is_a_typed_error_and_no_qemu_is_started() {
+    let missing = std::env::temp_dir().join("comcal-no-such-firmware.elf");
+    assert!(matches!(
+        QemuLink::start(&missing),
+        Err(qemu::QemuError::Firmware { .. })
+    ));
+}
+
+/// Not a check: the measurement behind `.ci/fsw-cost`, which builds the
+/// `cost` firmware and compares the figures printed here with the
+/// snapshots. Instruction counts under `-icount` are deterministic.
+#[test]
+#[ignore = "cost figures for .ci/fsw-cost (COMCAL_COST_ELF, COMCAL_COST_ELF_F64)"]
+fn fsw_cost_figures() {
+    for (var, float) in [
+        ("COMCAL_COST_ELF", FswFloat::F32),
+        ("COMCAL_COST_ELF_F64", FswFloat::F64),
+    ] {
+        let Some(elf) = firmware(var, false) else {
+            continue;
+        };
+        let cost = qemu::measure_cost(&elf, &short_paper(float));
+        assert!(cost.is_ok(), "{float}: {:?}", cost.as_ref().err());
+        let Ok(c) = cost else { continue };
+        println!(
+            "FSW-COST {float} steps {} instructions_per_step_mean {} instructions_per_step_max {} \
+             instructions_per_step_min {} stack_high_water_bytes {}{}",
+            c.steps,
+            c.instructions_mean,
+            c.instructions_max,
+            c.instructions_min,
+            if c.stack_clipped { ">=" } else { "" },
+            c.stack_bytes
+        );
+    }
+}
+
+#[test]
+fn a_firmware_that_does_not_answer_is_a_typed_error_not_a_hang() {
+    if !qemu::qemu_available(Path::new(qemu::QEMU_PROGRAM)) {
+        eprintln!("note: {} not on PATH, test skipped", qemu::QEMU_PROGRAM);
+        return;
+    }
+    // Not a firmware: QEMU loads it as a raw image and the core locks up
+    // at reset (QEMU 7.2 then aborts).
+    let junk = std::env::temp_dir().join(format!("comcal-junk-{}.bin", std::process::id()));
+    assert!(std::fs::write(&junk, [0xffu8; 64]).is_ok());
+    let opts = qemu::QemuOptions {
+        reply_timeout: std::time::Duration::from_millis(500),
+        ..qemu::QemuOptions::default()
+    };
+    let link = QemuLink::start_with(&junk, &opts);
+    assert!(
+        link.is_ok(),
+        "QEMU did not start: {:?}",
+        link.as_ref().err()
+    );
+    let Ok(link) = link else { return };
+    let s = short_paper(FswFloat::F32);
+    let mut links = [
+        AnyLink::Qemu(Box::new(link)),
+        AnyLink::InProcess(InProcess::new(FswFloat::F32)),
+    ];
+    let run = sil::run_with(&s, &RunOptions::default(), &mut links);
+    let _ = std::fs::remove_file(&junk);
+    let Err(sil::SimError::Link(why)) = run else {
+        assert!(run.is_err(), "a run against a dead core succeeded");
+        return;
+    };
+    // QEMU either aborts on the lockup or leaves the core stuck.
+    assert!(
+        why.contains("QEMU exited") || why.contains("no complete reply"),
+        "unexpected error: {why}"
+    );
+}
