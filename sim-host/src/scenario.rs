@@ -273,6 +273,14 @@ pub fn builtins() -> Vec<Scenario> {
             |s| {
                 s.truth.primary.thrust_noise_n = sigma;
                 s.truth.secondary.thrust_noise_n = sigma;
+                // The loop is designed for its actuators: thrust-noise
+                // jitter of a loop at natural frequency w goes as
+                // sigma^2 / w^3, so a noisier actuator wants a faster loop
+                // and a wider margin (measured at 1.5 uN: 0.4 rad/s and
+                // 1.5 nrad let the holding secondary reach 9.9 nrad).
+                let k = (sigma / 0.3e-6).sqrt();
+                s.onboard.control_bandwidth_rad_s *= k;
+                s.onboard.mpc_margin_rad *= k;
             },
         ));
     }
