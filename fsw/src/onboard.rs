@@ -14,7 +14,7 @@ use crate::estimation::{
 };
 use crate::maneuver::{
     Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, ManeuverInput,
-    ManeuverOutput, ThrusterSpec, Waveform, MAX_THRUSTERS,
+    ManeuverOutput, Waveform, MAX_THRUSTERS,
 };
 use nalgebra::RealField;
 use protocol::{
@@ -97,12 +97,7 @@ pub struct Onboard<T: RealField + Copy> {
 
 fn channel(a: &AxisExcitation, stop_s: f64) -> Channel {
     Channel {
-        waveform: match a.waveform {
-            protocol::Waveform::Off => Waveform::Off,
-            protocol::Waveform::Sine => Waveform::Sine,
-            protocol::Waveform::Cosine => Waveform::Cosine,
-            protocol::Waveform::Square => Waveform::Square,
-        },
+        waveform: a.waveform,
         amplitude: a.amplitude_nm,
         period_s: a.period_s,
         phase_rad: a.phase_rad,
@@ -115,16 +110,7 @@ fn channel(a: &AxisExcitation, stop_s: f64) -> Channel {
 /// The maneuver configuration a configuration frame asks for.
 pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> {
     let dt_s = c.dt_ns as f64 * 1e-9;
-    let mut thrusters = heapless::Vec::<ThrusterSpec, MAX_THRUSTERS>::new();
-    for t in &c.thrusters {
-        thrusters
-            .push(ThrusterSpec {
-                r_m: t.r_m,
-                dir: t.dir,
-                max_n: t.max_n,
-            })
-            .map_err(|_| OnboardError::BadConfig("thrusters"))?;
-    }
+    let thrusters = c.thrusters.clone();
     let stop = c.excitation_end_s;
     let [ex, ey, ez] = &c.excitation;
     let [fx, fy, fz] = &c.force_excitation;

@@ -163,9 +163,10 @@ pub struct ThrusterSpec {
 }
 
 /// Excitation waveform of one axis (paper section 2.2.3).
-#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Waveform {
     /// No excitation on this axis.
+    #[default]
     Off,
     /// `a sin(2 pi t / T + phase)`.
     Sine,

@@ -18,7 +18,8 @@ use nalgebra::{RealField, SMatrix, Vector3};
 use crate::math::{lit, vec3_from_f64};
 
 /// Largest number of thrusters.
-pub const MAX_THRUSTERS: usize = 16;
+/// Most thrusters a layout may have (the protocol's limit).
+pub const MAX_THRUSTERS: usize = protocol::MAX_THRUSTERS;
 /// Wrench rows.
 const WR: usize = 6;
 /// Tableau rows: the wrench, then one upper-bound row `x_k + s_k = u_k` per
@@ -32,17 +33,9 @@ const RHS: usize = COLS - 1;
 const ITER_BUDGET: usize = 160;
 const BISECTIONS: usize = 12;
 
-/// One thruster: position from the nominal COM (m, body), unit push
-/// direction on the spacecraft (body), and maximum force (N).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ThrusterSpec {
-    /// Position from the nominal COM, body axes, m.
-    pub r_m: [f64; 3],
-    /// Direction of the force on the spacecraft, body axes (unit).
-    pub dir: [f64; 3],
-    /// Maximum force, N.
-    pub max_n: f64,
-}
+/// One thruster (the wire type, so the configuration frame's layout is used
+/// as it arrives).
+pub use protocol::ThrusterSpec;
 
 /// The default (benchmark) layout of COMMON.md: four clusters at
 /// `(sx, sy, sx sy / 2)` m, three inward thrusters each, 100 uN, index

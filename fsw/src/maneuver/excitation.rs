@@ -6,19 +6,9 @@
 
 use core::f64::consts::PI;
 
-/// Shape of one excitation channel.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum Waveform {
-    /// Channel off.
-    #[default]
-    Off,
-    /// `A sin(Omega s + phase)`.
-    Sine,
-    /// `A cos(Omega s + phase)`.
-    Cosine,
-    /// `+A` for the first half period (after phase), `-A` for the second.
-    Square,
-}
+/// Shape of one excitation channel (the wire type: `Off`, `Sine`,
+/// `Cosine`, `Square`).
+pub use protocol::Waveform;
 
 /// One channel of the plan: `s = t - start_s` is the time since activation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
