@@ -398,7 +398,7 @@ impl<T: RealField + Copy> Onboard<T> {
                 if e.health & estimation::health::FILTER_ERROR != 0 {
                     h |= health::STEP_ERROR;
                 }
-                let (accel, dynamics) = if estimator_uses_inversion(est) {
+                let (accel, dynamics) = if est.config().per_sample_inversion {
                     (e.accel_inversion, e.dynamics_inversion)
                 } else {
                     (e.accel, e.dynamics)
@@ -428,10 +428,6 @@ impl<T: RealField + Copy> Onboard<T> {
             estimate,
         })
     }
-}
-
-fn estimator_uses_inversion<T: RealField + Copy>(e: &Estimator<T>) -> bool {
-    e.config().per_sample_inversion
 }
 
 /// Encoded replies of one frame: at most a command and an estimate.

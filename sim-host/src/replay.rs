@@ -1,7 +1,7 @@
 //! Replay: re-run the flight software from a telemetry log and compare every
 //! reply with the recorded one, byte for byte.
 
-use crate::scenario::{FswFloat, Scenario};
+use crate::scenario::Scenario;
 use crate::sil::{FswLink, InProcess, RunSummary, SimError, Tally, TruthFooter};
 use crate::telemetry::{read_log, LogEntry};
 use protocol::{encode_to_array, Frame, StreamDecoder};
@@ -56,6 +56,34 @@ fn seq_of(f: &Frame) -> Option<u32> {
     }
 }
 
+/// Recorded replies against replayed ones, in order.
+#[derive(Debug, Default)]
+struct Comparison {
+    expected: VecDeque<Vec<u8>>,
+    produced: VecDeque<(Vec<u8>, Option<u32>)>,
+    compared: u64,
+    mismatches: u64,
+    first_mismatch_seq: Option<u32>,
+}
+
+impl Comparison {
+    /// Compare the pairs both sides have; a reply whose counterpart was lost
+    /// to damage cannot be compared and is dropped.
+    fn settle(&mut self) {
+        while let (Some(e), Some((p, seq))) = (self.expected.front(), self.produced.front()) {
+            self.compared += 1;
+            if *e != *p {
+                self.mismatches += 1;
+                self.first_mismatch_seq = self.first_mismatch_seq.or(*seq);
+            }
+            self.expected.pop_front();
+            self.produced.pop_front();
+        }
+        self.expected.clear();
+        self.produced.clear();
+    }
+}
+
 /// Replay a log held in memory.
 pub fn replay_bytes(bytes: &[u8]) -> Result<ReplayReport, SimError> {
     let started = Instant::now();
@@ -72,12 +100,8 @@ pub fn replay_bytes(bytes: &[u8]) -> Result<ReplayReport, SimError> {
     });
     let mut link = InProcess::new(scenario.onboard.float);
     let mut tally = Tally::new(false);
-    let mut expected: VecDeque<Vec<u8>> = VecDeque::new();
-    let mut produced: VecDeque<(Vec<u8>, Option<u32>)> = VecDeque::new();
+    let mut cmp = Comparison::default();
     let mut damage = Vec::new();
-    let mut compared = 0u64;
-    let mut mismatches = 0u64;
-    let mut first_mismatch_seq = None;
     let mut frames_replayed = 0u64;
     let mut last_t_ns = 0u64;
     let mut reply = Vec::new();
@@ -93,24 +117,8 @@ pub fn replay_bytes(bytes: &[u8]) -> Result<ReplayReport, SimError> {
                 if let Frame::Sensor(s) = f {
                     last_t_ns = s.t_ns;
                 }
-                // A reply whose recorded counterpart was lost to damage
-                // cannot be compared; drop the stale ones at each request.
-                if !expected.is_empty() || !produced.is_empty() {
-                    let n = expected.len().min(produced.len());
-                    for _ in 0..n {
-                        if let (Some(e), Some((p, seq))) =
-                            (expected.pop_front(), produced.pop_front())
-                        {
-                            compared += 1;
-                            if e != p {
-                                mismatches += 1;
-                                first_mismatch_seq = first_mismatch_seq.or(seq);
-                            }
-                        }
-                    }
-                    expected.clear();
-                    produced.clear();
-                }
+                // The replies to the previous request are all in by now.
+                cmp.settle();
                 let req = bytes_of(f)?;
                 tally.frames_sent += 1;
                 frames_replayed += 1;
@@ -120,24 +128,15 @@ pub fn replay_bytes(bytes: &[u8]) -> Result<ReplayReport, SimError> {
                 while let (Some(r), tail) = dec.push(rest) {
                     rest = tail;
                     if let Ok(fr) = &r {
-                        produced.push_back((bytes_of(fr)?, seq_of(fr)));
+                        cmp.produced.push_back((bytes_of(fr)?, seq_of(fr)));
                     }
                     tally.received(r);
                 }
             }
-            LogEntry::Frame(f) => expected.push_back(bytes_of(f)?),
+            LogEntry::Frame(f) => cmp.expected.push_back(bytes_of(f)?),
         }
     }
-    let n = expected.len().min(produced.len());
-    for _ in 0..n {
-        if let (Some(e), Some((p, seq))) = (expected.pop_front(), produced.pop_front()) {
-            compared += 1;
-            if e != p {
-                mismatches += 1;
-                first_mismatch_seq = first_mismatch_seq.or(seq);
-            }
-        }
-    }
+    cmp.settle();
     for d in &damage {
         tally.reject(&format!("log damage: {}", d.what));
     }
@@ -148,18 +147,13 @@ pub fn replay_bytes(bytes: &[u8]) -> Result<ReplayReport, SimError> {
         0.0
     };
     let wall_s = started.elapsed().as_secs_f64();
-    let mut summary = tally.summary(&scenario, &truth, sim_s, wall_s);
-    // The run counts the truth's rejections too; they live in the footer.
-    summary.fsw_float = match scenario.onboard.float {
-        FswFloat::F32 => "f32".into(),
-        FswFloat::F64 => "f64".into(),
-    };
+    let summary = tally.summary(&scenario, &truth, sim_s, wall_s);
     Ok(ReplayReport {
         scenario,
         summary,
-        compared,
-        mismatches,
-        first_mismatch_seq,
+        compared: cmp.compared,
+        mismatches: cmp.mismatches,
+        first_mismatch_seq: cmp.first_mismatch_seq,
         damage,
         footer_missing,
         trailing_partial_bytes: log.trailing_partial_bytes,

@@ -374,13 +374,9 @@ impl Scenario {
     /// (body +Z and the body rate about it), which is what an onboard
     /// ephemeris would give.
     pub fn config_frame(&self, role: Role, world: &World) -> Result<ConfigFrame, ScenarioError> {
-        let which = match role {
-            Role::Primary => 0,
-            Role::Secondary => 1,
-        };
-        let sc = match role {
-            Role::Primary => &self.truth.primary,
-            Role::Secondary => &self.truth.secondary,
+        let (which, sc) = match role {
+            Role::Primary => (0, &self.truth.primary),
+            Role::Secondary => (1, &self.truth.secondary),
         };
         let plant = world
             .plant(which)

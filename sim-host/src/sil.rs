@@ -469,8 +469,8 @@ pub fn run_with<L: FswLink>(
     let mut reply = Vec::with_capacity(2 * protocol::MAX_ENCODED);
     let mut dec = StreamDecoder::new();
 
+    let mut wire = Wire::new();
     for (i, role) in [Role::Primary, Role::Secondary].into_iter().enumerate() {
-        let mut wire = Wire::new();
         let bytes = wire.encode(&Frame::Config(s.config_frame(role, &world)?))?;
         reply.clear();
         let link = links
@@ -489,7 +489,6 @@ pub fn run_with<L: FswLink>(
     let mut thrust = [vec![0.0; n_thr[0]], vec![0.0; n_thr[1]]];
     let theta_max = s.onboard.theta_max_rad;
     let progress_every = (steps / 200).max(1);
-    let mut wire = Wire::new();
     for k in 0..steps {
         let samples = world.sense();
         let t_ns = k * dt_ns;

@@ -154,12 +154,7 @@ pub fn read_log(bytes: &[u8]) -> Result<LogContents, LogError> {
     if version != LOG_VERSION {
         return Err(LogError::UnsupportedVersion(version));
     }
-    let (len, rest) = rest
-        .split_at_checked(4)
-        .ok_or(LogError::BadHeader("no header length"))?;
-    let mut len4 = [0u8; 4];
-    len4.copy_from_slice(len);
-    let hlen = u32::from_le_bytes(len4) as usize;
+    let (hlen, rest) = take_len(rest).ok_or(LogError::BadHeader("no header length"))?;
     let (header, body) = rest
         .split_at_checked(hlen)
         .ok_or(LogError::BadHeader("header cut short"))?;
@@ -189,6 +184,12 @@ pub fn read_log(bytes: &[u8]) -> Result<LogContents, LogError> {
     })
 }
 
+/// A `u32` little-endian length and the bytes after it.
+fn take_len(bytes: &[u8]) -> Option<(usize, &[u8])> {
+    let (len, rest) = bytes.split_first_chunk::<4>()?;
+    Some((u32::from_le_bytes(*len) as usize, rest))
+}
+
 /// Split the frames from an intact footer. The footer magic has no zero
 /// byte, so it can only be found right after the last frame's delimiter.
 fn split_footer(body: &[u8]) -> (&[u8], Option<String>) {
@@ -200,10 +201,7 @@ fn split_footer(body: &[u8]) -> (&[u8], Option<String>) {
     };
     let (frames, footer) = body.split_at(at);
     let footer = footer.get(FOOTER_MAGIC.len()..).unwrap_or(&[]);
-    let parsed = footer.split_at_checked(4).and_then(|(len, text)| {
-        let mut len4 = [0u8; 4];
-        len4.copy_from_slice(len);
-        let n = u32::from_le_bytes(len4) as usize;
+    let parsed = take_len(footer).and_then(|(n, text)| {
         (text.len() == n)
             .then(|| std::str::from_utf8(text).ok().map(str::to_string))
             .flatten()
