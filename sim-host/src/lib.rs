@@ -7,5 +7,6 @@ pub mod replay;
 pub mod rng;
 pub mod scenario;
 pub mod sil;
+pub mod status;
 pub mod telemetry;
 pub mod truth;

@@ -8,6 +8,7 @@
 //! counted but not logged (they carry no estimate).
 
 use crate::scenario::{FswFloat, Scenario, ScenarioError};
+use crate::status::RunStatus;
 use crate::telemetry::{LogError, LogWriter};
 use crate::truth::{write_truth_csv_header, TruthError, World};
 use fsw::onboard::{Link, MAX_REPLY_BYTES};
@@ -163,6 +164,8 @@ pub struct TruthFooter {
 /// What a run reports (`--json` prints this object).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct RunSummary {
+    /// How the run ended; only an `ok` run's estimate is valid.
+    pub status: RunStatus,
     /// Scenario name.
     pub scenario: String,
     /// Master seed.
@@ -351,6 +354,7 @@ impl Tally {
         let fused = model(&e.fused);
         let rms = (fused.error_um.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
         RunSummary {
+            status: RunStatus::Ok,
             scenario: s.name.clone(),
             seed: s.seed,
             fsw_float: s.onboard.float.to_string(),
