@@ -18,9 +18,9 @@ use crate::maneuver::{
 };
 use nalgebra::RealField;
 use protocol::{
-    command_flags, health, valid, AxisExcitation, CommandFrame, ConfigFrame, EstimateFrame, Frame,
-    FrameKind, FusionWeights, Mode, ModelEstimate, OmegaDotSource, Role, SensorFrame,
-    StreamDecoder, MAX_ENCODED,
+    command_flags, health, valid, AxisExcitation, CommandFrame, ConfigError, ConfigFrame,
+    EstimateFrame, Frame, FrameKind, FusionWeights, Mode, ModelEstimate, OmegaDotSource, Role,
+    SensorFrame, StreamDecoder, MAX_ENCODED,
 };
 
 /// Why a frame could not be acted on. The onboard state is unchanged by a
@@ -32,7 +32,9 @@ pub enum OnboardError {
     NotConfigured,
     /// A frame kind the flight software does not take (command, estimate).
     UnexpectedFrame(FrameKind),
-    /// The configuration frame has a value out of range (field named).
+    /// The configuration frame has a value out of range (field and range named).
+    Config(ConfigError),
+    /// The configuration is in range but cannot be flown (what named).
     BadConfig(&'static str),
     /// The maneuver rejected its configuration or input.
     Maneuver(ManeuverError),
@@ -47,13 +49,16 @@ impl core::fmt::Display for OnboardError {
         match self {
             Self::NotConfigured => f.write_str("sensor frame before configuration"),
             Self::UnexpectedFrame(k) => write!(f, "unexpected frame kind {k:?}"),
-            Self::BadConfig(field) => write!(f, "bad configuration: {field}"),
-            Self::Maneuver(e) => write!(f, "maneuver: {e:?}"),
+            Self::Config(e) => write!(f, "configuration {e}"),
+            Self::BadConfig(what) => write!(f, "configuration cannot be flown: {what}"),
+            Self::Maneuver(e) => write!(f, "maneuver: {e}"),
             Self::Estimator(e) => write!(f, "estimator: {e}"),
             Self::TimeNotIncreasing => f.write_str("sensor time not increasing"),
         }
     }
 }
+
+impl core::error::Error for OnboardError {}
 
 /// What a frame produced.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -188,6 +193,36 @@ pub fn fit_plan_to_thrusters(m: &mut ManeuverConfig) -> Result<f64, OnboardError
     Ok(scale)
 }
 
+/// Torque the attitude loop must be able to make about every body axis in
+/// both signs without saturating, N m: a layout that cannot is refused at
+/// configuration rather than failing every step later.
+pub const MIN_HOLD_TORQUE_NM: f64 = 1e-6;
+
+/// Refuse a layout that cannot hold the attitude: the thrusters push only
+/// one way, so a layout may make +tau about an axis and not -tau.
+pub fn check_authority(m: &ManeuverConfig) -> Result<(), OnboardError> {
+    let alloc = crate::maneuver::Allocator::<f64>::new(&m.thrusters)
+        .map_err(|_| OnboardError::BadConfig("thrusters: not a usable layout"))?;
+    let zero = nalgebra::Vector3::zeros();
+    for k in 0..6 {
+        let mut t = nalgebra::Vector3::<f64>::zeros();
+        if let Some(v) = t.get_mut(k % 3) {
+            *v = if k < 3 {
+                MIN_HOLD_TORQUE_NM
+            } else {
+                -MIN_HOLD_TORQUE_NM
+            };
+        }
+        let ok = alloc.allocate(&zero, &t).is_ok_and(|a| a.scale >= 1.0);
+        if !ok {
+            return Err(OnboardError::BadConfig(
+                "thrusters: cannot make a torque about every body axis in both signs",
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// The estimator configuration a configuration frame asks for.
 pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
     let arm_m = c
@@ -254,10 +289,9 @@ impl<T: RealField + Copy> Onboard<T> {
     }
 
     fn configure(&mut self, c: &ConfigFrame) -> Result<(), OnboardError> {
-        if c.dt_ns == 0 {
-            return Err(OnboardError::BadConfig("dt_ns"));
-        }
+        c.validate().map_err(OnboardError::Config)?;
         let mut mcfg = maneuver_config(c)?;
+        check_authority(&mcfg)?;
         let plan_scale = fit_plan_to_thrusters(&mut mcfg)?;
         let maneuver = Maneuver::new(&mcfg).map_err(OnboardError::Maneuver)?;
         let estimator = match c.role {

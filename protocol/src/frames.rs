@@ -178,6 +178,7 @@ pub enum Waveform {
 
 /// Excitation plan of one body axis.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct AxisExcitation {
     /// Waveform.
     pub waveform: Waveform,
@@ -204,6 +205,7 @@ pub enum OmegaDotSource {
 
 /// How the two models' estimates are weighted in the fusion.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub enum FusionWeights {
     /// Inverse of each model's own covariance.
     Covariance,

@@ -12,8 +12,10 @@ pub mod codec;
 pub mod error;
 pub mod frames;
 pub mod stream;
+pub mod validate;
 
 pub use codec::{decode, encode, encode_to_array, MAX_ENCODED, PROTOCOL_VERSION};
 pub use error::{DecodeError, EncodeError};
 pub use frames::*;
 pub use stream::StreamDecoder;
+pub use validate::{ConfigError, MAX_MPC_HORIZON_STEPS};

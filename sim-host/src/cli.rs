@@ -170,10 +170,19 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         other => return Err(err(format!("--fsw '{other}': expected inprocess or qemu"))),
     };
     bar.finish_and_clear();
+    let status = &result.summary.status;
     if req.json {
         println!("{}", serde_json::to_string(&result.summary)?);
-    } else {
+    } else if status.is_ok() {
         print_summary(&result.summary, &s);
+    }
+    if !status.is_ok() {
+        // A result comcal did not compute is never printed as one.
+        eprintln!(
+            "comcal run: {status} (exit {}); no estimate is reported",
+            status.exit_code()
+        );
+        return Ok(ExitCode::from(status.exit_code()));
     }
     if let Some(p) = &req.log {
         eprintln!("telemetry log: {}", p.display());

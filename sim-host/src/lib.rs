@@ -10,3 +10,4 @@ pub mod sil;
 pub mod status;
 pub mod telemetry;
 pub mod truth;
+pub mod validate;

@@ -201,7 +201,13 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("comcal: error: {e}");
+            let mut text = format!("comcal: error: {e}");
+            let mut cause = e.source();
+            while let Some(c) = cause {
+                text.push_str(&format!(": {c}"));
+                cause = c.source();
+            }
+            eprintln!("{text}");
             ExitCode::from(2)
         }
     }

@@ -8,7 +8,6 @@
 use crate::truth::{TruthConfig, World};
 use protocol::{
     AxisExcitation, ConfigFrame, FusionWeights, OmegaDotSource, Role, ThrusterSpec, Waveform,
-    MAX_THRUSTERS,
 };
 use serde::{Deserialize, Serialize};
 
@@ -88,14 +87,37 @@ pub struct Scenario {
 }
 
 /// Why a scenario cannot be used.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 pub enum ScenarioError {
     /// No built-in scenario has this name.
     Unknown(String),
+    /// The scenario file could not be read.
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
     /// The TOML does not parse or does not match the schema.
-    Parse(String),
-    /// A value is out of range.
-    Invalid(String),
+    Parse(toml::de::Error),
+    /// The scenario could not be written as TOML.
+    Write(toml::ser::Error),
+    /// A value is out of range: its table path and the allowed range.
+    Invalid {
+        /// Table path, e.g. `truth.primary.thrusters[3].dir`.
+        path: String,
+        /// The range it must lie in.
+        allowed: String,
+    },
+    /// The truth models refused their configuration.
+    Truth(Box<crate::truth::TruthError>),
+    /// A spacecraft's flight software refused its configuration.
+    Refused {
+        /// Which spacecraft (`primary`, `secondary`).
+        spacecraft: &'static str,
+        /// The flight software's reason.
+        reason: fsw::onboard::OnboardError,
+    },
 }
 
 impl std::fmt::Display for ScenarioError {
@@ -105,13 +127,30 @@ impl std::fmt::Display for ScenarioError {
                 f,
                 "no built-in scenario '{n}' (see `comcal scenarios`); a file must end in .toml"
             ),
-            Self::Parse(e) => write!(f, "scenario file: {e}"),
-            Self::Invalid(e) => write!(f, "scenario: {e}"),
+            Self::Read { path, .. } => write!(f, "scenario file {path}: cannot read it"),
+            Self::Parse(_) => f.write_str("scenario file does not match the scenario schema"),
+            Self::Write(_) => f.write_str("scenario cannot be written as TOML"),
+            Self::Invalid { path, allowed } => write!(f, "scenario: {path}: must be {allowed}"),
+            Self::Truth(_) => f.write_str("scenario refused by the truth models"),
+            Self::Refused { spacecraft, .. } => {
+                write!(f, "scenario refused by the {spacecraft}'s flight software")
+            }
         }
     }
 }
 
-impl std::error::Error for ScenarioError {}
+impl std::error::Error for ScenarioError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Read { source, .. } => Some(source),
+            Self::Parse(e) => Some(e),
+            Self::Write(e) => Some(e),
+            Self::Truth(e) => Some(e.as_ref()),
+            Self::Refused { reason, .. } => Some(reason),
+            Self::Unknown(_) | Self::Invalid { .. } => None,
+        }
+    }
+}
 
 const fn axis(
     waveform: Waveform,
@@ -309,8 +348,11 @@ impl Scenario {
     /// A built-in by name, or a `.toml` file by path.
     pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
         if name_or_path.ends_with(".toml") {
-            let text = std::fs::read_to_string(name_or_path)
-                .map_err(|e| ScenarioError::Parse(format!("{name_or_path}: {e}")))?;
+            let text =
+                std::fs::read_to_string(name_or_path).map_err(|source| ScenarioError::Read {
+                    path: name_or_path.into(),
+                    source,
+                })?;
             let s = Self::from_toml(&text)?;
             s.validate()?;
             return Ok(s);
@@ -323,50 +365,19 @@ impl Scenario {
 
     /// Parse TOML.
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
-        toml::from_str(text).map_err(|e| ScenarioError::Parse(e.to_string()))
+        toml::from_str(text).map_err(ScenarioError::Parse)
     }
 
     /// Print as TOML. Infinite times are written as `inf`, which TOML allows.
     pub fn to_toml(&self) -> Result<String, ScenarioError> {
-        toml::to_string(self).map_err(|e| ScenarioError::Invalid(e.to_string()))
+        toml::to_string(self).map_err(ScenarioError::Write)
     }
 
-    /// Checks that neither side would reject later with a less clear error.
+    /// Checks everything before anything is simulated (see
+    /// [`crate::validate`]): the first value out of range is named by its
+    /// table path with the range it must lie in.
     pub fn validate(&self) -> Result<(), ScenarioError> {
-        let bad = |m: &str| Err(ScenarioError::Invalid(m.into()));
-        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
-            return bad("duration_s must be finite and positive");
-        }
-        if self.duration_s / self.truth.dt_s > f64::from(u32::MAX) {
-            return bad("duration_s / dt_s exceeds the 32-bit step counter");
-        }
-        if self.truth.primary.thrusters.len() > MAX_THRUSTERS {
-            return bad("more thrusters than the protocol carries (16)");
-        }
-        let o = &self.onboard;
-        if !(o.theta_max_rad.is_finite() && o.theta_max_rad > 0.0) {
-            return bad("onboard.theta_max_rad must be finite and positive");
-        }
-        for (i, a) in o
-            .excitation
-            .iter()
-            .chain(o.force_excitation.iter())
-            .enumerate()
-        {
-            let ok = a.amplitude_nm.is_finite()
-                && a.period_s.is_finite()
-                && a.period_s > 0.0
-                && a.phase_rad.is_finite()
-                && a.start_s.is_finite()
-                && a.ramp_s.is_finite()
-                && a.ramp_s >= 0.0;
-            if !ok {
-                return Err(ScenarioError::Invalid(format!(
-                    "onboard excitation channel {i} (0-2 torque, 3-5 force): amplitude, period (> 0), phase, start and ramp (>= 0) must be finite"
-                )));
-            }
-        }
-        Ok(())
+        crate::validate::validate(self)
     }
 
     /// The configuration frame for one spacecraft. The constellation normal
@@ -378,9 +389,10 @@ impl Scenario {
             Role::Primary => (0, &self.truth.primary),
             Role::Secondary => (1, &self.truth.secondary),
         };
-        let plant = world
-            .plant(which)
-            .ok_or_else(|| ScenarioError::Invalid("truth has no such spacecraft".into()))?;
+        let plant = world.plant(which).ok_or_else(|| ScenarioError::Invalid {
+            path: "truth".into(),
+            allowed: "two spacecraft".into(),
+        })?;
         let q = plant.attitude.q_bn;
         let z_b = nalgebra::Vector3::z();
         let normal_n = q * z_b;
@@ -403,7 +415,13 @@ impl Scenario {
                     dir: t.dir,
                     max_n: t.max_n,
                 })
-                .map_err(|_| ScenarioError::Invalid("more than 16 thrusters".into()))?;
+                .map_err(|_| ScenarioError::Invalid {
+                    path: format!(
+                        "truth.{}.thrusters",
+                        if which == 0 { "primary" } else { "secondary" }
+                    ),
+                    allowed: "at most 16 thrusters".into(),
+                })?;
         }
         let o = &self.onboard;
         let off = axis(Waveform::Off, 0.0, 1.0, 0.0);
@@ -461,7 +479,7 @@ mod tests {
             let text = s.to_toml().unwrap_or_default();
             let back = Scenario::from_toml(&text);
             assert_eq!(back.as_ref().ok(), Some(&s), "{}: {text}", s.name);
-            assert_eq!(s.validate(), Ok(()), "{}", s.name);
+            assert!(s.validate().is_ok(), "{}: {:?}", s.name, s.validate());
         }
     }
 
@@ -481,7 +499,7 @@ mod tests {
         ));
         assert!(matches!(
             Scenario::load("/nonexistent.toml"),
-            Err(ScenarioError::Parse(_))
+            Err(ScenarioError::Read { .. })
         ));
         assert!(matches!(
             Scenario::from_toml("name = 3"),
@@ -489,6 +507,6 @@ mod tests {
         ));
         let mut s = paper();
         s.duration_s = -1.0;
-        assert!(matches!(s.validate(), Err(ScenarioError::Invalid(_))));
+        assert!(matches!(s.validate(), Err(ScenarioError::Invalid { .. })));
     }
 }

@@ -13,7 +13,8 @@ use crate::telemetry::{LogError, LogWriter};
 use crate::truth::{write_truth_csv_header, TruthError, World};
 use fsw::onboard::{Link, MAX_REPLY_BYTES};
 use protocol::{
-    command_flags, valid, DecodeError, EstimateFrame, Frame, Role, SensorFrame, StreamDecoder,
+    command_flags, health, valid, DecodeError, EstimateFrame, Frame, Mode, Role, SensorFrame,
+    StreamDecoder,
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -165,7 +166,14 @@ pub struct TruthFooter {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct RunSummary {
     /// How the run ended; only an `ok` run's estimate is valid.
+    #[serde(flatten)]
     pub status: RunStatus,
+    /// Health bits of the last estimate frame.
+    pub fsw_health: u16,
+    /// Their names.
+    pub fsw_health_flags: Vec<String>,
+    /// Every health bit seen in any estimate frame of the run.
+    pub fsw_health_seen: Vec<String>,
     /// Scenario name.
     pub scenario: String,
     /// Master seed.
@@ -266,6 +274,10 @@ pub struct Tally {
     pub saturated: u64,
     /// Every estimate, when series are kept.
     pub estimates: Option<Vec<EstimateFrame>>,
+    /// Commands sent in mode `Idle` (the flight software not configured).
+    pub idle_commands: u64,
+    /// Health bits of every estimate frame, or-ed.
+    pub health_seen: u16,
 }
 
 impl Tally {
@@ -297,6 +309,9 @@ impl Tally {
                     self.reject("sim->fsw refused by flight software");
                 }
                 self.commands += 1;
+                if c.mode == Mode::Idle {
+                    self.idle_commands += 1;
+                }
                 if c.flags & command_flags::SATURATED != 0 {
                     self.saturated += 1;
                 }
@@ -306,6 +321,7 @@ impl Tally {
             Ok(Frame::Estimate(e)) => {
                 self.frames_received += 1;
                 self.min_margin_rad = self.min_margin_rad.min(e.pointing_margin_rad);
+                self.health_seen |= e.health;
                 if let Some(v) = self.estimates.as_mut() {
                     v.push(e);
                 }
@@ -354,7 +370,10 @@ impl Tally {
         let fused = model(&e.fused);
         let rms = (fused.error_um.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
         RunSummary {
-            status: RunStatus::Ok,
+            status: self.status(),
+            fsw_health: e.health,
+            fsw_health_flags: health_names(e.health),
+            fsw_health_seen: health_names(self.health_seen),
             scenario: s.name.clone(),
             seed: s.seed,
             fsw_float: s.onboard.float.to_string(),
@@ -395,6 +414,48 @@ impl Tally {
     }
 }
 
+impl Tally {
+    /// What the frames say of the run: a flight software that answered
+    /// every frame idle never took its configuration; a run whose last
+    /// estimate is missing, not finite or built on no sample has none.
+    pub fn status(&self) -> RunStatus {
+        if self.commands > 0 && self.idle_commands == self.commands {
+            return RunStatus::ConfigRefused(
+                "the primary's flight software answered every frame idle: it did not take its configuration".into(),
+            );
+        }
+        let Some(e) = self.last_estimate else {
+            return RunStatus::NoEstimate("no estimate frame was received".into());
+        };
+        let values = e.fused.d_m.iter().chain(e.fused.sigma_m.iter());
+        if !values.clone().all(|x| x.is_finite()) || e.fused.sigma_m.iter().any(|x| *x <= 0.0) {
+            return RunStatus::NoEstimate(
+                "the last estimate or its sigma is not finite and positive".into(),
+            );
+        }
+        if e.updates_accel == 0 {
+            return RunStatus::NoEstimate("the accelerometer model accepted no sample".into());
+        }
+        RunStatus::Ok
+    }
+}
+
+/// Names of the estimate frame's health bits that are set.
+pub fn health_names(bits: u16) -> Vec<String> {
+    [
+        (health::ACCEL_ACTIVE, "accel_active"),
+        (health::DYN_UNINFORMATIVE, "dyn_uninformative"),
+        (health::STEP_ERROR, "step_error"),
+        (health::COVARIANCE_FAULT, "covariance_fault"),
+        (health::EXCITATION_STOPPED, "excitation_stopped"),
+        (health::INPUT_REJECTED, "input_rejected"),
+    ]
+    .iter()
+    .filter(|(b, _)| bits & b != 0)
+    .map(|(_, n)| (*n).to_string())
+    .collect()
+}
+
 /// An encoding buffer reused across frames (no allocation or zeroing per frame).
 struct Wire {
     buf: Vec<u8>,
@@ -429,13 +490,25 @@ pub fn run(s: &Scenario, opts: &RunOptions) -> Result<RunResult, SimError> {
     run_with(s, opts, &mut links)
 }
 
-/// Run a scenario against two flight-software links (primary, secondary).
+/// Run a scenario against two flight-software links (primary, secondary),
+/// after validating it.
 pub fn run_with<L: FswLink>(
     s: &Scenario,
     opts: &RunOptions,
     links: &mut [L; 2],
 ) -> Result<RunResult, SimError> {
     s.validate()?;
+    simulate(s, opts, links)
+}
+
+/// Run a scenario that has NOT been validated: what the run's own checks
+/// (truth non-finite, flight software idle, no estimate) catch when
+/// validation is bypassed. Use [`run_with`].
+pub fn simulate<L: FswLink>(
+    s: &Scenario,
+    opts: &RunOptions,
+    links: &mut [L; 2],
+) -> Result<RunResult, SimError> {
     let started = Instant::now();
     let mut world = World::new(&s.truth, s.seed)?;
     let header = s.to_toml()?;
@@ -465,6 +538,8 @@ pub fn run_with<L: FswLink>(
     ];
     let mut tally = Tally::new(opts.record_series);
     let mut sec_rejected = 0u64;
+    let mut sec_idle = 0u64;
+    let mut non_finite: Option<String> = None;
     let mut truth = TruthFooter {
         truth_um: s.truth.primary.com_offset_m.map(|x| x * 1e6),
         ..TruthFooter::default()
@@ -526,6 +601,7 @@ pub fn run_with<L: FswLink>(
                     match f {
                         Ok(Frame::Command(c)) => {
                             got_command = true;
+                            sec_idle += u64::from(c.mode == Mode::Idle);
                             if c.flags & command_flags::INPUT_REJECTED != 0 {
                                 sec_rejected += 1;
                             }
@@ -552,6 +628,10 @@ pub fn run_with<L: FswLink>(
         let step = world.step(&thrust[0], &thrust[1])?;
         truth.clamped_commands += u64::from(step.clamped);
         let p = world.pointing();
+        if let Some(what) = non_finite_truth(&world, &p) {
+            non_finite = Some(format!("{what} at t = {:.1} s", world.t_s()));
+            break;
+        }
         let tilts = TiltPair {
             primary: p.primary.total_rad * 1e9,
             secondary: p.secondary.total_rad * 1e9,
@@ -587,11 +667,48 @@ pub fn run_with<L: FswLink>(
         w.flush().map_err(|e| SimError::Io(e.to_string()))?;
     }
     let wall_s = started.elapsed().as_secs_f64();
-    let summary = tally.summary(s, &truth, sim_s, wall_s);
+    let mut summary = tally.summary(s, &truth, sim_s, wall_s);
+    if let Some(why) = non_finite {
+        summary.status = RunStatus::TruthNonFinite(why);
+    } else if summary.status.is_ok() && steps > 0 && sec_idle >= steps {
+        summary.status = RunStatus::ConfigRefused(
+            "the secondary's flight software answered every frame idle: it did not take its configuration".into(),
+        );
+    }
     if let Some(sr) = series.as_mut() {
         sr.estimates = tally.estimates.take().unwrap_or_default();
     }
     Ok(RunResult { summary, series })
+}
+
+/// What part of the truth went non-finite, if any.
+fn non_finite_truth(world: &World, p: &crate::truth::PointingTruth) -> Option<&'static str> {
+    if !(p.primary.total_rad.is_finite() && p.secondary.total_rad.is_finite()) {
+        return Some("beam tilt");
+    }
+    for which in 0..2 {
+        let plant = world.plant(which)?;
+        let a = &plant.attitude;
+        if !(a.q_bn.coords.iter().all(|x| x.is_finite())
+            && a.omega_rad_s.iter().all(|x| x.is_finite()))
+        {
+            return Some(if which == 0 {
+                "primary attitude"
+            } else {
+                "secondary attitude"
+            });
+        }
+        if !(plant.orbit.r_m.iter().all(|x| x.is_finite())
+            && plant.orbit.v_m_s.iter().all(|x| x.is_finite()))
+        {
+            return Some(if which == 0 {
+                "primary orbit"
+            } else {
+                "secondary orbit"
+            });
+        }
+    }
+    None
 }
 
 /// Copy a command's thrusts into the held command; a short (idle) command

@@ -216,3 +216,14 @@ impl<T: RealField + Copy> AccelModel<T> {
         &self.kf
     }
 }
+
+impl core::fmt::Display for InversionError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::SingularRegressor => {
+                f.write_str("per-sample inversion: regressor singular or too ill-conditioned")
+            }
+            Self::NonFinite => f.write_str("per-sample inversion: result not finite"),
+        }
+    }
+}

@@ -96,3 +96,12 @@ pub fn fuse<T: RealField + Copy>(
         FusionMode::Fixed { s1, s2 } => fuse_fixed(x1, p1, x2, p2, s1, s2),
     }
 }
+
+impl core::fmt::Display for FusionError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::SingularCovariance => f.write_str("fusion: P1 + P2 is not positive definite"),
+            Self::NonFinite => f.write_str("fusion: a weight or the result is not finite"),
+        }
+    }
+}

@@ -188,3 +188,12 @@ impl<T: RealField + Copy> OutlierFilter<T> {
         self.buf.is_empty()
     }
 }
+
+impl core::fmt::Display for OutlierError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::NonFinite => f.write_str("outlier test: result not finite"),
+            Self::SingularCovariance => f.write_str("outlier test: buffered covariance singular"),
+        }
+    }
+}

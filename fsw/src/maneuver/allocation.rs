@@ -600,6 +600,23 @@ fn pivot<T: RealField + Copy>(
     }
 }
 
+impl core::fmt::Display for AllocationError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::BadLayout => f.write_str(
+                "allocation: no thrusters, more than 16, or a non-finite or non-positive thruster",
+            ),
+            Self::NonFinite => f.write_str("allocation: wanted wrench not finite"),
+            Self::Infeasible => f.write_str(
+                "allocation: the layout cannot make this wrench direction with push-only thrust",
+            ),
+            Self::IterationBudget => {
+                f.write_str("allocation: simplex did not finish within its iteration budget")
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

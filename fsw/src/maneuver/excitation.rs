@@ -59,7 +59,8 @@ impl Channel {
         if self.waveform == Waveform::Off || s < 0.0 {
             return 0.0;
         }
-        if self.stop_s > self.start_s && t_s >= self.stop_s {
+        // A stop at or before the start means the channel never runs.
+        if t_s >= self.stop_s {
             return 0.0;
         }
         let ramp = if self.ramp_s > 0.0 {

@@ -162,6 +162,18 @@ pub enum ManeuverError {
     Allocation(AllocationError),
 }
 
+impl core::fmt::Display for ManeuverError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::BadConfig => f.write_str("maneuver configuration out of range or not finite"),
+            Self::SingularInertia => f.write_str("inertia not invertible"),
+            Self::ObserverDesign => f.write_str("observer gain design did not converge"),
+            Self::BadInput => f.write_str("maneuver input not finite or zero quaternion"),
+            Self::Allocation(e) => write!(f, "{e}"),
+        }
+    }
+}
+
 impl From<AllocationError> for ManeuverError {
     fn from(e: AllocationError) -> Self {
         ManeuverError::Allocation(e)

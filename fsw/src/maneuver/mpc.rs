@@ -26,7 +26,7 @@ use nalgebra::{RealField, Vector2};
 use crate::math::lit;
 
 /// Largest horizon, steps.
-pub const MAX_HORIZON: usize = 64;
+pub const MAX_HORIZON: usize = protocol::MAX_MPC_HORIZON_STEPS as usize;
 /// Largest tail, steps.
 pub const MAX_TAIL: usize = 160;
 

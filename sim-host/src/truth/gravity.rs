@@ -317,3 +317,17 @@ pub fn gravity_gradient_tensor(gm_m3_s2: f64, r_m: &Vector3<f64>) -> Matrix3<f64
     let u = r_m / r;
     (u * u.transpose() * 3.0 - Matrix3::identity()) * (gm_m3_s2 / (r * r * r))
 }
+
+impl core::fmt::Display for GravityError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::DegreeTooHigh => f.write_str("gravity: degree above the model's"),
+            Self::BadCoefficient => {
+                f.write_str("gravity: coefficient row with m > n or n above the model degree")
+            }
+            Self::BadConstant => f.write_str("gravity: GM or radius not finite and positive"),
+        }
+    }
+}
+
+impl std::error::Error for GravityError {}

@@ -12,6 +12,7 @@ pub const SPEED_OF_LIGHT_M_S: f64 = 299_792_458.0;
 /// Optical coefficients of a surface (absorbed, specular, diffuse,
 /// transmitted fractions; eq. 37 requires them to sum to 1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Optics {
     /// Absorbed fraction.
     pub ca: f64,

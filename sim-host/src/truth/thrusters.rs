@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 /// m), unit direction of the force it exerts on the spacecraft (body), and its
 /// maximum thrust (N).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ThrusterSpec {
     /// Point of action from the nominal COM, body axes, m.
     pub r_m: [f64; 3],

@@ -36,6 +36,7 @@ use std::io::Write;
 
 /// Physical description of one spacecraft.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SpacecraftConfig {
     /// Inertia about the true COM, body axes, kg m^2 (row-major).
     pub inertia_kg_m2: [[f64; 3]; 3],
@@ -66,6 +67,7 @@ impl Default for SpacecraftConfig {
 
 /// Sensor white-noise levels, 1 sigma per sample at the control rate.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SensorNoise {
     /// Gyro, rad/s.
     pub gyro_rad_s: f64,
@@ -103,6 +105,7 @@ impl Default for SensorNoise {
 
 /// The constellation orbit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct OrbitConfig {
     /// Circular radius, m.
     pub radius_m: f64,
@@ -135,6 +138,7 @@ impl Default for OrbitConfig {
 
 /// Solar radiation pressure settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SrpConfig {
     /// Off: no SRP force or torque.
     pub enabled: bool,
@@ -160,6 +164,7 @@ impl Default for SrpConfig {
 
 /// Everything the truth needs. `Default` is the paper scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TruthConfig {
     /// Control step, s.
     pub dt_s: f64,

@@ -1,0 +1,316 @@
+//! The ranges a configuration frame must lie in for the flight software to
+//! fly it. One check, used by the flight software when a configuration frame
+//! arrives and by the simulator before it simulates anything, so the two
+//! cannot disagree about what is flyable.
+//!
+//! The limits are those of the flight software's models, not of the wire:
+//! for example the attitude loop is discretised at the control step, so its
+//! natural frequency times the step must stay well below 1.
+
+use crate::frames::{AxisExcitation, ConfigFrame, FusionWeights, Role, Waveform};
+
+/// Longest MPC horizon the flight software can hold, control steps.
+pub const MAX_MPC_HORIZON_STEPS: u16 = 64;
+/// Shortest control step, ns (100 Hz).
+pub const MIN_DT_NS: u64 = 10_000_000;
+/// Longest control step, ns (5 Hz): the sensor noise levels are per sample
+/// and the loop gains are designed for a step of this order.
+pub const MAX_DT_NS: u64 = 200_000_000;
+/// Largest loop natural frequency times the control step: above it the
+/// discrete loop no longer behaves like the continuous design.
+pub const MAX_BANDWIDTH_STEP: f64 = 0.5;
+/// Largest pointing limit, rad: the cone is evaluated in small-angle forms.
+pub const MAX_THETA_MAX_RAD: f64 = 1e-3;
+/// Largest thruster lever arm, m.
+pub const MAX_ARM_M: f64 = 10.0;
+/// Largest thrust of one thruster, N (micro-propulsion).
+pub const MAX_THRUST_N: f64 = 1.0;
+/// Tolerance on the unit length of a direction (squared norm within this of 1).
+pub const UNIT_TOLERANCE: f64 = 1e-6;
+
+/// Which element of a configuration frame is out of range, and what range
+/// it must lie in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConfigError {
+    /// The [`ConfigFrame`] field.
+    pub field: &'static str,
+    /// Element of an array field (thruster, excitation channel), if any.
+    pub index: Option<u8>,
+    /// Member of that element (for example `dir` of a thruster), if any.
+    pub member: Option<&'static str>,
+    /// The allowed range, in words with units.
+    pub allowed: &'static str,
+}
+
+impl ConfigError {
+    const fn field(field: &'static str, allowed: &'static str) -> Self {
+        Self {
+            field,
+            index: None,
+            member: None,
+            allowed,
+        }
+    }
+
+    const fn member(
+        field: &'static str,
+        index: usize,
+        member: &'static str,
+        allowed: &'static str,
+    ) -> Self {
+        Self {
+            field,
+            index: Some(index as u8),
+            member: Some(member),
+            allowed,
+        }
+    }
+}
+
+impl core::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.field)?;
+        if let Some(i) = self.index {
+            write!(f, "[{i}]")?;
+        }
+        if let Some(m) = self.member {
+            write!(f, ".{m}")?;
+        }
+        write!(f, ": must be {}", self.allowed)
+    }
+}
+
+impl core::error::Error for ConfigError {}
+
+fn check(ok: bool, e: ConfigError) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(e)
+    }
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn abs(x: f64) -> f64 {
+    if x < 0.0 {
+        -x
+    } else {
+        x
+    }
+}
+
+fn positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+/// An inertia tensor that a rigid body can have: finite, symmetric, positive
+/// definite (leading minors), and its diagonal obeying the triangle
+/// inequality (J_xx = integral of y^2 + z^2 and so on, so each diagonal
+/// element is at most the sum of the other two, in any body frame).
+pub fn is_physical_inertia(j: &[[f64; 3]; 3]) -> bool {
+    let [[a, b, c], [d, e, f], [g, h, i]] = *j;
+    if !finite(&[a, b, c, d, e, f, g, h, i]) {
+        return false;
+    }
+    let scale = a + e + i;
+    let sym_tol = 1e-9 * abs(scale);
+    let symmetric = abs(b - d) <= sym_tol && abs(c - g) <= sym_tol && abs(f - h) <= sym_tol;
+    let minor2 = a * e - b * d;
+    let det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g);
+    let triangle = a <= e + i && e <= a + i && i <= a + e;
+    symmetric && a > 0.0 && minor2 > 0.0 && det > 0.0 && triangle
+}
+
+fn check_channel(
+    field: &'static str,
+    k: usize,
+    a: &AxisExcitation,
+    dt_s: f64,
+) -> Result<(), ConfigError> {
+    let m = |member, allowed| ConfigError::member(field, k, member, allowed);
+    check(a.amplitude_nm.is_finite(), m("amplitude_nm", "finite"))?;
+    check(a.phase_rad.is_finite(), m("phase_rad", "finite"))?;
+    check(
+        a.start_s.is_finite() && a.start_s >= 0.0,
+        m("start_s", "finite and >= 0 s"),
+    )?;
+    check(
+        a.ramp_s.is_finite() && a.ramp_s >= 0.0,
+        m("ramp_s", "finite and >= 0 s"),
+    )?;
+    if a.waveform != Waveform::Off {
+        check(
+            a.period_s.is_finite() && a.period_s >= 2.0 * dt_s,
+            m(
+                "period_s",
+                "finite and at least two control steps (the Nyquist limit)",
+            ),
+        )?;
+    }
+    Ok(())
+}
+
+impl ConfigFrame {
+    /// Check every value against what the flight software can fly; the
+    /// first one out of range is named with its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check(
+            (MIN_DT_NS..=MAX_DT_NS).contains(&self.dt_ns),
+            ConfigError::field("dt_ns", "10 ms to 200 ms"),
+        )?;
+        let dt_s = self.dt_ns as f64 * 1e-9;
+        check(
+            is_physical_inertia(&self.inertia_kg_m2),
+            ConfigError::field(
+                "inertia_kg_m2",
+                "finite, symmetric, positive definite, its diagonal obeying the triangle inequality",
+            ),
+        )?;
+        check(
+            positive(self.mass_kg),
+            ConfigError::field("mass_kg", "finite and > 0 kg"),
+        )?;
+        self.validate_thrusters()?;
+        for (k, a) in self.excitation.iter().enumerate() {
+            check_channel("excitation", k, a, dt_s)?;
+        }
+        for (k, a) in self.force_excitation.iter().enumerate() {
+            check_channel("force_excitation", k, a, dt_s)?;
+        }
+        check(
+            !self.excitation_end_s.is_nan() && self.excitation_end_s >= 0.0,
+            ConfigError::field("excitation_end_s", ">= 0 s (infinite allowed)"),
+        )?;
+        self.validate_pointing(dt_s)?;
+        self.validate_estimator()
+    }
+
+    fn validate_thrusters(&self) -> Result<(), ConfigError> {
+        check(
+            self.thrusters.len() >= 2,
+            ConfigError::field("thrusters", "at least 2 thrusters (at most 16)"),
+        )?;
+        for (k, t) in self.thrusters.iter().enumerate() {
+            let m = |member, allowed| ConfigError::member("thrusters", k, member, allowed);
+            let r2 = t.r_m.iter().map(|x| x * x).sum::<f64>();
+            check(
+                finite(&t.r_m) && r2 <= MAX_ARM_M * MAX_ARM_M,
+                m("r_m", "finite and within 10 m of the nominal COM"),
+            )?;
+            let d2 = t.dir.iter().map(|x| x * x).sum::<f64>();
+            check(
+                finite(&t.dir) && abs(d2 - 1.0) <= UNIT_TOLERANCE,
+                m("dir", "a finite unit vector"),
+            )?;
+            check(
+                positive(t.max_n) && t.max_n <= MAX_THRUST_N,
+                m("max_n", "finite, > 0 N and at most 1 N"),
+            )?;
+        }
+        Ok(())
+    }
+
+    fn validate_pointing(&self, dt_s: f64) -> Result<(), ConfigError> {
+        check(
+            positive(self.theta_max_rad) && self.theta_max_rad <= MAX_THETA_MAX_RAD,
+            ConfigError::field("theta_max_rad", "finite, > 0 and at most 1e-3 rad"),
+        )?;
+        check(
+            self.mpc_margin_rad.is_finite()
+                && self.mpc_margin_rad >= 0.0
+                && self.mpc_margin_rad < self.theta_max_rad,
+            ConfigError::field("mpc_margin_rad", "finite, >= 0 and below theta_max_rad"),
+        )?;
+        check(
+            (1..=MAX_MPC_HORIZON_STEPS).contains(&self.mpc_horizon_steps),
+            ConfigError::field("mpc_horizon_steps", "1 to 64 control steps"),
+        )?;
+        let bandwidth_ok = |w: f64| positive(w) && w * dt_s <= MAX_BANDWIDTH_STEP;
+        check(
+            bandwidth_ok(self.control_bandwidth_rad_s),
+            ConfigError::field(
+                "control_bandwidth_rad_s",
+                "> 0 rad/s and at most 0.5 / dt_s",
+            ),
+        )?;
+        check(
+            bandwidth_ok(self.roll_bandwidth_rad_s),
+            ConfigError::field("roll_bandwidth_rad_s", "> 0 rad/s and at most 0.5 / dt_s"),
+        )?;
+        let n2 = self.plane_normal_n.iter().map(|x| x * x).sum::<f64>();
+        check(
+            finite(&self.plane_normal_n) && abs(n2 - 1.0) <= UNIT_TOLERANCE,
+            ConfigError::field("plane_normal_n", "a finite unit vector"),
+        )?;
+        check(
+            self.orbit_rate_rad_s.is_finite(),
+            ConfigError::field("orbit_rate_rad_s", "finite"),
+        )?;
+        check(
+            finite(&self.disturbance_ff_nm),
+            ConfigError::field("disturbance_ff_nm", "finite"),
+        )?;
+        check(
+            positive(self.sigma_tilt_rad),
+            ConfigError::field("sigma_tilt_rad", "finite and > 0 rad"),
+        )?;
+        check(
+            positive(self.sigma_star_rad),
+            ConfigError::field("sigma_star_rad", "finite and > 0 rad"),
+        )
+    }
+
+    fn validate_estimator(&self) -> Result<(), ConfigError> {
+        check(
+            positive(self.sigma_accel_m_s2),
+            ConfigError::field("sigma_accel_m_s2", "finite and > 0 m/s^2"),
+        )?;
+        check(
+            positive(self.sigma_ang_accel_rad_s2),
+            ConfigError::field("sigma_ang_accel_rad_s2", "finite and > 0 rad/s^2"),
+        )?;
+        check(
+            positive(self.sigma_gyro_rad_s),
+            ConfigError::field("sigma_gyro_rad_s", "finite and > 0 rad/s"),
+        )?;
+        let weakest = self
+            .thrusters
+            .iter()
+            .map(|t| t.max_n)
+            .fold(f64::INFINITY, f64::min);
+        check(
+            self.sigma_thrust_n.is_finite()
+                && self.sigma_thrust_n >= 0.0
+                && self.sigma_thrust_n <= 0.1 * weakest,
+            ConfigError::field(
+                "sigma_thrust_n",
+                "finite, >= 0 N and at most a tenth of the weakest thruster's max_n",
+            ),
+        )?;
+        if let FusionWeights::Fixed { s1_m, s2_m } = self.fusion {
+            check(
+                positive(s1_m) && positive(s2_m),
+                ConfigError::field("fusion", "fixed weights s1_m and s2_m finite and > 0 m"),
+            )?;
+        }
+        check(
+            self.outlier_significance == 0.0
+                || (self.outlier_significance > 0.0 && self.outlier_significance <= 0.5),
+            ConfigError::field("outlier_significance", "0 (test off) or in (0, 0.5]"),
+        )?;
+        check(
+            positive(self.prior_sigma_d_m) && self.prior_sigma_d_m <= 1.0,
+            ConfigError::field("prior_sigma_d_m", "finite, > 0 and at most 1 m"),
+        )?;
+        check(
+            self.role == Role::Secondary || self.estimate_every_steps >= 1,
+            ConfigError::field(
+                "estimate_every_steps",
+                "at least 1 on the calibrating spacecraft",
+            ),
+        )
+    }
+}

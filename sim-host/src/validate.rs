@@ -1,0 +1,261 @@
+//! One validation before anything is simulated.
+//!
+//! Three layers, each naming the scenario field by its table path (for
+//! example `truth.primary.thrusters[3].dir`) and the range it must lie in:
+//! 1. the truth's own limits (what the physical models and the step
+//!    counter can represent);
+//! 2. the configuration frames of both spacecraft, checked by the very
+//!    function the flight software runs when the frame arrives
+//!    ([`protocol::ConfigFrame::validate`]), with each frame field mapped
+//!    back to the scenario field it comes from;
+//! 3. the flight software's configure step itself, run in process on both
+//!    frames in the scenario's float type, so that whatever it would refuse
+//!    (a plan it cannot allocate, an observer it cannot design) is refused
+//!    here, with its reason, instead of every frame being rejected later.
+
+use crate::scenario::{FswFloat, Scenario, ScenarioError};
+use crate::truth::{SpacecraftConfig, World};
+use protocol::{validate::is_physical_inertia, ConfigError, Frame, Role, MAX_THRUSTERS};
+
+/// Largest COM offset per axis the truth accepts, m. The onboard models are
+/// linear in d and its prior is 1 cm; an offset of decimetres is a
+/// different spacecraft, not a calibration.
+pub const MAX_COM_OFFSET_M: f64 = 0.05;
+/// Longest scenario, s (30 days).
+pub const MAX_DURATION_S: f64 = 30.0 * 86400.0;
+/// Smallest orbit radius, m (above the atmosphere).
+pub const MIN_ORBIT_RADIUS_M: f64 = 7.0e6;
+
+fn bad(path: impl Into<String>, allowed: impl Into<String>) -> ScenarioError {
+    ScenarioError::Invalid {
+        path: path.into(),
+        allowed: allowed.into(),
+    }
+}
+
+fn check(ok: bool, path: impl Into<String>, allowed: &str) -> Result<(), ScenarioError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(bad(path, allowed))
+    }
+}
+
+fn positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+fn role_name(role: Role) -> &'static str {
+    match role {
+        Role::Primary => "primary",
+        Role::Secondary => "secondary",
+    }
+}
+
+/// Check the whole scenario; the first value out of range is named.
+pub fn validate(s: &Scenario) -> Result<(), ScenarioError> {
+    validate_run(s)?;
+    validate_spacecraft("truth.primary", &s.truth.primary)?;
+    validate_spacecraft("truth.secondary", &s.truth.secondary)?;
+    validate_environment(s)?;
+    let world = World::new(&s.truth, s.seed).map_err(|e| ScenarioError::Truth(Box::new(e)))?;
+    for role in [Role::Primary, Role::Secondary] {
+        let frame = s.config_frame(role, &world)?;
+        frame
+            .validate()
+            .map_err(|e| bad(scenario_path(role, &e), e.allowed))?;
+        dry_configure(s.onboard.float, role, frame)?;
+    }
+    Ok(())
+}
+
+fn validate_run(s: &Scenario) -> Result<(), ScenarioError> {
+    let dt = s.truth.dt_s;
+    check(
+        dt.is_finite() && (0.01..=0.2).contains(&dt),
+        "truth.dt_s",
+        "between 0.01 s and 0.2 s",
+    )?;
+    let dt_ns = (dt * 1e9).round();
+    check(
+        (dt_ns * 1e-9 - dt).abs() <= 1e-15,
+        "truth.dt_s",
+        "a whole number of nanoseconds",
+    )?;
+    check(
+        s.duration_s.is_finite() && s.duration_s > 0.0 && s.duration_s <= MAX_DURATION_S,
+        "duration_s",
+        "finite, > 0 s and at most 30 days",
+    )?;
+    let steps = (s.duration_s / dt).round();
+    let every = f64::from(s.onboard.estimate_every_steps.max(1));
+    check(
+        steps >= every,
+        "duration_s",
+        "long enough for one estimate (at least dt_s times onboard.estimate_every_steps)",
+    )
+}
+
+fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioError> {
+    check(
+        is_physical_inertia(&sc.inertia_kg_m2),
+        format!("{at}.inertia_kg_m2"),
+        "finite, symmetric, positive definite, its diagonal obeying the triangle inequality",
+    )?;
+    check(
+        positive(sc.mass_kg) && sc.mass_kg <= 1e5,
+        format!("{at}.mass_kg"),
+        "finite, > 0 kg and at most 1e5 kg",
+    )?;
+    check(
+        sc.com_offset_m
+            .iter()
+            .all(|d| d.is_finite() && d.abs() <= MAX_COM_OFFSET_M),
+        format!("{at}.com_offset_m"),
+        "finite and at most 0.05 m per axis",
+    )?;
+    check(
+        sc.box_m.iter().all(|b| positive(*b) && *b <= 20.0),
+        format!("{at}.box_m"),
+        "finite, > 0 m and at most 20 m per edge",
+    )?;
+    check(
+        (2..=MAX_THRUSTERS).contains(&sc.thrusters.len()),
+        format!("{at}.thrusters"),
+        "2 to 16 thrusters",
+    )?;
+    for (k, t) in sc.thrusters.iter().enumerate() {
+        let p = |m: &str| format!("{at}.thrusters[{k}].{m}");
+        check(
+            t.r_m.iter().all(|x| x.is_finite())
+                && t.r_m.iter().map(|x| x * x).sum::<f64>() <= 100.0,
+            p("r_m"),
+            "finite and within 10 m of the nominal COM",
+        )?;
+        let d2: f64 = t.dir.iter().map(|x| x * x).sum();
+        check(
+            t.dir.iter().all(|x| x.is_finite()) && (d2 - 1.0).abs() <= 1e-6,
+            p("dir"),
+            "a finite unit vector",
+        )?;
+        check(
+            positive(t.max_n) && t.max_n <= 1.0,
+            p("max_n"),
+            "finite, > 0 N and at most 1 N",
+        )?;
+    }
+    let weakest = sc
+        .thrusters
+        .iter()
+        .map(|t| t.max_n)
+        .fold(f64::INFINITY, f64::min);
+    check(
+        sc.thrust_noise_n.is_finite()
+            && sc.thrust_noise_n >= 0.0
+            && sc.thrust_noise_n <= 0.1 * weakest,
+        format!("{at}.thrust_noise_n"),
+        "finite, >= 0 N and at most a tenth of the weakest thruster's max_n",
+    )
+}
+
+fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
+    let n = &s.truth.noise;
+    for (name, v) in [
+        ("gyro_rad_s", n.gyro_rad_s),
+        ("ang_accel_rad_s2", n.ang_accel_rad_s2),
+        ("accel_m_s2", n.accel_m_s2),
+        ("tilt_rad", n.tilt_rad),
+        ("star_rad", n.star_rad),
+    ] {
+        check(positive(v), format!("truth.noise.{name}"), "finite and > 0")?;
+    }
+    check(
+        (0.0..=1.0).contains(&n.accel_glitch_rate),
+        "truth.noise.accel_glitch_rate",
+        "a probability per sample in [0, 1]",
+    )?;
+    check(
+        n.accel_glitch_m_s2.is_finite() && n.accel_glitch_m_s2 >= 0.0,
+        "truth.noise.accel_glitch_m_s2",
+        "finite and >= 0 m/s^2",
+    )?;
+    let o = &s.truth.orbit;
+    check(
+        o.radius_m.is_finite() && o.radius_m >= MIN_ORBIT_RADIUS_M,
+        "truth.orbit.radius_m",
+        "finite and at least 7e6 m",
+    )?;
+    for (name, v) in [
+        ("inclination_rad", o.inclination_rad),
+        ("raan_rad", o.raan_rad),
+        ("arg_lat_primary_rad", o.arg_lat_primary_rad),
+    ] {
+        check(v.is_finite(), format!("truth.orbit.{name}"), "finite")?;
+    }
+    check(
+        o.separation_rad.is_finite()
+            && o.separation_rad > 0.0
+            && o.separation_rad < 2.0 * std::f64::consts::PI,
+        "truth.orbit.separation_rad",
+        "in (0, 2 pi) rad",
+    )?;
+    check(o.sh_degree <= 8, "truth.orbit.sh_degree", "0 to 8")?;
+    let srp = &s.truth.srp;
+    check(
+        srp.irradiance_w_m2.is_finite() && srp.irradiance_w_m2 >= 0.0,
+        "truth.srp.irradiance_w_m2",
+        "finite and >= 0 W/m^2",
+    )?;
+    let sun2: f64 = srp.sun_dir_inertial.iter().map(|x| x * x).sum();
+    check(
+        srp.sun_dir_inertial.iter().all(|x| x.is_finite()) && sun2 > 0.0,
+        "truth.srp.sun_dir_inertial",
+        "finite and not zero",
+    )
+}
+
+/// The scenario field a configuration-frame field comes from.
+pub fn scenario_path(role: Role, e: &ConfigError) -> String {
+    let sc = format!("truth.{}", role_name(role));
+    let element = |base: &str| {
+        let mut p = base.to_string();
+        if let Some(i) = e.index {
+            p.push_str(&format!("[{i}]"));
+        }
+        if let Some(m) = e.member {
+            p.push('.');
+            p.push_str(m);
+        }
+        p
+    };
+    match e.field {
+        "dt_ns" => "truth.dt_s".into(),
+        "inertia_kg_m2" | "mass_kg" => format!("{sc}.{}", e.field),
+        "thrusters" => element(&format!("{sc}.thrusters")),
+        "sigma_thrust_n" => format!("{sc}.thrust_noise_n"),
+        "excitation" | "force_excitation" => element(&format!("onboard.{}", e.field)),
+        "plane_normal_n" | "orbit_rate_rad_s" | "disturbance_ff_nm" => {
+            format!("truth.orbit (the {} derived from it)", e.field)
+        }
+        f if f.starts_with("sigma_") => {
+            format!("truth.noise.{}", f.trim_start_matches("sigma_"))
+        }
+        f => format!("onboard.{f}"),
+    }
+}
+
+fn dry_configure(
+    float: FswFloat,
+    role: Role,
+    frame: protocol::ConfigFrame,
+) -> Result<(), ScenarioError> {
+    let frame = Frame::Config(frame);
+    let result = match float {
+        FswFloat::F32 => fsw::onboard::Onboard::<f32>::new().handle(&frame).map(drop),
+        FswFloat::F64 => fsw::onboard::Onboard::<f64>::new().handle(&frame).map(drop),
+    };
+    result.map_err(|reason| ScenarioError::Refused {
+        spacecraft: role_name(role),
+        reason,
+    })
+}
