@@ -562,7 +562,7 @@ impl<T: RealField + Copy> Link<T> {
 }
 
 /// Concrete uses keep the generic code honest in `no_std` builds (see the
-/// toolchain note: a missing `libm` feature only shows on a concrete type).
+/// note in docs/design.md, "Build notes": a missing `libm` feature only shows on a concrete type).
 pub fn link_f32() -> Link<f32> {
     Link::new()
 }

@@ -1,7 +1,7 @@
 //! The accelerometer model against an independent simulation of the paper
 //! scenario: rigid-body dynamics integrated with RK4 under zero-order-hold
 //! cosine torques, integrating sensors averaged over each step, a linear
-//! drift, accelerometer and thrust noise as in COMMON.md.
+//! drift, accelerometer and thrust noise as in docs/design.md, "Sensors".
 #![allow(clippy::unwrap_used)]
 
 use fsw::estimation::chi2::chi2_critical;
@@ -217,7 +217,7 @@ fn f32_matches_f64_and_truth() {
     }
 }
 
-/// SPEC.md: a regressor built from the measured angular acceleration
+/// docs/paper.md, "Accelerometer model": a regressor built from the measured angular acceleration
 /// (1e-6 rad/s^2 noise) shrinks the estimate to 1-2% of the truth
 /// (errors-in-variables). Measure the shrink factor per axis over paper-length
 /// runs, with its standard error over the seeds.
@@ -278,7 +278,7 @@ fn paper_length_run_f32_and_f64() {
 
 /// The default layout fires two thrusters per torque axis, each pushing
 /// along one body axis: per axis the thrust-noise variance is 2 sigma^2, a
-/// third of the conservative 6 sigma^2. The figure to set beside SPEC.md's
+/// third of the conservative 6 sigma^2. The figure to set beside docs/paper.md's
 /// Cramer-Rao numbers.
 #[test]
 fn paper_length_run_with_per_axis_thrust_noise() {

@@ -137,7 +137,7 @@ pub fn cosine_torque_for_peak_nm(peak_rad: f64, inertia_kg_m2: f64, period_s: f6
     0.5 * peak_rad * inertia_kg_m2 * omega * omega
 }
 
-/// The paper-consistent default (SPEC.md "paper").
+/// The paper-consistent default (docs/design.md, "Scenarios").
 pub fn paper() -> Scenario {
     let truth = TruthConfig::default();
     let j = truth.primary.inertia_kg_m2;

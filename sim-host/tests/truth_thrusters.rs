@@ -15,7 +15,7 @@ fn default_layout_geometry_is_as_specified() {
         assert!(Vector3::from(t.dir).dot(&r) < 0.0);
         assert!((t.max_n - 100e-6).abs() < 1e-18);
     }
-    // +tau_x from the Z thrusters of clusters 2 and 3 (COMMON.md example).
+    // +tau_x from the Z thrusters of clusters 2 and 3 (docs/design.md, "Thrusters").
     let f = [(8, 1.0), (11, 1.0)];
     let (force, tau) = net(&f);
     assert!(force.norm() < 1e-15);

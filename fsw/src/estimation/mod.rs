@@ -4,7 +4,7 @@
 //! command that was applied ([`EstimatorInput`]) per control step, read the
 //! current estimate with its 1-sigma and health ([`EstimateSummary`]).
 //!
-//! Default pipeline (what the physics allows, SPEC.md):
+//! Default pipeline (what the physics allows: docs/design.md, "Estimator"):
 //! - accelerometer model ([`accel_model`]): a 9-state Kalman filter over
 //!   `[l, alpha, beta]` with `H_k = [A_k, t_k I, I]`, the regressor built
 //!   from `omega_dot = J^-1 (tau_cmd - omega x J omega)` (the measured
@@ -118,7 +118,7 @@ pub struct EstimatorConfig {
 }
 
 impl Default for EstimatorConfig {
-    /// The paper scenario (COMMON.md) with the default pipeline.
+    /// The paper scenario (docs/design.md, "Scenarios") with the default pipeline.
     fn default() -> Self {
         Self {
             inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],

@@ -37,7 +37,7 @@ const BISECTIONS: usize = 12;
 /// as it arrives).
 pub use protocol::ThrusterSpec;
 
-/// The default (benchmark) layout of COMMON.md: four clusters at
+/// The default (benchmark) layout (docs/design.md, "Thrusters"): four clusters at
 /// `(sx, sy, sx sy / 2)` m, three inward thrusters each, 100 uN, index
 /// `3 * cluster + axis`.
 pub fn default_layout() -> Vec<ThrusterSpec, MAX_THRUSTERS> {

@@ -496,7 +496,7 @@ impl<T: RealField + Copy> Maneuver<T> {
 }
 
 /// Concrete f32 and f64 instances keep the generic code honest in no_std
-/// builds (see the toolchain note).
+/// builds (docs/design.md, "Build notes").
 pub type ManeuverF32 = Maneuver<f32>;
 /// See [`ManeuverF32`].
 pub type ManeuverF64 = Maneuver<f64>;

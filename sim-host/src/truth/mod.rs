@@ -1,4 +1,4 @@
-//! Truth models of the two-spacecraft constellation (SPEC.md "Truth models").
+//! Truth models of the two-spacecraft constellation (docs/design.md, "Truth models").
 //!
 //! - [`attitude`]: Euler's equations and quaternion kinematics (eqs. 6-8,
 //!   17-18), relative attitude and rate (eqs. 10-12, 19), RK4.

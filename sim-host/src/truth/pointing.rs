@@ -1,4 +1,4 @@
-//! Laser pointing truth (SPEC.md "Truth models" 6, paper eqs. 13-15).
+//! Laser pointing truth (docs/design.md, "Pointing truth"; paper eqs. 13-15).
 //!
 //! The beam is body +X. The line of sight is geometric and instantaneous
 //! (no light time, no point-ahead). Angles are formed with atan2 of a cross

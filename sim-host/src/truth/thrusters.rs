@@ -22,7 +22,7 @@ pub struct ThrusterSpec {
 /// Maximum thrust of the default layout, N (100 uN).
 pub const DEFAULT_MAX_THRUST_N: f64 = 100e-6;
 
-/// The benchmark layout of COMMON.md: four clusters at
+/// The benchmark layout (docs/design.md, "Thrusters"): four clusters at
 /// `c = (sx, sy, sx*sy/2)` m for `(sx, sy)` in `(+,+), (+,-), (-,+), (-,-)`,
 /// each with three thrusters pushing inward along `(-sx,0,0)`, `(0,-sy,0)`,
 /// `(0,0,-sx*sy)`; index `k = 3*cluster + axis`.
@@ -57,7 +57,7 @@ pub struct ThrustOutput {
 ///
 /// The paper prints eq. 23 as `F x (r - d)`, which is the negative of the
 /// moment of F; the physical order is used here, so that for the default
-/// layout the Z thrusters of clusters 2 and 3 give +tau_x as COMMON.md
+/// layout the Z thrusters of clusters 2 and 3 give +tau_x as docs/design.md ("Thrusters")
 /// states. In terms of the offset, `tau = tau_nominal - d x F_net =
 /// tau_nominal + F_net x d`.
 #[inline]

@@ -15,7 +15,7 @@
 //!    the spacecraft by under 1e-13 m per step; it saves three quarters of
 //!    the cost of the step.
 //!
-//! Sensors follow COMMON.md: the gyro, tilt and star tracker are
+//! Sensors (docs/design.md, "Sensors"): the gyro, tilt and star tracker are
 //! instantaneous at t; the accelerometer and angular-acceleration outputs at
 //! t are averages over the step that ended at t (before the first step they
 //! are the instantaneous values with the thrusters off).
@@ -302,7 +302,7 @@ const CSV_FIELDS: [&str; 15] = [
     "",
 ];
 
-/// Write the truth CSV header row (issue 3 column order).
+/// Write the truth CSV header row (column order: docs/design.md, "Truth CSV").
 pub fn write_truth_csv_header<W: Write>(w: &mut W) -> std::io::Result<()> {
     let mut cols = vec!["t_s".to_string()];
     for prefix in ["", "s_"] {
