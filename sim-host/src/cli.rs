@@ -6,8 +6,10 @@ use crate::replay::replay_bytes;
 use crate::scenario::{builtins, FswFloat, Scenario};
 use crate::sil::{self, RunOptions, RunResult, RunSummary};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 use std::time::Instant;
 
@@ -27,6 +29,75 @@ pub struct Overrides {
     pub offset_um: Option<String>,
     /// "f32" or "f64".
     pub float: Option<String>,
+}
+
+/// Standard output could not be written (a full disk, a closed file; a
+/// closed pipe is not an error, see [`out`]).
+#[derive(Debug)]
+pub struct StdoutError(pub std::io::Error);
+
+impl std::fmt::Display for StdoutError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "standard output: {}", self.0)
+    }
+}
+
+impl std::error::Error for StdoutError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.0)
+    }
+}
+
+static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+
+/// Whether the reader of standard output went away (`comcal ... | head`);
+/// what is still to be printed is dropped.
+pub fn stdout_closed() -> bool {
+    STDOUT_CLOSED.load(Ordering::Relaxed)
+}
+
+/// Write to the locked standard output and flush. A closed pipe ends the
+/// output quietly (the command still finishes and exits with its own code);
+/// any other write error is a [`StdoutError`].
+pub fn out(f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<(), StdoutError> {
+    if stdout_closed() {
+        return Ok(());
+    }
+    let mut o = std::io::stdout().lock();
+    match f(&mut o).and_then(|()| o.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            STDOUT_CLOSED.store(true, Ordering::Relaxed);
+            Ok(())
+        }
+        Err(e) => Err(StdoutError(e)),
+    }
+}
+
+// In this module `println!` and `print!` go through [`out`] and return a
+// `StdoutError` with `?` (so they are for functions returning a `Result`),
+// and `eprintln!` never panics (a closed stderr drops the line): the std
+// macros panic on a closed pipe.
+// The arguments are formatted first, in the caller (where a `?` in them
+// means what it says).
+macro_rules! println {
+    ($($arg:tt)*) => {{
+        let text = format!($($arg)*);
+        out(|o| writeln!(o, "{text}"))?
+    }};
+}
+
+macro_rules! print {
+    ($($arg:tt)*) => {{
+        let text = format!($($arg)*);
+        out(|o| o.write_all(text.as_bytes()))?
+    }};
+}
+
+macro_rules! eprintln {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
 }
 
 fn err(msg: impl Into<String>) -> CliError {
@@ -173,7 +244,7 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
     if req.json {
         println!("{}", serde_json::to_string(&result.summary)?);
     } else {
-        print_summary(&result.summary, &s);
+        print_summary(&result.summary, &s)?;
     }
     if let Some(p) = &req.log {
         eprintln!("telemetry log: {}", p.display());
@@ -195,7 +266,7 @@ fn v3(v: [f64; 3]) -> String {
 }
 
 /// The human-readable summary.
-pub fn print_summary(r: &RunSummary, s: &Scenario) {
+pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
     println!(
         "scenario {}  seed {}  fsw {}",
         r.scenario, r.seed, r.fsw_float
@@ -252,6 +323,7 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) {
         "time: {:.1} s simulated in {:.2} s wall, ratio {:.0}",
         r.sim_s, r.wall_s, r.sim_wall_ratio
     );
+    Ok(())
 }
 
 /// `comcal scenarios`.
@@ -291,7 +363,7 @@ pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
     if json {
         println!("{}", serde_json::to_string(&r.summary)?);
     } else {
-        print_summary(&r.summary, &r.scenario);
+        print_summary(&r.summary, &r.scenario)?;
     }
     eprintln!(
         "replay: {} frames replayed, {} replies compared, {} differ{}; {:.0} frames/s",
@@ -329,7 +401,7 @@ pub struct McRequest {
     pub quiet: bool,
 }
 
-fn print_stats(st: &McStats) {
+fn print_stats(st: &McStats) -> Result<(), StdoutError> {
     println!(
         "Monte Carlo: scenario {}, campaign seed {}, {} runs",
         st.scenario, st.seed, st.runs
@@ -347,6 +419,7 @@ fn print_stats(st: &McStats) {
         st.max_tilt_nrad.primary, st.max_tilt_nrad.secondary
     );
     println!("  frames rejected    {}", st.frames_rejected);
+    Ok(())
 }
 
 /// `comcal montecarlo`.
@@ -400,7 +473,7 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
     if req.json {
         println!("{}", serde_json::to_string(&st)?);
     } else {
-        print_stats(&st);
+        print_stats(&st)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -418,7 +491,7 @@ pub fn merge(files: &[PathBuf], json: bool) -> Result<ExitCode, CliError> {
     if json {
         println!("{}", serde_json::to_string(&st)?);
     } else {
-        print_stats(&st);
+        print_stats(&st)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -435,6 +508,10 @@ pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
         "run (paper, {:.0} s, no log): {:.2} s wall, simulated/wall ratio {:.0}",
         duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
     );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
     let r = sil::run(
         &s,
         &RunOptions {
@@ -446,6 +523,10 @@ pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
         "run (paper, {:.0} s, with log): {:.2} s wall, simulated/wall ratio {:.0}",
         duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
     );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
     let bytes = std::fs::read(&log)?;
     let t = Instant::now();
     let rep = replay_bytes(&bytes)?;
@@ -458,6 +539,10 @@ pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
         rep.compared,
         rep.mismatches
     );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
     let t = Instant::now();
     let shard = montecarlo::campaign(&s, 1, (0, runs), &|| {})?;
     let wall = t.elapsed().as_secs_f64();

@@ -2,6 +2,8 @@
 
 use clap::{Args, Parser, Subcommand};
 use sim_host::cli;
+use sim_host::status::EXIT_BAD_INPUT;
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -200,9 +202,18 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(code) => code,
+        // A reader that went away (`comcal ... | head`) ends quietly; `cli::out`
+        // already absorbs it, this is the backstop.
+        Err(e)
+            if e.downcast_ref::<cli::StdoutError>()
+                .is_some_and(|o| o.0.kind() == std::io::ErrorKind::BrokenPipe) =>
+        {
+            ExitCode::SUCCESS
+        }
         Err(e) => {
-            eprintln!("comcal: error: {e}");
-            ExitCode::from(2)
+            // Never panics, even with standard error closed.
+            let _ = writeln!(std::io::stderr(), "comcal: error: {e}");
+            ExitCode::from(EXIT_BAD_INPUT)
         }
     }
 }
