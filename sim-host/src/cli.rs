@@ -1,10 +1,11 @@
 //! The `comcal` subcommands (argument parsing is in `main.rs`).
 
-use crate::montecarlo::{self, McStats, Shard};
+use crate::montecarlo::{self, McStats, PendingShard};
 use crate::plots::{decimate, draw, Panel, Series};
 use crate::replay::replay_bytes;
 use crate::scenario::{builtins, FswFloat, Scenario};
 use crate::sil::{self, RunOptions, RunResult, RunSummary};
+use crate::status::EXIT_NO_ESTIMATE;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -401,25 +402,76 @@ pub struct McRequest {
     pub quiet: bool,
 }
 
+/// Failed runs `print_stats` lists before "and N more".
+const FAILED_LISTED: usize = 20;
+
 fn print_stats(st: &McStats) -> Result<(), StdoutError> {
     println!(
-        "Monte Carlo: scenario {}, campaign seed {}, {} runs",
-        st.scenario, st.seed, st.runs
+        "Monte Carlo: scenario {}, campaign seed {}, {} runs ({} ok, {} failed)",
+        st.scenario, st.seed, st.runs, st.runs_ok, st.runs_failed
     );
-    println!("  mean error         {} um", v3(st.mean_error_um));
-    println!("  RMS error per axis {} um", v3(st.rms_error_axis_um));
-    println!("  mean 1-sigma       {} um", v3(st.mean_sigma_um));
-    println!("  RMS error          {:.2} um", st.rms_error_um);
+    if st.runs_failed > 0 {
+        let by: Vec<String> = st
+            .failed_by_status
+            .iter()
+            .map(|(name, n)| format!("{n} {name}"))
+            .collect();
+        println!("  failed runs, not in the statistics: {}", by.join(", "));
+        for f in st.failed_runs.iter().take(FAILED_LISTED) {
+            println!(
+                "    run {:>4} seed {:>20}: {}: {}",
+                f.index,
+                f.seed,
+                f.status.name(),
+                f.status
+            );
+        }
+        if st.failed_runs.len() > FAILED_LISTED {
+            println!("    and {} more", st.failed_runs.len() - FAILED_LISTED);
+        }
+    }
+    let Some(e) = &st.errors else {
+        println!("  no run produced a valid estimate: no statistics");
+        return Ok(());
+    };
+    println!("  statistics over the {} ok runs:", st.runs_ok);
+    println!("  mean error         {} um", v3(e.mean_error_um));
+    println!("  RMS error per axis {} um", v3(e.rms_error_axis_um));
+    println!("  mean 1-sigma       {} um", v3(e.mean_sigma_um));
+    println!("  RMS error          {:.2} um", e.rms_error_um);
     println!(
-        "  within 3 sigma on every axis: {} of {} runs",
-        st.runs_within_3_sigma, st.runs
+        "  within 3 sigma on every axis: {} of {} ok runs",
+        e.runs_within_3_sigma, st.runs_ok
     );
     println!(
         "  worst beam tilt    primary {:.2} nrad, secondary {:.2} nrad",
-        st.max_tilt_nrad.primary, st.max_tilt_nrad.secondary
+        e.max_tilt_nrad.primary, e.max_tilt_nrad.secondary
     );
-    println!("  frames rejected    {}", st.frames_rejected);
+    println!("  frames rejected    {}", e.frames_rejected);
     Ok(())
+}
+
+/// Print the statistics (text or JSON). No ok run: no statistics, exit 4.
+fn report_stats(st: &McStats, json: bool) -> Result<ExitCode, CliError> {
+    if json {
+        println!("{}", serde_json::to_string(st)?);
+    } else {
+        print_stats(st)?;
+    }
+    if st.errors.is_none() {
+        eprintln!(
+            "comcal: none of the {} runs produced a valid estimate: no statistics",
+            st.runs
+        );
+        return Ok(ExitCode::from(EXIT_NO_ESTIMATE));
+    }
+    if st.runs_failed > 0 {
+        eprintln!(
+            "comcal: {} of {} runs failed and are not in the statistics",
+            st.runs_failed, st.runs
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `comcal montecarlo`.
@@ -434,6 +486,8 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
             (0, req.runs)
         }
     };
+    // The output is checked, and reserved, before anything is simulated.
+    let pending = req.out.as_deref().map(PendingShard::reserve).transpose()?;
     eprintln!(
         "comcal montecarlo: scenario '{}', campaign seed {}, runs {}..{} on {} threads",
         s.name,
@@ -448,6 +502,16 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     for r in &shard.runs {
+        if !r.summary.status.is_ok() {
+            eprintln!(
+                "  run {:>4} seed {:>20}: FAILED {}: {}",
+                r.index,
+                r.seed,
+                r.summary.status.name(),
+                r.summary.status
+            );
+            continue;
+        }
         eprintln!(
             "  run {:>4} seed {:>20}: error {} um, 1-sigma {} um, max tilt {:.2}/{:.2} nrad",
             r.index,
@@ -464,36 +528,23 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
         wall,
         shard.runs.len() as f64 / wall.max(1e-9)
     );
-    if let Some(p) = &req.out {
-        std::fs::write(p, serde_json::to_string_pretty(&shard)?)
-            .map_err(|e| err(format!("{}: {e}", p.display())))?;
-        eprintln!("shard written: {}", p.display());
+    if let Some(p) = pending {
+        let path = p.path().to_path_buf();
+        p.commit(&shard)?;
+        eprintln!("shard written: {}", path.display());
     }
     let st = montecarlo::stats(&s.name, req.seed, &shard.runs);
-    if req.json {
-        println!("{}", serde_json::to_string(&st)?);
-    } else {
-        print_stats(&st)?;
-    }
-    Ok(ExitCode::SUCCESS)
+    report_stats(&st, req.json)
 }
 
 /// `comcal montecarlo-merge`.
 pub fn merge(files: &[PathBuf], json: bool) -> Result<ExitCode, CliError> {
     let mut shards = Vec::new();
     for f in files {
-        let text = std::fs::read_to_string(f).map_err(|e| err(format!("{}: {e}", f.display())))?;
-        let shard: Shard = serde_json::from_str(&text)
-            .map_err(|e| err(format!("{}: not a shard file: {e}", f.display())))?;
-        shards.push(shard);
+        shards.push((f.display().to_string(), montecarlo::read_shard(f)?));
     }
-    let st = montecarlo::merge(&shards).map_err(err)?;
-    if json {
-        println!("{}", serde_json::to_string(&st)?);
-    } else {
-        print_stats(&st)?;
-    }
-    Ok(ExitCode::SUCCESS)
+    let st = montecarlo::merge(&shards)?;
+    report_stats(&st, json)
 }
 
 /// `comcal bench`: the performance figures.
