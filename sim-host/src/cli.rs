@@ -1,13 +1,16 @@
 //! The `comcal` subcommands (argument parsing is in `main.rs`).
 
-use crate::montecarlo::{self, McStats, Shard};
+use crate::montecarlo::{self, McStats, PendingShard};
 use crate::plots::{decimate, draw, Panel, Series};
 use crate::replay::replay_bytes;
 use crate::scenario::{builtins, FswFloat, Scenario};
 use crate::sil::{self, RunOptions, RunResult, RunSummary};
+use crate::status::EXIT_NO_ESTIMATE;
 use indicatif::{ProgressBar, ProgressStyle};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
 use std::time::Instant;
 
@@ -27,6 +30,75 @@ pub struct Overrides {
     pub offset_um: Option<String>,
     /// "f32" or "f64".
     pub float: Option<String>,
+}
+
+/// Standard output could not be written (a full disk, a closed file; a
+/// closed pipe is not an error, see [`out`]).
+#[derive(Debug)]
+pub struct StdoutError(pub std::io::Error);
+
+impl std::fmt::Display for StdoutError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "standard output: {}", self.0)
+    }
+}
+
+impl std::error::Error for StdoutError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        Some(&self.0)
+    }
+}
+
+static STDOUT_CLOSED: AtomicBool = AtomicBool::new(false);
+
+/// Whether the reader of standard output went away (`comcal ... | head`);
+/// what is still to be printed is dropped.
+pub fn stdout_closed() -> bool {
+    STDOUT_CLOSED.load(Ordering::Relaxed)
+}
+
+/// Write to the locked standard output and flush. A closed pipe ends the
+/// output quietly (the command still finishes and exits with its own code);
+/// any other write error is a [`StdoutError`].
+pub fn out(f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<(), StdoutError> {
+    if stdout_closed() {
+        return Ok(());
+    }
+    let mut o = std::io::stdout().lock();
+    match f(&mut o).and_then(|()| o.flush()) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            STDOUT_CLOSED.store(true, Ordering::Relaxed);
+            Ok(())
+        }
+        Err(e) => Err(StdoutError(e)),
+    }
+}
+
+// In this module `println!` and `print!` go through [`out`] and return a
+// `StdoutError` with `?` (so they are for functions returning a `Result`),
+// and `eprintln!` never panics (a closed stderr drops the line): the std
+// macros panic on a closed pipe.
+// The arguments are formatted first, in the caller (where a `?` in them
+// means what it says).
+macro_rules! println {
+    ($($arg:tt)*) => {{
+        let text = format!($($arg)*);
+        out(|o| writeln!(o, "{text}"))?
+    }};
+}
+
+macro_rules! print {
+    ($($arg:tt)*) => {{
+        let text = format!($($arg)*);
+        out(|o| o.write_all(text.as_bytes()))?
+    }};
+}
+
+macro_rules! eprintln {
+    ($($arg:tt)*) => {{
+        let _ = writeln!(std::io::stderr(), $($arg)*);
+    }};
 }
 
 fn err(msg: impl Into<String>) -> CliError {
@@ -174,7 +246,7 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
     if req.json {
         println!("{}", serde_json::to_string(&result.summary)?);
     } else if status.is_ok() {
-        print_summary(&result.summary, &s);
+        print_summary(&result.summary, &s)?;
     }
     if !status.is_ok() {
         // A result comcal did not compute is never printed as one.
@@ -204,7 +276,7 @@ fn v3(v: [f64; 3]) -> String {
 }
 
 /// The human-readable summary.
-pub fn print_summary(r: &RunSummary, s: &Scenario) {
+pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
     println!(
         "scenario {}  seed {}  fsw {}",
         r.scenario, r.seed, r.fsw_float
@@ -261,6 +333,7 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) {
         "time: {:.1} s simulated in {:.2} s wall, ratio {:.0}",
         r.sim_s, r.wall_s, r.sim_wall_ratio
     );
+    Ok(())
 }
 
 /// `comcal scenarios`.
@@ -300,7 +373,7 @@ pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
     if json {
         println!("{}", serde_json::to_string(&r.summary)?);
     } else {
-        print_summary(&r.summary, &r.scenario);
+        print_summary(&r.summary, &r.scenario)?;
     }
     eprintln!(
         "replay: {} frames replayed, {} replies compared, {} differ{}; {:.0} frames/s",
@@ -338,24 +411,76 @@ pub struct McRequest {
     pub quiet: bool,
 }
 
-fn print_stats(st: &McStats) {
+/// Failed runs `print_stats` lists before "and N more".
+const FAILED_LISTED: usize = 20;
+
+fn print_stats(st: &McStats) -> Result<(), StdoutError> {
     println!(
-        "Monte Carlo: scenario {}, campaign seed {}, {} runs",
-        st.scenario, st.seed, st.runs
+        "Monte Carlo: scenario {}, campaign seed {}, {} runs ({} ok, {} failed)",
+        st.scenario, st.seed, st.runs, st.runs_ok, st.runs_failed
     );
-    println!("  mean error         {} um", v3(st.mean_error_um));
-    println!("  RMS error per axis {} um", v3(st.rms_error_axis_um));
-    println!("  mean 1-sigma       {} um", v3(st.mean_sigma_um));
-    println!("  RMS error          {:.2} um", st.rms_error_um);
+    if st.runs_failed > 0 {
+        let by: Vec<String> = st
+            .failed_by_status
+            .iter()
+            .map(|(name, n)| format!("{n} {name}"))
+            .collect();
+        println!("  failed runs, not in the statistics: {}", by.join(", "));
+        for f in st.failed_runs.iter().take(FAILED_LISTED) {
+            println!(
+                "    run {:>4} seed {:>20}: {}: {}",
+                f.index,
+                f.seed,
+                f.status.name(),
+                f.status
+            );
+        }
+        if st.failed_runs.len() > FAILED_LISTED {
+            println!("    and {} more", st.failed_runs.len() - FAILED_LISTED);
+        }
+    }
+    let Some(e) = &st.errors else {
+        println!("  no run produced a valid estimate: no statistics");
+        return Ok(());
+    };
+    println!("  statistics over the {} ok runs:", st.runs_ok);
+    println!("  mean error         {} um", v3(e.mean_error_um));
+    println!("  RMS error per axis {} um", v3(e.rms_error_axis_um));
+    println!("  mean 1-sigma       {} um", v3(e.mean_sigma_um));
+    println!("  RMS error          {:.2} um", e.rms_error_um);
     println!(
-        "  within 3 sigma on every axis: {} of {} runs",
-        st.runs_within_3_sigma, st.runs
+        "  within 3 sigma on every axis: {} of {} ok runs",
+        e.runs_within_3_sigma, st.runs_ok
     );
     println!(
         "  worst beam tilt    primary {:.2} nrad, secondary {:.2} nrad",
-        st.max_tilt_nrad.primary, st.max_tilt_nrad.secondary
+        e.max_tilt_nrad.primary, e.max_tilt_nrad.secondary
     );
-    println!("  frames rejected    {}", st.frames_rejected);
+    println!("  frames rejected    {}", e.frames_rejected);
+    Ok(())
+}
+
+/// Print the statistics (text or JSON). No ok run: no statistics, exit 4.
+fn report_stats(st: &McStats, json: bool) -> Result<ExitCode, CliError> {
+    if json {
+        println!("{}", serde_json::to_string(st)?);
+    } else {
+        print_stats(st)?;
+    }
+    if st.errors.is_none() {
+        eprintln!(
+            "comcal: none of the {} runs produced a valid estimate: no statistics",
+            st.runs
+        );
+        return Ok(ExitCode::from(EXIT_NO_ESTIMATE));
+    }
+    if st.runs_failed > 0 {
+        eprintln!(
+            "comcal: {} of {} runs failed and are not in the statistics",
+            st.runs_failed, st.runs
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `comcal montecarlo`.
@@ -370,6 +495,8 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
             (0, req.runs)
         }
     };
+    // The output is checked, and reserved, before anything is simulated.
+    let pending = req.out.as_deref().map(PendingShard::reserve).transpose()?;
     eprintln!(
         "comcal montecarlo: scenario '{}', campaign seed {}, runs {}..{} on {} threads",
         s.name,
@@ -384,6 +511,16 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
     bar.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
     for r in &shard.runs {
+        if !r.summary.status.is_ok() {
+            eprintln!(
+                "  run {:>4} seed {:>20}: FAILED {}: {}",
+                r.index,
+                r.seed,
+                r.summary.status.name(),
+                r.summary.status
+            );
+            continue;
+        }
         eprintln!(
             "  run {:>4} seed {:>20}: error {} um, 1-sigma {} um, max tilt {:.2}/{:.2} nrad",
             r.index,
@@ -400,36 +537,23 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
         wall,
         shard.runs.len() as f64 / wall.max(1e-9)
     );
-    if let Some(p) = &req.out {
-        std::fs::write(p, serde_json::to_string_pretty(&shard)?)
-            .map_err(|e| err(format!("{}: {e}", p.display())))?;
-        eprintln!("shard written: {}", p.display());
+    if let Some(p) = pending {
+        let path = p.path().to_path_buf();
+        p.commit(&shard)?;
+        eprintln!("shard written: {}", path.display());
     }
     let st = montecarlo::stats(&s.name, req.seed, &shard.runs);
-    if req.json {
-        println!("{}", serde_json::to_string(&st)?);
-    } else {
-        print_stats(&st);
-    }
-    Ok(ExitCode::SUCCESS)
+    report_stats(&st, req.json)
 }
 
 /// `comcal montecarlo-merge`.
 pub fn merge(files: &[PathBuf], json: bool) -> Result<ExitCode, CliError> {
     let mut shards = Vec::new();
     for f in files {
-        let text = std::fs::read_to_string(f).map_err(|e| err(format!("{}: {e}", f.display())))?;
-        let shard: Shard = serde_json::from_str(&text)
-            .map_err(|e| err(format!("{}: not a shard file: {e}", f.display())))?;
-        shards.push(shard);
+        shards.push((f.display().to_string(), montecarlo::read_shard(f)?));
     }
-    let st = montecarlo::merge(&shards).map_err(err)?;
-    if json {
-        println!("{}", serde_json::to_string(&st)?);
-    } else {
-        print_stats(&st);
-    }
-    Ok(ExitCode::SUCCESS)
+    let st = montecarlo::merge(&shards)?;
+    report_stats(&st, json)
 }
 
 /// `comcal bench`: the performance figures.
@@ -444,6 +568,10 @@ pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
         "run (paper, {:.0} s, no log): {:.2} s wall, simulated/wall ratio {:.0}",
         duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
     );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
     let r = sil::run(
         &s,
         &RunOptions {
@@ -455,6 +583,10 @@ pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
         "run (paper, {:.0} s, with log): {:.2} s wall, simulated/wall ratio {:.0}",
         duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
     );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
     let bytes = std::fs::read(&log)?;
     let t = Instant::now();
     let rep = replay_bytes(&bytes)?;
@@ -467,6 +599,10 @@ pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
         rep.compared,
         rep.mismatches
     );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
     let t = Instant::now();
     let shard = montecarlo::campaign(&s, 1, (0, runs), &|| {})?;
     let wall = t.elapsed().as_secs_f64();
