@@ -254,6 +254,7 @@ pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
         outlier_significance: significance
             .unwrap_or(EstimatorConfig::default().outlier_significance),
         initial_sigma_d_m: c.prior_sigma_d_m,
+        process_noise_bias_m2_s5: c.accel_bias_walk_m_s2_rt_s * c.accel_bias_walk_m_s2_rt_s,
         ..EstimatorConfig::default()
     }
 }

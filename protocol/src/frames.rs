@@ -289,6 +289,10 @@ pub struct ConfigFrame {
     pub prior_sigma_d_m: f64,
     /// Send an estimate frame every this many control steps (0: never).
     pub estimate_every_steps: u16,
+    /// Random-walk density the accelerometer model allows its bias,
+    /// m/s^2 per sqrt(s) (its process noise; 0 for a constant bias and
+    /// drift).
+    pub accel_bias_walk_m_s2_rt_s: f64,
 }
 
 /// Any frame, tagged by kind on the wire.
@@ -385,7 +389,8 @@ pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + 1
     + (TAG + 2 * F64)
     + 2 * F64
-    + U16;
+    + U16
+    + F64;
 
 /// Largest payload of any frame kind, bytes.
 pub const MAX_PAYLOAD: usize = max(

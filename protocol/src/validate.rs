@@ -306,6 +306,10 @@ impl ConfigFrame {
             ConfigError::field("prior_sigma_d_m", "finite, > 0 and at most 1 m"),
         )?;
         check(
+            self.accel_bias_walk_m_s2_rt_s.is_finite() && self.accel_bias_walk_m_s2_rt_s >= 0.0,
+            ConfigError::field("accel_bias_walk_m_s2_rt_s", "finite and >= 0 m/s^2/sqrt(s)"),
+        )?;
+        check(
             self.role == Role::Secondary || self.estimate_every_steps >= 1,
             ConfigError::field(
                 "estimate_every_steps",

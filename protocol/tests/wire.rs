@@ -115,6 +115,7 @@ fn config() -> ConfigFrame {
         outlier_significance: 0.01,
         prior_sigma_d_m: 1.0e-3,
         estimate_every_steps: 10,
+        accel_bias_walk_m_s2_rt_s: 1e-12,
     }
 }
 

@@ -302,6 +302,13 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
         "  accelerometer samples accepted {}, outliers rejected {} (accel) {} (dynamics)",
         r.updates_accel, r.outliers_accel, r.outliers_dyn
     );
+    if !r.innovations_fit {
+        println!(
+            "  WARNING: the filter's innovations stopped fitting: {:.1}% of the samples rejected over one window (gate significance {:.1}%); the estimate and its sigma are suspect",
+            100.0 * r.max_window_rejection_fraction,
+            100.0 * s.onboard.outlier_significance
+        );
+    }
     println!(
         "pointing (limit {:.1} nrad):",
         s.onboard.theta_max_rad * 1e9

@@ -66,6 +66,25 @@ pub struct OnboardSettings {
     pub prior_sigma_d_m: f64,
     /// Estimate frame every this many steps.
     pub estimate_every_steps: u16,
+    /// Random-walk density the accelerometer model allows its bias, m/s^2
+    /// per sqrt(s): the truth's walk plus what the slow environment adds
+    /// (see [`DEFAULT_ONBOARD_BIAS_WALK_M_S2_RT_S`]).
+    #[serde(default = "default_onboard_bias_walk")]
+    pub accel_bias_walk_m_s2_rt_s: f64,
+}
+
+/// The onboard bias walk by default, m/s^2/sqrt(s). Over hours the
+/// accelerometer sees more than its own bias walk: solar pressure, fixed
+/// in inertial space, turns in the body frame as the body follows the line
+/// of sight (2e-5 rad/s), so its roughly 5e-8 m/s^2 bends away from any
+/// straight line by about 1e-8 m/s^2 in 12 h. A walk of this density
+/// covers that bending and the truth's default walk, while over the
+/// excitation periods (1-16 s) it moves the bias by under 1e-11 m/s^2,
+/// against 4e-10 m/s^2 of white noise per sample.
+pub const DEFAULT_ONBOARD_BIAS_WALK_M_S2_RT_S: f64 = 1e-12;
+
+fn default_onboard_bias_walk() -> f64 {
+    DEFAULT_ONBOARD_BIAS_WALK_M_S2_RT_S
 }
 
 /// A complete scenario.
@@ -208,6 +227,7 @@ pub fn paper() -> Scenario {
             outlier_significance: 0.01,
             prior_sigma_d_m: 1e-2,
             estimate_every_steps: 10,
+            accel_bias_walk_m_s2_rt_s: DEFAULT_ONBOARD_BIAS_WALK_M_S2_RT_S,
         },
     }
 }
@@ -465,6 +485,7 @@ impl Scenario {
             outlier_significance: o.outlier_significance,
             prior_sigma_d_m: o.prior_sigma_d_m,
             estimate_every_steps: o.estimate_every_steps,
+            accel_bias_walk_m_s2_rt_s: o.accel_bias_walk_m_s2_rt_s,
         })
     }
 }

@@ -174,6 +174,14 @@ pub struct RunSummary {
     pub fsw_health_flags: Vec<String>,
     /// Every health bit seen in any estimate frame of the run.
     pub fsw_health_seen: Vec<String>,
+    /// Fraction of accelerometer samples the innovation gate rejected.
+    pub gate_rejection_fraction: f64,
+    /// Largest such fraction over one window of [`GATE_WINDOW_ESTIMATES`]
+    /// estimate frames.
+    pub max_window_rejection_fraction: f64,
+    /// False when some window rejected more than [`MISFIT_FACTOR`] times
+    /// the gate's significance: the filter's model stopped fitting.
+    pub innovations_fit: bool,
     /// Scenario name.
     pub scenario: String,
     /// Master seed.
@@ -278,7 +286,21 @@ pub struct Tally {
     pub idle_commands: u64,
     /// Health bits of every estimate frame, or-ed.
     pub health_seen: u16,
+    /// Cumulative (accepted, rejected) accelerometer samples at the last
+    /// estimate frames, oldest first, over [`GATE_WINDOW_ESTIMATES`].
+    pub gate_window: std::collections::VecDeque<(u32, u32)>,
+    /// Largest fraction of samples the gate rejected over one window.
+    pub max_window_rejection: f64,
 }
+
+/// Estimate frames in the window over which the gate's rejection rate is
+/// watched (360 frames: 6 minutes at the default schedule, 3600 samples).
+pub const GATE_WINDOW_ESTIMATES: usize = 360;
+
+/// A window that rejects more than this many times the gate's significance
+/// means the filter's model no longer fits its innovations (at 1% and 3600
+/// samples, five times is 30 standard deviations above the expected count).
+pub const MISFIT_FACTOR: f64 = 5.0;
 
 impl Tally {
     /// An empty tally.
@@ -322,6 +344,7 @@ impl Tally {
                 self.frames_received += 1;
                 self.min_margin_rad = self.min_margin_rad.min(e.pointing_margin_rad);
                 self.health_seen |= e.health;
+                self.watch_gate(e.updates_accel, e.outliers_accel);
                 if let Some(v) = self.estimates.as_mut() {
                     v.push(e);
                 }
@@ -374,6 +397,17 @@ impl Tally {
             fsw_health: e.health,
             fsw_health_flags: health_names(e.health),
             fsw_health_seen: health_names(self.health_seen),
+            gate_rejection_fraction: {
+                let n = f64::from(e.updates_accel) + f64::from(e.outliers_accel);
+                if n > 0.0 {
+                    f64::from(e.outliers_accel) / n
+                } else {
+                    0.0
+                }
+            },
+            max_window_rejection_fraction: self.max_window_rejection,
+            innovations_fit: s.onboard.outlier_significance <= 0.0
+                || self.max_window_rejection <= MISFIT_FACTOR * s.onboard.outlier_significance,
             scenario: s.name.clone(),
             seed: s.seed,
             fsw_float: s.onboard.float.to_string(),
@@ -415,6 +449,22 @@ impl Tally {
 }
 
 impl Tally {
+    fn watch_gate(&mut self, accepted: u32, rejected: u32) {
+        self.gate_window.push_back((accepted, rejected));
+        if self.gate_window.len() > GATE_WINDOW_ESTIMATES {
+            self.gate_window.pop_front();
+        }
+        if self.gate_window.len() == GATE_WINDOW_ESTIMATES {
+            if let (Some(first), Some(last)) = (self.gate_window.front(), self.gate_window.back()) {
+                let acc = f64::from(last.0.saturating_sub(first.0));
+                let rej = f64::from(last.1.saturating_sub(first.1));
+                if acc + rej > 0.0 {
+                    self.max_window_rejection = self.max_window_rejection.max(rej / (acc + rej));
+                }
+            }
+        }
+    }
+
     /// What the frames say of the run: a flight software that answered
     /// every frame idle never took its configuration; a run whose last
     /// estimate is missing, not finite or built on no sample has none.

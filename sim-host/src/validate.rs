@@ -179,6 +179,17 @@ fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
         "truth.noise.accel_glitch_m_s2",
         "finite and >= 0 m/s^2",
     )?;
+    for (name, v) in [
+        ("accel_bias_m_s2", n.accel_bias_m_s2),
+        ("accel_bias_drift_m_s3", n.accel_bias_drift_m_s3),
+        ("accel_bias_walk_m_s2_rt_s", n.accel_bias_walk_m_s2_rt_s),
+    ] {
+        check(
+            v.is_finite() && v >= 0.0,
+            format!("truth.noise.{name}"),
+            "finite and >= 0",
+        )?;
+    }
     let o = &s.truth.orbit;
     check(
         o.radius_m.is_finite() && o.radius_m >= MIN_ORBIT_RADIUS_M,

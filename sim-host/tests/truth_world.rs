@@ -131,6 +131,9 @@ fn accelerometer_sees_thrust_over_mass_and_the_com_lever_arm() {
             star_rad: 0.0,
             accel_glitch_rate: 0.0,
             accel_glitch_m_s2: 0.0,
+            accel_bias_m_s2: 0.0,
+            accel_bias_drift_m_s3: 0.0,
+            accel_bias_walk_m_s2_rt_s: 0.0,
         },
         gravity_gradient_torque: false,
         ..TruthConfig::default()

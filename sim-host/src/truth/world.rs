@@ -87,6 +87,41 @@ pub struct SensorNoise {
     /// 1-sigma of a glitch on each axis, m/s^2.
     #[serde(default)]
     pub accel_glitch_m_s2: f64,
+    /// Accelerometer bias: 1-sigma per axis of its constant part, drawn
+    /// once per run, m/s^2.
+    #[serde(default = "default_accel_bias")]
+    pub accel_bias_m_s2: f64,
+    /// 1-sigma per axis of the bias's linear drift rate, drawn once per
+    /// run, m/s^3.
+    #[serde(default = "default_accel_bias_drift")]
+    pub accel_bias_drift_m_s3: f64,
+    /// Random-walk density of the bias, m/s^2 per sqrt(s): after a time T
+    /// the walk has wandered by this times sqrt(T) on each axis.
+    #[serde(default = "default_accel_bias_walk")]
+    pub accel_bias_walk_m_s2_rt_s: f64,
+}
+
+/// Default constant bias of an electrostatic accelerometer, 1-sigma per
+/// axis, m/s^2 (a bias far above the white noise is what such sensors
+/// have; its size does not matter to the estimate, which carries a bias
+/// state per axis).
+pub const DEFAULT_ACCEL_BIAS_M_S2: f64 = 1e-7;
+/// Default linear bias drift, 1-sigma per axis, m/s^3 (about 1e-8 m/s^2
+/// per day; absorbed by the onboard drift state).
+pub const DEFAULT_ACCEL_BIAS_DRIFT_M_S3: f64 = 1e-13;
+/// Default bias random walk, m/s^2/sqrt(s): 3e-11 m/s^2 after a day, a
+/// tenth of the white noise of one sample, but enough over hours that a
+/// bias-plus-linear-drift model stops fitting.
+pub const DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S: f64 = 1e-13;
+
+fn default_accel_bias() -> f64 {
+    DEFAULT_ACCEL_BIAS_M_S2
+}
+fn default_accel_bias_drift() -> f64 {
+    DEFAULT_ACCEL_BIAS_DRIFT_M_S3
+}
+fn default_accel_bias_walk() -> f64 {
+    DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S
 }
 
 impl Default for SensorNoise {
@@ -99,6 +134,9 @@ impl Default for SensorNoise {
             star_rad: 5e-6,
             accel_glitch_rate: 0.0,
             accel_glitch_m_s2: 0.0,
+            accel_bias_m_s2: DEFAULT_ACCEL_BIAS_M_S2,
+            accel_bias_drift_m_s3: DEFAULT_ACCEL_BIAS_DRIFT_M_S3,
+            accel_bias_walk_m_s2_rt_s: DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S,
         }
     }
 }
@@ -337,6 +375,43 @@ impl TruthRow {
     }
 }
 
+/// The accelerometer's bias on one spacecraft, m/s^2: `b0 + rate t + walk`.
+#[derive(Debug, Clone)]
+struct AccelBias {
+    b0_m_s2: Vector3<f64>,
+    rate_m_s3: Vector3<f64>,
+    walk_m_s2: Vector3<f64>,
+    rng_walk: Pcg64,
+}
+
+impl AccelBias {
+    /// Draw the constant part and the drift rate from their own stream;
+    /// the walk has a stream of its own so that its steps leave the others
+    /// as they were.
+    fn draw(n: &SensorNoise, mut rng_draw: Pcg64, rng_walk: Pcg64) -> Self {
+        let mut g = |sigma: f64| -> Vector3<f64> {
+            Vector3::from_fn(|_, _| sigma * rng_draw.sample::<f64, _>(StandardNormal))
+        };
+        Self {
+            b0_m_s2: g(n.accel_bias_m_s2),
+            rate_m_s3: g(n.accel_bias_drift_m_s3),
+            walk_m_s2: Vector3::zeros(),
+            rng_walk,
+        }
+    }
+
+    /// The bias at `t_s`; advances the walk by one step of `dt_s`.
+    fn sample(&mut self, t_s: f64, dt_s: f64, walk_m_s2_rt_s: f64) -> Vector3<f64> {
+        let b = self.b0_m_s2 + self.rate_m_s3 * t_s + self.walk_m_s2;
+        if walk_m_s2_rt_s > 0.0 {
+            let step = walk_m_s2_rt_s * dt_s.sqrt();
+            let rng = &mut self.rng_walk;
+            self.walk_m_s2 += Vector3::from_fn(|_, _| step * rng.sample::<f64, _>(StandardNormal));
+        }
+        b
+    }
+}
+
 /// Per-spacecraft runtime data.
 #[derive(Debug, Clone)]
 struct Craft {
@@ -356,6 +431,8 @@ struct Craft {
     rng_ang_accel: Pcg64,
     rng_accel: Pcg64,
     rng_glitch: Pcg64,
+    /// Accelerometer bias: constant part, drift rate and the walk so far.
+    accel_bias: AccelBias,
     rng_tilt: Pcg64,
     rng_star: Pcg64,
 }
@@ -429,6 +506,9 @@ impl World {
             n.tilt_rad,
             n.star_rad,
             n.accel_glitch_m_s2,
+            n.accel_bias_m_s2,
+            n.accel_bias_drift_m_s3,
+            n.accel_bias_walk_m_s2_rt_s,
         ]
         .iter()
         .all(|x| finite_nonneg(*x))
@@ -517,6 +597,7 @@ impl World {
                 rng_ang_accel: rng("angaccel"),
                 rng_accel: rng("accel"),
                 rng_glitch: rng("accel_glitch"),
+                accel_bias: AccelBias::draw(&cfg.noise, rng("accel_bias"), rng("accel_bias_walk")),
                 rng_tilt: rng("tilt"),
                 rng_star: rng("star"),
             }
@@ -686,6 +767,7 @@ impl World {
         let tilts = [pt.primary, pt.secondary];
         let n = self.noise;
         let t_s = self.t_s;
+        let dt_s = self.dt_s;
         let mut out = [0usize, 1].map(|i| {
             let c = &mut self.sc[i];
             let g = |rng: &mut Pcg64, sigma: f64| -> Vector3<f64> {
@@ -699,6 +781,7 @@ impl World {
             if n.accel_glitch_rate > 0.0 && c.rng_glitch.random::<f64>() < n.accel_glitch_rate {
                 acc += g(&mut c.rng_glitch, n.accel_glitch_m_s2);
             }
+            acc += c.accel_bias.sample(t_s, dt_s, n.accel_bias_walk_m_s2_rt_s);
             let tn = g(&mut c.rng_tilt, n.tilt_rad);
             let dth = g(&mut c.rng_star, n.star_rad);
             let q_star = c.state.attitude.q_bn * UnitQuaternion::from_scaled_axis(dth);
