@@ -1,6 +1,7 @@
 //! The `comcal` subcommands (argument parsing is in `main.rs`).
 
 use crate::montecarlo::{self, McStats, Shard};
+use crate::output::{check_distinct, OutputError};
 use crate::plots::{decimate, draw, Panel, Series};
 use crate::replay::replay_bytes;
 use crate::scenario::{builtins, FswFloat, Scenario};
@@ -123,6 +124,7 @@ fn progress_bar(len: u64, quiet: bool, what: &str) -> ProgressBar {
 
 /// `comcal run`.
 pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
+    check_run_paths(req)?;
     let mut s = req.overrides.scenario()?;
     if let Some(seed) = req.seed {
         s.seed = seed;
@@ -269,6 +271,51 @@ pub fn show_scenario(name: &str) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The scenario file a `--scenario` names, if it names one (see
+/// [`Scenario::load`]).
+fn scenario_input(o: &Overrides) -> Option<&Path> {
+    o.scenario
+        .ends_with(".toml")
+        .then_some(Path::new(o.scenario.as_str()))
+}
+
+/// The files `write_plots` writes into its directory.
+pub const PLOT_FILES: [&str; 4] = [
+    "fig11_beam_tilt.svg",
+    "fig12_error.svg",
+    "fig13_outliers.svg",
+    "fig14_models.svg",
+];
+
+/// Refuse, before anything is simulated, an output of `comcal run` that
+/// names one of its inputs (the scenario file, the firmware) or another of
+/// its outputs (log, truth CSV, the plot directory and its files).
+pub fn check_run_paths(req: &RunRequest) -> Result<(), OutputError> {
+    let mut inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
+    if req.fsw == "qemu" {
+        inputs.push(&req.firmware);
+    }
+    let plot_files: Vec<PathBuf> = req
+        .plots
+        .iter()
+        .flat_map(|d| PLOT_FILES.iter().map(move |f| d.join(f)))
+        .collect();
+    let outputs: Vec<&Path> = [&req.log, &req.truth_csv, &req.plots]
+        .into_iter()
+        .flatten()
+        .map(PathBuf::as_path)
+        .chain(plot_files.iter().map(PathBuf::as_path))
+        .collect();
+    check_distinct(&inputs, &outputs)
+}
+
+/// Refuse a `comcal montecarlo --out` that names the scenario file.
+pub fn check_montecarlo_paths(req: &McRequest) -> Result<(), OutputError> {
+    let inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
+    let outputs: Vec<&Path> = req.out.iter().map(PathBuf::as_path).collect();
+    check_distinct(&inputs, &outputs)
+}
+
 /// `comcal replay FILE`.
 pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
     let bytes = std::fs::read(file).map_err(|e| err(format!("{}: {e}", file.display())))?;
@@ -351,6 +398,7 @@ fn print_stats(st: &McStats) {
 
 /// `comcal montecarlo`.
 pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
+    check_montecarlo_paths(req)?;
     let s = req.overrides.scenario()?;
     let range = match &req.seed_range {
         Some(r) => montecarlo::parse_range(r).map_err(err)?,
@@ -392,8 +440,7 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
         shard.runs.len() as f64 / wall.max(1e-9)
     );
     if let Some(p) = &req.out {
-        std::fs::write(p, serde_json::to_string_pretty(&shard)?)
-            .map_err(|e| err(format!("{}: {e}", p.display())))?;
+        crate::output::write_atomic(p, serde_json::to_string_pretty(&shard)?.as_bytes())?;
         eprintln!("shard written: {}", p.display());
     }
     let st = montecarlo::stats(&s.name, req.seed, &shard.runs);
@@ -496,7 +543,7 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
         )
     };
     let mut out = Vec::new();
-    let p = dir.join("fig11_beam_tilt.svg");
+    let p = dir.join(PLOT_FILES[0]);
     draw(
         &p,
         &[Panel {
@@ -513,8 +560,7 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
             ],
             y_range: Some((0.0, limit * 1.2)),
         }],
-    )
-    .map_err(err)?;
+    )?;
     out.push(p);
 
     let truth = s.truth.primary.com_offset_m;
@@ -558,8 +604,8 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
             y_range: None,
         });
     }
-    let p = dir.join("fig12_error.svg");
-    draw(&p, &panels).map_err(err)?;
+    let p = dir.join(PLOT_FILES[1]);
+    draw(&p, &panels)?;
     out.push(p);
 
     let mut no_outlier = s.clone();
@@ -591,8 +637,8 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
             y_range: None,
         });
     }
-    let p = dir.join("fig13_outliers.svg");
-    draw(&p, &panels).map_err(err)?;
+    let p = dir.join(PLOT_FILES[2]);
+    draw(&p, &panels)?;
     out.push(p);
 
     let mut panels = Vec::new();
@@ -609,8 +655,8 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
             y_range: None,
         });
     }
-    let p = dir.join("fig14_models.svg");
-    draw(&p, &panels).map_err(err)?;
+    let p = dir.join(PLOT_FILES[3]);
+    draw(&p, &panels)?;
     out.push(p);
     Ok(out)
 }

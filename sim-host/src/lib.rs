@@ -1,6 +1,7 @@
 //! comcal simulator library: truth models, sensors, and the software-in-the-loop driver.
 pub mod cli;
 pub mod montecarlo;
+pub mod output;
 pub mod plots;
 pub mod qemu;
 pub mod replay;

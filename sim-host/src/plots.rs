@@ -1,7 +1,8 @@
 //! SVG figures of a run (the paper's figures 11-14), drawn with plotters.
 
+use crate::output::{write_atomic, OutputError};
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// One line of a chart.
 #[derive(Debug, Clone)]
@@ -58,17 +59,58 @@ const COLORS: [RGBColor; 6] = [
     RGBColor(90, 90, 90),
 ];
 
-/// Draw panels stacked vertically into one SVG file.
-pub fn draw(path: &Path, panels: &[Panel]) -> Result<(), String> {
-    let height = 320 * u32::try_from(panels.len().max(1)).unwrap_or(1);
-    let root = SVGBackend::new(path, (960, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let areas = root.split_evenly((panels.len().max(1), 1));
-    for (panel, area) in panels.iter().zip(areas.iter()) {
-        draw_panel(area, panel)?;
+/// Why a figure was not written.
+#[derive(Debug)]
+pub enum PlotError {
+    /// Drawing failed.
+    Draw {
+        /// The figure file.
+        path: PathBuf,
+        /// What plotters said.
+        why: String,
+    },
+    /// Writing the file failed.
+    Output(OutputError),
+}
+
+impl std::fmt::Display for PlotError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Draw { path, why } => write!(f, "{}: {why}", path.display()),
+            Self::Output(e) => write!(f, "{e}"),
+        }
     }
-    root.present()
-        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+impl std::error::Error for PlotError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Draw { .. } => None,
+            Self::Output(e) => e.source(),
+        }
+    }
+}
+
+/// Draw panels stacked vertically into one SVG file, which appears only
+/// when complete.
+pub fn draw(path: &Path, panels: &[Panel]) -> Result<(), PlotError> {
+    let height = 320 * u32::try_from(panels.len().max(1)).unwrap_or(1);
+    let draw_err = |why: String| PlotError::Draw {
+        path: path.to_path_buf(),
+        why,
+    };
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (960, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw_err(e.to_string()))?;
+        let areas = root.split_evenly((panels.len().max(1), 1));
+        for (panel, area) in panels.iter().zip(areas.iter()) {
+            draw_panel(area, panel).map_err(draw_err)?;
+        }
+        root.present().map_err(|e| draw_err(e.to_string()))?;
+    }
+    write_atomic(path, svg.as_bytes()).map_err(PlotError::Output)?;
+    Ok(())
 }
 
 fn draw_panel<DB: DrawingBackend>(
@@ -175,7 +217,7 @@ mod tests {
                 y_range: None,
             }],
         );
-        assert_eq!(r, Ok(()));
+        assert!(r.is_ok(), "{r:?}");
         let svg = std::fs::read_to_string(&path).unwrap_or_default();
         assert!(svg.contains("<svg") && svg.contains("tilt (nrad)") && svg.contains("limit"));
         let _ = std::fs::remove_dir_all(&dir);

@@ -7,6 +7,7 @@
 //! telemetry log; the secondary only holds its pointing, so its frames are
 //! counted but not logged (they carry no estimate).
 
+use crate::output::{check_distinct, AtomicFile, OutputError};
 use crate::scenario::{FswFloat, Scenario, ScenarioError};
 use crate::status::RunStatus;
 use crate::telemetry::{LogError, LogWriter};
@@ -17,8 +18,7 @@ use protocol::{
 };
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
-use std::io::{BufWriter, Write};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Why a run stopped.
@@ -34,6 +34,8 @@ pub enum SimError {
     Log(LogError),
     /// The flight-software link failed.
     Link(String),
+    /// An output file could not be written, or may not be.
+    Output(OutputError),
 }
 
 impl std::fmt::Display for SimError {
@@ -44,11 +46,28 @@ impl std::fmt::Display for SimError {
             Self::Io(e) => write!(f, "{e}"),
             Self::Log(e) => write!(f, "{e}"),
             Self::Link(e) => write!(f, "flight-software link: {e}"),
+            Self::Output(e) => write!(f, "{e}"),
         }
     }
 }
 
-impl std::error::Error for SimError {}
+impl std::error::Error for SimError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Scenario(e) => Some(e),
+            Self::Truth(e) => Some(e),
+            Self::Log(e) => e.source(),
+            Self::Output(e) => e.source(),
+            Self::Io(_) | Self::Link(_) => None,
+        }
+    }
+}
+
+impl From<OutputError> for SimError {
+    fn from(e: OutputError) -> Self {
+        Self::Output(e)
+    }
+}
 
 impl From<ScenarioError> for SimError {
     fn from(e: ScenarioError) -> Self {
@@ -439,20 +458,22 @@ pub fn run_with<L: FswLink>(
     let started = Instant::now();
     let mut world = World::new(&s.truth, s.seed)?;
     let header = s.to_toml()?;
+    // Outputs appear at their paths only when complete (see `output`).
+    let outputs: Vec<&Path> = opts
+        .log
+        .iter()
+        .chain(&opts.truth_csv)
+        .map(|p| p.as_path())
+        .collect();
+    check_distinct(&[], &outputs)?;
     let mut log = match &opts.log {
-        Some(p) => {
-            let f = std::fs::File::create(p)
-                .map_err(|e| SimError::Io(format!("{}: {e}", p.display())))?;
-            Some(LogWriter::new(BufWriter::new(f), &header)?)
-        }
+        Some(p) => Some(LogWriter::new(AtomicFile::create(p)?, &header)?),
         None => None,
     };
     let mut csv = match &opts.truth_csv {
         Some(p) => {
-            let f = std::fs::File::create(p)
-                .map_err(|e| SimError::Io(format!("{}: {e}", p.display())))?;
-            let mut w = BufWriter::new(f);
-            write_truth_csv_header(&mut w).map_err(|e| SimError::Io(e.to_string()))?;
+            let mut w = AtomicFile::create(p)?;
+            write_truth_csv_header(&mut w).map_err(|e| OutputError::write(p, e))?;
             Some(w)
         }
         None => None,
@@ -581,10 +602,10 @@ pub fn run_with<L: FswLink>(
     let sim_s = (steps * dt_ns) as f64 * 1e-9;
     if let Some(l) = log {
         let footer = serde_json::to_string(&truth).map_err(|e| SimError::Io(e.to_string()))?;
-        l.finish(&footer)?;
+        l.finish(&footer)?.commit()?;
     }
-    if let Some(mut w) = csv {
-        w.flush().map_err(|e| SimError::Io(e.to_string()))?;
+    if let Some(w) = csv {
+        w.commit()?;
     }
     let wall_s = started.elapsed().as_secs_f64();
     let summary = tally.summary(s, &truth, sim_s, wall_s);
