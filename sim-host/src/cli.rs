@@ -3,9 +3,11 @@
 use crate::montecarlo::{self, McStats, Shard};
 use crate::output::{check_distinct, OutputError};
 use crate::plots::{decimate, draw, Panel, Series};
-use crate::replay::replay_bytes;
+use crate::replay::{replay_file, ReplayError, MAX_LISTED};
 use crate::scenario::{builtins, FswFloat, Scenario};
-use crate::sil::{self, RunOptions, RunResult, RunSummary};
+use crate::sil::{self, RunOptions, RunResult, RunSummary, SimError};
+use crate::status::EXIT_REPLAY_MISMATCH;
+use crate::telemetry::LogError;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -316,20 +318,41 @@ pub fn check_montecarlo_paths(req: &McRequest) -> Result<(), OutputError> {
     check_distinct(&inputs, &outputs)
 }
 
-/// `comcal replay FILE`.
+/// `comcal replay FILE`: exit 0 only for a log verified in full; 1
+/// ([`EXIT_REPLAY_MISMATCH`]) for any damage, missing part, reordering or
+/// reply not reproduced; 2 for a file that cannot be read or is no v2 log.
 pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
-    let bytes = std::fs::read(file).map_err(|e| err(format!("{}: {e}", file.display())))?;
-    let r = replay_bytes(&bytes)?;
+    let r = match replay_file(file) {
+        Ok(r) => r,
+        Err(
+            e @ ReplayError::Read {
+                source: SimError::Log(LogError::BadHeader(_)) | SimError::Scenario(_),
+                ..
+            },
+        ) => {
+            eprintln!("replay: {e}");
+            eprintln!("replay: NOT VERIFIED: the header is damaged, nothing could be replayed");
+            return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
+        }
+        Err(e) => return Err(e.into()),
+    };
     for d in &r.damage {
         eprintln!(
             "replay: damaged frame ending at byte {}: {} (skipped)",
             d.offset, d.what
         );
     }
-    if r.trailing_partial_bytes > 0 {
+    for p in r
+        .problems
+        .iter()
+        .filter(|p| p.kind != crate::replay::ProblemKind::DamagedFrame)
+    {
+        eprintln!("replay: {p}");
+    }
+    if r.problem_count > MAX_LISTED as u64 {
         eprintln!(
-            "replay: log ends inside a frame ({} bytes): truncated log",
-            r.trailing_partial_bytes
+            "replay: ... {} problems in all (the first {MAX_LISTED} listed)",
+            r.problem_count
         );
     }
     if r.footer_missing {
@@ -341,19 +364,28 @@ pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
         print_summary(&r.summary, &r.scenario);
     }
     eprintln!(
-        "replay: {} frames replayed, {} replies compared, {} differ{}; {:.0} frames/s",
+        "replay: {} frames read, {} replayed, {} replies compared, {} differ{}; {:.0} frames/s",
+        r.frames_read,
         r.frames_replayed,
         r.compared,
         r.mismatches,
         r.first_mismatch_seq
             .map(|q| format!(" (first at seq {q})"))
             .unwrap_or_default(),
-        r.frames_replayed as f64 / r.wall_s.max(1e-9)
+        r.frames_read as f64 / r.wall_s.max(1e-9)
     );
-    if r.mismatches > 0 {
-        eprintln!("replay: NOT bit-identical to the recorded run");
-        return Ok(ExitCode::from(1));
+    if !r.verified() {
+        eprintln!(
+            "replay: NOT VERIFIED: {} problem(s) in {}; the summary covers the intact part only",
+            r.problem_count.max(1),
+            file.display()
+        );
+        return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
     }
+    eprintln!(
+        "replay: verified: header and footer seals, config frame, {} frames in order, every reply bit-identical",
+        r.frames_read
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -493,17 +525,18 @@ pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
         "run (paper, {:.0} s, with log): {:.2} s wall, simulated/wall ratio {:.0}",
         duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
     );
-    let bytes = std::fs::read(&log)?;
     let t = Instant::now();
-    let rep = replay_bytes(&bytes)?;
+    let rep = replay_file(&log)?;
     let wall = t.elapsed().as_secs_f64();
     println!(
-        "replay: {} frames in {:.2} s: {:.0} frames/s ({} replies compared, {} differ)",
+        "replay: {} frames ({} replayed) in {:.2} s: {:.0} frames/s ({} replies compared, {} differ, verified: {})",
+        rep.frames_read,
         rep.frames_replayed,
         wall,
-        rep.frames_replayed as f64 / wall.max(1e-9),
+        rep.frames_read as f64 / wall.max(1e-9),
         rep.compared,
-        rep.mismatches
+        rep.mismatches,
+        rep.verified()
     );
     let t = Instant::now();
     let shard = montecarlo::campaign(&s, 1, (0, runs), &|| {})?;

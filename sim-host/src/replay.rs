@@ -1,20 +1,124 @@
-//! Replay: re-run the flight software from a telemetry log and compare every
-//! reply with the recorded one, byte for byte.
+//! Replay: re-run the flight software from a telemetry log, compare every
+//! reply with the recorded one byte for byte, and check everything else the
+//! log claims: its header and footer seals, that the recorded configuration
+//! is the one the header's scenario gives, the order of the frames, and
+//! that the footer's count and checksum of the frames match what was read.
+//!
+//! The log is streamed ([`LogReader`]): memory does not grow with its
+//! length. Recorded requests are sent to the flight software as the bytes
+//! recorded, and replies are compared as bytes, so no frame is re-encoded.
+//!
+//! A replay certifies a log only if [`ReplayReport::verified`]: any damage,
+//! missing part, reordering, or reply unmatched either way is a
+//! [`Problem`], named with its byte offset and frame index, while the
+//! intact part is still replayed and summarised.
 
 use crate::scenario::Scenario;
 use crate::sil::{FswLink, InProcess, RunSummary, SimError, Tally, TruthFooter};
-use crate::telemetry::{read_log, LogEntry};
-use protocol::{encode_to_array, Frame, StreamDecoder};
-use std::collections::VecDeque;
+use crate::telemetry::{LogFooter, LogItem, LogReader, RawFrame};
+use crate::truth::World;
+use protocol::{encode_to_array, ConfigFrame, Frame, FrameKind, Role};
+use std::io::Read;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// Problems and damaged frames kept in full in a report (all are counted).
+pub const MAX_LISTED: usize = 64;
 
 /// A frame-level problem found in the log, reported and skipped.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Damage {
     /// Byte offset in the file of the delimiter ending the damaged frame.
-    pub offset: usize,
+    pub offset: u64,
     /// What was wrong.
     pub what: String,
+}
+
+/// What kind of thing a replay found wrong.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProblemKind {
+    /// The header bytes fail their checksum.
+    HeaderChecksum,
+    /// The header's scenario cannot be used (no truth can be built from it).
+    HeaderScenario,
+    /// The recorded config frame is not the one the header's scenario gives.
+    ConfigMismatch,
+    /// A frame does not decode.
+    DamagedFrame,
+    /// Frames out of order: config not first, sequence or time not
+    /// increasing, a sensor frame missing, a reply to another request.
+    OutOfOrder,
+    /// A recorded reply differs from the re-run flight software's.
+    ReplyDiffers,
+    /// The re-run flight software replied with a frame the log lacks.
+    UnmatchedReply,
+    /// The log records a reply the re-run flight software did not give.
+    MissingReply,
+    /// Nothing was compared: the log records no replies.
+    NoReplies,
+    /// The log ends inside a frame.
+    Truncated,
+    /// The log has no footer.
+    FooterMissing,
+    /// The footer is cut short or unreadable.
+    FooterDamaged,
+    /// The footer bytes fail their checksum.
+    FooterChecksum,
+    /// The footer's figures disagree with what was read and replayed.
+    FooterMismatch,
+    /// Bytes after the footer.
+    TrailingBytes,
+}
+
+impl ProblemKind {
+    fn label(self) -> &'static str {
+        match self {
+            Self::HeaderChecksum => "header checksum mismatch",
+            Self::HeaderScenario => "header scenario unusable",
+            Self::ConfigMismatch => "config frame does not match the header scenario",
+            Self::DamagedFrame => "damaged frame",
+            Self::OutOfOrder => "frame out of order",
+            Self::ReplyDiffers => "reply differs",
+            Self::UnmatchedReply => "unmatched reply",
+            Self::MissingReply => "missing reply",
+            Self::NoReplies => "no replies",
+            Self::Truncated => "truncated log",
+            Self::FooterMissing => "no footer",
+            Self::FooterDamaged => "footer damaged",
+            Self::FooterChecksum => "footer checksum mismatch",
+            Self::FooterMismatch => "footer disagrees with the log",
+            Self::TrailingBytes => "trailing bytes",
+        }
+    }
+}
+
+/// One thing a replay found wrong, and where.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Problem {
+    /// What kind.
+    pub kind: ProblemKind,
+    /// Byte offset in the file, where it has one.
+    pub offset: Option<u64>,
+    /// Index of the frame in the frames section, where it has one.
+    pub frame: Option<u64>,
+    /// Details.
+    pub detail: String,
+}
+
+impl std::fmt::Display for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.kind.label())?;
+        match (self.offset, self.frame) {
+            (Some(o), Some(i)) => write!(f, " at byte {o} (frame {i})")?,
+            (Some(o), None) => write!(f, " at byte {o}")?,
+            (None, Some(i)) => write!(f, " at frame {i}")?,
+            (None, None) => {}
+        }
+        if !self.detail.is_empty() {
+            write!(f, ": {}", self.detail)?;
+        }
+        Ok(())
+    }
 }
 
 /// What a replay found.
@@ -30,21 +134,57 @@ pub struct ReplayReport {
     pub mismatches: u64,
     /// Sequence number of the first mismatch.
     pub first_mismatch_seq: Option<u32>,
-    /// Damaged frames, each reported and skipped.
+    /// Damaged frames, each reported and skipped (the first [`MAX_LISTED`]).
     pub damage: Vec<Damage>,
+    /// Damaged frames, all of them.
+    pub damaged_frames: u64,
     /// The log had no intact truth footer (truth-side figures are zero).
     pub footer_missing: bool,
     /// Bytes of an incomplete frame at the end of the log.
-    pub trailing_partial_bytes: usize,
-    /// Frames replayed into the flight software.
+    pub trailing_partial_bytes: u64,
+    /// Frames replayed into the flight software (config and sensor frames).
     pub frames_replayed: u64,
+    /// Frames read from the log (every kind, damaged ones included).
+    pub frames_read: u64,
+    /// Everything found wrong (the first [`MAX_LISTED`]).
+    pub problems: Vec<Problem>,
+    /// Problems found, all of them.
+    pub problem_count: u64,
     /// Wall time, s.
     pub wall_s: f64,
 }
 
-fn bytes_of(frame: &Frame) -> Result<Vec<u8>, SimError> {
-    let (buf, n) = encode_to_array(frame).map_err(|e| SimError::Link(e.to_string()))?;
-    Ok(buf.get(..n).unwrap_or(&[]).to_vec())
+impl ReplayReport {
+    /// Whether the log is certified: intact, complete, in order, with at
+    /// least one reply, every one reproduced bit for bit.
+    pub fn verified(&self) -> bool {
+        self.problem_count == 0 && self.mismatches == 0 && self.compared > 0
+    }
+}
+
+/// The bytes of one frame in a reply group: a range into the group's arena.
+#[derive(Debug, Clone, Copy)]
+struct Reply {
+    kind: FrameKind,
+    seq: Option<u32>,
+    frame: Option<u64>,
+    offset: Option<u64>,
+    at: usize,
+    len: usize,
+    used: bool,
+}
+
+/// Replies to one request: recorded ones and the re-run's, matched by kind
+/// in order. Buffers are reused from group to group.
+#[derive(Debug, Default)]
+struct Group {
+    recorded: Vec<Reply>,
+    recorded_bytes: Vec<u8>,
+    produced: Vec<Reply>,
+    produced_bytes: Vec<u8>,
+    /// Damaged frames since the request (recorded replies among them
+    /// cannot be matched).
+    damaged: u64,
 }
 
 fn seq_of(f: &Frame) -> Option<u32> {
@@ -56,90 +196,552 @@ fn seq_of(f: &Frame) -> Option<u32> {
     }
 }
 
-/// Recorded replies against replayed ones, in order.
-#[derive(Debug, Default)]
-struct Comparison {
-    expected: VecDeque<Vec<u8>>,
-    produced: VecDeque<(Vec<u8>, Option<u32>)>,
+fn t_ns_of(f: &Frame) -> Option<u64> {
+    match f {
+        Frame::Sensor(s) => Some(s.t_ns),
+        Frame::Command(c) => Some(c.t_ns),
+        Frame::Estimate(e) => Some(e.t_ns),
+        Frame::Config(_) => None,
+    }
+}
+
+fn seq_text(seq: Option<u32>) -> String {
+    seq.map(|q| format!(" (seq {q})")).unwrap_or_default()
+}
+
+/// The replay in progress.
+#[derive(Debug)]
+struct Checker {
+    problems: Vec<Problem>,
+    problem_count: u64,
     compared: u64,
     mismatches: u64,
     first_mismatch_seq: Option<u32>,
+    damage: Vec<Damage>,
+    damaged_frames: u64,
+    recorded_replies: u64,
 }
 
-impl Comparison {
-    /// Compare the pairs both sides have; a reply whose counterpart was lost
-    /// to damage cannot be compared and is dropped.
-    fn settle(&mut self) {
-        while let (Some(e), Some((p, seq))) = (self.expected.front(), self.produced.front()) {
-            self.compared += 1;
-            if *e != *p {
-                self.mismatches += 1;
-                self.first_mismatch_seq = self.first_mismatch_seq.or(*seq);
-            }
-            self.expected.pop_front();
-            self.produced.pop_front();
+impl Checker {
+    fn problem(
+        &mut self,
+        kind: ProblemKind,
+        offset: Option<u64>,
+        frame: Option<u64>,
+        detail: String,
+    ) {
+        self.problem_count += 1;
+        if self.problems.len() < MAX_LISTED {
+            self.problems.push(Problem {
+                kind,
+                offset,
+                frame,
+                detail,
+            });
         }
-        self.expected.clear();
-        self.produced.clear();
     }
+
+    /// Match the re-run's replies with the recorded ones of the same kind.
+    fn settle(&mut self, g: &mut Group) {
+        let mut lost_to_damage = g.damaged;
+        for p in &mut g.produced {
+            let Some(r) = g.recorded.iter_mut().find(|r| !r.used && r.kind == p.kind) else {
+                if lost_to_damage > 0 {
+                    // Its recorded counterpart is among the damaged frames.
+                    lost_to_damage -= 1;
+                    continue;
+                }
+                self.problem_count += 1;
+                if self.problems.len() < MAX_LISTED {
+                    self.problems.push(Problem {
+                        kind: ProblemKind::UnmatchedReply,
+                        offset: None,
+                        frame: None,
+                        detail: format!(
+                            "the re-run flight software sent a {:?} frame{} that the log does not record",
+                            p.kind,
+                            seq_text(p.seq)
+                        ),
+                    });
+                }
+                continue;
+            };
+            r.used = true;
+            p.used = true;
+            self.compared += 1;
+            let rec = g.recorded_bytes.get(r.at..r.at + r.len);
+            let got = g.produced_bytes.get(p.at..p.at + p.len);
+            if rec != got {
+                self.mismatches += 1;
+                self.first_mismatch_seq = self.first_mismatch_seq.or(r.seq);
+                self.problem_count += 1;
+                if self.problems.len() < MAX_LISTED {
+                    self.problems.push(Problem {
+                        kind: ProblemKind::ReplyDiffers,
+                        offset: r.offset,
+                        frame: r.frame,
+                        detail: format!(
+                            "recorded {:?} frame{} is not the re-run flight software's (not bit-identical)",
+                            r.kind,
+                            seq_text(r.seq)
+                        ),
+                    });
+                }
+            }
+        }
+        for r in g.recorded.iter().filter(|r| !r.used) {
+            self.problem_count += 1;
+            if self.problems.len() < MAX_LISTED {
+                self.problems.push(Problem {
+                    kind: ProblemKind::MissingReply,
+                    offset: r.offset,
+                    frame: r.frame,
+                    detail: format!(
+                        "recorded {:?} frame{} has no counterpart from the re-run flight software",
+                        r.kind,
+                        seq_text(r.seq)
+                    ),
+                });
+            }
+        }
+        g.recorded.clear();
+        g.recorded_bytes.clear();
+        g.produced.clear();
+        g.produced_bytes.clear();
+        g.damaged = 0;
+    }
+}
+
+/// The primary's config frame as the run builds it from a scenario.
+fn expected_config(s: &Scenario) -> Result<ConfigFrame, String> {
+    let world = World::new(&s.truth, s.seed).map_err(|e| e.to_string())?;
+    s.config_frame(Role::Primary, &world)
+        .map_err(|e| e.to_string())
+}
+
+/// Names of the config fields that differ, as far as serde can tell.
+fn differing_fields(recorded: &ConfigFrame, expected: &ConfigFrame) -> Vec<String> {
+    let (Ok(serde_json::Value::Object(a)), Ok(serde_json::Value::Object(b))) = (
+        serde_json::to_value(recorded),
+        serde_json::to_value(expected),
+    ) else {
+        return Vec::new();
+    };
+    a.iter()
+        .filter(|(k, v)| b.get(k.as_str()) != Some(v))
+        .map(|(k, v)| {
+            let want = b.get(k.as_str()).cloned().unwrap_or_default();
+            format!("{k} (recorded {v}, header scenario gives {want})")
+        })
+        .collect()
+}
+
+/// Why a log file could not be replayed at all.
+#[derive(Debug)]
+pub enum ReplayError {
+    /// The file could not be opened.
+    Open {
+        /// The log file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The file is no readable v2 log, or its header is unusable.
+    Read {
+        /// The log file.
+        path: PathBuf,
+        /// The underlying error.
+        source: SimError,
+    },
+}
+
+impl std::fmt::Display for ReplayError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Open { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Read { path, source } => write!(f, "{}: {source}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for ReplayError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Open { source, .. } => Some(source),
+            Self::Read { source, .. } => Some(source),
+        }
+    }
+}
+
+/// Replay a log file, streaming it.
+pub fn replay_file(path: &Path) -> Result<ReplayReport, ReplayError> {
+    let f = std::fs::File::open(path).map_err(|source| ReplayError::Open {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    replay_reader(f).map_err(|source| ReplayError::Read {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Replay a log held in memory.
 pub fn replay_bytes(bytes: &[u8]) -> Result<ReplayReport, SimError> {
+    replay_reader(bytes)
+}
+
+/// Replay a log from any byte source, streaming it. Fails only if the
+/// source is not a readable v2 log with a usable header; every other
+/// problem is in the report.
+pub fn replay_reader<R: Read>(src: R) -> Result<ReplayReport, SimError> {
     let started = Instant::now();
-    let log = read_log(bytes)?;
-    let scenario = Scenario::from_toml(&log.header_toml)?;
-    let footer: Option<TruthFooter> = log
-        .footer_json
-        .as_deref()
-        .and_then(|j| serde_json::from_str(j).ok());
-    let footer_missing = footer.is_none();
-    let truth = footer.unwrap_or_else(|| TruthFooter {
-        truth_um: scenario.truth.primary.com_offset_m.map(|x| x * 1e6),
-        ..TruthFooter::default()
-    });
+    let mut log = LogReader::new(src)?;
+    let header = log.header().clone();
+    let scenario = Scenario::from_toml(&header.toml)?;
+    let mut ck = Checker {
+        problems: Vec::new(),
+        problem_count: 0,
+        compared: 0,
+        mismatches: 0,
+        first_mismatch_seq: None,
+        damage: Vec::new(),
+        damaged_frames: 0,
+        recorded_replies: 0,
+    };
+    if !header.intact() {
+        ck.problem(
+            ProblemKind::HeaderChecksum,
+            Some(header.crc_offset),
+            None,
+            format!(
+                "stored {:08x}, header bytes give {:08x}: the header was edited or damaged",
+                header.stored_crc, header.computed_crc
+            ),
+        );
+    }
+    let expected = expected_config(&scenario);
+    let expected_bytes = match &expected {
+        Ok(c) => encode_to_array(&Frame::Config(c.clone()))
+            .ok()
+            .map(|(b, n)| b.get(..n).unwrap_or(&[]).to_vec()),
+        Err(e) => {
+            ck.problem(
+                ProblemKind::HeaderScenario,
+                None,
+                None,
+                format!("no truth can be built from it: {e}"),
+            );
+            None
+        }
+    };
+
     let mut link = InProcess::new(scenario.onboard.float);
     let mut tally = Tally::new(false);
-    let mut cmp = Comparison::default();
-    let mut damage = Vec::new();
+    let mut group = Group::default();
     let mut frames_replayed = 0u64;
     let mut last_t_ns = 0u64;
     let mut reply = Vec::new();
-    let mut dec = StreamDecoder::new();
+    let mut config_seen = false;
+    // Sequence number and time of the last sensor frame.
+    let mut last_sensor: Option<(u32, u64)> = None;
+    let mut footer: Option<LogFooter> = None;
+    let mut trailing_partial_bytes = 0;
 
-    for entry in &log.entries {
-        match entry {
-            LogEntry::Bad { offset, error } => damage.push(Damage {
-                offset: *offset,
-                what: error.to_string(),
-            }),
-            LogEntry::Frame(f @ (Frame::Config(_) | Frame::Sensor(_))) => {
-                if let Frame::Sensor(s) = f {
-                    last_t_ns = s.t_ns;
+    while let Some(item) = log.next_item()? {
+        let f: RawFrame<'_> = match item {
+            LogItem::Frame(f) => f,
+            LogItem::Footer(ft) => {
+                footer = Some(ft);
+                break;
+            }
+            LogItem::FooterDamaged { offset, why } => {
+                ck.problem(ProblemKind::FooterDamaged, Some(offset), None, why.into());
+                break;
+            }
+            LogItem::Truncated {
+                offset,
+                partial_bytes,
+            } => {
+                trailing_partial_bytes = partial_bytes;
+                ck.problem(
+                    ProblemKind::Truncated,
+                    Some(offset),
+                    None,
+                    format!("the log ends {partial_bytes} bytes into a frame, with no footer"),
+                );
+                break;
+            }
+            LogItem::NoFooter { offset } => {
+                ck.problem(
+                    ProblemKind::FooterMissing,
+                    Some(offset),
+                    None,
+                    "the log ends after a whole frame but without its footer (the run did not finish)"
+                        .into(),
+                );
+                break;
+            }
+        };
+        let (index, offset) = (Some(f.index), Some(f.offset));
+        let frame = match f.frame {
+            Ok(fr) => fr,
+            Err(e) => {
+                ck.damaged_frames += 1;
+                group.damaged += 1;
+                if ck.damage.len() < MAX_LISTED {
+                    ck.damage.push(Damage {
+                        offset: f.end_offset(),
+                        what: e.to_string(),
+                    });
                 }
-                // The replies to the previous request are all in by now.
-                cmp.settle();
-                let req = bytes_of(f)?;
-                tally.frames_sent += 1;
-                frames_replayed += 1;
-                reply.clear();
-                link.exchange(&req, &mut reply)?;
-                let mut rest: &[u8] = &reply;
-                while let (Some(r), tail) = dec.push(rest) {
-                    rest = tail;
-                    if let Ok(fr) = &r {
-                        cmp.produced.push_back((bytes_of(fr)?, seq_of(fr)));
+                tally.reject(&format!("log damage: {e}"));
+                ck.problem(
+                    ProblemKind::DamagedFrame,
+                    offset,
+                    index,
+                    format!("{e} (frame ending at byte {})", f.end_offset()),
+                );
+                continue;
+            }
+        };
+        match &frame {
+            Frame::Config(c) => {
+                if config_seen || f.index != 0 {
+                    ck.problem(
+                        ProblemKind::OutOfOrder,
+                        offset,
+                        index,
+                        "a config frame that is not the log's first frame".into(),
+                    );
+                }
+                config_seen = true;
+                if let (Some(want), Ok(exp)) = (&expected_bytes, &expected) {
+                    if f.bytes != want.as_slice() {
+                        let fields = differing_fields(c, exp);
+                        let detail = if fields.is_empty() {
+                            "recorded bytes differ from the frame the header scenario gives".into()
+                        } else {
+                            format!("differing fields: {}", fields.join("; "))
+                        };
+                        ck.problem(ProblemKind::ConfigMismatch, offset, index, detail);
                     }
-                    tally.received(r);
                 }
             }
-            LogEntry::Frame(f) => cmp.expected.push_back(bytes_of(f)?),
+            Frame::Sensor(s) => {
+                if !config_seen {
+                    ck.problem(
+                        ProblemKind::OutOfOrder,
+                        offset,
+                        index,
+                        format!("sensor frame (seq {}) before any config frame", s.seq),
+                    );
+                    config_seen = true;
+                }
+                match last_sensor {
+                    Some((q, t)) if s.seq <= q || s.t_ns <= t => ck.problem(
+                        ProblemKind::OutOfOrder,
+                        offset,
+                        index,
+                        format!(
+                            "sensor frame seq {} at t {} ns follows seq {q} at t {t} ns",
+                            s.seq, s.t_ns
+                        ),
+                    ),
+                    Some((q, _)) if s.seq != q + 1 && group.damaged == 0 => ck.problem(
+                        ProblemKind::OutOfOrder,
+                        offset,
+                        index,
+                        format!("sensor frame seq {} follows seq {q}: frames missing", s.seq),
+                    ),
+                    None if s.seq != 0 => ck.problem(
+                        ProblemKind::OutOfOrder,
+                        offset,
+                        index,
+                        format!("first sensor frame has seq {}, not 0", s.seq),
+                    ),
+                    _ => {}
+                }
+                last_sensor = Some((s.seq, s.t_ns));
+                last_t_ns = s.t_ns;
+            }
+            Frame::Command(_) | Frame::Estimate(_) => {
+                ck.recorded_replies += 1;
+                let seq = seq_of(&frame);
+                let req = last_sensor;
+                let in_order = match req {
+                    Some((q, t)) => seq == Some(q) && t_ns_of(&frame) == Some(t),
+                    None => false,
+                };
+                if !in_order && group.damaged > 0 {
+                    // Most likely a reply to a request lost to the damage
+                    // just reported: it cannot be compared.
+                    continue;
+                }
+                if !in_order {
+                    ck.problem(
+                        ProblemKind::OutOfOrder,
+                        offset,
+                        index,
+                        format!(
+                            "{:?} reply{} does not answer the sensor frame before it{}",
+                            frame.kind(),
+                            seq_text(seq),
+                            req.map(|(q, _)| format!(" (seq {q})")).unwrap_or_default()
+                        ),
+                    );
+                }
+                let at = group.recorded_bytes.len();
+                group.recorded_bytes.extend_from_slice(f.bytes);
+                group.recorded.push(Reply {
+                    kind: frame.kind(),
+                    seq,
+                    frame: index,
+                    offset,
+                    at,
+                    len: f.bytes.len(),
+                    used: false,
+                });
+                continue;
+            }
+        }
+        // A request: the replies to the previous one are all in by now.
+        ck.settle(&mut group);
+        tally.frames_sent += 1;
+        frames_replayed += 1;
+        reply.clear();
+        link.exchange(f.bytes, &mut reply)?;
+        let mut got_command = false;
+        for piece in reply.split_inclusive(|&b| b == 0) {
+            let decoded = protocol::decode(piece);
+            if let Ok(fr) = &decoded {
+                got_command |= matches!(fr, Frame::Command(_));
+                let at = group.produced_bytes.len();
+                group.produced_bytes.extend_from_slice(piece);
+                group.produced.push(Reply {
+                    kind: fr.kind(),
+                    seq: seq_of(fr),
+                    frame: None,
+                    offset: None,
+                    at,
+                    len: piece.len(),
+                    used: false,
+                });
+            }
+            tally.received(decoded);
+        }
+        if matches!(frame, Frame::Sensor(_)) && !got_command {
+            tally.reject("no command in reply (previous command held)");
         }
     }
-    cmp.settle();
-    for d in &damage {
-        tally.reject(&format!("log damage: {}", d.what));
+    ck.settle(&mut group);
+    if !config_seen {
+        ck.problem(
+            ProblemKind::OutOfOrder,
+            None,
+            None,
+            "the log has no config frame".into(),
+        );
     }
+    if ck.recorded_replies == 0 {
+        ck.problem(
+            ProblemKind::NoReplies,
+            None,
+            None,
+            "the log records no reply of the flight software: nothing could be compared".into(),
+        );
+    }
+
+    let seen = log.frames_seen();
+    let truth_from_header = TruthFooter {
+        truth_um: scenario.truth.primary.com_offset_m.map(|x| x * 1e6),
+        ..TruthFooter::default()
+    };
+    let mut truth = None;
+    if let Some(ft) = &footer {
+        let at = Some(ft.offset);
+        if !ft.intact() {
+            ck.problem(
+                ProblemKind::FooterChecksum,
+                at,
+                None,
+                format!(
+                    "stored {:08x}, footer bytes give {:08x}: the footer was edited or damaged",
+                    ft.stored_crc, ft.computed_crc
+                ),
+            );
+        }
+        if ft.frame_count != seen.count {
+            ck.problem(
+                ProblemKind::FooterMismatch,
+                at,
+                None,
+                format!(
+                    "the footer records {} frames, the log has {}",
+                    ft.frame_count, seen.count
+                ),
+            );
+        }
+        if ft.frames_len != seen.len || ft.frames_crc != seen.crc {
+            ck.problem(
+                ProblemKind::FooterMismatch,
+                at,
+                None,
+                format!(
+                    "frames section is {} bytes with checksum {:08x}, the footer records {} bytes with {:08x}: frames edited, reordered, added or lost",
+                    seen.len, seen.crc, ft.frames_len, ft.frames_crc
+                ),
+            );
+        }
+        if ft.header_crc != header.computed_crc {
+            ck.problem(
+                ProblemKind::FooterMismatch,
+                at,
+                None,
+                format!(
+                    "the footer was written for a header with checksum {:08x}, this header's is {:08x}",
+                    ft.header_crc, header.computed_crc
+                ),
+            );
+        }
+        match ft.json.as_deref().map(serde_json::from_str::<TruthFooter>) {
+            Some(Ok(t)) => {
+                if t.truth_um != truth_from_header.truth_um {
+                    ck.problem(
+                        ProblemKind::FooterMismatch,
+                        at,
+                        None,
+                        format!(
+                            "the footer's true offset {:?} um is not the header scenario's {:?} um",
+                            t.truth_um, truth_from_header.truth_um
+                        ),
+                    );
+                }
+                truth = Some(t);
+            }
+            Some(Err(e)) => ck.problem(
+                ProblemKind::FooterDamaged,
+                at,
+                None,
+                format!("footer JSON: {e}"),
+            ),
+            None => ck.problem(
+                ProblemKind::FooterDamaged,
+                at,
+                None,
+                "footer is not UTF-8".into(),
+            ),
+        }
+        if ft.trailing_bytes > 0 {
+            ck.problem(
+                ProblemKind::TrailingBytes,
+                at,
+                None,
+                format!("{} bytes after the footer", ft.trailing_bytes),
+            );
+        }
+    }
+    let footer_missing = truth.is_none();
+    let truth = truth.unwrap_or(truth_from_header);
     let dt_ns = (scenario.truth.dt_s * 1e9).round() as u64;
     let sim_s = if frames_replayed > 0 {
         (last_t_ns + dt_ns) as f64 * 1e-9
@@ -151,13 +753,17 @@ pub fn replay_bytes(bytes: &[u8]) -> Result<ReplayReport, SimError> {
     Ok(ReplayReport {
         scenario,
         summary,
-        compared: cmp.compared,
-        mismatches: cmp.mismatches,
-        first_mismatch_seq: cmp.first_mismatch_seq,
-        damage,
+        compared: ck.compared,
+        mismatches: ck.mismatches,
+        first_mismatch_seq: ck.first_mismatch_seq,
+        damage: ck.damage,
+        damaged_frames: ck.damaged_frames,
         footer_missing,
-        trailing_partial_bytes: log.trailing_partial_bytes,
+        trailing_partial_bytes,
         frames_replayed,
+        frames_read: seen.count,
+        problems: ck.problems,
+        problem_count: ck.problem_count,
         wall_s,
     })
 }
