@@ -256,6 +256,12 @@ impl AtomicFile {
                 "the path names no file",
             ))
         })?;
+        if path.is_dir() {
+            return Err(create_err(io::Error::new(
+                io::ErrorKind::IsADirectory,
+                "the path is a directory",
+            )));
+        }
         let dir = match path.parent() {
             Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
             _ => PathBuf::from("."),

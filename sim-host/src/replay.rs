@@ -174,8 +174,9 @@ struct Reply {
     used: bool,
 }
 
-/// Replies to one request: recorded ones and the re-run's, matched by kind
-/// in order. Buffers are reused from group to group.
+/// Replies to one request: the re-run's, and the recorded ones not
+/// byte-identical to any of them (matched by kind in order when the group
+/// is settled). Buffers are reused from group to group.
 #[derive(Debug, Default)]
 struct Group {
     recorded: Vec<Reply>,
@@ -185,6 +186,24 @@ struct Group {
     /// Damaged frames since the request (recorded replies among them
     /// cannot be matched).
     damaged: u64,
+}
+
+impl Group {
+    /// Mark the first unused re-run reply with exactly these bytes used.
+    fn match_bytes(&mut self, bytes: &[u8]) -> bool {
+        let arena = &self.produced_bytes;
+        match self
+            .produced
+            .iter_mut()
+            .find(|p| !p.used && arena.get(p.at..p.at + p.len) == Some(bytes))
+        {
+            Some(p) => {
+                p.used = true;
+                true
+            }
+            None => false,
+        }
+    }
 }
 
 fn seq_of(f: &Frame) -> Option<u32> {
@@ -241,10 +260,12 @@ impl Checker {
         }
     }
 
-    /// Match the re-run's replies with the recorded ones of the same kind.
+    /// Pair the re-run's replies not yet matched with the recorded ones of
+    /// the same kind (which differ: identical ones were matched on arrival);
+    /// what is left over on either side is unmatched.
     fn settle(&mut self, g: &mut Group) {
         let mut lost_to_damage = g.damaged;
-        for p in &mut g.produced {
+        for p in g.produced.iter_mut().filter(|p| !p.used) {
             let Some(r) = g.recorded.iter_mut().find(|r| !r.used && r.kind == p.kind) else {
                 if lost_to_damage > 0 {
                     // Its recorded counterpart is among the damaged frames.
@@ -483,7 +504,18 @@ pub fn replay_reader<R: Read>(src: R) -> Result<ReplayReport, SimError> {
             }
         };
         let (index, offset) = (Some(f.index), Some(f.offset));
-        let frame = match f.frame {
+        if matches!(
+            f.kind_hint(),
+            Some(FrameKind::Command | FrameKind::Estimate)
+        ) && group.match_bytes(f.bytes)
+        {
+            // Byte-identical to a reply the re-run just gave to the request
+            // before it: that frame, in its place. Nothing to decode.
+            ck.recorded_replies += 1;
+            ck.compared += 1;
+            continue;
+        }
+        let frame = match f.decode() {
             Ok(fr) => fr,
             Err(e) => {
                 ck.damaged_frames += 1;

@@ -43,7 +43,7 @@
 //! bounded memory.
 
 use crc::{Crc, Digest, Table, CRC_32_ISCSI};
-use protocol::{DecodeError, Frame};
+use protocol::{DecodeError, Frame, FrameKind};
 use std::io::{self, Read, Write};
 
 /// Magic at the start of every log.
@@ -248,8 +248,9 @@ impl LogFooter {
     }
 }
 
-/// One frame of a log: its place, its bytes as recorded (delimiter
-/// included) and what they decode to.
+/// One frame of a log: its place and its bytes as recorded (delimiter
+/// included). Decoding is left to the reader's user, who may not need it
+/// (a reply byte-identical to a freshly encoded one is that frame).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RawFrame<'a> {
     /// Index of the frame in the frames section, from 0.
@@ -258,14 +259,35 @@ pub struct RawFrame<'a> {
     pub offset: u64,
     /// The bytes as recorded, the 0x00 delimiter included.
     pub bytes: &'a [u8],
-    /// The decoded frame, or why it does not decode.
-    pub frame: Result<Frame, DecodeError>,
+    /// Damage the reader found without decoding (an empty frame, or a run
+    /// without delimiter longer than any frame).
+    pub damage: Option<DecodeError>,
 }
 
 impl RawFrame<'_> {
     /// File offset of the delimiter that ends the frame.
     pub fn end_offset(&self) -> u64 {
         self.offset + (self.bytes.len() as u64).saturating_sub(1)
+    }
+
+    /// The decoded frame, or why it does not decode.
+    pub fn decode(&self) -> Result<Frame, DecodeError> {
+        match self.damage {
+            Some(e) => Err(e),
+            None => protocol::decode(self.bytes),
+        }
+    }
+
+    /// The kind tag as it stands in the bytes, unchecked: a hint only,
+    /// valid when the frame decodes. (The COBS code byte comes first; when
+    /// it is 3 or more, the version and kind bytes follow it verbatim.)
+    pub fn kind_hint(&self) -> Option<FrameKind> {
+        match self.bytes {
+            [code, _version, kind, ..] if *code >= 3 && self.damage.is_none() => {
+                FrameKind::from_tag(*kind)
+            }
+            _ => None,
+        }
     }
 }
 
@@ -485,16 +507,16 @@ impl<R: Read> LogReader<R> {
                     let index = self.count;
                     self.count += 1;
                     let bytes = self.buf.get(start..self.pos).unwrap_or(&[]);
-                    let (offset, frame) = match self.skipping.take() {
-                        Some(from) => (from, Err(DecodeError::Oversize)),
-                        None if i == 0 => (offset, Err(DecodeError::Empty)),
-                        None => (offset, protocol::decode(bytes)),
+                    let (offset, damage) = match self.skipping.take() {
+                        Some(from) => (from, Some(DecodeError::Oversize)),
+                        None if i == 0 => (offset, Some(DecodeError::Empty)),
+                        None => (offset, None),
                     };
                     return Ok(Some(LogItem::Frame(RawFrame {
                         index,
                         offset,
                         bytes,
-                        frame,
+                        damage,
                     })));
                 }
                 None if self.eof => {
@@ -649,7 +671,12 @@ mod tests {
         let mut v = Vec::new();
         while let Some(item) = r.next_item()? {
             v.push(match item {
-                LogItem::Frame(f) => Owned::Frame(f.index, f.offset, f.frame),
+                LogItem::Frame(f) => {
+                    if let Ok(fr) = f.decode() {
+                        assert_eq!(f.kind_hint(), Some(fr.kind()));
+                    }
+                    Owned::Frame(f.index, f.offset, f.decode())
+                }
                 LogItem::Footer(f) => Owned::Footer(f),
                 LogItem::FooterDamaged { offset, .. } => Owned::FooterDamaged(offset),
                 LogItem::Truncated {
