@@ -331,7 +331,9 @@ pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
             },
         ) => {
             eprintln!("replay: {e}");
-            eprintln!("replay: NOT VERIFIED: the header is damaged, nothing could be replayed");
+            eprintln!(
+                "replay: NOT VERIFIED: the header cannot be read or parsed, nothing could be replayed"
+            );
             return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
         }
         Err(e) => return Err(e.into()),

@@ -333,11 +333,17 @@ impl Checker {
     }
 }
 
-/// The primary's config frame as the run builds it from a scenario.
-fn expected_config(s: &Scenario) -> Result<ConfigFrame, String> {
-    let world = World::new(&s.truth, s.seed).map_err(|e| e.to_string())?;
-    s.config_frame(Role::Primary, &world)
-        .map_err(|e| e.to_string())
+/// The primary's config frame as the run builds it from a scenario, and
+/// its encoding.
+fn expected_config(s: &Scenario) -> Result<(ConfigFrame, Vec<u8>), String> {
+    let world =
+        World::new(&s.truth, s.seed).map_err(|e| format!("no truth can be built from it: {e}"))?;
+    let c = s
+        .config_frame(Role::Primary, &world)
+        .map_err(|e| format!("no config frame can be built from it: {e}"))?;
+    let (buf, n) = encode_to_array(&Frame::Config(c.clone()))
+        .map_err(|e| format!("its config frame does not encode: {e}"))?;
+    Ok((c, buf.get(..n).unwrap_or(&[]).to_vec()))
 }
 
 /// Names of the config fields that differ, as far as serde can tell.
@@ -440,18 +446,10 @@ pub fn replay_reader<R: Read>(src: R) -> Result<ReplayReport, SimError> {
             ),
         );
     }
-    let expected = expected_config(&scenario);
-    let expected_bytes = match &expected {
-        Ok(c) => encode_to_array(&Frame::Config(c.clone()))
-            .ok()
-            .map(|(b, n)| b.get(..n).unwrap_or(&[]).to_vec()),
+    let expected = match expected_config(&scenario) {
+        Ok(x) => Some(x),
         Err(e) => {
-            ck.problem(
-                ProblemKind::HeaderScenario,
-                None,
-                None,
-                format!("no truth can be built from it: {e}"),
-            );
+            ck.problem(ProblemKind::HeaderScenario, None, None, e);
             None
         }
     };
@@ -547,7 +545,7 @@ pub fn replay_reader<R: Read>(src: R) -> Result<ReplayReport, SimError> {
                     );
                 }
                 config_seen = true;
-                if let (Some(want), Ok(exp)) = (&expected_bytes, &expected) {
+                if let Some((exp, want)) = &expected {
                     if f.bytes != want.as_slice() {
                         let fields = differing_fields(c, exp);
                         let detail = if fields.is_empty() {
