@@ -772,6 +772,27 @@ mod tests {
     }
 
     #[test]
+    fn a_run_longer_than_any_frame_is_one_damaged_frame_then_resync() {
+        let mut w = LogWriter::new(Vec::new(), HDR).unwrap_or_else(|_| unreachable!());
+        let mut junk = vec![1u8; 3 * CHUNK + 17];
+        junk.push(0);
+        assert!(w.frames(&junk).is_ok());
+        let Ok((buf, len)) = encode_to_array(&sensor(7)) else {
+            unreachable!()
+        };
+        assert!(w.frames(&buf[..len]).is_ok());
+        let bytes = w.finish("{}").unwrap_or_default();
+        let Ok((_, items, seen)) = read_all(&bytes) else {
+            unreachable!()
+        };
+        let start = (HEADER_FIXED + HDR.len() + 4) as u64;
+        assert_eq!(items[0], Owned::Frame(0, start, Err(DecodeError::Oversize)));
+        assert!(matches!(&items[1], Owned::Frame(1, _, Ok(f)) if *f == sensor(7)));
+        assert!(matches!(&items[2], Owned::Footer(f) if f.intact() && f.frame_count == 2));
+        assert_eq!(seen.len, junk.len() as u64 + len as u64);
+    }
+
+    #[test]
     fn bad_headers_are_errors() {
         assert!(matches!(read_all(b"nope"), Err(LogError::NotALog)));
         let mut v = LOG_MAGIC.to_vec();

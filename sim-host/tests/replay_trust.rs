@@ -411,3 +411,20 @@ fn run_killed_midway_leaves_no_log() {
     assert!(!o.status.success(), "the run was to be killed");
     assert!(!log.exists(), "nothing at the final path");
 }
+
+#[test]
+fn bytes_after_the_footer_are_refused() {
+    let mut bytes = clean_log().to_vec();
+    bytes.extend_from_slice(b"appended");
+    assert_refused("trailing.tlm", &bytes, "trailing bytes");
+}
+
+#[test]
+fn header_cut_short_is_refused_with_exit_1() {
+    let (code, err) = replay("header-cut.tlm", &clean_log()[..100]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("header cut short") && err.contains("NOT VERIFIED"),
+        "{err}"
+    );
+}
