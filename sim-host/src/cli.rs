@@ -1,11 +1,13 @@
 //! The `comcal` subcommands (argument parsing is in `main.rs`).
 
 use crate::montecarlo::{self, McStats, PendingShard};
+use crate::output::{check_distinct, OutputError};
 use crate::plots::{decimate, draw, Panel, Series};
-use crate::replay::replay_bytes;
+use crate::replay::{replay_file, ReplayError, MAX_LISTED};
 use crate::scenario::{builtins, FswFloat, Scenario};
-use crate::sil::{self, RunOptions, RunResult, RunSummary};
-use crate::status::EXIT_NO_ESTIMATE;
+use crate::sil::{self, RunOptions, RunResult, RunSummary, SimError};
+use crate::status::{EXIT_NO_ESTIMATE, EXIT_REPLAY_MISMATCH};
+use crate::telemetry::LogError;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -195,6 +197,7 @@ fn progress_bar(len: u64, quiet: bool, what: &str) -> ProgressBar {
 
 /// `comcal run`.
 pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
+    check_run_paths(req)?;
     let mut s = req.overrides.scenario()?;
     if let Some(seed) = req.seed {
         s.seed = seed;
@@ -358,20 +361,88 @@ pub fn show_scenario(name: &str) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `comcal replay FILE`.
+/// The scenario file a `--scenario` names, if it names one (see
+/// [`Scenario::load`]).
+fn scenario_input(o: &Overrides) -> Option<&Path> {
+    o.scenario
+        .ends_with(".toml")
+        .then_some(Path::new(o.scenario.as_str()))
+}
+
+/// The files `write_plots` writes into its directory.
+pub const PLOT_FILES: [&str; 4] = [
+    "fig11_beam_tilt.svg",
+    "fig12_error.svg",
+    "fig13_outliers.svg",
+    "fig14_models.svg",
+];
+
+/// Refuse, before anything is simulated, an output of `comcal run` that
+/// names one of its inputs (the scenario file, the firmware) or another of
+/// its outputs (log, truth CSV, the plot directory and its files).
+pub fn check_run_paths(req: &RunRequest) -> Result<(), OutputError> {
+    let mut inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
+    if req.fsw == "qemu" {
+        inputs.push(&req.firmware);
+    }
+    let plot_files: Vec<PathBuf> = req
+        .plots
+        .iter()
+        .flat_map(|d| PLOT_FILES.iter().map(move |f| d.join(f)))
+        .collect();
+    let outputs: Vec<&Path> = [&req.log, &req.truth_csv, &req.plots]
+        .into_iter()
+        .flatten()
+        .map(PathBuf::as_path)
+        .chain(plot_files.iter().map(PathBuf::as_path))
+        .collect();
+    check_distinct(&inputs, &outputs)
+}
+
+/// Refuse a `comcal montecarlo --out` that names the scenario file.
+pub fn check_montecarlo_paths(req: &McRequest) -> Result<(), OutputError> {
+    let inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
+    let outputs: Vec<&Path> = req.out.iter().map(PathBuf::as_path).collect();
+    check_distinct(&inputs, &outputs)
+}
+
+/// `comcal replay FILE`: exit 0 only for a log verified in full; 1
+/// ([`EXIT_REPLAY_MISMATCH`]) for any damage, missing part, reordering or
+/// reply not reproduced; 2 for a file that cannot be read or is no v2 log.
 pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
-    let bytes = std::fs::read(file).map_err(|e| err(format!("{}: {e}", file.display())))?;
-    let r = replay_bytes(&bytes)?;
+    let r = match replay_file(file) {
+        Ok(r) => r,
+        Err(
+            e @ ReplayError::Read {
+                source: SimError::Log(LogError::BadHeader(_)) | SimError::Scenario(_),
+                ..
+            },
+        ) => {
+            eprintln!("replay: {e}");
+            eprintln!(
+                "replay: NOT VERIFIED: the header cannot be read or parsed, nothing could be replayed"
+            );
+            return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
+        }
+        Err(e) => return Err(e.into()),
+    };
     for d in &r.damage {
         eprintln!(
             "replay: damaged frame ending at byte {}: {} (skipped)",
             d.offset, d.what
         );
     }
-    if r.trailing_partial_bytes > 0 {
+    for p in r
+        .problems
+        .iter()
+        .filter(|p| p.kind != crate::replay::ProblemKind::DamagedFrame)
+    {
+        eprintln!("replay: {p}");
+    }
+    if r.problem_count > MAX_LISTED as u64 {
         eprintln!(
-            "replay: log ends inside a frame ({} bytes): truncated log",
-            r.trailing_partial_bytes
+            "replay: ... {} problems in all (the first {MAX_LISTED} listed)",
+            r.problem_count
         );
     }
     if r.footer_missing {
@@ -383,19 +454,28 @@ pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
         print_summary(&r.summary, &r.scenario)?;
     }
     eprintln!(
-        "replay: {} frames replayed, {} replies compared, {} differ{}; {:.0} frames/s",
+        "replay: {} frames read, {} replayed, {} replies compared, {} differ{}; {:.0} frames/s",
+        r.frames_read,
         r.frames_replayed,
         r.compared,
         r.mismatches,
         r.first_mismatch_seq
             .map(|q| format!(" (first at seq {q})"))
             .unwrap_or_default(),
-        r.frames_replayed as f64 / r.wall_s.max(1e-9)
+        r.frames_read as f64 / r.wall_s.max(1e-9)
     );
-    if r.mismatches > 0 {
-        eprintln!("replay: NOT bit-identical to the recorded run");
-        return Ok(ExitCode::from(1));
+    if !r.verified() {
+        eprintln!(
+            "replay: NOT VERIFIED: {} problem(s) in {}; the summary covers the intact part only",
+            r.problem_count.max(1),
+            file.display()
+        );
+        return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
     }
+    eprintln!(
+        "replay: verified: header and footer seals, config frame, {} frames in order, every reply bit-identical",
+        r.frames_read
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -492,6 +572,7 @@ fn report_stats(st: &McStats, json: bool) -> Result<ExitCode, CliError> {
 
 /// `comcal montecarlo`.
 pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
+    check_montecarlo_paths(req)?;
     let s = req.overrides.scenario()?;
     let range = match &req.seed_range {
         Some(r) => montecarlo::parse_range(r).map_err(err)?,
@@ -594,17 +675,18 @@ pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
         let _ = std::fs::remove_dir_all(&dir);
         return Ok(ExitCode::SUCCESS);
     }
-    let bytes = std::fs::read(&log)?;
     let t = Instant::now();
-    let rep = replay_bytes(&bytes)?;
+    let rep = replay_file(&log)?;
     let wall = t.elapsed().as_secs_f64();
     println!(
-        "replay: {} frames in {:.2} s: {:.0} frames/s ({} replies compared, {} differ)",
+        "replay: {} frames ({} replayed) in {:.2} s: {:.0} frames/s ({} replies compared, {} differ, verified: {})",
+        rep.frames_read,
         rep.frames_replayed,
         wall,
-        rep.frames_replayed as f64 / wall.max(1e-9),
+        rep.frames_read as f64 / wall.max(1e-9),
         rep.compared,
-        rep.mismatches
+        rep.mismatches,
+        rep.verified()
     );
     if stdout_closed() {
         let _ = std::fs::remove_dir_all(&dir);
@@ -648,7 +730,7 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
         )
     };
     let mut out = Vec::new();
-    let p = dir.join("fig11_beam_tilt.svg");
+    let p = dir.join(PLOT_FILES[0]);
     draw(
         &p,
         &[Panel {
@@ -665,8 +747,7 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
             ],
             y_range: Some((0.0, limit * 1.2)),
         }],
-    )
-    .map_err(err)?;
+    )?;
     out.push(p);
 
     let truth = s.truth.primary.com_offset_m;
@@ -710,8 +791,8 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
             y_range: None,
         });
     }
-    let p = dir.join("fig12_error.svg");
-    draw(&p, &panels).map_err(err)?;
+    let p = dir.join(PLOT_FILES[1]);
+    draw(&p, &panels)?;
     out.push(p);
 
     let mut no_outlier = s.clone();
@@ -743,8 +824,8 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
             y_range: None,
         });
     }
-    let p = dir.join("fig13_outliers.svg");
-    draw(&p, &panels).map_err(err)?;
+    let p = dir.join(PLOT_FILES[2]);
+    draw(&p, &panels)?;
     out.push(p);
 
     let mut panels = Vec::new();
@@ -761,8 +842,8 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
             y_range: None,
         });
     }
-    let p = dir.join("fig14_models.svg");
-    draw(&p, &panels).map_err(err)?;
+    let p = dir.join(PLOT_FILES[3]);
+    draw(&p, &panels)?;
     out.push(p);
     Ok(out)
 }
