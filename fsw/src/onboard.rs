@@ -151,7 +151,8 @@ pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> 
 /// rest is left to the attitude loop (disturbances, noise, capture).
 pub const PLAN_CAPABILITY_SHARE: f64 = 0.9;
 
-/// Scale the excitation plan so that its peak wrench, in every sign
+/// First refuses a layout that cannot hold the attitude ([`check_authority`]).
+/// Then scales the excitation plan so that its peak wrench, in every sign
 /// combination of the axes, is within [`PLAN_CAPABILITY_SHARE`] of what the
 /// thrusters can make. The MPC predicts the motion the plan commands; a
 /// plan the allocator has to cut is a plan the MPC mispredicts, and the cone
@@ -160,11 +161,12 @@ pub const PLAN_CAPABILITY_SHARE: f64 = 0.9;
 /// convex polytope, so checking the corners of the plan's peak box is
 /// enough. Returns the scale applied (1 when the plan fits).
 pub fn fit_plan_to_thrusters(m: &mut ManeuverConfig) -> Result<f64, OnboardError> {
+    let alloc = crate::maneuver::Allocator::<f64>::new(&m.thrusters)
+        .map_err(|_| OnboardError::BadConfig("thrusters: not a usable layout"))?;
+    check_authority(&alloc)?;
     if m.hold_only {
         return Ok(1.0);
     }
-    let alloc = crate::maneuver::Allocator::<f64>::new(&m.thrusters)
-        .map_err(|_| OnboardError::BadConfig("thrusters"))?;
     let peak = |c: &Channel| {
         if c.waveform == Waveform::Off {
             0.0
@@ -200,9 +202,7 @@ pub const MIN_HOLD_TORQUE_NM: f64 = 1e-6;
 
 /// Refuse a layout that cannot hold the attitude: the thrusters push only
 /// one way, so a layout may make +tau about an axis and not -tau.
-pub fn check_authority(m: &ManeuverConfig) -> Result<(), OnboardError> {
-    let alloc = crate::maneuver::Allocator::<f64>::new(&m.thrusters)
-        .map_err(|_| OnboardError::BadConfig("thrusters: not a usable layout"))?;
+pub fn check_authority(alloc: &crate::maneuver::Allocator<f64>) -> Result<(), OnboardError> {
     let zero = nalgebra::Vector3::zeros();
     for k in 0..6 {
         let mut t = nalgebra::Vector3::<f64>::zeros();
@@ -292,7 +292,6 @@ impl<T: RealField + Copy> Onboard<T> {
     fn configure(&mut self, c: &ConfigFrame) -> Result<(), OnboardError> {
         c.validate().map_err(OnboardError::Config)?;
         let mut mcfg = maneuver_config(c)?;
-        check_authority(&mcfg)?;
         let plan_scale = fit_plan_to_thrusters(&mut mcfg)?;
         let maneuver = Maneuver::new(&mcfg).map_err(OnboardError::Maneuver)?;
         let estimator = match c.role {

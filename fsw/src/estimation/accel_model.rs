@@ -160,16 +160,12 @@ impl<T: RealField + Copy> AccelModel<T> {
         }
         let ql = q_l_m2_s * dt_s * L_UNITS_PER_M * L_UNITS_PER_M;
         let qb = q_beta_m2_s5 * dt_s * ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
-        let mut q = SMatrix::<T, 9, 9>::zeros();
-        for i in 0..3 {
-            if let Some(v) = q.get_mut((i, i)) {
-                *v = lit(ql);
-            }
-            if let Some(v) = q.get_mut((i + 6, i + 6)) {
-                *v = lit(qb);
-            }
-        }
-        self.kf.predict(&q)
+        let q = SVector::<T, 9>::from_fn(|i, _| match i {
+            0..=2 => lit(ql),
+            6..=8 => lit(qb),
+            _ => T::zero(),
+        });
+        self.kf.predict_diagonal(&q)
     }
 
     /// Update with one accelerometer sample `a_m_s2` (the commanded

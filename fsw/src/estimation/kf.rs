@@ -152,6 +152,23 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         Ok(())
     }
 
+    /// Prediction with a diagonal process noise `q_diag` (each >= 0). Adding
+    /// a non-negative diagonal keeps a symmetric positive-definite P so, so
+    /// unlike [`Self::predict`] it needs no factorisation: it runs every
+    /// control step.
+    pub fn predict_diagonal(&mut self, q_diag: &SVector<T, N>) -> Result<(), KfError> {
+        if !q_diag.iter().all(|q| q.is_finite() && *q >= T::zero()) {
+            self.counters.errors = self.counters.errors.saturating_add(1);
+            return Err(KfError::NonFiniteInput);
+        }
+        for (i, q) in q_diag.iter().enumerate() {
+            if let Some(v) = self.p.get_mut((i, i)) {
+                *v += *q;
+            }
+        }
+        Ok(())
+    }
+
     /// Measurement update with `z = H x + v`, `v ~ N(0, R)` (eqs. 43-48),
     /// rejected when `gate` is given and the NIS exceeds it.
     pub fn update<const M: usize>(
