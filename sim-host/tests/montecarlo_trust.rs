@@ -289,8 +289,12 @@ fn failed_runs_in_a_shard_are_counted_apart_and_none_ok_is_exit_4() {
     let (a, one) = (d.join("a.json"), d.join("one.json"));
     shard(&a, "0..2", &[]);
     shard(&one, "0..1", &[]);
-    let failed = serde_json::json!({"status": "no_estimate", "reason": "test"});
-    edit(&a, |v| v["runs"][1]["summary"]["status"] = failed.clone());
+    // The summary carries its status flattened: `status` and `reason`.
+    let fail = |v: &mut Value, k: usize| {
+        v["runs"][k]["summary"]["status"] = "no_estimate".into();
+        v["runs"][k]["summary"]["reason"] = "test".into();
+    };
+    edit(&a, |v| fail(v, 1));
     let o = comcal(&["montecarlo-merge", path(&a), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: Value = serde_json::from_str(stdout(&o).trim()).unwrap_or(Value::Null);
@@ -315,7 +319,7 @@ fn failed_runs_in_a_shard_are_counted_apart_and_none_ok_is_exit_4() {
         stdout(&o)
     );
 
-    edit(&a, |v| v["runs"][0]["summary"]["status"] = failed.clone());
+    edit(&a, |v| fail(v, 0));
     let o = comcal(&["montecarlo-merge", path(&a)]);
     assert_eq!(o.status.code(), Some(4), "{}", stderr(&o));
     assert!(stdout(&o).contains("no statistics"), "{}", stdout(&o));
