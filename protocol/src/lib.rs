@@ -11,11 +11,13 @@ pub mod cobs_fast;
 pub mod codec;
 pub mod error;
 pub mod frames;
+pub mod presets;
 pub mod stream;
 pub mod validate;
 
 pub use codec::{decode, encode, encode_to_array, MAX_ENCODED, PROTOCOL_VERSION};
 pub use error::{DecodeError, EncodeError};
 pub use frames::*;
+pub use presets::{paper_thruster_layout, PAPER_INERTIA_KG_M2, PAPER_MASS_KG, PAPER_MAX_THRUST_N};
 pub use stream::StreamDecoder;
 pub use validate::{ConfigError, MAX_MPC_HORIZON_STEPS};
