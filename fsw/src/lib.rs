@@ -5,6 +5,7 @@
 //! `no_std`, no allocator, no panics: every fallible step returns a typed
 //! error. Generic over `f32` and `f64` through `nalgebra::RealField`.
 
+pub mod config;
 pub mod estimation;
 pub mod maneuver;
 pub mod math;

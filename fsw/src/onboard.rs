@@ -8,19 +8,13 @@
 //! puts the wire codec around it, so the simulator (in process) and the
 //! firmware (over a UART) run byte for byte the same code.
 
-use crate::estimation::fusion::FusionMode;
-use crate::estimation::{
-    self, EstimateSummary, Estimator, EstimatorConfig, EstimatorError, EstimatorInput,
-};
-use crate::maneuver::{
-    Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, ManeuverInput,
-    ManeuverOutput, Waveform, MAX_THRUSTERS,
-};
+use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config};
+use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, EstimatorInput};
+use crate::maneuver::{Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, MAX_THRUSTERS};
 use nalgebra::RealField;
 use protocol::{
-    command_flags, health, valid, AxisExcitation, CommandFrame, ConfigError, ConfigFrame,
-    EstimateFrame, Frame, FrameKind, FusionWeights, Mode, ModelEstimate, OmegaDotSource, Role,
-    SensorFrame, StreamDecoder, MAX_ENCODED,
+    command_flags, health, valid, CommandFrame, ConfigError, ConfigFrame, EstimateFrame, Frame,
+    FrameKind, Mode, ModelEstimate, Role, SensorFrame, StreamDecoder, MAX_ENCODED,
 };
 
 /// Why a frame could not be acted on. The onboard state is unchanged by a
@@ -100,163 +94,12 @@ pub struct Onboard<T: RealField + Copy> {
     active: Option<Active<T>>,
 }
 
-fn channel(a: &AxisExcitation, stop_s: f64) -> Channel {
-    Channel {
-        waveform: a.waveform,
-        amplitude: a.amplitude_nm,
-        period_s: a.period_s,
-        phase_rad: a.phase_rad,
-        start_s: a.start_s,
-        ramp_s: a.ramp_s,
-        stop_s,
+/// Say in the command whether an estimate frame follows it.
+fn mark_estimate_follows(mut r: Replies) -> Replies {
+    if let (Some(c), true) = (r.command.as_mut(), r.estimate.is_some()) {
+        c.flags |= command_flags::ESTIMATE_FOLLOWS;
     }
-}
-
-/// The maneuver configuration a configuration frame asks for.
-pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> {
-    let dt_s = c.dt_ns as f64 * 1e-9;
-    let thrusters = c.thrusters.clone();
-    let stop = c.excitation_end_s;
-    let [ex, ey, ez] = &c.excitation;
-    let [fx, fy, fz] = &c.force_excitation;
-    let plan = ExcitationPlan {
-        torque: [channel(ex, stop), channel(ey, stop), channel(ez, stop)],
-        force: [channel(fx, stop), channel(fy, stop), channel(fz, stop)],
-    };
-    let mut m = ManeuverConfig::paper(plan);
-    m.dt_s = dt_s;
-    m.inertia_kgm2 = c.inertia_kg_m2;
-    m.thrusters = thrusters;
-    m.theta_max_rad = c.theta_max_rad;
-    m.plane_normal_n = c.plane_normal_n;
-    m.orbit_rate_rad_s = c.orbit_rate_rad_s;
-    m.initial_disturbance_nm = c.disturbance_ff_nm;
-    m.natural_freq_rad_s = [
-        c.roll_bandwidth_rad_s,
-        c.control_bandwidth_rad_s,
-        c.control_bandwidth_rad_s,
-    ];
-    m.tilt_noise_rad = c.sigma_tilt_rad;
-    m.star_noise_rad = c.sigma_star_rad;
-    // The observer's torque noise: two thrusters of a couple, 1 m arm, each
-    // with the per-thruster thrust noise, in quadrature.
-    m.torque_noise_nm = c.sigma_thrust_n * core::f64::consts::SQRT_2 * 1.0;
-    m.mpc_horizon_s = f64::from(c.mpc_horizon_steps) * dt_s;
-    m.mpc_margin_rad = c.mpc_margin_rad;
-    m.hold_only = c.role == Role::Secondary;
-    Ok(m)
-}
-
-/// Share of the thrusters' capability the excitation plan may take; the
-/// rest is left to the attitude loop (disturbances, noise, capture).
-pub const PLAN_CAPABILITY_SHARE: f64 = 0.9;
-
-/// First refuses a layout that cannot hold the attitude ([`check_authority`]).
-/// Then scales the excitation plan so that its peak wrench, in every sign
-/// combination of the axes, is within [`PLAN_CAPABILITY_SHARE`] of what the
-/// thrusters can make. The MPC predicts the motion the plan commands; a
-/// plan the allocator has to cut is a plan the MPC mispredicts, and the cone
-/// breaks (measured: a coning plan at 0.8 s that asked for 8e-4 N m of
-/// pitch ran 13 nrad out of a 10 nrad cone). The feasible wrenches are a
-/// convex polytope, so checking the corners of the plan's peak box is
-/// enough. Returns the scale applied (1 when the plan fits).
-pub fn fit_plan_to_thrusters(m: &mut ManeuverConfig) -> Result<f64, OnboardError> {
-    let alloc = crate::maneuver::Allocator::<f64>::new(&m.thrusters)
-        .map_err(|_| OnboardError::BadConfig("thrusters: not a usable layout"))?;
-    check_authority(&alloc)?;
-    if m.hold_only {
-        return Ok(1.0);
-    }
-    let peak = |c: &Channel| {
-        if c.waveform == Waveform::Off {
-            0.0
-        } else {
-            libm::fabs(c.amplitude)
-        }
-    };
-    let tau = m.plan.torque.each_ref().map(peak);
-    let force = m.plan.force.each_ref().map(peak);
-    let mut worst = f64::INFINITY;
-    for corner in 0u32..64 {
-        let sign = |bit: u32| if corner & (1 << bit) == 0 { 1.0 } else { -1.0 };
-        let t = nalgebra::Vector3::new(sign(0) * tau[0], sign(1) * tau[1], sign(2) * tau[2]);
-        let f = nalgebra::Vector3::new(sign(3) * force[0], sign(4) * force[1], sign(5) * force[2]);
-        let a = alloc
-            .allocate(&f, &t)
-            .map_err(|_| OnboardError::BadConfig("excitation plan not allocatable"))?;
-        worst = worst.min(a.scale);
-    }
-    let scale = (PLAN_CAPABILITY_SHARE * worst).min(1.0);
-    if scale < 1.0 {
-        for ch in m.plan.torque.iter_mut().chain(m.plan.force.iter_mut()) {
-            ch.amplitude *= scale;
-        }
-    }
-    Ok(scale)
-}
-
-/// Torque the attitude loop must be able to make about every body axis in
-/// both signs without saturating, N m: a layout that cannot is refused at
-/// configuration rather than failing every step later.
-pub const MIN_HOLD_TORQUE_NM: f64 = 1e-6;
-
-/// Refuse a layout that cannot hold the attitude: the thrusters push only
-/// one way, so a layout may make +tau about an axis and not -tau.
-pub fn check_authority(alloc: &crate::maneuver::Allocator<f64>) -> Result<(), OnboardError> {
-    let zero = nalgebra::Vector3::zeros();
-    for k in 0..6 {
-        let mut t = nalgebra::Vector3::<f64>::zeros();
-        if let Some(v) = t.get_mut(k % 3) {
-            *v = if k < 3 {
-                MIN_HOLD_TORQUE_NM
-            } else {
-                -MIN_HOLD_TORQUE_NM
-            };
-        }
-        let ok = alloc.allocate(&zero, &t).is_ok_and(|a| a.scale >= 1.0);
-        if !ok {
-            return Err(OnboardError::BadConfig(
-                "thrusters: cannot make a torque about every body axis in both signs",
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// The estimator configuration a configuration frame asks for.
-pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
-    let arm_m = c
-        .thrusters
-        .iter()
-        .map(|t| libm::sqrt(t.r_m.iter().map(|x| x * x).sum::<f64>()))
-        .fold(0.0_f64, f64::max);
-    let significance = (c.outlier_significance > 0.0).then_some(c.outlier_significance);
-    EstimatorConfig {
-        inertia_kg_m2: c.inertia_kg_m2,
-        mass_kg: c.mass_kg,
-        sigma_accel_m_s2: c.sigma_accel_m_s2,
-        sigma_ang_accel_rad_s2: c.sigma_ang_accel_rad_s2,
-        sigma_gyro_rad_s: c.sigma_gyro_rad_s,
-        sigma_thrust_n: c.sigma_thrust_n,
-        thruster_arm_m: arm_m,
-        omega_dot_source: match c.omega_dot_source {
-            OmegaDotSource::CommandedTorque => estimation::OmegaDotSource::CommandedTorque,
-            OmegaDotSource::Measured => estimation::OmegaDotSource::Measured,
-        },
-        per_sample_inversion: c.per_sample_inversion,
-        fusion: match c.fusion {
-            FusionWeights::Covariance => FusionMode::Covariance,
-            FusionWeights::Fixed { s1_m, s2_m } => FusionMode::Fixed { s1: s1_m, s2: s2_m },
-        },
-        gate_significance: significance,
-        // With the test off, the gate is off; the buffered test (used only
-        // by the per-sample inversion) keeps the default significance.
-        outlier_significance: significance
-            .unwrap_or(EstimatorConfig::default().outlier_significance),
-        initial_sigma_d_m: c.prior_sigma_d_m,
-        process_noise_bias_m2_s5: c.accel_bias_walk_m_s2_rt_s * c.accel_bias_walk_m_s2_rt_s,
-        ..EstimatorConfig::default()
-    }
+    r
 }
 
 fn wire_estimate(m: &estimation::ModelEstimate) -> ModelEstimate {
@@ -284,15 +127,20 @@ impl<T: RealField + Copy> Onboard<T> {
     pub fn handle(&mut self, frame: &Frame) -> Result<Replies, OnboardError> {
         match frame {
             Frame::Config(c) => self.configure(c).map(|()| Replies::default()),
-            Frame::Sensor(s) => self.sense(s),
+            Frame::Sensor(s) => self.sense(s).map(mark_estimate_follows),
             other => Err(OnboardError::UnexpectedFrame(other.kind())),
         }
     }
 
     fn configure(&mut self, c: &ConfigFrame) -> Result<(), OnboardError> {
         c.validate().map_err(OnboardError::Config)?;
+        if c.tuning.float != crate::config::float_type::<T>() {
+            return Err(OnboardError::BadConfig(
+                "tuning.float: the frame asks for a float type this flight software was not built for",
+            ));
+        }
         let mut mcfg = maneuver_config(c)?;
-        let plan_scale = fit_plan_to_thrusters(&mut mcfg)?;
+        let plan_scale = fit_plan_to_thrusters(&mut mcfg, c.tuning.plan_capability_share)?;
         let maneuver = Maneuver::new(&mcfg).map_err(OnboardError::Maneuver)?;
         let estimator = match c.role {
             Role::Primary => {
@@ -304,7 +152,7 @@ impl<T: RealField + Copy> Onboard<T> {
             role: c.role,
             maneuver,
             estimator,
-            estimate_every: c.estimate_every_steps,
+            estimate_every: c.tuning.estimate_every_steps,
             since_estimate: 0,
             applied: None,
             last: ManeuverOutput {
@@ -314,7 +162,7 @@ impl<T: RealField + Copy> Onboard<T> {
                 force_cmd_n: [0.0; 3],
                 n_firing: 0,
                 excitation_scale: 0.0,
-                predicted_margin_rad: c.theta_max_rad,
+                predicted_margin_rad: c.tuning.theta_max_rad,
                 saturated: false,
                 excitation_stopped: false,
             },

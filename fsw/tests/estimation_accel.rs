@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used)]
 
 use fsw::estimation::chi2::chi2_critical;
-use fsw::estimation::{Estimator, EstimatorConfig, EstimatorInput, FusionMode, OmegaDotSource};
+use fsw::estimation::{Estimator, EstimatorConfig, EstimatorInput, FusionWeights, OmegaDotSource};
 use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
@@ -306,7 +306,10 @@ fn paper_literal_pipeline_runs() {
     let cfg = EstimatorConfig {
         omega_dot_source: OmegaDotSource::Measured,
         per_sample_inversion: true,
-        fusion: FusionMode::Fixed { s1: 1e-6, s2: 1e-5 },
+        fusion: FusionWeights::Fixed {
+            s1_m: 1e-6,
+            s2_m: 1e-5,
+        },
         ..config()
     };
     let sc = simulate(99, DURATION_S);

@@ -6,7 +6,7 @@ use fsw::estimation::accel_model::rotation_regressor;
 use fsw::estimation::dyn_model::min_norm_offset;
 use fsw::estimation::{
     health, DynOmegaDotSource, Estimator, EstimatorConfig, EstimatorError, EstimatorInput,
-    FusionMode,
+    FusionWeights,
 };
 use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -120,7 +120,10 @@ fn bad_config_is_refused() {
         Err(EstimatorError::Chi2(_))
     ));
     cfg.gate_significance = Some(0.01);
-    cfg.fusion = FusionMode::Fixed { s1: 0.0, s2: 1e-5 };
+    cfg.fusion = FusionWeights::Fixed {
+        s1_m: 0.0,
+        s2_m: 1e-5,
+    };
     assert!(matches!(
         Estimator::<f64>::new(&cfg),
         Err(EstimatorError::InvalidConfig(_))

@@ -9,6 +9,7 @@
 //! Floats on the wire are `f64` so that the wire never limits accuracy; the
 //! flight software converts to its own float type (`f32` or `f64`) inside.
 
+use crate::config::OnboardTuning;
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
 
@@ -75,6 +76,9 @@ pub mod command_flags {
     /// The sensor frame was rejected (non-finite or invalid); the command
     /// is the last good one.
     pub const INPUT_REJECTED: u8 = 1 << 2;
+    /// An estimate frame follows this command in the same reply: a link
+    /// reads it from here, and keeps no copy of the estimate schedule.
+    pub const ESTIMATE_FOLLOWS: u8 = 1 << 3;
 }
 
 /// Per-thruster force commands for the next step, flight software to simulator.
@@ -182,8 +186,8 @@ pub enum Waveform {
 pub struct AxisExcitation {
     /// Waveform.
     pub waveform: Waveform,
-    /// Torque amplitude, N m.
-    pub amplitude_nm: f64,
+    /// Amplitude: N m on a torque channel, N on a force channel.
+    pub amplitude: f64,
     /// Period, s.
     pub period_s: f64,
     /// Phase, rad.
@@ -227,7 +231,9 @@ pub enum Role {
     Secondary,
 }
 
-/// Everything the onboard side must know, so one scenario configures both sides.
+/// Everything the onboard side must know, so one scenario configures both
+/// sides: the vehicle as the flight software knows it, its ephemeris, its
+/// sensors' noise, and the whole onboard tuning.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct ConfigFrame {
     /// Role of this spacecraft.
@@ -240,25 +246,8 @@ pub struct ConfigFrame {
     pub mass_kg: f64,
     /// Thruster layout.
     pub thrusters: Vec<ThrusterSpec, MAX_THRUSTERS>,
-    /// Torque excitation plan per body axis X, Y, Z (amplitudes in N m).
-    pub excitation: [AxisExcitation; 3],
-    /// Net-force excitation per body axis X, Y, Z (amplitudes in N): what
-    /// gives the dynamics model information about d.
-    pub force_excitation: [AxisExcitation; 3],
-    /// Time the excitation ends, s.
-    pub excitation_end_s: f64,
-    /// Pointing limit theta_max, rad.
-    pub theta_max_rad: f64,
-    /// Margin kept below theta_max by the MPC, rad.
-    pub mpc_margin_rad: f64,
-    /// MPC prediction horizon, control steps.
-    pub mpc_horizon_steps: u16,
-    /// Attitude-loop natural frequency for pitch and yaw, rad/s.
-    pub control_bandwidth_rad_s: f64,
-    /// Attitude-loop natural frequency for roll, rad/s.
-    pub roll_bandwidth_rad_s: f64,
     /// Constellation-plane normal, inertial axes (unit).
-    pub plane_normal_n: [f64; 3],
+    pub plane_normal_inertial: [f64; 3],
     /// Rotation rate of the line of sight about the plane normal, rad/s.
     pub orbit_rate_rad_s: f64,
     /// Modelled constant disturbance torque (gravity gradient from the
@@ -277,22 +266,8 @@ pub struct ConfigFrame {
     pub sigma_star_rad: f64,
     /// Thrust noise per firing thruster, 1-sigma per sample, N.
     pub sigma_thrust_n: f64,
-    /// Regressor angular-acceleration source.
-    pub omega_dot_source: OmegaDotSource,
-    /// Use the paper's per-sample inversion X1 = A^-1 a (eq. 50).
-    pub per_sample_inversion: bool,
-    /// Fusion weights (eqs. 53-54).
-    pub fusion: FusionWeights,
-    /// Outlier test significance (e.g. 0.01); 0 disables the test.
-    pub outlier_significance: f64,
-    /// Prior 1-sigma of each COM component, m.
-    pub prior_sigma_d_m: f64,
-    /// Send an estimate frame every this many control steps (0: never).
-    pub estimate_every_steps: u16,
-    /// Random-walk density the accelerometer model allows its bias,
-    /// m/s^2 per sqrt(s) (its process noise; 0 for a constant bias and
-    /// drift).
-    pub accel_bias_walk_m_s2_rt_s: f64,
+    /// Everything else the flight software uses.
+    pub tuning: OnboardTuning,
 }
 
 /// Any frame, tagged by kind on the wire.
@@ -370,6 +345,20 @@ pub const ESTIMATE_MAX_PAYLOAD: usize =
     U32 + U64 + 3 * MODEL_ESTIMATE + 2 * F64 + 3 * U32 + 2 * F64 + U16;
 const THRUSTER: usize = 7 * F64;
 const AXIS: usize = TAG + 5 * F64;
+const TUNING: usize = TAG // float
+    + 6 * AXIS
+    + 3 * F64 // excitation_end_s, plan_capability_share, theta_max_rad
+    + U8 // mpc_enabled
+    + F64
+    + 2 * U16
+    + 6 * F64 // capture, bandwidths, damping, disturbance walk, arm
+    + 2 * TAG // omega-dot sources
+    + U8 // per_sample_inversion
+    + (TAG + 2 * F64) // fusion
+    + F64
+    + 2 * U16
+    + 9 * F64 // priors, process noises, axis fraction, min force, paper sigmas
+    + U16;
 /// Largest postcard payload of a [`ConfigFrame`], bytes.
 pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + U64
@@ -377,20 +366,11 @@ pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + F64
     + LEN16
     + MAX_THRUSTERS * THRUSTER
-    + 6 * AXIS
-    + 3 * F64
-    + U16
-    + 2 * F64
     + 3 * F64
     + F64
     + 3 * F64
     + 6 * F64
-    + TAG
-    + 1
-    + (TAG + 2 * F64)
-    + 2 * F64
-    + U16
-    + F64;
+    + TUNING;
 
 /// Largest payload of any frame kind, bytes.
 pub const MAX_PAYLOAD: usize = max(

@@ -9,6 +9,7 @@
 
 pub mod cobs_fast;
 pub mod codec;
+pub mod config;
 pub mod error;
 pub mod frames;
 pub mod presets;
@@ -16,6 +17,7 @@ pub mod stream;
 pub mod validate;
 
 pub use codec::{decode, encode, encode_to_array, MAX_ENCODED, PROTOCOL_VERSION};
+pub use config::{DynOmegaDotSource, FloatType, OnboardTuning, AXIS_OFF};
 pub use error::{DecodeError, EncodeError};
 pub use frames::*;
 pub use presets::{paper_thruster_layout, PAPER_INERTIA_KG_M2, PAPER_MASS_KG, PAPER_MAX_THRUST_N};

@@ -11,6 +11,10 @@ use crate::frames::{AxisExcitation, ConfigFrame, FusionWeights, Role, Waveform};
 
 /// Longest MPC horizon the flight software can hold, control steps.
 pub const MAX_MPC_HORIZON_STEPS: u16 = 64;
+/// Longest MPC stop tail the flight software can hold, control steps.
+pub const MAX_MPC_TAIL_STEPS: u16 = 160;
+/// Longest outlier-test buffer the flight software can hold, results.
+pub const MAX_OUTLIER_WINDOW: u16 = 256;
 /// Shortest control step, ns (100 Hz).
 pub const MIN_DT_NS: u64 = 10_000_000;
 /// Longest control step, ns (5 Hz): the sensor noise levels are per sample
@@ -131,7 +135,7 @@ fn check_channel(
     dt_s: f64,
 ) -> Result<(), ConfigError> {
     let m = |member, allowed| ConfigError::member(field, k, member, allowed);
-    check(a.amplitude_nm.is_finite(), m("amplitude_nm", "finite"))?;
+    check(a.amplitude.is_finite(), m("amplitude", "finite"))?;
     check(a.phase_rad.is_finite(), m("phase_rad", "finite"))?;
     check(
         a.start_s.is_finite() && a.start_s >= 0.0,
@@ -174,15 +178,15 @@ impl ConfigFrame {
             ConfigError::field("mass_kg", "finite and > 0 kg"),
         )?;
         self.validate_thrusters()?;
-        for (k, a) in self.excitation.iter().enumerate() {
-            check_channel("excitation", k, a, dt_s)?;
+        for (k, a) in self.tuning.excitation.iter().enumerate() {
+            check_channel("tuning.excitation", k, a, dt_s)?;
         }
-        for (k, a) in self.force_excitation.iter().enumerate() {
-            check_channel("force_excitation", k, a, dt_s)?;
+        for (k, a) in self.tuning.force_excitation.iter().enumerate() {
+            check_channel("tuning.force_excitation", k, a, dt_s)?;
         }
         check(
-            !self.excitation_end_s.is_nan() && self.excitation_end_s >= 0.0,
-            ConfigError::field("excitation_end_s", ">= 0 s (infinite allowed)"),
+            !self.tuning.excitation_end_s.is_nan() && self.tuning.excitation_end_s >= 0.0,
+            ConfigError::field("tuning.excitation_end_s", ">= 0 s (infinite allowed)"),
         )?;
         self.validate_pointing(dt_s)?;
         self.validate_estimator()
@@ -215,35 +219,45 @@ impl ConfigFrame {
 
     fn validate_pointing(&self, dt_s: f64) -> Result<(), ConfigError> {
         check(
-            positive(self.theta_max_rad) && self.theta_max_rad <= MAX_THETA_MAX_RAD,
-            ConfigError::field("theta_max_rad", "finite, > 0 and at most 1e-3 rad"),
+            positive(self.tuning.theta_max_rad) && self.tuning.theta_max_rad <= MAX_THETA_MAX_RAD,
+            ConfigError::field("tuning.theta_max_rad", "finite, > 0 and at most 1e-3 rad"),
         )?;
         check(
-            self.mpc_margin_rad.is_finite()
-                && self.mpc_margin_rad >= 0.0
-                && self.mpc_margin_rad < self.theta_max_rad,
-            ConfigError::field("mpc_margin_rad", "finite, >= 0 and below theta_max_rad"),
+            self.tuning.mpc_margin_rad.is_finite()
+                && self.tuning.mpc_margin_rad >= 0.0
+                && self.tuning.mpc_margin_rad < self.tuning.theta_max_rad,
+            ConfigError::field(
+                "tuning.mpc_margin_rad",
+                "finite, >= 0 and below theta_max_rad",
+            ),
         )?;
         check(
-            (1..=MAX_MPC_HORIZON_STEPS).contains(&self.mpc_horizon_steps),
-            ConfigError::field("mpc_horizon_steps", "1 to 64 control steps"),
+            (1..=MAX_MPC_HORIZON_STEPS).contains(&self.tuning.mpc_horizon_steps),
+            ConfigError::field("tuning.mpc_horizon_steps", "1 to 64 control steps"),
         )?;
         let bandwidth_ok = |w: f64| positive(w) && w * dt_s <= MAX_BANDWIDTH_STEP;
         check(
-            bandwidth_ok(self.control_bandwidth_rad_s),
+            bandwidth_ok(self.tuning.control_bandwidth_rad_s),
             ConfigError::field(
-                "control_bandwidth_rad_s",
+                "tuning.control_bandwidth_rad_s",
                 "> 0 rad/s and at most 0.5 / dt_s",
             ),
         )?;
         check(
-            bandwidth_ok(self.roll_bandwidth_rad_s),
-            ConfigError::field("roll_bandwidth_rad_s", "> 0 rad/s and at most 0.5 / dt_s"),
+            bandwidth_ok(self.tuning.roll_bandwidth_rad_s),
+            ConfigError::field(
+                "tuning.roll_bandwidth_rad_s",
+                "> 0 rad/s and at most 0.5 / dt_s",
+            ),
         )?;
-        let n2 = self.plane_normal_n.iter().map(|x| x * x).sum::<f64>();
+        let n2 = self
+            .plane_normal_inertial
+            .iter()
+            .map(|x| x * x)
+            .sum::<f64>();
         check(
-            finite(&self.plane_normal_n) && abs(n2 - 1.0) <= UNIT_TOLERANCE,
-            ConfigError::field("plane_normal_n", "a finite unit vector"),
+            finite(&self.plane_normal_inertial) && abs(n2 - 1.0) <= UNIT_TOLERANCE,
+            ConfigError::field("plane_normal_inertial", "a finite unit vector"),
         )?;
         check(
             self.orbit_rate_rad_s.is_finite(),
@@ -290,31 +304,101 @@ impl ConfigFrame {
                 "finite, >= 0 N and at most a tenth of the weakest thruster's max_n",
             ),
         )?;
-        if let FusionWeights::Fixed { s1_m, s2_m } = self.fusion {
+        if let FusionWeights::Fixed { s1_m, s2_m } = self.tuning.fusion {
             check(
                 positive(s1_m) && positive(s2_m),
-                ConfigError::field("fusion", "fixed weights s1_m and s2_m finite and > 0 m"),
+                ConfigError::field(
+                    "tuning.fusion",
+                    "fixed weights s1_m and s2_m finite and > 0 m",
+                ),
             )?;
         }
         check(
-            self.outlier_significance == 0.0
-                || (self.outlier_significance > 0.0 && self.outlier_significance <= 0.5),
-            ConfigError::field("outlier_significance", "0 (test off) or in (0, 0.5]"),
+            self.tuning.outlier_significance == 0.0
+                || (self.tuning.outlier_significance > 0.0
+                    && self.tuning.outlier_significance <= 0.5),
+            ConfigError::field("tuning.outlier_significance", "0 (test off) or in (0, 0.5]"),
         )?;
         check(
-            positive(self.prior_sigma_d_m) && self.prior_sigma_d_m <= 1.0,
-            ConfigError::field("prior_sigma_d_m", "finite, > 0 and at most 1 m"),
+            positive(self.tuning.prior_sigma_d_m) && self.tuning.prior_sigma_d_m <= 1.0,
+            ConfigError::field("tuning.prior_sigma_d_m", "finite, > 0 and at most 1 m"),
         )?;
         check(
-            self.accel_bias_walk_m_s2_rt_s.is_finite() && self.accel_bias_walk_m_s2_rt_s >= 0.0,
-            ConfigError::field("accel_bias_walk_m_s2_rt_s", "finite and >= 0 m/s^2/sqrt(s)"),
-        )?;
-        check(
-            self.role == Role::Secondary || self.estimate_every_steps >= 1,
+            self.tuning.accel_bias_walk_m_s2_rt_s.is_finite()
+                && self.tuning.accel_bias_walk_m_s2_rt_s >= 0.0,
             ConfigError::field(
-                "estimate_every_steps",
+                "tuning.accel_bias_walk_m_s2_rt_s",
+                "finite and >= 0 m/s^2/sqrt(s)",
+            ),
+        )?;
+        self.validate_tuning_extras()?;
+        check(
+            self.role == Role::Secondary || self.tuning.estimate_every_steps >= 1,
+            ConfigError::field(
+                "tuning.estimate_every_steps",
                 "at least 1 on the calibrating spacecraft",
             ),
+        )
+    }
+
+    fn validate_tuning_extras(&self) -> Result<(), ConfigError> {
+        let t = &self.tuning;
+        let f = ConfigError::field;
+        check(
+            positive(t.plan_capability_share) && t.plan_capability_share <= 1.0,
+            f("tuning.plan_capability_share", "in (0, 1]"),
+        )?;
+        check(
+            t.mpc_tail_steps <= MAX_MPC_TAIL_STEPS,
+            f("tuning.mpc_tail_steps", "0 to 160 control steps"),
+        )?;
+        check(
+            positive(t.mpc_capture_rad_s),
+            f("tuning.mpc_capture_rad_s", "finite and > 0 rad/s"),
+        )?;
+        check(
+            positive(t.damping) && t.damping <= 2.0,
+            f("tuning.damping", "finite, > 0 and at most 2"),
+        )?;
+        check(
+            t.disturbance_walk_rad_s2.is_finite() && t.disturbance_walk_rad_s2 >= 0.0,
+            f("tuning.disturbance_walk_rad_s2", "finite and >= 0 rad/s^2"),
+        )?;
+        check(
+            positive(t.observer_torque_arm_m) && t.observer_torque_arm_m <= MAX_ARM_M,
+            f(
+                "tuning.observer_torque_arm_m",
+                "finite, > 0 and at most 10 m",
+            ),
+        )?;
+        check(
+            (1..=MAX_OUTLIER_WINDOW).contains(&t.outlier_window),
+            f("tuning.outlier_window", "1 to 256 results"),
+        )?;
+        check(
+            t.outlier_min_samples >= 2 && t.outlier_min_samples <= t.outlier_window,
+            f(
+                "tuning.outlier_min_samples",
+                "at least 2 and at most outlier_window",
+            ),
+        )?;
+        for (name, v) in [
+            ("tuning.prior_sigma_bias_m_s2", t.prior_sigma_bias_m_s2),
+            ("tuning.prior_sigma_drift_m_s3", t.prior_sigma_drift_m_s3),
+            ("tuning.paper_sigma_accel_m", t.paper_sigma_accel_m),
+            ("tuning.paper_sigma_dyn_m", t.paper_sigma_dyn_m),
+        ] {
+            check(positive(v), f(name, "finite and > 0"))?;
+        }
+        for (name, v) in [
+            ("tuning.process_noise_d_m2_s", t.process_noise_d_m2_s),
+            ("tuning.min_net_force_n", t.min_net_force_n),
+        ] {
+            check(v.is_finite() && v >= 0.0, f(name, "finite and >= 0"))?;
+        }
+        check(
+            (0.0..=1.0).contains(&t.thrust_noise_axis_fraction),
+            f("tuning.thrust_noise_axis_fraction", "in [0, 1]"),
         )
     }
 }

@@ -69,7 +69,7 @@ fn config() -> ConfigFrame {
     }
     let axis = |w, a, p| AxisExcitation {
         waveform: w,
-        amplitude_nm: a,
+        amplitude: a,
         period_s: p,
         phase_rad: 0.0,
         start_s: 10.0,
@@ -78,26 +78,10 @@ fn config() -> ConfigFrame {
     ConfigFrame {
         role: Role::Primary,
         dt_ns: 100_000_000,
-        inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
+        inertia_kg_m2: protocol::PAPER_INERTIA_KG_M2,
         mass_kg: 600.0,
         thrusters,
-        excitation: [
-            axis(Waveform::Cosine, 2.0e-4, 16.0),
-            axis(Waveform::Cosine, 6.2e-5, 1.7),
-            axis(Waveform::Square, 6.2e-5, 1.27),
-        ],
-        force_excitation: [
-            axis(Waveform::Off, 0.0, 1.0),
-            axis(Waveform::Sine, 5.0e-5, 20.0),
-            axis(Waveform::Off, 0.0, 1.0),
-        ],
-        excitation_end_s: 3600.0,
-        theta_max_rad: 1.0e-8,
-        mpc_margin_rad: 1.0e-9,
-        mpc_horizon_steps: 30,
-        control_bandwidth_rad_s: 0.4,
-        roll_bandwidth_rad_s: 0.05,
-        plane_normal_n: [0.0, -0.5, 0.866_025_403_784_438_6],
+        plane_normal_inertial: [0.0, -0.5, 0.866_025_403_784_438_6],
         orbit_rate_rad_s: 1.99e-5,
         disturbance_ff_nm: [0.0, 1.0e-9, 4.1e-7],
         sigma_accel_m_s2: 4.14e-10,
@@ -106,16 +90,27 @@ fn config() -> ConfigFrame {
         sigma_tilt_rad: 5.0e-10,
         sigma_star_rad: 5.0e-6,
         sigma_thrust_n: 3.0e-7,
-        omega_dot_source: OmegaDotSource::CommandedTorque,
-        per_sample_inversion: false,
-        fusion: FusionWeights::Fixed {
-            s1_m: 1.0e-6,
-            s2_m: 1.0e-5,
+        tuning: OnboardTuning {
+            excitation: [
+                axis(Waveform::Cosine, 2.0e-4, 16.0),
+                axis(Waveform::Cosine, 6.2e-5, 1.7),
+                axis(Waveform::Square, 6.2e-5, 1.27),
+            ],
+            force_excitation: [
+                axis(Waveform::Off, 0.0, 1.0),
+                axis(Waveform::Sine, 5.0e-5, 20.0),
+                axis(Waveform::Off, 0.0, 1.0),
+            ],
+            excitation_end_s: 3600.0,
+            theta_max_rad: 1.0e-8,
+            mpc_margin_rad: 1.0e-9,
+            fusion: FusionWeights::Fixed {
+                s1_m: 1.0e-6,
+                s2_m: 1.0e-5,
+            },
+            prior_sigma_d_m: 1.0e-3,
+            ..OnboardTuning::paper()
         },
-        outlier_significance: 0.01,
-        prior_sigma_d_m: 1.0e-3,
-        estimate_every_steps: 10,
-        accel_bias_walk_m_s2_rt_s: 1e-12,
     }
 }
 
@@ -240,8 +235,12 @@ fn maximum_encoded_sizes_hold() {
     e.health = u16::MAX;
     let mut g = config();
     g.dt_ns = u64::MAX;
-    g.mpc_horizon_steps = u16::MAX;
-    g.estimate_every_steps = u16::MAX;
+    let t = &mut g.tuning;
+    t.mpc_horizon_steps = u16::MAX;
+    t.mpc_tail_steps = u16::MAX;
+    t.outlier_window = u16::MAX;
+    t.outlier_min_samples = u16::MAX;
+    t.estimate_every_steps = u16::MAX;
     while g.thrusters.push(g.thrusters[0]).is_ok() {}
     let cases = [
         (Frame::Sensor(s), SENSOR_MAX_ENCODED, SENSOR_MAX_PAYLOAD),
@@ -426,7 +425,7 @@ proptest! {
         let mut c = config();
         c.mass_kg = mass;
         c.thrusters.truncate(n.min(c.thrusters.len()));
-        c.mpc_horizon_steps = h;
+        c.tuning.mpc_horizon_steps = h;
         prop_assert_eq!(decode(&enc(&Frame::Config(c.clone()))), Ok(Frame::Config(c)));
     }
 

@@ -14,7 +14,7 @@
 
 use crate::scenario::{FswFloat, Scenario};
 use crate::sil::{self, FswLink, InProcess, RunOptions, SimError};
-use protocol::{DecodeError, Frame, Mode, Role};
+use protocol::{command_flags, DecodeError, Frame};
 use std::io::{ErrorKind, Read, Write};
 use std::net::{Ipv4Addr, SocketAddr, TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
@@ -181,44 +181,6 @@ pub fn firmware_float(elf: &Path) -> Result<Option<FswFloat>, QemuError> {
     })
 }
 
-/// When the firmware sends an estimate frame, mirrored from the
-/// configuration frames sent to it.
-#[derive(Debug, Clone, Copy, Default)]
-struct Schedule {
-    /// `estimate_every_steps` of a configured primary.
-    every: Option<u16>,
-    /// Accepted sensor frames since the last estimate.
-    since: u16,
-}
-
-impl Schedule {
-    fn configure(&mut self, role: Role, every: u16) {
-        self.every = (role == Role::Primary && every > 0).then_some(every);
-        self.since = 0;
-    }
-
-    /// One sensor frame was accepted; whether an estimate follows its command.
-    fn accepted(&mut self) -> bool {
-        let Some(every) = self.every else {
-            return false;
-        };
-        self.since = self.since.saturating_add(1);
-        if self.since >= every {
-            self.since = 0;
-            true
-        } else {
-            false
-        }
-    }
-}
-
-/// What a request frame asks of the replies, in order.
-#[derive(Debug, Clone, Copy)]
-enum Expect {
-    Configure { role: Role, every: u16 },
-    Sensor,
-}
-
 /// Collects what a child process writes to one of its pipes.
 fn collect(mut from: impl Read + Send + 'static, into: Arc<Mutex<Vec<u8>>>) -> JoinHandle<()> {
     std::thread::spawn(move || {
@@ -252,7 +214,6 @@ pub struct QemuLink {
     console: Arc<Mutex<Vec<u8>>>,
     stderr: Arc<Mutex<Vec<u8>>>,
     readers: Vec<JoinHandle<()>>,
-    schedule: Schedule,
     reply_timeout: Duration,
     /// Received bytes not yet part of a complete frame.
     rx: Vec<u8>,
@@ -325,7 +286,6 @@ impl QemuLink {
             console,
             stderr,
             readers,
-            schedule: Schedule::default(),
             reply_timeout: opts.reply_timeout,
             rx: Vec::with_capacity(2 * protocol::MAX_ENCODED),
         };
@@ -482,51 +442,39 @@ impl QemuLink {
         self.check_idle()?;
         // What each request frame asks for; frames the firmware refuses
         // without a reply (undecodable, wrong kind) ask for nothing.
-        let expects: Vec<Expect> = request
+        // Only a sensor frame is answered (a configuration frame is not);
+        // whether an estimate follows its command the command says.
+        let sensors = request
             .split(|&b| b == 0)
-            .filter(|f| !f.is_empty())
-            .filter_map(|f| match protocol::decode(f) {
-                Ok(Frame::Config(c)) => Some(Expect::Configure {
-                    role: c.role,
-                    every: c.estimate_every_steps,
-                }),
-                Ok(Frame::Sensor(_)) => Some(Expect::Sensor),
-                _ => None,
-            })
-            .collect();
+            .filter(|f| matches!(protocol::decode(f), Ok(Frame::Sensor(_))))
+            .count();
         if let Err(e) = self.stream()?.write_all(request) {
             return Err(self.io_error(&e));
         }
         let deadline = Instant::now() + self.reply_timeout;
         let mut expected = 0usize;
         let mut got = 0usize;
-        for e in expects {
-            match e {
-                Expect::Configure { role, every } => self.schedule.configure(role, every),
-                Expect::Sensor => {
-                    expected += 1;
-                    let command = match self.read_frame(reply, deadline, (expected, got))? {
-                        Frame::Command(c) => c,
-                        other => {
-                            return Err(QemuError::UnexpectedFrame(format!(
-                                "{:?} frame where a command was due",
-                                other.kind()
-                            )))
-                        }
-                    };
-                    got += 1;
-                    // An idle command answers a refused sensor frame.
-                    if command.mode != Mode::Idle && self.schedule.accepted() {
-                        expected += 1;
-                        match self.read_frame(reply, deadline, (expected, got))? {
-                            Frame::Estimate(_) => got += 1,
-                            other => {
-                                return Err(QemuError::UnexpectedFrame(format!(
-                                    "{:?} frame where an estimate was due",
-                                    other.kind()
-                                )))
-                            }
-                        }
+        for _ in 0..sensors {
+            expected += 1;
+            let command = match self.read_frame(reply, deadline, (expected, got))? {
+                Frame::Command(c) => c,
+                other => {
+                    return Err(QemuError::UnexpectedFrame(format!(
+                        "{:?} frame where a command was due",
+                        other.kind()
+                    )))
+                }
+            };
+            got += 1;
+            if command.flags & command_flags::ESTIMATE_FOLLOWS != 0 {
+                expected += 1;
+                match self.read_frame(reply, deadline, (expected, got))? {
+                    Frame::Estimate(_) => got += 1,
+                    other => {
+                        return Err(QemuError::UnexpectedFrame(format!(
+                            "{:?} frame where an estimate was due",
+                            other.kind()
+                        )))
                     }
                 }
             }

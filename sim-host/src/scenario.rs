@@ -11,81 +11,12 @@ use protocol::{
 };
 use serde::{Deserialize, Serialize};
 
-/// Float type the flight software runs in.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum FswFloat {
-    /// Single precision (the Cortex-M4F's FPU).
-    F32,
-    /// Double precision (software double on the M4F).
-    #[default]
-    F64,
-}
+/// Float type the flight software runs in: the wire's type.
+pub use protocol::FloatType as FswFloat;
 
-impl std::fmt::Display for FswFloat {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Self::F32 => "f32",
-            Self::F64 => "f64",
-        })
-    }
-}
-
-/// What the flight software is told beyond what follows from the truth
-/// (layout, inertia, mass, sensor noise levels are copied from the truth).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OnboardSettings {
-    /// Float type of the flight software.
-    pub float: FswFloat,
-    /// Torque excitation of the primary, body axes X (roll), Y (pitch), Z (yaw), N m.
-    pub excitation: [AxisExcitation; 3],
-    /// Net-force excitation of the primary, body axes, N.
-    pub force_excitation: [AxisExcitation; 3],
-    /// Time the excitation ends, s.
-    pub excitation_end_s: f64,
-    /// Pointing limit, rad.
-    pub theta_max_rad: f64,
-    /// Margin the MPC keeps below the limit, rad.
-    pub mpc_margin_rad: f64,
-    /// MPC horizon, control steps.
-    pub mpc_horizon_steps: u16,
-    /// Pitch/yaw loop natural frequency, rad/s.
-    pub control_bandwidth_rad_s: f64,
-    /// Roll loop natural frequency, rad/s.
-    pub roll_bandwidth_rad_s: f64,
-    /// Regressor angular acceleration source.
-    pub omega_dot_source: OmegaDotSource,
-    /// The paper's per-sample inversion (eq. 50).
-    pub per_sample_inversion: bool,
-    /// Fusion weights (eqs. 53-54).
-    pub fusion: FusionWeights,
-    /// Outlier test significance; 0 disables it.
-    pub outlier_significance: f64,
-    /// Prior 1-sigma of each COM component, m.
-    pub prior_sigma_d_m: f64,
-    /// Estimate frame every this many steps.
-    pub estimate_every_steps: u16,
-    /// Random-walk density the accelerometer model allows its bias, m/s^2
-    /// per sqrt(s): the truth's walk plus what the slow environment adds
-    /// (see [`DEFAULT_ONBOARD_BIAS_WALK_M_S2_RT_S`]).
-    #[serde(default = "default_onboard_bias_walk")]
-    pub accel_bias_walk_m_s2_rt_s: f64,
-}
-
-/// The onboard bias walk by default, m/s^2/sqrt(s). Over hours the
-/// accelerometer sees more than its own bias walk: solar pressure, fixed
-/// in inertial space, turns in the body frame as the body follows the line
-/// of sight (2e-5 rad/s), so its roughly 5e-8 m/s^2 bends away from any
-/// straight line by about 1e-8 m/s^2 in 12 h. A walk of this density
-/// covers that bending and the truth's default walk, while over the
-/// excitation periods (1-16 s) it moves the bias by under 1e-11 m/s^2,
-/// against 4e-10 m/s^2 of white noise per sample.
-pub const DEFAULT_ONBOARD_BIAS_WALK_M_S2_RT_S: f64 = 1e-12;
-
-fn default_onboard_bias_walk() -> f64 {
-    DEFAULT_ONBOARD_BIAS_WALK_M_S2_RT_S
-}
+/// The onboard tuning a scenario sets: the very type the config frame
+/// carries (its `[onboard]` table).
+pub use protocol::OnboardTuning as OnboardSettings;
 
 /// A complete scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -101,7 +32,9 @@ pub struct Scenario {
     pub duration_s: f64,
     /// Truth models.
     pub truth: TruthConfig,
-    /// Flight software settings.
+    /// Flight software settings (what the config frame carries besides the
+    /// vehicle, its ephemeris and its sensors' noise, which follow from the
+    /// truth).
     pub onboard: OnboardSettings,
 }
 
@@ -171,15 +104,10 @@ impl std::error::Error for ScenarioError {
     }
 }
 
-const fn axis(
-    waveform: Waveform,
-    amplitude_nm: f64,
-    period_s: f64,
-    start_s: f64,
-) -> AxisExcitation {
+const fn axis(waveform: Waveform, amplitude: f64, period_s: f64, start_s: f64) -> AxisExcitation {
     AxisExcitation {
         waveform,
-        amplitude_nm,
+        amplitude,
         period_s,
         phase_rad: 0.0,
         start_s,
@@ -208,26 +136,12 @@ pub fn paper() -> Scenario {
         duration_s: 3600.0,
         truth,
         onboard: OnboardSettings {
-            float: FswFloat::F64,
             excitation: [
                 axis(Waveform::Cosine, 2.0e-4, 16.0, 20.0),
                 axis(Waveform::Cosine, pitch, 1.70, 30.0),
                 axis(Waveform::Cosine, yaw, 1.27, 40.0),
             ],
-            force_excitation: [axis(Waveform::Off, 0.0, 1.0, 0.0); 3],
-            excitation_end_s: f64::INFINITY,
-            theta_max_rad: 10e-9,
-            mpc_margin_rad: 1.5e-9,
-            mpc_horizon_steps: 30,
-            control_bandwidth_rad_s: 0.4,
-            roll_bandwidth_rad_s: 0.05,
-            omega_dot_source: OmegaDotSource::CommandedTorque,
-            per_sample_inversion: false,
-            fusion: FusionWeights::Covariance,
-            outlier_significance: 0.01,
-            prior_sigma_d_m: 1e-2,
-            estimate_every_steps: 10,
-            accel_bias_walk_m_s2_rt_s: DEFAULT_ONBOARD_BIAS_WALK_M_S2_RT_S,
+            ..OnboardSettings::paper()
         },
     }
 }
@@ -318,12 +232,21 @@ pub fn builtins() -> Vec<Scenario> {
         table1(Waveform::Sine, "table1-sine"),
         table1(Waveform::Square, "table1-square"),
     ];
-    for (name, sigma) in [
+    v.extend(table3());
+    v.extend(table4());
+    v
+}
+
+/// Table 3: the paper scenario at three thrust-noise levels.
+fn table3() -> Vec<Scenario> {
+    [
         ("table3-0.3un", 0.3e-6),
         ("table3-0.8un", 0.8e-6),
         ("table3-1.5un", 1.5e-6),
-    ] {
-        v.push(variant(
+    ]
+    .into_iter()
+    .map(|(name, sigma)| {
+        variant(
             name,
             format!(
                 "Table 3: paper scenario at {:.1} uN thrust noise per thruster",
@@ -341,14 +264,21 @@ pub fn builtins() -> Vec<Scenario> {
                 s.onboard.control_bandwidth_rad_s *= k;
                 s.onboard.mpc_margin_rad *= k;
             },
-        ));
-    }
-    for (name, d) in [
+        )
+    })
+    .collect()
+}
+
+/// Table 4: the paper scenario at three COM offsets.
+fn table4() -> Vec<Scenario> {
+    [
         ("table4-neg150", [-150e-6; 3]),
         ("table4-250", [250e-6; 3]),
         ("table4-mixed", [150e-6, 200e-6, 250e-6]),
-    ] {
-        v.push(variant(
+    ]
+    .into_iter()
+    .map(|(name, d)| {
+        variant(
             name,
             format!(
                 "Table 4: paper scenario with d = [{:.0}, {:.0}, {:.0}] um",
@@ -359,9 +289,9 @@ pub fn builtins() -> Vec<Scenario> {
             |s| {
                 s.truth.primary.com_offset_m = d;
             },
-        ));
-    }
-    v
+        )
+    })
+    .collect()
 }
 
 impl Scenario {
@@ -443,8 +373,10 @@ impl Scenario {
                     allowed: "at most 16 thrusters".into(),
                 })?;
         }
-        let o = &self.onboard;
-        let off = axis(Waveform::Off, 0.0, 1.0, 0.0);
+        let tuning = match role {
+            Role::Primary => self.onboard,
+            Role::Secondary => self.onboard.hold_only(),
+        };
         let n = &self.truth.noise;
         Ok(ConfigFrame {
             role,
@@ -452,21 +384,7 @@ impl Scenario {
             inertia_kg_m2: sc.inertia_kg_m2,
             mass_kg: sc.mass_kg,
             thrusters,
-            excitation: match role {
-                Role::Primary => o.excitation,
-                Role::Secondary => [off; 3],
-            },
-            force_excitation: match role {
-                Role::Primary => o.force_excitation,
-                Role::Secondary => [off; 3],
-            },
-            excitation_end_s: o.excitation_end_s.min(self.duration_s),
-            theta_max_rad: o.theta_max_rad,
-            mpc_margin_rad: o.mpc_margin_rad,
-            mpc_horizon_steps: o.mpc_horizon_steps,
-            control_bandwidth_rad_s: o.control_bandwidth_rad_s,
-            roll_bandwidth_rad_s: o.roll_bandwidth_rad_s,
-            plane_normal_n: [normal_n.x, normal_n.y, normal_n.z],
+            plane_normal_inertial: [normal_n.x, normal_n.y, normal_n.z],
             orbit_rate_rad_s: rate,
             disturbance_ff_nm: if self.truth.gravity_gradient_torque {
                 [gg.x, gg.y, gg.z]
@@ -479,13 +397,10 @@ impl Scenario {
             sigma_tilt_rad: n.tilt_rad,
             sigma_star_rad: n.star_rad,
             sigma_thrust_n: sc.thrust_noise_n,
-            omega_dot_source: o.omega_dot_source,
-            per_sample_inversion: o.per_sample_inversion,
-            fusion: o.fusion,
-            outlier_significance: o.outlier_significance,
-            prior_sigma_d_m: o.prior_sigma_d_m,
-            estimate_every_steps: o.estimate_every_steps,
-            accel_bias_walk_m_s2_rt_s: o.accel_bias_walk_m_s2_rt_s,
+            tuning: OnboardSettings {
+                excitation_end_s: tuning.excitation_end_s.min(self.duration_s),
+                ..tuning
+            },
         })
     }
 }

@@ -244,14 +244,14 @@ pub fn scenario_path(role: Role, e: &ConfigError) -> String {
         "inertia_kg_m2" | "mass_kg" => format!("{sc}.{}", e.field),
         "thrusters" => element(&format!("{sc}.thrusters")),
         "sigma_thrust_n" => format!("{sc}.thrust_noise_n"),
-        "excitation" | "force_excitation" => element(&format!("onboard.{}", e.field)),
-        "plane_normal_n" | "orbit_rate_rad_s" | "disturbance_ff_nm" => {
+        f if f.starts_with("tuning.") => element(&format!("onboard.{}", &f["tuning.".len()..])),
+        "plane_normal_inertial" | "orbit_rate_rad_s" | "disturbance_ff_nm" => {
             format!("truth.orbit (the {} derived from it)", e.field)
         }
         f if f.starts_with("sigma_") => {
             format!("truth.noise.{}", f.trim_start_matches("sigma_"))
         }
-        f => format!("onboard.{f}"),
+        f => format!("config frame field {f}"),
     }
 }
 

@@ -235,7 +235,7 @@ fn excitation_stops_at_its_end_even_before_its_start() {
     };
     let m = match frame
         .map_err(|e| e.to_string())
-        .and_then(|f| fsw::onboard::maneuver_config(&f).map_err(|e| e.to_string()))
+        .and_then(|f| fsw::config::maneuver_config(&f).map_err(|e| e.to_string()))
     {
         Ok(m) => m,
         Err(e) => unreachable!("{e}"),
@@ -318,4 +318,70 @@ fn the_json_summary_carries_status_and_health() {
     assert_eq!(v["status"], "ok");
     assert!(v["fsw_health_flags"].is_array(), "{v}");
     assert!(v["fsw_health"].is_u64(), "{v}");
+}
+
+#[test]
+fn a_frame_asking_for_another_float_type_is_refused() {
+    let s = paper();
+    let frame = match sim_host::truth::World::new(&s.truth, s.seed) {
+        Ok(w) => s.config_frame(protocol::Role::Primary, &w),
+        Err(e) => unreachable!("{e}"),
+    };
+    let Ok(mut frame) = frame else {
+        unreachable!("config frame")
+    };
+    frame.tuning.float = protocol::FloatType::F32;
+    let r = fsw::onboard::Onboard::<f64>::new().handle(&Frame::Config(frame.clone()));
+    assert!(
+        matches!(r, Err(fsw::onboard::OnboardError::BadConfig(w)) if w.contains("float")),
+        "{r:?}"
+    );
+    assert!(fsw::onboard::Onboard::<f32>::new()
+        .handle(&Frame::Config(frame))
+        .is_ok());
+}
+
+/// The in-process flight software, checking that a command says an
+/// estimate follows exactly when one does.
+struct FlagCheck(InProcess, std::rc::Rc<std::cell::Cell<(u32, u32)>>);
+
+impl FswLink for FlagCheck {
+    fn exchange(&mut self, request: &[u8], reply: &mut Vec<u8>) -> Result<(), SimError> {
+        let start = reply.len();
+        self.0.exchange(request, reply)?;
+        let frames: Vec<Frame> = reply[start..]
+            .split(|&b| b == 0)
+            .filter(|f| !f.is_empty())
+            .filter_map(|f| protocol::decode(f).ok())
+            .collect();
+        let (mut flagged, mut mismatched) = self.1.get();
+        if let Some(Frame::Command(c)) = frames.first() {
+            let says = c.flags & protocol::command_flags::ESTIMATE_FOLLOWS != 0;
+            let does = matches!(frames.get(1), Some(Frame::Estimate(_)));
+            flagged += u32::from(says);
+            mismatched += u32::from(says != does);
+        }
+        self.1.set((flagged, mismatched));
+        Ok(())
+    }
+}
+
+#[test]
+fn a_command_says_when_an_estimate_follows_it() {
+    let s = short();
+    let seen = std::rc::Rc::new(std::cell::Cell::new((0, 0)));
+    let f = s.onboard.float;
+    let mut links = [
+        FlagCheck(InProcess::new(f), seen.clone()),
+        FlagCheck(
+            InProcess::new(f),
+            std::rc::Rc::new(std::cell::Cell::new((0, 0))),
+        ),
+    ];
+    let r = simulate(&s, &RunOptions::default(), &mut links);
+    assert!(r.is_ok());
+    let (flagged, mismatched) = seen.get();
+    // 5 s at 10 Hz, an estimate every 10 steps.
+    assert_eq!(flagged, 5);
+    assert_eq!(mismatched, 0);
 }

@@ -12,20 +12,7 @@ use nalgebra::{Cholesky, Matrix3, RealField, Vector3};
 
 use crate::math::lit;
 
-/// How the two models are weighted.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum FusionMode {
-    /// Weights from each model's own covariance (matrix form of eq. 54).
-    Covariance,
-    /// Fixed 1-sigma of the accelerometer (`s1`) and dynamics (`s2`) model
-    /// results (m), as in the paper (1e-6 and 1e-5).
-    Fixed {
-        /// Accelerometer-model 1-sigma (m).
-        s1: f64,
-        /// Dynamics-model 1-sigma (m).
-        s2: f64,
-    },
-}
+pub use protocol::FusionWeights;
 
 /// Why a fusion failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,15 +72,15 @@ pub fn fuse_fixed<T: RealField + Copy>(
 
 /// Fusion by `mode`.
 pub fn fuse<T: RealField + Copy>(
-    mode: FusionMode,
+    mode: FusionWeights,
     x1: &Vector3<T>,
     p1: &Matrix3<T>,
     x2: &Vector3<T>,
     p2: &Matrix3<T>,
 ) -> Result<(Vector3<T>, Matrix3<T>), FusionError> {
     match mode {
-        FusionMode::Covariance => fuse_covariance(x1, p1, x2, p2),
-        FusionMode::Fixed { s1, s2 } => fuse_fixed(x1, p1, x2, p2, s1, s2),
+        FusionWeights::Covariance => fuse_covariance(x1, p1, x2, p2),
+        FusionWeights::Fixed { s1_m, s2_m } => fuse_fixed(x1, p1, x2, p2, s1_m, s2_m),
     }
 }
 

@@ -38,27 +38,13 @@ use accel_model::{per_sample_inversion, rotation_regressor, AccelModel, AccelPri
 use dyn_model::{
     euler_angular_acceleration, min_norm_offset, torque_residual, DirectFilter, DynModel,
 };
-pub use fusion::FusionMode;
 use kf::{KfCounters, KfError, UpdateReport};
 use outlier::{OutlierFilter, OutlierVerdict};
+pub use protocol::FusionWeights;
 
-/// Where the accelerometer model's regressor takes `omega_dot` from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum OmegaDotSource {
-    /// `J^-1 (tau_cmd - omega x J omega)` with the gyro `omega` (default).
-    CommandedTorque,
-    /// The measured angular-acceleration output (the paper's reading).
-    Measured,
-}
-
-/// Where the dynamics model takes the measured `omega_dot` from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DynOmegaDotSource {
-    /// The angular-acceleration output (averaged over the step).
-    AngularAccelOutput,
-    /// Gyro differences `(omega_k - omega_{k-1}) / dt`.
-    GyroDifference,
-}
+/// Where the accelerometer model's regressor and the dynamics model take
+/// `omega_dot` from: the wire's types, one definition.
+pub use protocol::{DynOmegaDotSource, OmegaDotSource};
 
 /// Estimator configuration (SI units, f64).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -89,7 +75,7 @@ pub struct EstimatorConfig {
     /// rejection and `H = I` preprocessing, and fuse those.
     pub per_sample_inversion: bool,
     /// Fusion weights.
-    pub fusion: FusionMode,
+    pub fusion: FusionWeights,
     /// Significance of the innovation gate (e.g. 0.001); `None` disables it.
     pub gate_significance: Option<f64>,
     /// Random walk of `d` (m^2/s); 0 for a constant state.
@@ -121,7 +107,7 @@ impl Default for EstimatorConfig {
     /// The paper scenario (docs/design.md, "Scenarios") with the default pipeline.
     fn default() -> Self {
         Self {
-            inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
+            inertia_kg_m2: protocol::PAPER_INERTIA_KG_M2,
             mass_kg: 600.0,
             sigma_accel_m_s2: 1.85e-10 * 2.236_067_977_499_79,
             sigma_ang_accel_rad_s2: 1e-6,
@@ -132,7 +118,7 @@ impl Default for EstimatorConfig {
             omega_dot_source: OmegaDotSource::CommandedTorque,
             dyn_omega_dot_source: DynOmegaDotSource::AngularAccelOutput,
             per_sample_inversion: false,
-            fusion: FusionMode::Covariance,
+            fusion: FusionWeights::Covariance,
             gate_significance: Some(1e-3),
             process_noise_d_m2_s: 0.0,
             process_noise_bias_m2_s5: 0.0,
@@ -389,9 +375,9 @@ impl<T: RealField + Copy> Estimator<T> {
         non_negative(cfg.min_net_force_n, "min_net_force_n")?;
         positive(cfg.paper_sigma_accel_m, "paper_sigma_accel_m")?;
         positive(cfg.paper_sigma_dyn_m, "paper_sigma_dyn_m")?;
-        if let FusionMode::Fixed { s1, s2 } = cfg.fusion {
-            positive(s1, "fusion.s1")?;
-            positive(s2, "fusion.s2")?;
+        if let FusionWeights::Fixed { s1_m, s2_m } = cfg.fusion {
+            positive(s1_m, "fusion.s1_m")?;
+            positive(s2_m, "fusion.s2_m")?;
         }
         let j64 = mat3_from_f64::<f64>(&cfg.inertia_kg_m2);
         if !j64.iter().all(|v| v.is_finite()) || (j64 - j64.transpose()).norm() > 1e-9 * j64.norm()

@@ -22,7 +22,7 @@ use heapless::Deque;
 use nalgebra::{Cholesky, Matrix3, RealField, Vector3};
 
 /// Capacity of the ring buffer of results.
-pub const OUTLIER_CAPACITY: usize = 256;
+pub const OUTLIER_CAPACITY: usize = protocol::validate::MAX_OUTLIER_WINDOW as usize;
 
 /// The verdict on one result.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -12,7 +12,6 @@
 //! scaled unbounded solution, always feasible, and 1) and saturation is
 //! reported.
 
-use heapless::Vec;
 use nalgebra::{RealField, SMatrix, Vector3};
 
 use crate::math::{lit, vec3_from_f64};
@@ -37,24 +36,8 @@ const BISECTIONS: usize = 12;
 /// as it arrives).
 pub use protocol::ThrusterSpec;
 
-/// The default (benchmark) layout (docs/design.md, "Thrusters"): four clusters at
-/// `(sx, sy, sx sy / 2)` m, three inward thrusters each, 100 uN, index
-/// `3 * cluster + axis`.
-pub fn default_layout() -> Vec<ThrusterSpec, MAX_THRUSTERS> {
-    let mut v = Vec::new();
-    for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-        let r_m = [sx, sy, sx * sy * 0.5];
-        for dir in [[-sx, 0.0, 0.0], [0.0, -sy, 0.0], [0.0, 0.0, -sx * sy]] {
-            // 12 < 16: cannot fail; ignore the impossible error.
-            let _ = v.push(ThrusterSpec {
-                r_m,
-                dir,
-                max_n: 100e-6,
-            });
-        }
-    }
-    v
-}
+/// The default (benchmark) layout: the paper's, written once in protocol.
+pub use protocol::paper_thruster_layout as default_layout;
 
 /// Allocation failures.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -83,7 +83,7 @@ impl ManeuverConfig {
     pub fn paper(plan: ExcitationPlan) -> Self {
         Self {
             dt_s: 0.1,
-            inertia_kgm2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
+            inertia_kgm2: protocol::PAPER_INERTIA_KG_M2,
             thrusters: default_layout(),
             plan,
             theta_max_rad: 10e-9,

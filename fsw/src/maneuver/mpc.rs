@@ -28,7 +28,7 @@ use crate::math::lit;
 /// Largest horizon, steps.
 pub const MAX_HORIZON: usize = protocol::MAX_MPC_HORIZON_STEPS as usize;
 /// Largest tail, steps.
-pub const MAX_TAIL: usize = 160;
+pub const MAX_TAIL: usize = protocol::validate::MAX_MPC_TAIL_STEPS as usize;
 
 /// Acceleration of the capture reference that brings a dropped excitation
 /// reference `(theta_ref, omega_ref)` back to the LOS, critically damped at
