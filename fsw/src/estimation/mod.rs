@@ -458,24 +458,10 @@ impl<T: RealField + Copy> Estimator<T> {
     /// are counted per model and flagged in the health bits; the step still
     /// returns `Ok` so that the other model runs.
     pub fn step(&mut self, input: &EstimatorInput) -> Result<(), EstimatorError> {
-        let finite = input.t_s.is_finite()
-            && crate::math::all_finite(&input.gyro_rad_s)
-            && crate::math::all_finite(&input.ang_accel_rad_s2)
-            && crate::math::all_finite(&input.accel_m_s2)
-            && crate::math::all_finite(&input.torque_cmd_nm)
-            && crate::math::all_finite(&input.force_cmd_n);
-        if !finite {
-            return Err(EstimatorError::NonFiniteInput);
-        }
-        if self.last_t_s.is_some_and(|t| input.t_s <= t) {
-            return Err(EstimatorError::NonIncreasingTime);
-        }
+        self.check_input(input)?;
         let keep = self.health & health::NO_ACCEL_DATA;
         if !input.valid {
-            self.invalid_frames = self.invalid_frames.saturating_add(1);
-            self.health = keep | health::INVALID_FRAME;
-            self.last_t_s = Some(input.t_s);
-            self.prev_gyro = None;
+            self.skip_invalid_frame(input.t_s, keep);
             return Ok(());
         }
         let mut flags = keep;
@@ -489,54 +475,151 @@ impl<T: RealField + Copy> Estimator<T> {
         let tau: Vector3<T> = vec3_from_f64(input.torque_cmd_nm);
         let f_net: Vector3<T> = vec3_from_f64(input.force_cmd_n);
         let ang_accel: Vector3<T> = vec3_from_f64(input.ang_accel_rad_s2);
-        let n_firing = f64::from(input.n_firing);
 
         // Accelerometer model.
-        let omega_dot_reg = match self.cfg.omega_dot_source {
-            OmegaDotSource::CommandedTorque => {
-                euler_angular_acceleration(&self.j, &self.j_inv, &omega_mid, &tau)
-            }
-            OmegaDotSource::Measured => ang_accel,
-        };
-        let a_mat = rotation_regressor(&omega_mid, &omega_dot_reg);
+        let a_mat = self.accel_regressor(&omega_mid, &tau, &ang_accel);
         let a_meas = vec3_from_f64::<T>(input.accel_m_s2) - f_net / lit::<T>(self.cfg.mass_kg);
-        let st = self.cfg.sigma_thrust_n / self.cfg.mass_kg;
-        // The thrusters' net-force noise reaches the accelerometer axis by
-        // axis, as the firing thrusters point.
-        let r_acc = input.firing_axes.map(|share| {
-            self.cfg.sigma_accel_m_s2 * self.cfg.sigma_accel_m_s2
-                + share * self.cfg.thrust_noise_axis_fraction * st * st
-        });
+        let r_acc = self.accel_noise_variance(input.firing_axes);
         if let Some(dt) = dt_s {
-            if self
-                .accel
-                .predict(
-                    dt,
-                    self.cfg.process_noise_d_m2_s,
-                    self.cfg.process_noise_bias_m2_s5,
-                )
-                .is_err()
-                || self
-                    .dynamics
-                    .predict(dt, self.cfg.process_noise_d_m2_s)
-                    .is_err()
-            {
-                flags |= health::FILTER_ERROR;
-            }
+            self.predict_models(dt, &mut flags);
         }
-        match self
-            .accel
-            .update(input.t_s, &a_meas, &a_mat, r_acc, self.gate)
-        {
-            Ok(rep) if rep.accepted => flags &= !health::NO_ACCEL_DATA,
-            Ok(_) => flags |= health::ACCEL_GATED,
-            Err(_) => flags |= health::FILTER_ERROR,
-        }
+        self.update_accel(input.t_s, &a_meas, &a_mat, r_acc, &mut flags);
 
         // Dynamics model: measured omega_dot.
-        let omega_dot_meas = match self.cfg.dyn_omega_dot_source {
+        let omega_dot_meas = self.measured_omega_dot(&omega, &ang_accel, dt_s);
+        let has_force = to_f64(f_net.norm()) > self.cfg.min_net_force_n;
+        if !has_force {
+            flags |= health::DYN_NO_NET_FORCE;
+        }
+        let y = omega_dot_meas.map(|(wd, _)| torque_residual(&self.j, &omega_mid, &wd, &tau));
+        if let (Some(y), Some((_, sig)), true) = (y, omega_dot_meas, has_force) {
+            let r = self.dynamics_noise_covariance(sig, f64::from(input.n_firing));
+            self.update_dynamics(&y, &f_net, &r, &mut flags);
+        }
+
+        // Paper-literal per-sample paths.
+        if self.cfg.per_sample_inversion {
+            self.invert_accel_sample(input.t_s, &a_mat, &a_meas, &mut flags);
+            if let (Some(y), true) = (y, has_force) {
+                self.invert_dynamics_sample(&f_net, &y, &mut flags);
+            }
+        }
+
+        if self.dynamics_information_weak() {
+            flags |= health::DYN_WEAK_INFORMATION;
+        }
+        self.health = flags;
+        self.frames = self.frames.saturating_add(1);
+        self.last_t_s = Some(input.t_s);
+        self.prev_gyro = Some(omega);
+        Ok(())
+    }
+
+    /// Refusing a bad input before anything is touched is what lets a
+    /// caller retry or skip the frame with the estimator exactly as it was.
+    fn check_input(&self, input: &EstimatorInput) -> Result<(), EstimatorError> {
+        let finite = input.t_s.is_finite()
+            && crate::math::all_finite(&input.gyro_rad_s)
+            && crate::math::all_finite(&input.ang_accel_rad_s2)
+            && crate::math::all_finite(&input.accel_m_s2)
+            && crate::math::all_finite(&input.torque_cmd_nm)
+            && crate::math::all_finite(&input.force_cmd_n);
+        if !finite {
+            return Err(EstimatorError::NonFiniteInput);
+        }
+        if self.last_t_s.is_some_and(|t| input.t_s <= t) {
+            return Err(EstimatorError::NonIncreasingTime);
+        }
+        Ok(())
+    }
+
+    /// An invalid frame carries no information, but its time still orders
+    /// the next one, and the gyro difference must not span it.
+    fn skip_invalid_frame(&mut self, t_s: f64, keep: u16) {
+        self.invalid_frames = self.invalid_frames.saturating_add(1);
+        self.health = keep | health::INVALID_FRAME;
+        self.last_t_s = Some(t_s);
+        self.prev_gyro = None;
+    }
+
+    /// The regressor `A` of the accelerometer model, from the `omega_dot`
+    /// source the configuration chose (the commanded torque's by default:
+    /// the measured one is far noisier than the maneuver's own, and noise
+    /// in a regressor biases the estimate towards zero).
+    fn accel_regressor(
+        &self,
+        omega_mid: &Vector3<T>,
+        tau: &Vector3<T>,
+        ang_accel: &Vector3<T>,
+    ) -> Matrix3<T> {
+        let omega_dot_reg = match self.cfg.omega_dot_source {
+            OmegaDotSource::CommandedTorque => {
+                euler_angular_acceleration(&self.j, &self.j_inv, omega_mid, tau)
+            }
+            OmegaDotSource::Measured => *ang_accel,
+        };
+        rotation_regressor(omega_mid, &omega_dot_reg)
+    }
+
+    /// Per-axis accelerometer noise variance: the thrusters' net-force noise
+    /// reaches the accelerometer axis by axis, as the firing thrusters point.
+    fn accel_noise_variance(&self, firing_axes: [f64; 3]) -> [f64; 3] {
+        let st = self.cfg.sigma_thrust_n / self.cfg.mass_kg;
+        firing_axes.map(|share| {
+            self.cfg.sigma_accel_m_s2 * self.cfg.sigma_accel_m_s2
+                + share * self.cfg.thrust_noise_axis_fraction * st * st
+        })
+    }
+
+    /// Both recursive models are propagated over the same interval so that
+    /// their covariances stay comparable for the fusion; a failure keeps the
+    /// state and is only flagged.
+    fn predict_models(&mut self, dt: f64, flags: &mut u16) {
+        if self
+            .accel
+            .predict(
+                dt,
+                self.cfg.process_noise_d_m2_s,
+                self.cfg.process_noise_bias_m2_s5,
+            )
+            .is_err()
+            || self
+                .dynamics
+                .predict(dt, self.cfg.process_noise_d_m2_s)
+                .is_err()
+        {
+            *flags |= health::FILTER_ERROR;
+        }
+    }
+
+    /// The first accepted accelerometer update is what clears
+    /// `NO_ACCEL_DATA`; a gated or failed one leaves the state as it was.
+    fn update_accel(
+        &mut self,
+        t_s: f64,
+        a_meas: &Vector3<T>,
+        a_mat: &Matrix3<T>,
+        r_acc: [f64; 3],
+        flags: &mut u16,
+    ) {
+        match self.accel.update(t_s, a_meas, a_mat, r_acc, self.gate) {
+            Ok(rep) if rep.accepted => *flags &= !health::NO_ACCEL_DATA,
+            Ok(_) => *flags |= health::ACCEL_GATED,
+            Err(_) => *flags |= health::FILTER_ERROR,
+        }
+    }
+
+    /// The dynamics model needs a measured `omega_dot` and its 1-sigma;
+    /// the gyro difference has none until two consecutive valid frames.
+    fn measured_omega_dot(
+        &self,
+        omega: &Vector3<T>,
+        ang_accel: &Vector3<T>,
+        dt_s: Option<f64>,
+    ) -> Option<(Vector3<T>, f64)> {
+        match self.cfg.dyn_omega_dot_source {
             DynOmegaDotSource::AngularAccelOutput => {
-                Some((ang_accel, self.cfg.sigma_ang_accel_rad_s2))
+                Some((*ang_accel, self.cfg.sigma_ang_accel_rad_s2))
             }
             DynOmegaDotSource::GyroDifference => match (self.prev_gyro, dt_s) {
                 (Some(p), Some(dt)) if dt > 0.0 => Some((
@@ -545,53 +628,70 @@ impl<T: RealField + Copy> Estimator<T> {
                 )),
                 _ => None,
             },
-        };
-        let has_force = to_f64(f_net.norm()) > self.cfg.min_net_force_n;
-        if !has_force {
-            flags |= health::DYN_NO_NET_FORCE;
         }
-        let y = omega_dot_meas.map(|(wd, _)| torque_residual(&self.j, &omega_mid, &wd, &tau));
-        if let (Some(y), Some((_, sig)), true) = (y, omega_dot_meas, has_force) {
-            // R = J (sig^2 I) J^T + thrust-noise torque.
-            let tn = self.cfg.sigma_thrust_n * self.cfg.thruster_arm_m;
-            let r = self.j * self.j.transpose() * lit::<T>(sig * sig)
-                + Matrix3::identity()
-                    * lit::<T>(n_firing * self.cfg.thrust_noise_axis_fraction * tn * tn);
-            match self.dynamics.update(&y, &f_net, &r, self.gate) {
-                Ok(rep) if rep.accepted => {}
-                Ok(_) => flags |= health::DYN_GATED,
-                Err(_) => flags |= health::FILTER_ERROR,
-            }
-        }
+    }
 
-        // Paper-literal per-sample paths.
-        if self.cfg.per_sample_inversion {
-            let a_rota = a_meas - self.accel.drift_m_s2(input.t_s);
-            match per_sample_inversion(&a_mat, &a_rota) {
-                Ok(l) => self.feed_inversion(true, &(-l), &mut flags),
-                Err(_) => {
-                    self.inv_accel.errors = self.inv_accel.errors.saturating_add(1);
-                    flags |= health::INVERSION_SINGULAR;
-                }
-            }
-            if let (Some(y), true) = (y, has_force) {
-                match min_norm_offset(&f_net, &y) {
-                    Some(d) => self.feed_inversion(false, &d, &mut flags),
-                    None => self.inv_dyn.errors = self.inv_dyn.errors.saturating_add(1),
-                }
+    /// Covariance of the torque residual: `R = J (sig^2 I) J^T` plus the
+    /// thrust-noise torque of the firing thrusters.
+    fn dynamics_noise_covariance(&self, sig: f64, n_firing: f64) -> Matrix3<T> {
+        let tn = self.cfg.sigma_thrust_n * self.cfg.thruster_arm_m;
+        self.j * self.j.transpose() * lit::<T>(sig * sig)
+            + Matrix3::identity()
+                * lit::<T>(n_firing * self.cfg.thrust_noise_axis_fraction * tn * tn)
+    }
+
+    /// A gated or failed dynamics update keeps the state and is flagged.
+    fn update_dynamics(
+        &mut self,
+        y: &Vector3<T>,
+        f_net: &Vector3<T>,
+        r: &Matrix3<T>,
+        flags: &mut u16,
+    ) {
+        match self.dynamics.update(y, f_net, r, self.gate) {
+            Ok(rep) if rep.accepted => {}
+            Ok(_) => *flags |= health::DYN_GATED,
+            Err(_) => *flags |= health::FILTER_ERROR,
+        }
+    }
+
+    /// Paper-literal accelerometer path: the drift the recursive filter
+    /// estimates is removed first, since a per-sample inversion cannot
+    /// separate it from `A l`; a singular `A` is counted, not fatal.
+    fn invert_accel_sample(
+        &mut self,
+        t_s: f64,
+        a_mat: &Matrix3<T>,
+        a_meas: &Vector3<T>,
+        flags: &mut u16,
+    ) {
+        let a_rota = a_meas - self.accel.drift_m_s2(t_s);
+        match per_sample_inversion(a_mat, &a_rota) {
+            Ok(l) => self.feed_inversion(true, &(-l), flags),
+            Err(_) => {
+                self.inv_accel.errors = self.inv_accel.errors.saturating_add(1);
+                *flags |= health::INVERSION_SINGULAR;
             }
         }
+    }
 
+    /// Paper-literal dynamics path: one torque residual fixes `d` only up to
+    /// its component along the net force, so the minimum-norm solution is
+    /// the one taken; none exists without a usable force (counted).
+    fn invert_dynamics_sample(&mut self, f_net: &Vector3<T>, y: &Vector3<T>, flags: &mut u16) {
+        match min_norm_offset(f_net, y) {
+            Some(d) => self.feed_inversion(false, &d, flags),
+            None => self.inv_dyn.errors = self.inv_dyn.errors.saturating_add(1),
+        }
+    }
+
+    /// True while the dynamics model's variance is still above a quarter of
+    /// its prior on some axis (1-sigma above half): it has learnt next to
+    /// nothing, and the fusion should not be read as two independent models.
+    fn dynamics_information_weak(&self) -> bool {
         let (_, p_dyn) = self.dynamics.d_m();
         let lim = lit::<T>(0.25 * self.cfg.initial_sigma_d_m * self.cfg.initial_sigma_d_m);
-        if (0..3).any(|i| p_dyn.get((i, i)).is_none_or(|v| *v > lim)) {
-            flags |= health::DYN_WEAK_INFORMATION;
-        }
-        self.health = flags;
-        self.frames = self.frames.saturating_add(1);
-        self.last_t_s = Some(input.t_s);
-        self.prev_gyro = Some(omega);
-        Ok(())
+        (0..3).any(|i| p_dyn.get((i, i)).is_none_or(|v| *v > lim))
     }
 
     fn feed_inversion(&mut self, accel: bool, d: &Vector3<T>, flags: &mut u16) {
