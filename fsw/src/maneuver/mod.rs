@@ -219,6 +219,45 @@ struct PlanCache<T: RealField + Copy> {
 impl<T: RealField + Copy> Maneuver<T> {
     /// Build from the configuration.
     pub fn new(cfg: &ManeuverConfig) -> Result<Self, ManeuverError> {
+        Self::check_config(cfg)?;
+        let (h, tl) = Self::mpc_steps(cfg)?;
+        let jf = Self::inertia_f64(cfg);
+        let jf_inv = jf.try_inverse().ok_or(ManeuverError::SingularInertia)?;
+        let n = Vector3::from(cfg.plane_normal_n);
+        let nn = n.norm();
+        if nn <= 0.0 {
+            return Err(ManeuverError::BadConfig);
+        }
+        let alloc = Allocator::new(&cfg.thrusters)?;
+        let axes = Self::axis_loops(cfg, &jf, &jf_inv)?;
+        Ok(Self {
+            cfg_plan: cfg.plan,
+            j: jf.map(lit),
+            j_inv: jf_inv.map(lit),
+            alloc,
+            axes,
+            n_inertial: vec3_from_f64(cfg.plane_normal_n) / lit::<T>(nn),
+            orbit_rate: lit(cfg.orbit_rate_rad_s),
+            dt_s: cfg.dt_s,
+            theta_max: lit(cfg.theta_max_rad),
+            rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
+            capture: lit(cfg.mpc_capture_rad_s),
+            horizon: h,
+            tail: tl,
+            mpc_enabled: cfg.mpc_enabled,
+            hold_only: cfg.hold_only,
+            plan_cache: PlanCache {
+                ring: [Vector2::zeros(); MAX_HORIZON],
+                head: 0,
+                t_s: None,
+            },
+        })
+    }
+
+    /// Everything the maneuver divides by or takes a root of must be finite
+    /// and positive, and the noise margin must leave some cone to fly in:
+    /// checked once here so that no step can meet a NaN from the configuration.
+    fn check_config(cfg: &ManeuverConfig) -> Result<(), ManeuverError> {
         let scalars = [
             cfg.dt_s,
             cfg.theta_max_rad,
@@ -258,25 +297,42 @@ impl<T: RealField + Copy> Maneuver<T> {
         {
             return Err(ManeuverError::BadConfig);
         }
+        Ok(())
+    }
+
+    /// The MPC horizon and stop tail in control steps: the guard's buffers are
+    /// sized at compile time, so a configuration asking for more is refused
+    /// rather than truncated.
+    fn mpc_steps(cfg: &ManeuverConfig) -> Result<(usize, usize), ManeuverError> {
         let steps = |s: f64| libm::round(s / cfg.dt_s);
         let (h, tl) = (steps(cfg.mpc_horizon_s), steps(cfg.mpc_tail_s));
         if !(0.0..=MAX_HORIZON as f64).contains(&h) || !(0.0..=MAX_TAIL as f64).contains(&tl) {
             return Err(ManeuverError::BadConfig);
         }
-        let jf = Matrix3::from_fn(|r, c| {
+        Ok((h as usize, tl as usize))
+    }
+
+    /// The inertia in f64: the observer design and the inverse are done at
+    /// full precision whatever the flight width.
+    fn inertia_f64(cfg: &ManeuverConfig) -> Matrix3<f64> {
+        Matrix3::from_fn(|r, c| {
             cfg.inertia_kgm2
                 .get(r)
                 .and_then(|row| row.get(c))
                 .copied()
                 .unwrap_or(f64::NAN)
-        });
-        let jf_inv = jf.try_inverse().ok_or(ManeuverError::SingularInertia)?;
-        let n = Vector3::from(cfg.plane_normal_n);
-        let nn = n.norm();
-        if nn <= 0.0 {
-            return Err(ManeuverError::BadConfig);
-        }
-        let alloc = Allocator::new(&cfg.thrusters)?;
+        })
+    }
+
+    /// One loop per axis (roll, pitch, yaw): each observer is designed for its
+    /// own sensor (star tracker on roll, tilt on pitch and yaw) and its own
+    /// inertia, and the integral action starts from the modelled disturbance
+    /// so that it does not have to converge to it in flight.
+    fn axis_loops(
+        cfg: &ManeuverConfig,
+        jf: &Matrix3<f64>,
+        jf_inv: &Matrix3<f64>,
+    ) -> Result<[AxisLoop<T>; 3], ManeuverError> {
         let meas = [cfg.star_noise_rad, cfg.tilt_noise_rad, cfg.tilt_noise_rad];
         let mut axes = [AxisLoop::new([0.0; 3], 1.0, 1.0, cfg.dt_s); 3];
         for (k, ax) in axes.iter_mut().enumerate() {
@@ -295,28 +351,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         for (ax, b) in axes.iter_mut().zip(b0.iter()) {
             ax.bias = lit(*b);
         }
-        Ok(Self {
-            cfg_plan: cfg.plan,
-            j: jf.map(lit),
-            j_inv: jf_inv.map(lit),
-            alloc,
-            axes,
-            n_inertial: vec3_from_f64(cfg.plane_normal_n) / lit::<T>(nn),
-            orbit_rate: lit(cfg.orbit_rate_rad_s),
-            dt_s: cfg.dt_s,
-            theta_max: lit(cfg.theta_max_rad),
-            rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
-            capture: lit(cfg.mpc_capture_rad_s),
-            horizon: h as usize,
-            tail: tl as usize,
-            mpc_enabled: cfg.mpc_enabled,
-            hold_only: cfg.hold_only,
-            plan_cache: PlanCache {
-                ring: [Vector2::zeros(); MAX_HORIZON],
-                head: 0,
-                t_s: None,
-            },
-        })
+        Ok(axes)
     }
 
     /// Estimated attitude error from the LOS frame (roll, pitch, yaw), rad.
