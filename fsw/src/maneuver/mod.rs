@@ -425,6 +425,36 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// One control step. On error nothing changes (but for the plan
     /// cache, which is a memo of a function of time).
     pub fn step(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
+        Self::check_input(input)?;
+        let (uq, roll) = self.attitude(&input.star_q_bn)?;
+        // Work on a copy so that an error leaves the state untouched.
+        let mut next = self.axes;
+        if input.valid {
+            Self::update_observers(&mut next, roll, &input.tilt_rad);
+        }
+        let alpha_exc = if self.hold_only {
+            Vector3::zeros()
+        } else {
+            self.excitation_alpha(input.t_s)
+        };
+        let decision = self.guard_decision(&next, &alpha_exc, input.t_s);
+        let exc = self.guarded_excitation(&next, &alpha_exc, &decision);
+        let acc = Self::commanded_accel(&next, &exc);
+        let gyro_torque = self.gyroscopic_torque(&next, &uq);
+        let torque = self.j * acc + gyro_torque;
+        let force = self.planned_force(input.t_s);
+        let al = self.alloc.allocate(&force, &torque)?;
+        let applied = self.j_inv * (al.torque_nm - gyro_torque);
+        for ((ax, a_app), a_exc) in next.iter_mut().zip(applied.iter()).zip(exc.iter()) {
+            ax.propagate(*a_app, *a_exc);
+        }
+        self.axes = next;
+        Ok(self.output(&al, &decision))
+    }
+
+    /// The gyro is only checked, but a NaN anywhere in the frame means the
+    /// frame cannot be trusted, so it is refused before any state changes.
+    fn check_input(input: &ManeuverInput) -> Result<(), ManeuverError> {
         if !input.t_s.is_finite()
             || !all_finite(&input.gyro_rad_s)
             || !all_finite(&input.tilt_rad)
@@ -432,23 +462,42 @@ impl<T: RealField + Copy> Maneuver<T> {
         {
             return Err(ManeuverError::BadInput);
         }
-        let q = quat_from_scalar_last(input.star_q_bn.map(lit::<T>));
+        Ok(())
+    }
+
+    /// The star-tracker attitude and the roll error it measures: the roll
+    /// loop has no other sensor, and a zero quaternion is refused here
+    /// rather than normalised into a meaningless attitude.
+    fn attitude(
+        &self,
+        star_q_bn: &[f64; 4],
+    ) -> Result<(nalgebra::UnitQuaternion<T>, T), ManeuverError> {
+        let q = quat_from_scalar_last(star_q_bn.map(lit::<T>));
         let uq = nalgebra::UnitQuaternion::try_new(q, T::default_epsilon())
             .ok_or(ManeuverError::BadInput)?;
         let roll = roll_error_rad(&q, &self.n_inertial).ok_or(ManeuverError::BadInput)?;
-        // Work on a copy so that an error leaves the state untouched.
-        let mut next = self.axes;
-        if input.valid {
-            let [ax, ay, az] = &mut next;
-            ax.update(roll);
-            ay.update(lit(input.tilt_rad[0]));
-            az.update(lit(input.tilt_rad[1]));
-        }
-        let alpha_exc = if self.hold_only {
-            Vector3::zeros()
-        } else {
-            self.excitation_alpha(input.t_s)
-        };
+        Ok((uq, roll))
+    }
+
+    /// Roll is observed by the star tracker, pitch and yaw by the beam
+    /// tilt (far finer, and what the cone is about).
+    fn update_observers(next: &mut [AxisLoop<T>; 3], roll: T, tilt_rad: &[f64; 2]) {
+        let [ax, ay, az] = next;
+        let [tilt_y, tilt_z] = *tilt_rad;
+        ax.update(roll);
+        ay.update(lit(tilt_y));
+        az.update(lit(tilt_z));
+    }
+
+    /// The MPC's excitation scale for pitch and yaw. Holding pointing runs
+    /// the guard too, with no plan, so that the predicted margin is still
+    /// reported; its scale is then forced to zero.
+    fn guard_decision(
+        &mut self,
+        next: &[AxisLoop<T>; 3],
+        alpha_exc: &Vector3<T>,
+        t_s: f64,
+    ) -> mpc::MpcDecision<T> {
         let mut decision = mpc::MpcDecision {
             scale: if self.hold_only { T::zero() } else { T::one() },
             predicted_margin_rad: T::zero(),
@@ -456,19 +505,9 @@ impl<T: RealField + Copy> Maneuver<T> {
         };
         if self.mpc_enabled || self.hold_only {
             if !self.hold_only {
-                self.refresh_plan(input.t_s);
+                self.refresh_plan(t_s);
             }
-            let model = [1usize, 2].map(|k| {
-                let a = next.get(k).copied().unwrap_or(next[1]);
-                AxisModel {
-                    theta: a.theta,
-                    omega: a.omega,
-                    theta_ref: a.theta_ref,
-                    omega_ref: a.omega_ref,
-                    kp: a.kp,
-                    kd: a.kd,
-                }
-            });
+            let model = Self::pitch_yaw_models(next);
             let horizon = if self.hold_only { 0 } else { self.horizon };
             // Sample 0 is the excitation applied this step; the rest come
             // from the ring in time order.
@@ -486,6 +525,36 @@ impl<T: RealField + Copy> Maneuver<T> {
         if self.hold_only {
             decision.scale = T::zero();
         }
+        decision
+    }
+
+    /// The MPC predicts from the loops as they stand after this step's
+    /// measurement update, so that its prediction starts where the
+    /// controller does.
+    fn pitch_yaw_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 2] {
+        [1usize, 2].map(|k| {
+            let a = next.get(k).copied().unwrap_or(next[1]);
+            AxisModel {
+                theta: a.theta,
+                omega: a.omega,
+                theta_ref: a.theta_ref,
+                omega_ref: a.omega_ref,
+                kp: a.kp,
+                kd: a.kd,
+            }
+        })
+    }
+
+    /// The excitation fed forward and driving the references: pitch and
+    /// yaw at the MPC's scale, or the capture back to the LOS once it found
+    /// no admissible scale; roll is outside the cone and keeps its full
+    /// excitation (none when holding).
+    fn guarded_excitation(
+        &self,
+        next: &[AxisLoop<T>; 3],
+        alpha_exc: &Vector3<T>,
+        decision: &mpc::MpcDecision<T>,
+    ) -> Vector3<T> {
         let s = decision.scale;
         let roll_scale = if self.hold_only { T::zero() } else { T::one() };
         let (ey, ez) = if decision.stopped {
@@ -496,29 +565,49 @@ impl<T: RealField + Copy> Maneuver<T> {
         } else {
             (alpha_exc.y * s, alpha_exc.z * s)
         };
-        let exc = Vector3::new(alpha_exc.x * roll_scale, ey, ez);
-        let acc = Vector3::new(
+        Vector3::new(alpha_exc.x * roll_scale, ey, ez)
+    }
+
+    /// Each axis' loop closes on its own estimate around the excitation it
+    /// feeds forward.
+    fn commanded_accel(next: &[AxisLoop<T>; 3], exc: &Vector3<T>) -> Vector3<T> {
+        Vector3::new(
             next[0].command(exc.x),
             next[1].command(exc.y),
             next[2].command(exc.z),
-        );
-        // Rate relative to inertial: the LOS frame turns at the orbit rate
-        // about the plane normal; the gyroscopic torque is fed forward.
+        )
+    }
+
+    /// Rate relative to inertial: the LOS frame turns at the orbit rate
+    /// about the plane normal; the gyroscopic torque is fed forward.
+    fn gyroscopic_torque(
+        &self,
+        next: &[AxisLoop<T>; 3],
+        uq: &nalgebra::UnitQuaternion<T>,
+    ) -> Vector3<T> {
         let n_b = uq.inverse_transform_vector(&self.n_inertial);
         let w = n_b * self.orbit_rate + Vector3::new(next[0].omega, next[1].omega, next[2].omega);
-        let gyro_torque = w.cross(&(self.j * w));
-        let torque = self.j * acc + gyro_torque;
-        let force = if self.hold_only {
+        w.cross(&(self.j * w))
+    }
+
+    /// The force excitation is sampled at mid-step, like the torque one
+    /// ([`Maneuver::excitation_alpha`]), and is off when holding.
+    fn planned_force(&self, t_s: f64) -> Vector3<T> {
+        if self.hold_only {
             Vector3::zeros()
         } else {
-            vec3_from_f64::<T>(self.cfg_plan.force_n(input.t_s + 0.5 * self.dt_s))
-        };
-        let al = self.alloc.allocate(&force, &torque)?;
-        let applied = self.j_inv * (al.torque_nm - gyro_torque);
-        for ((ax, a_app), a_exc) in next.iter_mut().zip(applied.iter()).zip(exc.iter()) {
-            ax.propagate(*a_app, *a_exc);
+            vec3_from_f64::<T>(self.cfg_plan.force_n(t_s + 0.5 * self.dt_s))
         }
-        self.axes = next;
+    }
+
+    /// The command frame reports what the thrusters will actually produce
+    /// (the allocation's wrench, not the wanted one), since that is what
+    /// the estimator must be fed; the margin is NaN when no MPC ran.
+    fn output(
+        &self,
+        al: &allocation::Allocation<T>,
+        decision: &mpc::MpcDecision<T>,
+    ) -> ManeuverOutput {
         let mut thrust_n = [0.0; MAX_THRUSTERS];
         for (o, f) in thrust_n.iter_mut().zip(al.forces_n.iter()) {
             *o = to_f64(*f);
@@ -528,17 +617,17 @@ impl<T: RealField + Copy> Maneuver<T> {
         } else {
             f64::NAN
         };
-        Ok(ManeuverOutput {
+        ManeuverOutput {
             thrust_n,
             n_thrusters: u8::try_from(al.count).unwrap_or(u8::MAX),
             torque_cmd_nm: vec3_to_f64(&al.torque_nm),
             force_cmd_n: vec3_to_f64(&al.force_n),
             n_firing: al.n_firing,
-            excitation_scale: to_f64(s),
+            excitation_scale: to_f64(decision.scale),
             predicted_margin_rad: margin,
             saturated: al.saturated,
             excitation_stopped: decision.stopped,
-        })
+        }
     }
 }
 
