@@ -238,47 +238,74 @@ impl<T: RealField + Copy> Allocator<T> {
         // layout's capability, the largest feasible fraction of it (same
         // direction) by bisection between the scaled unbounded solution
         // (always feasible) and 1.
+        let (x, scale) = match self.bounded_min_thrust(&rhs, warm) {
+            Ok(x) => (x, T::one()),
+            Err(AllocationError::Infeasible) => self.largest_feasible_fraction(&rhs)?,
+            Err(e) => return Err(e),
+        };
+        Ok(self.allocation_of(&x, scale))
+    }
+
+    /// The full wanted wrench within the bounds: from the warm basis when
+    /// it still holds (one product instead of a simplex), else from
+    /// scratch, keeping the final basis for the next call.
+    fn bounded_min_thrust(
+        &self,
+        rhs: &[T; WR],
+        warm: Option<&mut WarmStart<T>>,
+    ) -> Result<[T; MAX_THRUSTERS], AllocationError> {
         let warm_x = warm
             .as_ref()
             .and_then(|w| w.basis.as_ref())
-            .and_then(|b| self.solve_basis(b, &rhs));
-        let cold = match warm_x {
+            .and_then(|b| self.solve_basis(b, rhs));
+        match warm_x {
             Some(x) => Ok(x),
-            None => self.min_thrust(&rhs, T::one(), true).map(|(x, basis)| {
+            None => self.min_thrust(rhs, T::one(), true).map(|(x, basis)| {
                 if let Some(w) = warm {
                     w.basis = self.basis_from_tableau(&basis);
                 }
                 x
             }),
-        };
-        let (x, scale) = match cold {
-            Ok(x) => (x, T::one()),
-            Err(AllocationError::Infeasible) => {
-                let (xu, _) = self.min_thrust(&rhs, T::one(), false)?;
-                let mut lo = T::one();
-                for (xv, mx) in xu.iter().zip(self.max_n.iter()).take(self.count) {
-                    let u = *mx / self.f_ref;
-                    if *xv > u {
-                        lo = lo.min(u / *xv);
-                    }
-                }
-                let mut best = xu.map(|v| v * lo);
-                let mut hi = T::one();
-                for _ in 0..BISECTIONS {
-                    let mid = (lo + hi) * lit::<T>(0.5);
-                    match self.min_thrust(&rhs, mid, true) {
-                        Ok((x, _)) => {
-                            lo = mid;
-                            best = x;
-                        }
-                        Err(AllocationError::Infeasible) => hi = mid,
-                        Err(e) => return Err(e),
-                    }
-                }
-                (best, lo)
+        }
+    }
+
+    /// Beyond capability, the direction of the wrench matters more than its
+    /// size (a torque in the wrong direction would drive the attitude off),
+    /// so the wrench is scaled down, never bent: the scaled unbounded
+    /// solution is a feasible lower bound, refined by bisection towards 1.
+    /// Returns the thrusts and the scale reached.
+    fn largest_feasible_fraction(
+        &self,
+        rhs: &[T; WR],
+    ) -> Result<([T; MAX_THRUSTERS], T), AllocationError> {
+        let (xu, _) = self.min_thrust(rhs, T::one(), false)?;
+        let mut lo = T::one();
+        for (xv, mx) in xu.iter().zip(self.max_n.iter()).take(self.count) {
+            let u = *mx / self.f_ref;
+            if *xv > u {
+                lo = lo.min(u / *xv);
             }
-            Err(e) => return Err(e),
-        };
+        }
+        let mut best = xu.map(|v| v * lo);
+        let mut hi = T::one();
+        for _ in 0..BISECTIONS {
+            let mid = (lo + hi) * lit::<T>(0.5);
+            match self.min_thrust(rhs, mid, true) {
+                Ok((x, _)) => {
+                    lo = mid;
+                    best = x;
+                }
+                Err(AllocationError::Infeasible) => hi = mid,
+                Err(e) => return Err(e),
+            }
+        }
+        Ok((best, lo))
+    }
+
+    /// The simplex solution is clamped into `[0, max]` (it may overshoot by
+    /// its tolerance), and the wrench reported is recomputed from the
+    /// clamped thrusts: it is what the thrusters will produce.
+    fn allocation_of(&self, x: &[T; MAX_THRUSTERS], scale: T) -> Allocation<T> {
         let mut forces_n = [T::zero(); MAX_THRUSTERS];
         for ((f, xv), mx) in forces_n
             .iter_mut()
@@ -292,7 +319,7 @@ impl<T: RealField + Copy> Allocator<T> {
         let n_firing = forces_n.iter().filter(|f| **f > T::zero()).count();
         let n_firing = u8::try_from(n_firing).unwrap_or(u8::MAX);
         let (f_out, t_out) = self.wrench(&forces_n);
-        Ok(Allocation {
+        Allocation {
             forces_n,
             count: self.count,
             force_n: f_out,
@@ -300,7 +327,7 @@ impl<T: RealField + Copy> Allocator<T> {
             scale,
             saturated,
             n_firing,
-        })
+        }
     }
 
     /// The warm-start basis of a final bounded tableau: the six thrusters
