@@ -423,6 +423,38 @@ impl<T: RealField + Copy> Allocator<T> {
         let eps = T::default_epsilon().sqrt() * lit::<T>(0.01);
         let mut tab = [[T::zero(); COLS]; ROWS + 1];
         let mut basis = [0usize; ROWS];
+        self.fill_wrench_rows(&mut tab, &mut basis, rhs, lambda);
+        self.fill_bound_rows(&mut tab, &mut basis, bounded);
+        // Phase 1: minimise the sum of artificials.
+        set_phase1_objective(&mut tab);
+        run_simplex(&mut tab, &mut basis, bounded, eps, n)?;
+        let resid = -tab
+            .get(ROWS)
+            .and_then(|r| r.get(RHS))
+            .copied()
+            .unwrap_or(T::zero());
+        let scale_b = rhs.iter().fold(T::one(), |a, v| a + v.abs());
+        if resid > eps * lit::<T>(100.0) * scale_b {
+            return Err(AllocationError::Infeasible);
+        }
+        drive_out_artificials(&mut tab, &mut basis, bounded, eps, n);
+        // Phase 2: minimise total thrust.
+        set_phase2_objective(&mut tab, &basis, n);
+        run_simplex(&mut tab, &mut basis, bounded, eps, n)?;
+        Ok((basic_solution(&tab, &basis), basis))
+    }
+
+    /// The wrench rows `B x + a = lambda rhs`, each negated where its
+    /// right-hand side is negative so that the artificials start feasible
+    /// (at `|lambda rhs|`) as the initial basis.
+    fn fill_wrench_rows(
+        &self,
+        tab: &mut Tableau<T>,
+        basis: &mut [usize; ROWS],
+        rhs: &[T; WR],
+        lambda: T,
+    ) {
+        let n = self.count;
         for (i, (row, bv)) in tab.iter_mut().zip(rhs.iter()).enumerate() {
             let bv = *bv * lambda;
             let sign = if bv < T::zero() { -T::one() } else { T::one() };
@@ -439,6 +471,13 @@ impl<T: RealField + Copy> Allocator<T> {
                 *bs = ART0 + i;
             }
         }
+    }
+
+    /// The bound rows `x_k + s_k = u_k`, their slacks basic from the start.
+    /// Unbounded, only the slacks are set (`s_k = 0`): the rows constrain
+    /// nothing, and the tableau keeps one layout for both modes.
+    fn fill_bound_rows(&self, tab: &mut Tableau<T>, basis: &mut [usize; ROWS], bounded: bool) {
+        let n = self.count;
         for (k, (row, bs)) in tab
             .iter_mut()
             .skip(WR)
@@ -458,69 +497,92 @@ impl<T: RealField + Copy> Allocator<T> {
                 }
             }
         }
-        // Phase 1: minimise the sum of artificials.
-        let mut obj = [T::zero(); COLS];
-        for row in tab.iter().take(WR) {
-            for (o, (j, v)) in obj.iter_mut().zip(row.iter().enumerate()) {
-                if j < ART0 || j == RHS {
-                    *o -= *v;
-                }
-            }
-        }
-        if let Some(last) = tab.get_mut(ROWS) {
-            *last = obj;
-        }
-        let allowed = |j: usize| j < n || (bounded && (SLACK0..SLACK0 + n).contains(&j));
-        run_simplex(&mut tab, &mut basis, bounded, eps, n)?;
-        let resid = -tab
-            .get(ROWS)
-            .and_then(|r| r.get(RHS))
-            .copied()
-            .unwrap_or(T::zero());
-        let scale_b = rhs.iter().fold(T::one(), |a, v| a + v.abs());
-        if resid > eps * lit::<T>(100.0) * scale_b {
-            return Err(AllocationError::Infeasible);
-        }
-        // Drive artificials at zero level out of the basis where possible.
-        for i in 0..ROWS {
-            let Some(&bi) = basis.get(i) else { continue };
-            if bi < ART0 {
-                continue;
-            }
-            let col = tab.get(i).and_then(|row| {
-                (0..ART0).find(|&j| allowed(j) && row.get(j).is_some_and(|v| v.abs() > eps))
-            });
-            if let Some(j) = col {
-                pivot(&mut tab, &mut basis, i, j, n);
-            }
-        }
-        // Phase 2: minimise total thrust.
-        let mut obj = [T::zero(); COLS];
-        for o in obj.iter_mut().take(n) {
-            *o = T::one();
-        }
-        for (row, &bi) in tab.iter().take(ROWS).zip(basis.iter()) {
-            if bi < n {
-                for (o, v) in obj.iter_mut().zip(row.iter()) {
-                    *o -= *v;
-                }
-            }
-        }
-        if let Some(last) = tab.get_mut(ROWS) {
-            *last = obj;
-        }
-        run_simplex(&mut tab, &mut basis, bounded, eps, n)?;
-        let mut x = [T::zero(); MAX_THRUSTERS];
-        for (row, &bi) in tab.iter().take(ROWS).zip(basis.iter()) {
-            if let (Some(xv), Some(v)) = (x.get_mut(bi), row.get(RHS)) {
-                *xv = *v;
-            }
-        }
-        Ok((x, basis))
     }
 }
 
 type Tableau<T> = [[T; COLS]; ROWS + 1];
+
+/// Phase 1's reduced costs: the sum of the artificials, expressed in the
+/// non-basic columns by subtracting the wrench rows (where the artificials
+/// are basic).
+fn set_phase1_objective<T: RealField + Copy>(tab: &mut Tableau<T>) {
+    let mut obj = [T::zero(); COLS];
+    for row in tab.iter().take(WR) {
+        for (o, (j, v)) in obj.iter_mut().zip(row.iter().enumerate()) {
+            if j < ART0 || j == RHS {
+                *o -= *v;
+            }
+        }
+    }
+    if let Some(last) = tab.get_mut(ROWS) {
+        *last = obj;
+    }
+}
+
+/// An artificial left basic at zero level after phase 1 would block
+/// phase 2 from reading the solution off the basis: pivot it out on any
+/// allowed column with a usable entry (a row with none is redundant and
+/// keeps its artificial at zero).
+fn drive_out_artificials<T: RealField + Copy>(
+    tab: &mut Tableau<T>,
+    basis: &mut [usize; ROWS],
+    bounded: bool,
+    eps: T,
+    n: usize,
+) {
+    let allowed = |j: usize| j < n || (bounded && (SLACK0..SLACK0 + n).contains(&j));
+    for i in 0..ROWS {
+        let Some(&bi) = basis.get(i) else { continue };
+        if bi < ART0 {
+            continue;
+        }
+        let col = tab.get(i).and_then(|row| {
+            (0..ART0).find(|&j| allowed(j) && row.get(j).is_some_and(|v| v.abs() > eps))
+        });
+        if let Some(j) = col {
+            pivot(tab, basis, i, j, n);
+        }
+    }
+}
+
+/// Phase 2's reduced costs: the LP's cost, one per unit of thrust, expressed
+/// in the non-basic columns by subtracting the rows of the basic thrusts.
+fn set_phase2_objective<T: RealField + Copy>(
+    tab: &mut Tableau<T>,
+    basis: &[usize; ROWS],
+    n: usize,
+) {
+    let mut obj = [T::zero(); COLS];
+    for o in obj.iter_mut().take(n) {
+        *o = T::one();
+    }
+    for (row, &bi) in tab.iter().take(ROWS).zip(basis.iter()) {
+        if bi < n {
+            for (o, v) in obj.iter_mut().zip(row.iter()) {
+                *o -= *v;
+            }
+        }
+    }
+    if let Some(last) = tab.get_mut(ROWS) {
+        *last = obj;
+    }
+}
+
+/// The thrusts of a final tableau: basic thrusts at their row's
+/// right-hand side, the non-basic ones at zero (upper bounds are rows
+/// here, so a thrust at its bound is basic too).
+fn basic_solution<T: RealField + Copy>(
+    tab: &Tableau<T>,
+    basis: &[usize; ROWS],
+) -> [T; MAX_THRUSTERS] {
+    let mut x = [T::zero(); MAX_THRUSTERS];
+    for (row, &bi) in tab.iter().take(ROWS).zip(basis.iter()) {
+        if let (Some(xv), Some(v)) = (x.get_mut(bi), row.get(RHS)) {
+            *xv = *v;
+        }
+    }
+    x
+}
 
 fn run_simplex<T: RealField + Copy>(
     tab: &mut Tableau<T>,
