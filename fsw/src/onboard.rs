@@ -336,7 +336,39 @@ impl<T: RealField + Copy> Onboard<T> {
         let t_s = s.t_ns as f64 * 1e-9;
         let mut flags = 0u8;
 
-        // The accelerometer sample closes the step over which `applied` acted.
+        Self::run_estimator(a, s, t_s);
+        Self::run_maneuver(a, s, t_s, &mut flags);
+        let out = a.last;
+        a.applied = Some(Applied {
+            torque_nm: out.torque_cmd_nm,
+            force_n: out.force_cmd_n,
+            n_firing: out.n_firing,
+            firing_axes: firing_axes(&out, &a.thruster_dirs),
+        });
+        a.min_margin_rad = a.min_margin_rad.min(out.predicted_margin_rad);
+        if out.saturated {
+            flags |= command_flags::SATURATED;
+        }
+        // What the plan keeps overall: its fit to the thrusters times the MPC's cut.
+        let excitation_scale = out.excitation_scale * a.plan_scale;
+        if excitation_scale < 1.0 {
+            flags |= command_flags::EXCITATION_SCALED;
+        }
+        if out.excitation_stopped {
+            a.sticky_health |= health::EXCITATION_STOPPED;
+        }
+        let command = command_frame(s, a.role, &out, excitation_scale, flags);
+        let estimate = Self::due_estimate(a, s, excitation_scale);
+        Ok(Replies {
+            command: Some(command),
+            estimate,
+        })
+    }
+
+    /// The accelerometer sample closes the step over which `applied` acted,
+    /// so the estimator runs before the maneuver replaces it; an estimator
+    /// error only costs this sample and is reported in the next estimate.
+    fn run_estimator(a: &mut Active<T>, s: &SensorFrame, t_s: f64) {
         if let (Some(est), Some(applied)) = (a.estimator.as_mut(), a.applied) {
             let input = EstimatorInput {
                 t_s,
@@ -353,7 +385,11 @@ impl<T: RealField + Copy> Onboard<T> {
                 a.sticky_health |= health::STEP_ERROR;
             }
         }
+    }
 
+    /// Non-finite sensors: keep the last command rather than drop the
+    /// thrusters, and say so.
+    fn run_maneuver(a: &mut Active<T>, s: &SensorFrame, t_s: f64, flags: &mut u8) {
         let input = ManeuverInput {
             t_s,
             gyro_rad_s: s.gyro_rad_s,
@@ -364,104 +400,111 @@ impl<T: RealField + Copy> Onboard<T> {
         match a.maneuver.step(&input) {
             Ok(out) => a.last = out,
             Err(_) => {
-                // Non-finite sensors: keep the last command rather than drop
-                // the thrusters, and say so.
-                flags |= command_flags::INPUT_REJECTED;
+                *flags |= command_flags::INPUT_REJECTED;
                 a.sticky_health |= health::INPUT_REJECTED;
             }
         }
-        let out = a.last;
-        // Each firing thruster's noise lands on the axes it points along.
-        let mut firing_axes = [0.0; 3];
-        for (f, dir) in out.thrust_n.iter().zip(a.thruster_dirs.iter()) {
-            if *f > 0.0 {
-                for (acc, c) in firing_axes.iter_mut().zip(dir.iter()) {
-                    *acc += c * c;
-                }
-            }
+    }
+
+    /// An estimate every `estimate_every` frames (a primary only). The
+    /// sticky health bits and the minimum pointing margin cover every frame
+    /// since the last estimate, so they are read and reset here.
+    fn due_estimate(
+        a: &mut Active<T>,
+        s: &SensorFrame,
+        excitation_scale: f64,
+    ) -> Option<EstimateFrame> {
+        let est = a.estimator.as_ref()?;
+        a.since_estimate = a.since_estimate.saturating_add(1);
+        if !(a.estimate_every > 0 && a.since_estimate >= a.estimate_every) {
+            return None;
         }
-        a.applied = Some(Applied {
-            torque_nm: out.torque_cmd_nm,
-            force_n: out.force_cmd_n,
-            n_firing: out.n_firing,
-            firing_axes,
-        });
-        a.min_margin_rad = a.min_margin_rad.min(out.predicted_margin_rad);
-        if out.saturated {
-            flags |= command_flags::SATURATED;
-        }
-        // What the plan keeps overall: its fit to the thrusters times the MPC's cut.
-        let excitation_scale = out.excitation_scale * a.plan_scale;
-        if excitation_scale < 1.0 {
-            flags |= command_flags::EXCITATION_SCALED;
-        }
-        if out.excitation_stopped {
-            a.sticky_health |= health::EXCITATION_STOPPED;
-        }
-        let mode = match (a.role, out.excitation_stopped) {
-            (Role::Secondary, _) => Mode::Hold,
-            (Role::Primary, true) => Mode::ExcitationStopped,
-            (Role::Primary, false) => Mode::Calibrate,
+        a.since_estimate = 0;
+        let e = est.estimate();
+        let h = wire_health(a.sticky_health, &e);
+        a.sticky_health = 0;
+        let (accel, dynamics) = if est.config().per_sample_inversion {
+            (e.accel_inversion, e.dynamics_inversion)
+        } else {
+            (e.accel, e.dynamics)
         };
-        let n = usize::from(out.n_thrusters).min(MAX_THRUSTERS);
-        let thrust_n =
-            heapless::Vec::from_slice(out.thrust_n.get(..n).unwrap_or(&[])).unwrap_or_default();
-        let command = CommandFrame {
+        let estimate = EstimateFrame {
             seq: s.seq,
             t_ns: s.t_ns,
-            mode,
-            thrust_n,
+            accel: wire_estimate(&accel),
+            dynamics: wire_estimate(&dynamics),
+            fused: wire_estimate(&e.fused),
+            test_ratio_accel: accel.last_test_ratio,
+            test_ratio_dyn: dynamics.last_test_ratio,
+            updates_accel: accel.accepted,
+            outliers_accel: accel.rejected_gate.saturating_add(accel.rejected_outlier),
+            outliers_dyn: dynamics
+                .rejected_gate
+                .saturating_add(dynamics.rejected_outlier),
+            pointing_margin_rad: a.min_margin_rad,
             excitation_scale,
-            flags,
+            health: h,
         };
+        a.min_margin_rad = f64::INFINITY;
+        Some(estimate)
+    }
+}
 
-        let mut estimate = None;
-        if let Some(est) = a.estimator.as_ref() {
-            a.since_estimate = a.since_estimate.saturating_add(1);
-            if a.estimate_every > 0 && a.since_estimate >= a.estimate_every {
-                a.since_estimate = 0;
-                let e = est.estimate();
-                let mut h = a.sticky_health;
-                a.sticky_health = 0;
-                if e.accel.accepted > 0 {
-                    h |= health::ACCEL_ACTIVE;
-                }
-                if e.health & estimation::health::DYN_WEAK_INFORMATION != 0 {
-                    h |= health::DYN_UNINFORMATIVE;
-                }
-                if e.health & estimation::health::FILTER_ERROR != 0 {
-                    h |= health::STEP_ERROR;
-                }
-                let (accel, dynamics) = if est.config().per_sample_inversion {
-                    (e.accel_inversion, e.dynamics_inversion)
-                } else {
-                    (e.accel, e.dynamics)
-                };
-                estimate = Some(EstimateFrame {
-                    seq: s.seq,
-                    t_ns: s.t_ns,
-                    accel: wire_estimate(&accel),
-                    dynamics: wire_estimate(&dynamics),
-                    fused: wire_estimate(&e.fused),
-                    test_ratio_accel: accel.last_test_ratio,
-                    test_ratio_dyn: dynamics.last_test_ratio,
-                    updates_accel: accel.accepted,
-                    outliers_accel: accel.rejected_gate.saturating_add(accel.rejected_outlier),
-                    outliers_dyn: dynamics
-                        .rejected_gate
-                        .saturating_add(dynamics.rejected_outlier),
-                    pointing_margin_rad: a.min_margin_rad,
-                    excitation_scale,
-                    health: h,
-                });
-                a.min_margin_rad = f64::INFINITY;
+/// Each firing thruster's noise lands on the axes it points along: the
+/// estimator weighs each accelerometer axis by the noise it actually got.
+fn firing_axes(out: &ManeuverOutput, thruster_dirs: &[[f64; 3]]) -> [f64; 3] {
+    let mut firing_axes = [0.0; 3];
+    for (f, dir) in out.thrust_n.iter().zip(thruster_dirs.iter()) {
+        if *f > 0.0 {
+            for (acc, c) in firing_axes.iter_mut().zip(dir.iter()) {
+                *acc += c * c;
             }
         }
-        Ok(Replies {
-            command: Some(command),
-            estimate,
-        })
     }
+    firing_axes
+}
+
+/// The wire carries only the thrusters of the layout, and the mode says
+/// whether the calibration is still on (a secondary only ever holds).
+fn command_frame(
+    s: &SensorFrame,
+    role: Role,
+    out: &ManeuverOutput,
+    excitation_scale: f64,
+    flags: u8,
+) -> CommandFrame {
+    let mode = match (role, out.excitation_stopped) {
+        (Role::Secondary, _) => Mode::Hold,
+        (Role::Primary, true) => Mode::ExcitationStopped,
+        (Role::Primary, false) => Mode::Calibrate,
+    };
+    let n = usize::from(out.n_thrusters).min(MAX_THRUSTERS);
+    let thrust_n =
+        heapless::Vec::from_slice(out.thrust_n.get(..n).unwrap_or(&[])).unwrap_or_default();
+    CommandFrame {
+        seq: s.seq,
+        t_ns: s.t_ns,
+        mode,
+        thrust_n,
+        excitation_scale,
+        flags,
+    }
+}
+
+/// The wire's health word: the bits held since the last estimate plus
+/// what the estimator's own health says about this one.
+fn wire_health(sticky: u16, e: &EstimateSummary) -> u16 {
+    let mut h = sticky;
+    if e.accel.accepted > 0 {
+        h |= health::ACCEL_ACTIVE;
+    }
+    if e.health & estimation::health::DYN_WEAK_INFORMATION != 0 {
+        h |= health::DYN_UNINFORMATIVE;
+    }
+    if e.health & estimation::health::FILTER_ERROR != 0 {
+        h |= health::STEP_ERROR;
+    }
+    h
 }
 
 /// Encoded replies of one frame: at most a command and an estimate.
