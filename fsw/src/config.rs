@@ -45,7 +45,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> 
             force: [channel(fx, stop), channel(fy, stop), channel(fz, stop)],
         },
         theta_max_rad: t.theta_max_rad,
-        plane_normal_n: c.plane_normal_inertial,
+        plane_normal_inertial: c.plane_normal_inertial,
         orbit_rate_rad_s: c.orbit_rate_rad_s,
         natural_freq_rad_s: [
             t.roll_bandwidth_rad_s,

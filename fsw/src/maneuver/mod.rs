@@ -39,7 +39,7 @@ pub struct ManeuverConfig {
     /// Pointing cone half-angle, rad.
     pub theta_max_rad: f64,
     /// Constellation-plane normal, inertial (unit).
-    pub plane_normal_n: [f64; 3],
+    pub plane_normal_inertial: [f64; 3],
     /// Orbital rate about the plane normal (LOS rotation rate), rad/s.
     pub orbit_rate_rad_s: f64,
     /// Controller natural frequency per axis (roll, pitch, yaw), rad/s.
@@ -87,7 +87,7 @@ impl ManeuverConfig {
             thrusters: default_layout(),
             plan,
             theta_max_rad: 10e-9,
-            plane_normal_n: [0.0, 0.0, 1.0],
+            plane_normal_inertial: [0.0, 0.0, 1.0],
             orbit_rate_rad_s: libm::sqrt(3.986_004_418e14 / 1.0e24),
             natural_freq_rad_s: [0.05, 0.4, 0.4],
             damping: 0.7,
@@ -223,7 +223,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         let (h, tl) = Self::mpc_steps(cfg)?;
         let jf = Self::inertia_f64(cfg);
         let jf_inv = jf.try_inverse().ok_or(ManeuverError::SingularInertia)?;
-        let n = Vector3::from(cfg.plane_normal_n);
+        let n = Vector3::from(cfg.plane_normal_inertial);
         let nn = n.norm();
         if nn <= 0.0 {
             return Err(ManeuverError::BadConfig);
@@ -236,7 +236,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             j_inv: jf_inv.map(lit),
             alloc,
             axes,
-            n_inertial: vec3_from_f64(cfg.plane_normal_n) / lit::<T>(nn),
+            n_inertial: vec3_from_f64(cfg.plane_normal_inertial) / lit::<T>(nn),
             orbit_rate: lit(cfg.orbit_rate_rad_s),
             dt_s: cfg.dt_s,
             theta_max: lit(cfg.theta_max_rad),
@@ -287,7 +287,7 @@ impl<T: RealField + Copy> Maneuver<T> {
                 .iter()
                 .all(|v| v.is_finite() && *v > 0.0)
             || !cfg.inertia_kgm2.iter().flatten().all(|v| v.is_finite())
-            || !all_finite(&cfg.plane_normal_n)
+            || !all_finite(&cfg.plane_normal_inertial)
             || !all_finite(&cfg.initial_disturbance_nm)
             || !cfg.plan.is_valid()
             || cfg.mpc_margin_rad < 0.0
