@@ -1,0 +1,71 @@
+//! Why a run stopped: the error of the software-in-the-loop driver, the
+//! replay and the Monte Carlo campaign.
+
+use crate::output::OutputError;
+use crate::scenario::ScenarioError;
+use crate::telemetry::LogError;
+use crate::truth::TruthError;
+
+/// Why a run stopped.
+#[derive(Debug)]
+pub enum SimError {
+    /// The scenario is unusable.
+    Scenario(ScenarioError),
+    /// The truth refused its configuration or a command.
+    Truth(TruthError),
+    /// A file could not be written.
+    Io(String),
+    /// The telemetry log failed.
+    Log(LogError),
+    /// The flight-software link failed.
+    Link(String),
+    /// An output file could not be written, or may not be.
+    Output(OutputError),
+}
+
+impl std::fmt::Display for SimError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Scenario(e) => write!(f, "{e}"),
+            Self::Truth(e) => write!(f, "truth model: {e}"),
+            Self::Io(e) => write!(f, "{e}"),
+            Self::Log(e) => write!(f, "{e}"),
+            Self::Link(e) => write!(f, "flight-software link: {e}"),
+            Self::Output(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Scenario(e) => Some(e),
+            Self::Truth(e) => Some(e),
+            Self::Log(e) => e.source(),
+            Self::Output(e) => e.source(),
+            Self::Io(_) | Self::Link(_) => None,
+        }
+    }
+}
+
+impl From<OutputError> for SimError {
+    fn from(e: OutputError) -> Self {
+        Self::Output(e)
+    }
+}
+
+impl From<ScenarioError> for SimError {
+    fn from(e: ScenarioError) -> Self {
+        Self::Scenario(e)
+    }
+}
+impl From<TruthError> for SimError {
+    fn from(e: TruthError) -> Self {
+        Self::Truth(e)
+    }
+}
+impl From<LogError> for SimError {
+    fn from(e: LogError) -> Self {
+        Self::Log(e)
+    }
+}

@@ -1,0 +1,391 @@
+//! What a run reports: the summary (`--json`), the truth footer of the log,
+//! the time series kept for plots, and the [`Tally`] that folds the primary
+//! link's frames into the summary (shared by run and replay).
+
+use crate::scenario::Scenario;
+use crate::status::RunStatus;
+use protocol::{command_flags, health, DecodeError, EstimateFrame, Frame, Mode};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Beam tilt of each spacecraft, nrad.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct TiltPair {
+    /// Primary spacecraft.
+    pub primary: f64,
+    /// Secondary spacecraft.
+    pub secondary: f64,
+}
+
+/// One model's estimate in the summary, um.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct ModelSummary {
+    /// Estimate, um.
+    pub estimate_um: [f64; 3],
+    /// Error against the truth, um.
+    pub error_um: [f64; 3],
+    /// Reported 1-sigma, um.
+    pub sigma_um: [f64; 3],
+}
+
+/// Truth-side figures the frames do not carry; the log's footer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct TruthFooter {
+    /// True COM offset, um.
+    pub truth_um: [f64; 3],
+    /// Largest beam tilt over the run, nrad.
+    pub max_tilt_nrad: TiltPair,
+    /// Largest angle between the primary beam and the reversed secondary
+    /// beam (the paper's x^T y' relative measure), nrad.
+    pub max_relative_nrad: f64,
+    /// Samples with a beam tilt above theta_max, both spacecraft.
+    pub samples_over_limit: u64,
+    /// Thrust commands clamped to [0, max] by the truth.
+    pub clamped_commands: u64,
+    /// Frames of the secondary's link refused, undecodable or unanswered.
+    pub secondary_frames_rejected: u64,
+}
+
+/// What a run reports (`--json` prints this object).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct RunSummary {
+    /// How the run ended; only an `ok` run's estimate is valid.
+    #[serde(flatten)]
+    pub status: RunStatus,
+    /// Health bits of the last estimate frame.
+    pub fsw_health: u16,
+    /// Their names.
+    pub fsw_health_flags: Vec<String>,
+    /// Every health bit seen in any estimate frame of the run.
+    pub fsw_health_seen: Vec<String>,
+    /// Fraction of accelerometer samples the innovation gate rejected.
+    pub gate_rejection_fraction: f64,
+    /// Largest such fraction over one window of [`GATE_WINDOW_ESTIMATES`]
+    /// estimate frames.
+    pub max_window_rejection_fraction: f64,
+    /// False when some window rejected more than [`MISFIT_FACTOR`] times
+    /// the gate's significance: the filter's model stopped fitting.
+    pub innovations_fit: bool,
+    /// Scenario name.
+    pub scenario: String,
+    /// Master seed.
+    pub seed: u64,
+    /// Flight-software float type.
+    pub fsw_float: String,
+    /// Fused estimate, um.
+    pub estimate_um: [f64; 3],
+    /// True offset, um.
+    pub truth_um: [f64; 3],
+    /// Fused estimate minus truth, um.
+    pub error_um: [f64; 3],
+    /// Fused 1-sigma, um.
+    pub sigma_um: [f64; 3],
+    /// RMS over the axes of the fused error, um.
+    pub rms_error_um: f64,
+    /// Accelerometer-model estimate.
+    pub accel_model: ModelSummary,
+    /// Dynamics-model estimate.
+    pub dynamics_model: ModelSummary,
+    /// Largest beam tilt, nrad.
+    pub max_tilt_nrad: TiltPair,
+    /// Largest relative beam angle (x^T y'), nrad.
+    pub max_relative_nrad: f64,
+    /// Samples over the pointing limit (both spacecraft).
+    pub samples_over_limit: u64,
+    /// Frames sent to the primary's flight software.
+    pub frames_sent: u64,
+    /// Frames from it, command and estimate.
+    pub frames_received: u64,
+    /// Frames rejected on either side of the primary's link.
+    pub frames_rejected: u64,
+    /// Why, by reason.
+    pub rejected_by_reason: BTreeMap<String, u64>,
+    /// Frames of the secondary's link refused, undecodable or unanswered.
+    pub secondary_frames_rejected: u64,
+    /// Thrust commands the truth clamped to [0, max].
+    pub clamped_commands: u64,
+    /// Commands whose wanted wrench the allocator had to scale down.
+    pub saturated_commands: u64,
+    /// Accelerometer-model samples accepted.
+    pub updates_accel: u32,
+    /// Accelerometer-model samples rejected as outliers.
+    pub outliers_accel: u32,
+    /// Dynamics-model samples rejected as outliers.
+    pub outliers_dyn: u32,
+    /// Smallest predicted pointing margin, nrad.
+    pub min_margin_nrad: f64,
+    /// Mean excitation scale the MPC kept.
+    pub mean_excitation_scale: f64,
+    /// Simulated time, s.
+    pub sim_s: f64,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Simulated seconds per wall second.
+    pub sim_wall_ratio: f64,
+}
+
+/// Time series a run keeps for plots.
+#[derive(Debug, Clone, Default)]
+pub struct RunSeries {
+    /// Time, s.
+    pub t_s: Vec<f64>,
+    /// Beam tilt, nrad.
+    pub tilt_nrad: Vec<TiltPair>,
+    /// Estimate frames as received.
+    pub estimates: Vec<EstimateFrame>,
+}
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// The summary.
+    pub summary: RunSummary,
+    /// Time series, if asked for.
+    pub series: Option<RunSeries>,
+}
+
+/// Folds the primary link's frames into the summary figures; shared by
+/// run and replay so both report the same way.
+#[derive(Debug, Default, Clone)]
+pub struct Tally {
+    /// Frames sent to the flight software.
+    pub frames_sent: u64,
+    /// Frames from it.
+    pub frames_received: u64,
+    /// Rejections by reason.
+    pub rejected: BTreeMap<String, u64>,
+    /// Last estimate.
+    pub last_estimate: Option<EstimateFrame>,
+    /// Smallest margin seen, rad.
+    pub min_margin_rad: f64,
+    /// Sum and count of the excitation scale.
+    pub scale_sum: f64,
+    /// Commands counted.
+    pub commands: u64,
+    /// Commands the allocator had to scale (saturated thrusters).
+    pub saturated: u64,
+    /// Every estimate, when series are kept.
+    pub estimates: Option<Vec<EstimateFrame>>,
+    /// Commands sent in mode `Idle` (the flight software not configured).
+    pub idle_commands: u64,
+    /// Health bits of every estimate frame, or-ed.
+    pub health_seen: u16,
+    /// Cumulative (accepted, rejected) accelerometer samples at the last
+    /// estimate frames, oldest first, over [`GATE_WINDOW_ESTIMATES`].
+    pub gate_window: std::collections::VecDeque<(u32, u32)>,
+    /// Largest fraction of samples the gate rejected over one window.
+    pub max_window_rejection: f64,
+}
+
+/// Estimate frames in the window over which the gate's rejection rate is
+/// watched (360 frames: 6 minutes at the default schedule, 3600 samples).
+pub const GATE_WINDOW_ESTIMATES: usize = 360;
+
+/// A window that rejects more than this many times the gate's significance
+/// means the filter's model no longer fits its innovations (at 1% and 3600
+/// samples, five times is 30 standard deviations above the expected count).
+pub const MISFIT_FACTOR: f64 = 5.0;
+
+impl Tally {
+    /// An empty tally.
+    pub fn new(keep_estimates: bool) -> Self {
+        Self {
+            min_margin_rad: f64::INFINITY,
+            estimates: keep_estimates.then(Vec::new),
+            ..Self::default()
+        }
+    }
+
+    /// Count one rejection.
+    pub fn reject(&mut self, why: &str) {
+        *self.rejected.entry(why.to_string()).or_insert(0) += 1;
+    }
+
+    /// Count one frame from the flight software; returns the thrusts of a
+    /// command frame.
+    pub fn received(&mut self, f: Result<Frame, DecodeError>) -> Option<Vec<f64>> {
+        match f {
+            Err(e) => {
+                self.reject(&format!("fsw->sim decode: {e}"));
+                None
+            }
+            Ok(Frame::Command(c)) => {
+                self.frames_received += 1;
+                if c.flags & command_flags::INPUT_REJECTED != 0 {
+                    self.reject("sim->fsw refused by flight software");
+                }
+                self.commands += 1;
+                if c.mode == Mode::Idle {
+                    self.idle_commands += 1;
+                }
+                if c.flags & command_flags::SATURATED != 0 {
+                    self.saturated += 1;
+                }
+                self.scale_sum += c.excitation_scale;
+                Some(c.thrust_n.to_vec())
+            }
+            Ok(Frame::Estimate(e)) => {
+                self.frames_received += 1;
+                self.min_margin_rad = self.min_margin_rad.min(e.pointing_margin_rad);
+                self.health_seen |= e.health;
+                self.watch_gate(e.updates_accel, e.outliers_accel);
+                if let Some(v) = self.estimates.as_mut() {
+                    v.push(e);
+                }
+                self.last_estimate = Some(e);
+                None
+            }
+            Ok(other) => {
+                self.reject(&format!("fsw->sim unexpected {:?} frame", other.kind()));
+                None
+            }
+        }
+    }
+
+    /// The summary from the tally, the truth footer and the timing.
+    pub fn summary(
+        &self,
+        s: &Scenario,
+        truth: &TruthFooter,
+        sim_s: f64,
+        wall_s: f64,
+    ) -> RunSummary {
+        let e = self.last_estimate.unwrap_or(EstimateFrame {
+            seq: 0,
+            t_ns: 0,
+            accel: Default::default(),
+            dynamics: Default::default(),
+            fused: Default::default(),
+            test_ratio_accel: 0.0,
+            test_ratio_dyn: 0.0,
+            updates_accel: 0,
+            outliers_accel: 0,
+            outliers_dyn: 0,
+            pointing_margin_rad: f64::NAN,
+            excitation_scale: 0.0,
+            health: 0,
+        });
+        let um = |v: [f64; 3]| v.map(|x| x * 1e6);
+        let model = |m: &protocol::ModelEstimate| {
+            let est = um(m.d_m);
+            ModelSummary {
+                estimate_um: est,
+                error_um: [0, 1, 2].map(|i| est[i] - truth.truth_um[i]),
+                sigma_um: um(m.sigma_m),
+            }
+        };
+        let fused = model(&e.fused);
+        let rms = (fused.error_um.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt();
+        RunSummary {
+            status: self.status(),
+            fsw_health: e.health,
+            fsw_health_flags: health_names(e.health),
+            fsw_health_seen: health_names(self.health_seen),
+            gate_rejection_fraction: {
+                let n = f64::from(e.updates_accel) + f64::from(e.outliers_accel);
+                if n > 0.0 {
+                    f64::from(e.outliers_accel) / n
+                } else {
+                    0.0
+                }
+            },
+            max_window_rejection_fraction: self.max_window_rejection,
+            innovations_fit: s.onboard.outlier_significance <= 0.0
+                || self.max_window_rejection <= MISFIT_FACTOR * s.onboard.outlier_significance,
+            scenario: s.name.clone(),
+            seed: s.seed,
+            fsw_float: s.onboard.float.to_string(),
+            estimate_um: fused.estimate_um,
+            truth_um: truth.truth_um,
+            error_um: fused.error_um,
+            sigma_um: fused.sigma_um,
+            rms_error_um: rms,
+            accel_model: model(&e.accel),
+            dynamics_model: model(&e.dynamics),
+            max_tilt_nrad: truth.max_tilt_nrad,
+            max_relative_nrad: truth.max_relative_nrad,
+            samples_over_limit: truth.samples_over_limit,
+            frames_sent: self.frames_sent,
+            frames_received: self.frames_received,
+            frames_rejected: self.rejected.values().sum(),
+            rejected_by_reason: self.rejected.clone(),
+            secondary_frames_rejected: truth.secondary_frames_rejected,
+            clamped_commands: truth.clamped_commands,
+            saturated_commands: self.saturated,
+            updates_accel: e.updates_accel,
+            outliers_accel: e.outliers_accel,
+            outliers_dyn: e.outliers_dyn,
+            min_margin_nrad: self.min_margin_rad * 1e9,
+            mean_excitation_scale: if self.commands > 0 {
+                self.scale_sum / self.commands as f64
+            } else {
+                0.0
+            },
+            sim_s,
+            wall_s,
+            sim_wall_ratio: if wall_s > 0.0 {
+                sim_s / wall_s
+            } else {
+                f64::INFINITY
+            },
+        }
+    }
+}
+
+impl Tally {
+    fn watch_gate(&mut self, accepted: u32, rejected: u32) {
+        self.gate_window.push_back((accepted, rejected));
+        if self.gate_window.len() > GATE_WINDOW_ESTIMATES {
+            self.gate_window.pop_front();
+        }
+        if self.gate_window.len() == GATE_WINDOW_ESTIMATES {
+            if let (Some(first), Some(last)) = (self.gate_window.front(), self.gate_window.back()) {
+                let acc = f64::from(last.0.saturating_sub(first.0));
+                let rej = f64::from(last.1.saturating_sub(first.1));
+                if acc + rej > 0.0 {
+                    self.max_window_rejection = self.max_window_rejection.max(rej / (acc + rej));
+                }
+            }
+        }
+    }
+
+    /// What the frames say of the run: a flight software that answered
+    /// every frame idle never took its configuration; a run whose last
+    /// estimate is missing, not finite or built on no sample has none.
+    pub fn status(&self) -> RunStatus {
+        if self.commands > 0 && self.idle_commands == self.commands {
+            return RunStatus::ConfigRefused(
+                "the primary's flight software answered every frame idle: it did not take its configuration".into(),
+            );
+        }
+        let Some(e) = self.last_estimate else {
+            return RunStatus::NoEstimate("no estimate frame was received".into());
+        };
+        let values = e.fused.d_m.iter().chain(e.fused.sigma_m.iter());
+        if !values.clone().all(|x| x.is_finite()) || e.fused.sigma_m.iter().any(|x| *x <= 0.0) {
+            return RunStatus::NoEstimate(
+                "the last estimate or its sigma is not finite and positive".into(),
+            );
+        }
+        if e.updates_accel == 0 {
+            return RunStatus::NoEstimate("the accelerometer model accepted no sample".into());
+        }
+        RunStatus::Ok
+    }
+}
+
+/// Names of the estimate frame's health bits that are set.
+pub fn health_names(bits: u16) -> Vec<String> {
+    [
+        (health::ACCEL_ACTIVE, "accel_active"),
+        (health::DYN_UNINFORMATIVE, "dyn_uninformative"),
+        (health::STEP_ERROR, "step_error"),
+        (health::COVARIANCE_FAULT, "covariance_fault"),
+        (health::EXCITATION_STOPPED, "excitation_stopped"),
+        (health::INPUT_REJECTED, "input_rejected"),
+    ]
+    .iter()
+    .filter(|(b, _)| bits & b != 0)
+    .map(|(_, n)| (*n).to_string())
+    .collect()
+}
