@@ -7,21 +7,31 @@
 //! - [`orbit`]: RK4 of the translational state.
 //! - [`srp`]: polyhedral solar radiation pressure (eqs. 36-40).
 //! - [`pointing`]: beam tilt from the line of sight, relative measure (eqs. 13-15).
-//! - [`world`]: both spacecraft, sensors, the API the driver steps.
+//! - [`config`]: the configuration of both spacecraft, the sensor noise,
+//!   the orbit and SRP, their defaults and checks.
+//! - [`sensors`]: the sensor samples, noise streams and accelerometer bias.
+//! - [`csv`]: the truth CSV rows.
+//! - [`world`]: both spacecraft's dynamics, the API the driver steps.
 
 pub mod attitude;
+pub mod config;
+pub mod csv;
 pub mod gravity;
 pub mod orbit;
 pub mod pointing;
+pub mod sensors;
 pub mod srp;
 pub mod table1;
 pub mod thrusters;
 pub mod world;
 
-pub use world::{
-    write_truth_csv_header, AppliedLoads, OrbitConfig, PlantState, PointingTruth, SensorNoise,
-    SensorSample, SpacecraftConfig, SrpConfig, StepTruth, TruthConfig, TruthRow, TruthRowSc, World,
+pub use config::{
+    OrbitConfig, SensorNoise, SpacecraftConfig, SrpConfig, TruthConfig,
+    DEFAULT_ACCEL_BIAS_DRIFT_M_S3, DEFAULT_ACCEL_BIAS_M_S2, DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S,
 };
+pub use csv::{write_truth_csv_header, TruthRow, TruthRowSc};
+pub use sensors::SensorSample;
+pub use world::{AppliedLoads, PlantState, PointingTruth, StepTruth, World};
 
 /// A truth configuration or call that cannot be honoured.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -15,241 +15,21 @@
 //!    the spacecraft by under 1e-13 m per step; it saves three quarters of
 //!    the cost of the step.
 //!
-//! Sensors (docs/design.md, "Sensors"): the gyro, tilt and star tracker are
-//! instantaneous at t; the accelerometer and angular-acceleration outputs at
-//! t are averages over the step that ended at t (before the first step they
-//! are the instantaneous values with the thrusters off).
+//! The configuration and its checks are in [`super::config`], the sensors
+//! in [`super::sensors`], the truth CSV in [`super::csv`].
 
 use super::attitude::{self, AttitudeState, RigidBody};
+use super::config::{finite_pos, SensorNoise, SpacecraftConfig, TruthConfig};
+use super::csv::{TruthRow, TruthRowSc};
 use super::gravity::{self, GravityModel};
 use super::orbit::{self, OrbitState};
 use super::pointing::{self, BeamTilt};
+use super::sensors::{SensorInput, SensorSample, Sensors};
 use super::srp::{self, Facet, Optics};
 use super::thrusters::{self, ThrusterSpec};
 use super::TruthError;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
-use rand::RngExt;
-use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
-use serde::{Deserialize, Serialize};
-use std::io::Write;
-
-/// Physical description of one spacecraft.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SpacecraftConfig {
-    /// Inertia about the true COM, body axes, kg m^2 (row-major).
-    pub inertia_kg_m2: [[f64; 3]; 3],
-    /// Mass, kg.
-    pub mass_kg: f64,
-    /// COM offset d from the nominal to the true COM, body, m.
-    pub com_offset_m: [f64; 3],
-    /// Box edges (X, Y, Z), m; the SRP facets are its faces.
-    pub box_m: [f64; 3],
-    /// Thruster layout.
-    pub thrusters: Vec<ThrusterSpec>,
-    /// Thrust noise per firing thruster per sample, N (1 sigma).
-    pub thrust_noise_n: f64,
-}
-
-impl Default for SpacecraftConfig {
-    fn default() -> Self {
-        Self {
-            inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
-            mass_kg: 600.0,
-            com_offset_m: [200e-6; 3],
-            box_m: [2.0, 2.0, 1.0],
-            thrusters: thrusters::default_layout(),
-            thrust_noise_n: 0.3e-6,
-        }
-    }
-}
-
-/// Sensor white-noise levels, 1 sigma per sample at the control rate.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SensorNoise {
-    /// Gyro, rad/s.
-    pub gyro_rad_s: f64,
-    /// Angular-acceleration output, rad/s^2.
-    pub ang_accel_rad_s2: f64,
-    /// Accelerometer, m/s^2 (ASD times sqrt(f_s / 2)).
-    pub accel_m_s2: f64,
-    /// Beam tilt sensor, each axis, rad.
-    pub tilt_rad: f64,
-    /// Star tracker, each body axis, rad.
-    pub star_rad: f64,
-    /// Probability per sample of an accelerometer glitch (a single-sample
-    /// spike on top of the white noise, the outliers of the paper's
-    /// figure 13); 0 for none.
-    #[serde(default)]
-    pub accel_glitch_rate: f64,
-    /// 1-sigma of a glitch on each axis, m/s^2.
-    #[serde(default)]
-    pub accel_glitch_m_s2: f64,
-    /// Accelerometer bias: 1-sigma per axis of its constant part, drawn
-    /// once per run, m/s^2.
-    #[serde(default = "default_accel_bias")]
-    pub accel_bias_m_s2: f64,
-    /// 1-sigma per axis of the bias's linear drift rate, drawn once per
-    /// run, m/s^3.
-    #[serde(default = "default_accel_bias_drift")]
-    pub accel_bias_drift_m_s3: f64,
-    /// Random-walk density of the bias, m/s^2 per sqrt(s): after a time T
-    /// the walk has wandered by this times sqrt(T) on each axis.
-    #[serde(default = "default_accel_bias_walk")]
-    pub accel_bias_walk_m_s2_rt_s: f64,
-}
-
-/// Default constant bias of an electrostatic accelerometer, 1-sigma per
-/// axis, m/s^2 (a bias far above the white noise is what such sensors
-/// have; its size does not matter to the estimate, which carries a bias
-/// state per axis).
-pub const DEFAULT_ACCEL_BIAS_M_S2: f64 = 1e-7;
-/// Default linear bias drift, 1-sigma per axis, m/s^3 (about 1e-8 m/s^2
-/// per day; absorbed by the onboard drift state).
-pub const DEFAULT_ACCEL_BIAS_DRIFT_M_S3: f64 = 1e-13;
-/// Default bias random walk, m/s^2/sqrt(s): 3e-11 m/s^2 after a day, a
-/// tenth of the white noise of one sample, but enough over hours that a
-/// bias-plus-linear-drift model stops fitting.
-pub const DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S: f64 = 1e-13;
-
-fn default_accel_bias() -> f64 {
-    DEFAULT_ACCEL_BIAS_M_S2
-}
-fn default_accel_bias_drift() -> f64 {
-    DEFAULT_ACCEL_BIAS_DRIFT_M_S3
-}
-fn default_accel_bias_walk() -> f64 {
-    DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S
-}
-
-impl Default for SensorNoise {
-    fn default() -> Self {
-        Self {
-            gyro_rad_s: 1e-8,
-            ang_accel_rad_s2: 1e-6,
-            accel_m_s2: 1.85e-10 * 5.0_f64.sqrt(),
-            tilt_rad: 0.5e-9,
-            star_rad: 5e-6,
-            accel_glitch_rate: 0.0,
-            accel_glitch_m_s2: 0.0,
-            accel_bias_m_s2: DEFAULT_ACCEL_BIAS_M_S2,
-            accel_bias_drift_m_s3: DEFAULT_ACCEL_BIAS_DRIFT_M_S3,
-            accel_bias_walk_m_s2_rt_s: DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S,
-        }
-    }
-}
-
-/// The constellation orbit.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OrbitConfig {
-    /// Circular radius, m.
-    pub radius_m: f64,
-    /// Inclination to the equator, rad. Default 74.5 deg and RAAN 211.6 deg
-    /// put the orbit normal on RX J0806.3+1527 (RA 121.6 deg, Dec 15.5 deg,
-    /// equatorial J2000), as TianQin's is.
-    pub inclination_rad: f64,
-    /// Right ascension of the ascending node, rad.
-    pub raan_rad: f64,
-    /// Argument of latitude of the primary at t = 0, rad.
-    pub arg_lat_primary_rad: f64,
-    /// Separation, secondary ahead of the primary, rad.
-    pub separation_rad: f64,
-    /// Degree and order of the EGM96 expansion (0..=8).
-    pub sh_degree: usize,
-}
-
-impl Default for OrbitConfig {
-    fn default() -> Self {
-        Self {
-            radius_m: 1.0e8,
-            inclination_rad: 74.5_f64.to_radians(),
-            raan_rad: 211.6_f64.to_radians(),
-            arg_lat_primary_rad: 0.0,
-            separation_rad: 120.0_f64.to_radians(),
-            sh_degree: 8,
-        }
-    }
-}
-
-/// Solar radiation pressure settings.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SrpConfig {
-    /// Off: no SRP force or torque.
-    pub enabled: bool,
-    /// Solar irradiance Phi, W/m^2.
-    pub irradiance_w_m2: f64,
-    /// Direction towards the Sun, inertial, fixed (normalised on use).
-    pub sun_dir_inertial: [f64; 3],
-    /// Optical coefficients of every face.
-    pub optics: Optics,
-}
-
-impl Default for SrpConfig {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            irradiance_w_m2: 1371.0,
-            // A fixed oblique direction that lights three faces of each body.
-            sun_dir_inertial: [0.8, 0.5, 0.33],
-            optics: Optics::default(),
-        }
-    }
-}
-
-/// Everything the truth needs. `Default` is the paper scenario.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TruthConfig {
-    /// Control step, s.
-    pub dt_s: f64,
-    /// Primary spacecraft.
-    pub primary: SpacecraftConfig,
-    /// Secondary spacecraft.
-    pub secondary: SpacecraftConfig,
-    /// Sensor noise (both spacecraft).
-    pub noise: SensorNoise,
-    /// Orbit.
-    pub orbit: OrbitConfig,
-    /// Solar radiation pressure.
-    pub srp: SrpConfig,
-    /// Gravity-gradient torque on or off.
-    pub gravity_gradient_torque: bool,
-}
-
-impl Default for TruthConfig {
-    fn default() -> Self {
-        Self {
-            dt_s: 0.1,
-            primary: SpacecraftConfig::default(),
-            secondary: SpacecraftConfig::default(),
-            noise: SensorNoise::default(),
-            orbit: OrbitConfig::default(),
-            srp: SrpConfig::default(),
-            gravity_gradient_torque: true,
-        }
-    }
-}
-
-/// One spacecraft's sensor sample at time `t_s`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct SensorSample {
-    /// Sample time, s.
-    pub t_s: f64,
-    /// Gyro, body, rad/s.
-    pub gyro_rad_s: [f64; 3],
-    /// Angular acceleration averaged over the last step, body, rad/s^2.
-    pub ang_accel_rad_s2: [f64; 3],
-    /// Accelerometer averaged over the last step, body, m/s^2.
-    pub accel_m_s2: [f64; 3],
-    /// Beam tilt [about Y, about Z], rad.
-    pub tilt_rad: [f64; 2],
-    /// Star tracker attitude, body to inertial, scalar last.
-    pub star_q_bn: [f64; 4],
-}
 
 /// What one spacecraft received over one step (body axes).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -300,118 +80,6 @@ pub struct PlantState {
     /// Orbit of the true COM.
     pub orbit: OrbitState,
 }
-
-/// A truth CSV row (see [`write_truth_csv_header`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TruthRow {
-    /// Time, s.
-    pub t_s: f64,
-    /// Primary, then secondary: attitude (scalar last), rate (rad/s),
-    /// total torque (N m) and force (N) of the step that ended at t, beam
-    /// tilt (nrad).
-    pub sc: [TruthRowSc; 2],
-}
-
-/// One spacecraft's part of a [`TruthRow`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TruthRowSc {
-    /// Body to inertial, scalar last.
-    pub q: [f64; 4],
-    /// Body rate, rad/s.
-    pub w_rad_s: [f64; 3],
-    /// Total torque about the true COM over the last step, body, N m.
-    pub tau_nm: [f64; 3],
-    /// Total non-gravitational force over the last step, body, N.
-    pub f_n: [f64; 3],
-    /// Beam angle from the LOS, nrad.
-    pub tilt_nrad: f64,
-}
-
-const CSV_FIELDS: [&str; 15] = [
-    "q1",
-    "q2",
-    "q3",
-    "q4",
-    "wx",
-    "wy",
-    "wz",
-    "tau_x",
-    "tau_y",
-    "tau_z",
-    "f_x",
-    "f_y",
-    "f_z",
-    "tilt_nrad",
-    "",
-];
-
-/// Write the truth CSV header row (column order: docs/design.md, "Truth CSV").
-pub fn write_truth_csv_header<W: Write>(w: &mut W) -> std::io::Result<()> {
-    let mut cols = vec!["t_s".to_string()];
-    for prefix in ["", "s_"] {
-        for f in CSV_FIELDS.iter().take(14) {
-            cols.push(format!("{prefix}{f}"));
-        }
-    }
-    writeln!(w, "{}", cols.join(","))
-}
-
-impl TruthRow {
-    /// Write this row as CSV (full f64 precision, shortest round-trip form).
-    pub fn write_csv<W: Write>(&self, w: &mut W) -> std::io::Result<()> {
-        write!(w, "{:e}", self.t_s)?;
-        for sc in &self.sc {
-            for x in
-                sc.q.iter()
-                    .chain(&sc.w_rad_s)
-                    .chain(&sc.tau_nm)
-                    .chain(&sc.f_n)
-            {
-                write!(w, ",{x:e}")?;
-            }
-            write!(w, ",{:e}", sc.tilt_nrad)?;
-        }
-        writeln!(w)
-    }
-}
-
-/// The accelerometer's bias on one spacecraft, m/s^2: `b0 + rate t + walk`.
-#[derive(Debug, Clone)]
-struct AccelBias {
-    b0_m_s2: Vector3<f64>,
-    rate_m_s3: Vector3<f64>,
-    walk_m_s2: Vector3<f64>,
-    rng_walk: Pcg64,
-}
-
-impl AccelBias {
-    /// Draw the constant part and the drift rate from their own stream;
-    /// the walk has a stream of its own so that its steps leave the others
-    /// as they were.
-    fn draw(n: &SensorNoise, mut rng_draw: Pcg64, rng_walk: Pcg64) -> Self {
-        let mut g = |sigma: f64| -> Vector3<f64> {
-            Vector3::from_fn(|_, _| sigma * rng_draw.sample::<f64, _>(StandardNormal))
-        };
-        Self {
-            b0_m_s2: g(n.accel_bias_m_s2),
-            rate_m_s3: g(n.accel_bias_drift_m_s3),
-            walk_m_s2: Vector3::zeros(),
-            rng_walk,
-        }
-    }
-
-    /// The bias at `t_s`; advances the walk by one step of `dt_s`.
-    fn sample(&mut self, t_s: f64, dt_s: f64, walk_m_s2_rt_s: f64) -> Vector3<f64> {
-        let b = self.b0_m_s2 + self.rate_m_s3 * t_s + self.walk_m_s2;
-        if walk_m_s2_rt_s > 0.0 {
-            let step = walk_m_s2_rt_s * dt_s.sqrt();
-            let rng = &mut self.rng_walk;
-            self.walk_m_s2 += Vector3::from_fn(|_, _| step * rng.sample::<f64, _>(StandardNormal));
-        }
-        b
-    }
-}
-
 /// Per-spacecraft runtime data.
 #[derive(Debug, Clone)]
 struct Craft {
@@ -427,14 +95,34 @@ struct Craft {
     avg_accel: Vector3<f64>,
     loads: AppliedLoads,
     rng_thrust: Pcg64,
-    rng_gyro: Pcg64,
-    rng_ang_accel: Pcg64,
-    rng_accel: Pcg64,
-    rng_glitch: Pcg64,
-    /// Accelerometer bias: constant part, drift rate and the walk so far.
-    accel_bias: AccelBias,
-    rng_tilt: Pcg64,
-    rng_star: Pcg64,
+    /// Sensor noise streams and the accelerometer bias.
+    sensors: Sensors,
+}
+
+impl Craft {
+    /// One spacecraft at `state`, `rng(what)` giving its stream named `what`.
+    fn new(
+        c: &SpacecraftConfig,
+        body: RigidBody,
+        state: PlantState,
+        noise: &SensorNoise,
+        rng: impl Fn(&str) -> Pcg64,
+    ) -> Self {
+        Craft {
+            body,
+            mass_kg: c.mass_kg,
+            d_m: Vector3::from(c.com_offset_m),
+            facets: srp::box_facets(c.box_m[0], c.box_m[1], c.box_m[2]),
+            layout: c.thrusters.clone(),
+            thrust_noise_n: c.thrust_noise_n,
+            state,
+            avg_omega_dot: Vector3::zeros(),
+            avg_accel: Vector3::zeros(),
+            loads: AppliedLoads::default(),
+            rng_thrust: rng("thrust"),
+            sensors: Sensors::new(noise, &rng),
+        }
+    }
 }
 
 /// The truth of both spacecraft.
@@ -453,36 +141,6 @@ pub struct World {
     sc: [Craft; 2],
 }
 
-fn finite_pos(x: f64) -> bool {
-    x.is_finite() && x > 0.0
-}
-
-fn finite_nonneg(x: f64) -> bool {
-    x.is_finite() && x >= 0.0
-}
-
-fn validate_sc(c: &SpacecraftConfig, which: &'static str) -> Result<RigidBody, TruthError> {
-    let j = Matrix3::from_fn(|r, k| c.inertia_kg_m2[r][k]);
-    let body = RigidBody::new(j).ok_or(TruthError::BadInertia(which))?;
-    if !finite_pos(c.mass_kg) {
-        return Err(TruthError::BadMass(which));
-    }
-    if !c.com_offset_m.iter().all(|x| x.is_finite()) || !c.box_m.iter().all(|x| finite_pos(*x)) {
-        return Err(TruthError::BadGeometry(which));
-    }
-    if !finite_nonneg(c.thrust_noise_n) {
-        return Err(TruthError::BadNoise);
-    }
-    for t in &c.thrusters {
-        let n = Vector3::from(t.dir).norm();
-        if !t.r_m.iter().all(|x| x.is_finite()) || !finite_nonneg(t.max_n) || (n - 1.0).abs() > 1e-9
-        {
-            return Err(TruthError::BadThruster(which));
-        }
-    }
-    Ok(body)
-}
-
 /// Body-to-inertial attitude with +X along `x_dir` and +Z along `z_dir`.
 fn frame_quaternion(x_dir: &Vector3<f64>, z_dir: &Vector3<f64>) -> UnitQuaternion<f64> {
     let x = x_dir.normalize();
@@ -492,116 +150,67 @@ fn frame_quaternion(x_dir: &Vector3<f64>, z_dir: &Vector3<f64>) -> UnitQuaternio
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
 }
 
+/// Both spacecraft's initial states: on the circular orbit, Z along the
+/// orbit normal, X along the line of sight (the secondary's reversed), and
+/// turning with the line of sight.
+fn initial_states(cfg: &TruthConfig, gm: f64) -> [PlantState; 2] {
+    let o = &cfg.orbit;
+    let orbits = [
+        orbit::circular_state(
+            gm,
+            o.radius_m,
+            o.inclination_rad,
+            o.raan_rad,
+            o.arg_lat_primary_rad,
+        ),
+        orbit::circular_state(
+            gm,
+            o.radius_m,
+            o.inclination_rad,
+            o.raan_rad,
+            o.arg_lat_primary_rad + o.separation_rad,
+        ),
+    ];
+    let normal = orbit::orbit_normal(o.inclination_rad, o.raan_rad);
+    let mean_motion = (gm / o.radius_m.powi(3)).sqrt();
+    let los = orbits[1].r_m - orbits[0].r_m;
+    let q0 = [
+        frame_quaternion(&los, &normal),
+        frame_quaternion(&-los, &normal),
+    ];
+    [0, 1].map(|i| PlantState {
+        // Z is along the orbit normal for both, so the LOS rate n is +Z.
+        attitude: AttitudeState {
+            q_bn: q0[i],
+            omega_rad_s: Vector3::new(0.0, 0.0, mean_motion),
+        },
+        orbit: orbits[i],
+    })
+}
+
 impl World {
     /// Build the world at t = 0 from a validated configuration.
     pub fn new(cfg: &TruthConfig, master_seed: u64) -> Result<World, TruthError> {
         if !finite_pos(cfg.dt_s) {
             return Err(TruthError::BadStep);
         }
-        let n = &cfg.noise;
-        if ![
-            n.gyro_rad_s,
-            n.ang_accel_rad_s2,
-            n.accel_m_s2,
-            n.tilt_rad,
-            n.star_rad,
-            n.accel_glitch_m_s2,
-            n.accel_bias_m_s2,
-            n.accel_bias_drift_m_s3,
-            n.accel_bias_walk_m_s2_rt_s,
-        ]
-        .iter()
-        .all(|x| finite_nonneg(*x))
-            || !(0.0..=1.0).contains(&n.accel_glitch_rate)
-        {
-            return Err(TruthError::BadNoise);
-        }
-        let o = &cfg.orbit;
-        let gravity = GravityModel::egm96(o.sh_degree).map_err(|_| TruthError::BadOrbit)?;
-        let gm = gravity.gm_m3_s2();
-        let sep_ok = (o.separation_rad.sin().abs() > 1e-6) && o.separation_rad.is_finite();
-        let orbit_ok = finite_pos(o.radius_m)
-            && o.radius_m > gravity::EGM96_RADIUS_M
-            && o.inclination_rad.is_finite()
-            && o.raan_rad.is_finite()
-            && o.arg_lat_primary_rad.is_finite()
-            && sep_ok;
-        if !orbit_ok {
-            return Err(TruthError::BadOrbit);
-        }
+        cfg.noise.check()?;
+        let gravity = GravityModel::egm96(cfg.orbit.sh_degree).map_err(|_| TruthError::BadOrbit)?;
+        cfg.orbit.check()?;
         let s = &cfg.srp;
-        let sun = Vector3::from(s.sun_dir_inertial);
-        let op = s.optics;
-        let coeffs = [op.ca, op.cs, op.cd, op.ct];
-        if !finite_nonneg(s.irradiance_w_m2)
-            || !sun.iter().all(|x| x.is_finite())
-            || sun.norm() == 0.0
-            || !coeffs.iter().all(|x| finite_nonneg(*x))
-            || (coeffs.iter().sum::<f64>() - 1.0).abs() > 1e-9
-        {
-            return Err(TruthError::BadSrp);
-        }
+        s.check()?;
         let bodies = [
-            validate_sc(&cfg.primary, "primary")?,
-            validate_sc(&cfg.secondary, "secondary")?,
+            cfg.primary.rigid_body("primary")?,
+            cfg.secondary.rigid_body("secondary")?,
         ];
-        let orbits = [
-            orbit::circular_state(
-                gm,
-                o.radius_m,
-                o.inclination_rad,
-                o.raan_rad,
-                o.arg_lat_primary_rad,
-            ),
-            orbit::circular_state(
-                gm,
-                o.radius_m,
-                o.inclination_rad,
-                o.raan_rad,
-                o.arg_lat_primary_rad + o.separation_rad,
-            ),
-        ];
-        let normal = orbit::orbit_normal(o.inclination_rad, o.raan_rad);
-        let mean_motion = (gm / o.radius_m.powi(3)).sqrt();
-        let los = orbits[1].r_m - orbits[0].r_m;
-        let q0 = [
-            frame_quaternion(&los, &normal),
-            frame_quaternion(&-los, &normal),
-        ];
+        let gm = gravity.gm_m3_s2();
+        let states = initial_states(cfg, gm);
         let cfgs = [&cfg.primary, &cfg.secondary];
         let names = ["primary", "secondary"];
-        let mk = |i: usize| {
-            let c = cfgs[i];
+        let sc = [0usize, 1].map(|i| {
             let rng = |what: &str| crate::rng::stream(master_seed, &format!("{what}.{}", names[i]));
-            // Z is along the orbit normal for both, so the LOS rate n is +Z.
-            let attitude = AttitudeState {
-                q_bn: q0[i],
-                omega_rad_s: Vector3::new(0.0, 0.0, mean_motion),
-            };
-            Craft {
-                body: bodies[i],
-                mass_kg: c.mass_kg,
-                d_m: Vector3::from(c.com_offset_m),
-                facets: srp::box_facets(c.box_m[0], c.box_m[1], c.box_m[2]),
-                layout: c.thrusters.clone(),
-                thrust_noise_n: c.thrust_noise_n,
-                state: PlantState {
-                    attitude,
-                    orbit: orbits[i],
-                },
-                avg_omega_dot: Vector3::zeros(),
-                avg_accel: Vector3::zeros(),
-                loads: AppliedLoads::default(),
-                rng_thrust: rng("thrust"),
-                rng_gyro: rng("gyro"),
-                rng_ang_accel: rng("angaccel"),
-                rng_accel: rng("accel"),
-                rng_glitch: rng("accel_glitch"),
-                accel_bias: AccelBias::draw(&cfg.noise, rng("accel_bias"), rng("accel_bias_walk")),
-                rng_tilt: rng("tilt"),
-                rng_star: rng("star"),
-            }
-        };
+            Craft::new(cfgs[i], bodies[i], states[i], &cfg.noise, rng)
+        });
         let mut w = World {
             t_s: 0.0,
             dt_s: cfg.dt_s,
@@ -609,14 +218,20 @@ impl World {
             gm,
             srp_on: s.enabled,
             p_srp: srp::solar_pressure_n_m2(s.irradiance_w_m2),
-            optics: op,
-            sun_i: sun.normalize(),
+            optics: s.optics,
+            sun_i: Vector3::from(s.sun_dir_inertial).normalize(),
             gg_on: cfg.gravity_gradient_torque,
             noise: cfg.noise,
-            sc: [mk(0), mk(1)],
+            sc,
         };
-        // Integrating sensors before the first step: instantaneous values
-        // with the thrusters off.
+        w.prime_sensors();
+        Ok(w)
+    }
+
+    /// Integrating sensors before the first step: instantaneous values
+    /// with the thrusters off.
+    fn prime_sensors(&mut self) {
+        let w = self;
         for i in 0..2 {
             let st = w.sc[i].state;
             let (tau, f_srp) = w.disturbance(i, &st.attitude.q_bn, &st.orbit.r_m);
@@ -624,7 +239,6 @@ impl World {
             w.sc[i].avg_omega_dot = wd;
             w.sc[i].avg_accel = w.accel_kinematic(i, &st, &wd) + f_srp / w.sc[i].mass_kg;
         }
-        Ok(w)
     }
 
     /// Current time, s.
@@ -766,42 +380,20 @@ impl World {
         let pt = self.pointing();
         let tilts = [pt.primary, pt.secondary];
         let n = self.noise;
-        let t_s = self.t_s;
-        let dt_s = self.dt_s;
-        let mut out = [0usize, 1].map(|i| {
+        let (t_s, dt_s) = (self.t_s, self.dt_s);
+        [0usize, 1].map(|i| {
             let c = &mut self.sc[i];
-            let g = |rng: &mut Pcg64, sigma: f64| -> Vector3<f64> {
-                Vector3::from_fn(|_, _| sigma * rng.sample::<f64, _>(StandardNormal))
-            };
-            let gyro = c.state.attitude.omega_rad_s + g(&mut c.rng_gyro, n.gyro_rad_s);
-            let wd = c.avg_omega_dot + g(&mut c.rng_ang_accel, n.ang_accel_rad_s2);
-            let mut acc = c.avg_accel + g(&mut c.rng_accel, n.accel_m_s2);
-            // Its own stream, drawn only when glitches are on, so turning
-            // them on leaves every other noise sample as it was.
-            if n.accel_glitch_rate > 0.0 && c.rng_glitch.random::<f64>() < n.accel_glitch_rate {
-                acc += g(&mut c.rng_glitch, n.accel_glitch_m_s2);
-            }
-            acc += c.accel_bias.sample(t_s, dt_s, n.accel_bias_walk_m_s2_rt_s);
-            let tn = g(&mut c.rng_tilt, n.tilt_rad);
-            let dth = g(&mut c.rng_star, n.star_rad);
-            let q_star = c.state.attitude.q_bn * UnitQuaternion::from_scaled_axis(dth);
-            let q = q_star.quaternion();
-            SensorSample {
+            let input = SensorInput {
                 t_s,
-                gyro_rad_s: gyro.into(),
-                ang_accel_rad_s2: wd.into(),
-                accel_m_s2: acc.into(),
-                tilt_rad: [tilts[i].about_y_rad + tn.x, tilts[i].about_z_rad + tn.y],
-                star_q_bn: [q.i, q.j, q.k, q.w],
-            }
-        });
-        // Keep the sign convention q4 >= 0 at the boundary.
-        for s in &mut out {
-            if s.star_q_bn[3] < 0.0 {
-                s.star_q_bn = s.star_q_bn.map(|x| -x);
-            }
-        }
-        out
+                dt_s,
+                omega_rad_s: c.state.attitude.omega_rad_s,
+                avg_omega_dot: c.avg_omega_dot,
+                avg_accel: c.avg_accel,
+                q_bn: c.state.attitude.q_bn,
+                tilt: tilts[i],
+            };
+            c.sensors.sample(&n, &input)
+        })
     }
 
     /// The truth CSV row now (loads of the step that ended now).
