@@ -1,0 +1,225 @@
+//! Framing over the serial line: a serial line has no message boundaries,
+//! so the link knows from the protocol how many frames answer each request
+//! (see the module doc of [`super`]).
+
+use super::{QemuError, QemuLink};
+use crate::error::SimError;
+use crate::link::{FswLink, InProcess};
+use protocol::{Frame, Mode, Role};
+use std::io::{ErrorKind, Read, Write};
+use std::time::{Duration, Instant};
+
+/// When the firmware sends an estimate frame, mirrored from the
+/// configuration frames sent to it.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Schedule {
+    /// `estimate_every_steps` of a configured primary.
+    every: Option<u16>,
+    /// Accepted sensor frames since the last estimate.
+    since: u16,
+}
+
+impl Schedule {
+    fn configure(&mut self, role: Role, every: u16) {
+        self.every = (role == Role::Primary && every > 0).then_some(every);
+        self.since = 0;
+    }
+
+    /// One sensor frame was accepted; whether an estimate follows its command.
+    fn accepted(&mut self) -> bool {
+        let Some(every) = self.every else {
+            return false;
+        };
+        self.since = self.since.saturating_add(1);
+        if self.since >= every {
+            self.since = 0;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// What a request frame asks of the replies, in order.
+#[derive(Debug, Clone, Copy)]
+enum Expect {
+    Configure { role: Role, every: u16 },
+    Sensor,
+}
+
+impl QemuLink {
+    /// An error if bytes arrived that no request asked for (a reply the
+    /// schedule did not foresee).
+    fn check_idle(&mut self) -> Result<(), QemuError> {
+        if !self.rx.is_empty() {
+            return Err(QemuError::UnexpectedBytes(self.rx.len()));
+        }
+        let s = self.stream()?;
+        let io = |e: std::io::Error| QemuError::Io(e.to_string());
+        s.set_nonblocking(true).map_err(io)?;
+        let mut probe = [0u8; 64];
+        let peeked = s.peek(&mut probe);
+        s.set_nonblocking(false).map_err(io)?;
+        match peeked {
+            Ok(0) => Err(QemuError::Closed),
+            Ok(n) => Err(QemuError::UnexpectedBytes(n)),
+            Err(e) if e.kind() == ErrorKind::WouldBlock => Ok(()),
+            Err(e) => Err(io(e)),
+        }
+    }
+
+    /// A serial-line error, or QEMU's exit when that is what caused it.
+    fn io_error(&mut self, e: &std::io::Error) -> QemuError {
+        // A reset line usually means QEMU is on its way out: give it a
+        // moment to be reaped so the error says why.
+        let waited = Instant::now();
+        loop {
+            if let Err(exited) = self.check_running() {
+                return exited;
+            }
+            if waited.elapsed() > Duration::from_millis(500) {
+                return QemuError::Io(e.to_string());
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// The timeout error with how far the replies got (expected, complete).
+    fn timeout(&self, progress: (usize, usize)) -> QemuError {
+        QemuError::ReplyTimeout {
+            waited: self.reply_timeout,
+            expected_frames: progress.0,
+            got_frames: progress.1,
+            partial_bytes: self.rx.len(),
+        }
+    }
+
+    /// Read one complete reply frame, appending its bytes to `reply`.
+    fn read_frame(
+        &mut self,
+        reply: &mut Vec<u8>,
+        deadline: Instant,
+        progress: (usize, usize),
+    ) -> Result<Frame, QemuError> {
+        loop {
+            if let Some(end) = self.rx.iter().position(|&b| b == 0) {
+                let frame: Vec<u8> = self.rx.drain(..=end).collect();
+                reply.extend_from_slice(&frame);
+                return protocol::decode(&frame).map_err(QemuError::Decode);
+            }
+            let Some(left) = deadline
+                .checked_duration_since(Instant::now())
+                .filter(|d| !d.is_zero())
+            else {
+                return Err(self.timeout(progress));
+            };
+            let mut buf = [0u8; 1024];
+            let s = self.stream()?;
+            s.set_read_timeout(Some(left))
+                .map_err(|e| QemuError::Io(e.to_string()))?;
+            match s.read(&mut buf) {
+                Ok(0) => {
+                    self.check_running()?;
+                    return Err(QemuError::Closed);
+                }
+                Ok(n) => self.rx.extend_from_slice(buf.get(..n).unwrap_or(&[])),
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
+                    self.check_running()?;
+                    return Err(self.timeout(progress));
+                }
+                Err(e) if e.kind() == ErrorKind::Interrupted => {}
+                Err(e) => return Err(self.io_error(&e)),
+            }
+        }
+    }
+
+    /// Send the encoded frames of `request`; append every reply byte to
+    /// `reply`, returning once all the replies the protocol foresees are in.
+    pub fn exchange_frames(
+        &mut self,
+        request: &[u8],
+        reply: &mut Vec<u8>,
+    ) -> Result<(), QemuError> {
+        self.check_idle()?;
+        // What each request frame asks for; frames the firmware refuses
+        // without a reply (undecodable, wrong kind) ask for nothing.
+        let expects: Vec<Expect> = request
+            .split(|&b| b == 0)
+            .filter(|f| !f.is_empty())
+            .filter_map(|f| match protocol::decode(f) {
+                Ok(Frame::Config(c)) => Some(Expect::Configure {
+                    role: c.role,
+                    every: c.estimate_every_steps,
+                }),
+                Ok(Frame::Sensor(_)) => Some(Expect::Sensor),
+                _ => None,
+            })
+            .collect();
+        if let Err(e) = self.stream()?.write_all(request) {
+            return Err(self.io_error(&e));
+        }
+        let deadline = Instant::now() + self.reply_timeout;
+        let mut expected = 0usize;
+        let mut got = 0usize;
+        for e in expects {
+            match e {
+                Expect::Configure { role, every } => self.schedule.configure(role, every),
+                Expect::Sensor => {
+                    expected += 1;
+                    let command = match self.read_frame(reply, deadline, (expected, got))? {
+                        Frame::Command(c) => c,
+                        other => {
+                            return Err(QemuError::UnexpectedFrame(format!(
+                                "{:?} frame where a command was due",
+                                other.kind()
+                            )))
+                        }
+                    };
+                    got += 1;
+                    // An idle command answers a refused sensor frame.
+                    if command.mode != Mode::Idle && self.schedule.accepted() {
+                        expected += 1;
+                        match self.read_frame(reply, deadline, (expected, got))? {
+                            Frame::Estimate(_) => got += 1,
+                            other => {
+                                return Err(QemuError::UnexpectedFrame(format!(
+                                    "{:?} frame where an estimate was due",
+                                    other.kind()
+                                )))
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if !self.rx.is_empty() {
+            return Err(QemuError::UnexpectedBytes(self.rx.len()));
+        }
+        Ok(())
+    }
+}
+
+impl FswLink for QemuLink {
+    fn exchange(&mut self, request: &[u8], reply: &mut Vec<u8>) -> Result<(), SimError> {
+        self.exchange_frames(request, reply).map_err(SimError::from)
+    }
+}
+
+/// Either kind of link, so that one run can mix them (e.g. the primary on
+/// QEMU, the secondary in process) in `sil::run_with`'s `[L; 2]`.
+#[derive(Debug)]
+pub enum AnyLink {
+    /// In this process.
+    InProcess(InProcess),
+    /// Firmware under QEMU.
+    Qemu(Box<QemuLink>),
+}
+
+impl FswLink for AnyLink {
+    fn exchange(&mut self, request: &[u8], reply: &mut Vec<u8>) -> Result<(), SimError> {
+        match self {
+            Self::InProcess(l) => l.exchange(request, reply),
+            Self::Qemu(l) => l.exchange(request, reply),
+        }
+    }
+}
