@@ -1,0 +1,71 @@
+//! `comcal bench`: the performance figures.
+
+use super::{stdout_closed, CliError};
+use crate::montecarlo;
+use crate::replay::replay_file;
+use crate::sil::{self, RunOptions};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// `comcal bench`: the performance figures.
+pub fn bench(duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
+    let mut s = crate::scenario::paper();
+    s.duration_s = duration_s;
+    let dir = std::env::temp_dir().join(format!("comcal-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
+    let log = dir.join("bench.tlm");
+    let r = sil::run(&s, &RunOptions::default())?;
+    println!(
+        "run (paper, {:.0} s, no log): {:.2} s wall, simulated/wall ratio {:.0}",
+        duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
+    );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let r = sil::run(
+        &s,
+        &RunOptions {
+            log: Some(log.clone()),
+            ..RunOptions::default()
+        },
+    )?;
+    println!(
+        "run (paper, {:.0} s, with log): {:.2} s wall, simulated/wall ratio {:.0}",
+        duration_s, r.summary.wall_s, r.summary.sim_wall_ratio
+    );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let t = Instant::now();
+    let rep = replay_file(&log)?;
+    let wall = t.elapsed().as_secs_f64();
+    println!(
+        "replay: {} frames ({} replayed) in {:.2} s: {:.0} frames/s ({} replies compared, {} differ, verified: {})",
+        rep.frames_read,
+        rep.frames_replayed,
+        wall,
+        rep.frames_read as f64 / wall.max(1e-9),
+        rep.compared,
+        rep.mismatches,
+        rep.verified()
+    );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let t = Instant::now();
+    let shard = montecarlo::campaign(&s, 1, (0, runs), &|| {})?;
+    let wall = t.elapsed().as_secs_f64();
+    println!(
+        "montecarlo: {} runs of {:.0} s on {} threads in {:.2} s: {:.2} runs/s",
+        shard.runs.len(),
+        duration_s,
+        rayon::current_num_threads(),
+        wall,
+        shard.runs.len() as f64 / wall.max(1e-9)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(ExitCode::SUCCESS)
+}

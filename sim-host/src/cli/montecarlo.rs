@@ -1,0 +1,133 @@
+//! `comcal montecarlo` and `comcal montecarlo-merge`.
+
+use super::print::{print_stats, v3};
+use super::{err, progress_bar, scenario_input, CliError, Overrides};
+use crate::montecarlo::{self, McStats, PendingShard};
+use crate::output::{check_distinct, OutputError};
+use crate::status::EXIT_NO_ESTIMATE;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+/// `comcal montecarlo` arguments.
+#[derive(Debug, Clone)]
+pub struct McRequest {
+    /// Scenario and overrides.
+    pub overrides: Overrides,
+    /// Runs.
+    pub runs: u64,
+    /// Campaign seed.
+    pub seed: u64,
+    /// Shard range "A..B".
+    pub seed_range: Option<String>,
+    /// Shard output.
+    pub out: Option<PathBuf>,
+    /// JSON output.
+    pub json: bool,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// Refuse a `comcal montecarlo --out` that names the scenario file.
+pub fn check_montecarlo_paths(req: &McRequest) -> Result<(), OutputError> {
+    let inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
+    let outputs: Vec<&Path> = req.out.iter().map(PathBuf::as_path).collect();
+    check_distinct(&inputs, &outputs)
+}
+
+/// Print the statistics (text or JSON). No ok run: no statistics, exit 4.
+fn report_stats(st: &McStats, json: bool) -> Result<ExitCode, CliError> {
+    if json {
+        println!("{}", serde_json::to_string(st)?);
+    } else {
+        print_stats(st)?;
+    }
+    if st.errors.is_none() {
+        eprintln!(
+            "comcal: none of the {} runs produced a valid estimate: no statistics",
+            st.runs
+        );
+        return Ok(ExitCode::from(EXIT_NO_ESTIMATE));
+    }
+    if st.runs_failed > 0 {
+        eprintln!(
+            "comcal: {} of {} runs failed and are not in the statistics",
+            st.runs_failed, st.runs
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `comcal montecarlo`.
+pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
+    check_montecarlo_paths(req)?;
+    let s = req.overrides.scenario()?;
+    let range = match &req.seed_range {
+        Some(r) => montecarlo::parse_range(r).map_err(err)?,
+        None => {
+            if req.runs == 0 {
+                return Err(err("--runs must be at least 1"));
+            }
+            (0, req.runs)
+        }
+    };
+    // The output is checked, and reserved, before anything is simulated.
+    let pending = req.out.as_deref().map(PendingShard::reserve).transpose()?;
+    eprintln!(
+        "comcal montecarlo: scenario '{}', campaign seed {}, runs {}..{} on {} threads",
+        s.name,
+        req.seed,
+        range.0,
+        range.1,
+        rayon::current_num_threads()
+    );
+    let bar = progress_bar(range.1 - range.0, req.quiet, "runs");
+    let started = Instant::now();
+    let shard = montecarlo::campaign(&s, req.seed, range, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    for r in &shard.runs {
+        if !r.summary.status.is_ok() {
+            eprintln!(
+                "  run {:>4} seed {:>20}: FAILED {}: {}",
+                r.index,
+                r.seed,
+                r.summary.status.name(),
+                r.summary.status
+            );
+            continue;
+        }
+        eprintln!(
+            "  run {:>4} seed {:>20}: error {} um, 1-sigma {} um, max tilt {:.2}/{:.2} nrad",
+            r.index,
+            r.seed,
+            v3(r.summary.error_um),
+            v3(r.summary.sigma_um),
+            r.summary.max_tilt_nrad.primary,
+            r.summary.max_tilt_nrad.secondary
+        );
+    }
+    eprintln!(
+        "{} runs in {:.1} s wall: {:.2} runs/s",
+        shard.runs.len(),
+        wall,
+        shard.runs.len() as f64 / wall.max(1e-9)
+    );
+    if let Some(p) = pending {
+        let path = p.path().to_path_buf();
+        p.commit(&shard)?;
+        eprintln!("shard written: {}", path.display());
+    }
+    let st = montecarlo::stats(&s.name, req.seed, &shard.runs);
+    report_stats(&st, req.json)
+}
+
+/// `comcal montecarlo-merge`.
+pub fn merge(files: &[PathBuf], json: bool) -> Result<ExitCode, CliError> {
+    let mut shards = Vec::new();
+    for f in files {
+        shards.push((f.display().to_string(), montecarlo::read_shard(f)?));
+    }
+    let st = montecarlo::merge(&shards)?;
+    report_stats(&st, json)
+}

@@ -1,0 +1,127 @@
+//! The printed summaries of a run and of a Monte Carlo campaign.
+
+use super::StdoutError;
+use crate::montecarlo::McStats;
+use crate::scenario::Scenario;
+use crate::sil::RunSummary;
+
+pub(crate) fn v3(v: [f64; 3]) -> String {
+    format!("[{:>8.2}, {:>8.2}, {:>8.2}]", v[0], v[1], v[2])
+}
+
+/// The human-readable summary.
+pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
+    println!(
+        "scenario {}  seed {}  fsw {}",
+        r.scenario, r.seed, r.fsw_float
+    );
+    println!("  {}", s.description);
+    println!("COM offset (body X, Y, Z), um:");
+    println!("  fused estimate   {}", v3(r.estimate_um));
+    println!("  truth            {}", v3(r.truth_um));
+    println!("  error            {}", v3(r.error_um));
+    println!("  1-sigma          {}", v3(r.sigma_um));
+    println!("  RMS error        {:.2} um", r.rms_error_um);
+    println!(
+        "  accelerometer model  estimate {}  1-sigma {}",
+        v3(r.accel_model.estimate_um),
+        v3(r.accel_model.sigma_um)
+    );
+    println!(
+        "  dynamics model       estimate {}  1-sigma {}",
+        v3(r.dynamics_model.estimate_um),
+        v3(r.dynamics_model.sigma_um)
+    );
+    println!(
+        "  accelerometer samples accepted {}, outliers rejected {} (accel) {} (dynamics)",
+        r.updates_accel, r.outliers_accel, r.outliers_dyn
+    );
+    if !r.innovations_fit {
+        println!(
+            "  WARNING: the filter's innovations stopped fitting: {:.1}% of the samples rejected over one window (gate significance {:.1}%); the estimate and its sigma are suspect",
+            100.0 * r.max_window_rejection_fraction,
+            100.0 * s.onboard.outlier_significance
+        );
+    }
+    println!(
+        "pointing (limit {:.1} nrad):",
+        s.onboard.theta_max_rad * 1e9
+    );
+    println!(
+        "  max beam tilt    primary {:.2} nrad, secondary {:.2} nrad; samples over limit {}",
+        r.max_tilt_nrad.primary, r.max_tilt_nrad.secondary, r.samples_over_limit
+    );
+    println!(
+        "  max relative beam angle (x^T y') {:.2} nrad",
+        r.max_relative_nrad
+    );
+    println!(
+        "  smallest predicted margin {:.2} nrad, mean excitation scale {:.3}",
+        r.min_margin_nrad, r.mean_excitation_scale
+    );
+    println!(
+        "frames: sent {}, received {}, rejected {}; secondary link rejected {}",
+        r.frames_sent, r.frames_received, r.frames_rejected, r.secondary_frames_rejected
+    );
+    println!(
+        "thrusters: {} commands saturated (wrench scaled by the allocator), {} clamped by the truth",
+        r.saturated_commands, r.clamped_commands
+    );
+    for (why, n) in &r.rejected_by_reason {
+        println!("  rejected {n}: {why}");
+    }
+    println!(
+        "time: {:.1} s simulated in {:.2} s wall, ratio {:.0}",
+        r.sim_s, r.wall_s, r.sim_wall_ratio
+    );
+    Ok(())
+}
+
+/// Failed runs `print_stats` lists before "and N more".
+const FAILED_LISTED: usize = 20;
+
+pub(crate) fn print_stats(st: &McStats) -> Result<(), StdoutError> {
+    println!(
+        "Monte Carlo: scenario {}, campaign seed {}, {} runs ({} ok, {} failed)",
+        st.scenario, st.seed, st.runs, st.runs_ok, st.runs_failed
+    );
+    if st.runs_failed > 0 {
+        let by: Vec<String> = st
+            .failed_by_status
+            .iter()
+            .map(|(name, n)| format!("{n} {name}"))
+            .collect();
+        println!("  failed runs, not in the statistics: {}", by.join(", "));
+        for f in st.failed_runs.iter().take(FAILED_LISTED) {
+            println!(
+                "    run {:>4} seed {:>20}: {}: {}",
+                f.index,
+                f.seed,
+                f.status.name(),
+                f.status
+            );
+        }
+        if st.failed_runs.len() > FAILED_LISTED {
+            println!("    and {} more", st.failed_runs.len() - FAILED_LISTED);
+        }
+    }
+    let Some(e) = &st.errors else {
+        println!("  no run produced a valid estimate: no statistics");
+        return Ok(());
+    };
+    println!("  statistics over the {} ok runs:", st.runs_ok);
+    println!("  mean error         {} um", v3(e.mean_error_um));
+    println!("  RMS error per axis {} um", v3(e.rms_error_axis_um));
+    println!("  mean 1-sigma       {} um", v3(e.mean_sigma_um));
+    println!("  RMS error          {:.2} um", e.rms_error_um);
+    println!(
+        "  within 3 sigma on every axis: {} of {} ok runs",
+        e.runs_within_3_sigma, st.runs_ok
+    );
+    println!(
+        "  worst beam tilt    primary {:.2} nrad, secondary {:.2} nrad",
+        e.max_tilt_nrad.primary, e.max_tilt_nrad.secondary
+    );
+    println!("  frames rejected    {}", e.frames_rejected);
+    Ok(())
+}

@@ -1,0 +1,20 @@
+//! `comcal scenarios` and `comcal scenarios show NAME`.
+
+use super::CliError;
+use crate::scenario::{builtins, Scenario};
+use std::process::ExitCode;
+
+/// `comcal scenarios`.
+pub fn list_scenarios() -> Result<ExitCode, CliError> {
+    for s in builtins() {
+        println!("{:<16} {:>6.0} s  {}", s.name, s.duration_s, s.description);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `comcal scenarios show NAME`.
+pub fn show_scenario(name: &str) -> Result<ExitCode, CliError> {
+    let s = Scenario::load(name)?;
+    print!("{}", s.to_toml()?);
+    Ok(ExitCode::SUCCESS)
+}
