@@ -12,7 +12,7 @@ use crate::output::{check_distinct, AtomicFile, OutputError};
 use crate::scenario::Scenario;
 use crate::status::RunStatus;
 use crate::telemetry::LogWriter;
-use crate::truth::{write_truth_csv_header, World};
+use crate::truth::{write_truth_csv_header, PointingTruth, SensorSample, World};
 use protocol::{command_flags, valid, Frame, Mode, Role, SensorFrame, StreamDecoder};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -57,6 +57,36 @@ pub fn run_with<L: FswLink>(
     simulate(s, opts, links)
 }
 
+/// The telemetry log of a run, written as it goes.
+type Log = LogWriter<AtomicFile>;
+
+/// The secondary's link: it only holds its pointing, so its frames are
+/// counted, not logged.
+#[derive(Debug, Default)]
+struct SecondaryCount {
+    /// Frames refused, undecodable or unanswered.
+    rejected: u64,
+    /// Commands in mode `Idle`.
+    idle: u64,
+}
+
+/// What a run carries from step to step: the encoder, the reply buffer and
+/// its decoder, the primary's tally and log, the secondary's count, the
+/// held commands, and what the truth records.
+struct RunState {
+    wire: Wire,
+    reply: Vec<u8>,
+    dec: StreamDecoder,
+    tally: Tally,
+    log: Option<Log>,
+    csv: Option<AtomicFile>,
+    sec: SecondaryCount,
+    thrust: [Vec<f64>; 2],
+    truth: TruthFooter,
+    series: Option<RunSeries>,
+    non_finite: Option<String>,
+}
+
 /// Run a scenario that has NOT been validated: what the run's own checks
 /// (truth non-finite, flight software idle, no estimate) catch when
 /// validation is bypassed. Use [`run_with`].
@@ -67,44 +97,11 @@ pub fn simulate<L: FswLink>(
 ) -> Result<RunResult, SimError> {
     let started = Instant::now();
     let mut world = World::new(&s.truth, s.seed)?;
-    let header = s.to_toml()?;
-    // Outputs appear at their paths only when complete (see `output`).
-    let outputs: Vec<&Path> = opts
-        .log
-        .iter()
-        .chain(&opts.truth_csv)
-        .map(|p| p.as_path())
-        .collect();
-    check_distinct(&[], &outputs)?;
-    let mut log = match &opts.log {
-        Some(p) => Some(LogWriter::new(AtomicFile::create(p)?, &header)?),
-        None => None,
-    };
-    let mut csv = match &opts.truth_csv {
-        Some(p) => {
-            let mut w = AtomicFile::create(p)?;
-            write_truth_csv_header(&mut w).map_err(|e| OutputError::write(p, e))?;
-            Some(w)
-        }
-        None => None,
-    };
+    let (mut log, csv) = open_outputs(s, opts)?;
     let dt_ns = (s.truth.dt_s * 1e9).round() as u64;
     let steps = (s.duration_s / s.truth.dt_s).round() as u64;
-    let n_thr = [
-        s.truth.primary.thrusters.len(),
-        s.truth.secondary.thrusters.len(),
-    ];
     let mut tally = Tally::new(opts.record_series);
-    let mut sec_rejected = 0u64;
-    let mut sec_idle = 0u64;
-    let mut non_finite: Option<String> = None;
-    let mut truth = TruthFooter {
-        truth_um: s.truth.primary.com_offset_m.map(|x| x * 1e6),
-        ..TruthFooter::default()
-    };
-    let mut series = opts.record_series.then(RunSeries::default);
     let mut reply = Vec::with_capacity(2 * protocol::MAX_ENCODED);
-    let mut dec = StreamDecoder::new();
 
     let mut wire = Wire::new();
     for (i, role) in [Role::Primary, Role::Secondary].into_iter().enumerate() {
@@ -123,91 +120,35 @@ pub fn simulate<L: FswLink>(
         }
     }
 
-    let mut thrust = [vec![0.0; n_thr[0]], vec![0.0; n_thr[1]]];
-    let theta_max = s.onboard.theta_max_rad;
+    let mut st = RunState {
+        wire,
+        reply,
+        dec: StreamDecoder::new(),
+        tally,
+        log,
+        csv,
+        sec: SecondaryCount::default(),
+        thrust: [
+            vec![0.0; s.truth.primary.thrusters.len()],
+            vec![0.0; s.truth.secondary.thrusters.len()],
+        ],
+        truth: TruthFooter {
+            truth_um: s.truth.primary.com_offset_m.map(|x| x * 1e6),
+            ..TruthFooter::default()
+        },
+        series: opts.record_series.then(RunSeries::default),
+        non_finite: None,
+    };
     let progress_every = (steps / 200).max(1);
     for k in 0..steps {
         let samples = world.sense();
-        let t_ns = k * dt_ns;
         for (i, smp) in samples.iter().enumerate() {
-            let frame = Frame::Sensor(SensorFrame {
-                seq: u32::try_from(k).unwrap_or(u32::MAX),
-                t_ns,
-                gyro_rad_s: smp.gyro_rad_s,
-                ang_accel_rad_s2: smp.ang_accel_rad_s2,
-                accel_m_s2: smp.accel_m_s2,
-                tilt_rad: smp.tilt_rad,
-                star_q_bn: smp.star_q_bn,
-                valid: valid::ALL,
-            });
-            let bytes = wire.encode(&frame)?;
-            reply.clear();
-            let link = links
-                .get_mut(i)
-                .ok_or_else(|| SimError::Link("no link".into()))?;
-            link.exchange(bytes, &mut reply)?;
-            let mut got_command = false;
-            let mut rest: &[u8] = &reply;
-            while let (Some(f), r) = dec.push(rest) {
-                rest = r;
-                if i == 0 {
-                    if let Some(t) = tally.received(f) {
-                        got_command = true;
-                        apply(&mut thrust[0], &t);
-                    }
-                } else {
-                    match f {
-                        Ok(Frame::Command(c)) => {
-                            got_command = true;
-                            sec_idle += u64::from(c.mode == Mode::Idle);
-                            if c.flags & command_flags::INPUT_REJECTED != 0 {
-                                sec_rejected += 1;
-                            }
-                            apply(&mut thrust[1], &c.thrust_n);
-                        }
-                        Ok(_) => {}
-                        Err(_) => sec_rejected += 1,
-                    }
-                }
-            }
-            if i == 0 {
-                tally.frames_sent += 1;
-                if !got_command {
-                    tally.reject("no command in reply (previous command held)");
-                }
-                if let Some(l) = log.as_mut() {
-                    l.frames(wire.bytes())?;
-                    l.frames(&reply)?;
-                }
-            } else if !got_command {
-                sec_rejected += 1;
-            }
+            st.sensor_exchange(links, i, k, k * dt_ns, smp)?;
         }
-        let step = world.step(&thrust[0], &thrust[1])?;
-        truth.clamped_commands += u64::from(step.clamped);
-        let p = world.pointing();
-        if let Some(what) = non_finite_truth(&world, &p) {
-            non_finite = Some(format!("{what} at t = {:.1} s", world.t_s()));
+        let step = world.step(&st.thrust[0], &st.thrust[1])?;
+        st.truth.clamped_commands += u64::from(step.clamped);
+        if !st.record_truth(&world, s.onboard.theta_max_rad)? {
             break;
-        }
-        let tilts = TiltPair {
-            primary: p.primary.total_rad * 1e9,
-            secondary: p.secondary.total_rad * 1e9,
-        };
-        truth.max_tilt_nrad.primary = truth.max_tilt_nrad.primary.max(tilts.primary);
-        truth.max_tilt_nrad.secondary = truth.max_tilt_nrad.secondary.max(tilts.secondary);
-        truth.max_relative_nrad = truth.max_relative_nrad.max(p.relative_rad * 1e9);
-        truth.samples_over_limit += u64::from(p.primary.total_rad > theta_max)
-            + u64::from(p.secondary.total_rad > theta_max);
-        if let Some(w) = csv.as_mut() {
-            world
-                .truth_row()
-                .write_csv(w)
-                .map_err(|e| SimError::Io(e.to_string()))?;
-        }
-        if let Some(sr) = series.as_mut() {
-            sr.t_s.push(world.t_s());
-            sr.tilt_nrad.push(tilts);
         }
         if let Some(cb) = opts.progress {
             if k % progress_every == 0 {
@@ -215,32 +156,188 @@ pub fn simulate<L: FswLink>(
             }
         }
     }
-    truth.secondary_frames_rejected = sec_rejected;
     let sim_s = (steps * dt_ns) as f64 * 1e-9;
-    if let Some(l) = log {
-        let footer = serde_json::to_string(&truth).map_err(|e| SimError::Io(e.to_string()))?;
-        l.finish(&footer)?.commit()?;
+    st.finish(s, steps, sim_s, started)
+}
+
+/// The telemetry log (its header written) and the truth CSV (its header
+/// row written); they appear at their paths only when complete (see
+/// `output`).
+fn open_outputs(
+    s: &Scenario,
+    opts: &RunOptions,
+) -> Result<(Option<Log>, Option<AtomicFile>), SimError> {
+    let header = s.to_toml()?;
+    let outputs: Vec<&Path> = opts
+        .log
+        .iter()
+        .chain(&opts.truth_csv)
+        .map(|p| p.as_path())
+        .collect();
+    check_distinct(&[], &outputs)?;
+    let log = match &opts.log {
+        Some(p) => Some(LogWriter::new(AtomicFile::create(p)?, &header)?),
+        None => None,
+    };
+    let csv = match &opts.truth_csv {
+        Some(p) => {
+            let mut w = AtomicFile::create(p)?;
+            write_truth_csv_header(&mut w).map_err(|e| OutputError::write(p, e))?;
+            Some(w)
+        }
+        None => None,
+    };
+    Ok((log, csv))
+}
+
+impl RunState {
+    /// After a step: stop (false) on a truth gone non-finite; else fold the
+    /// pointing into the footer, write the truth CSV row, keep the series.
+    fn record_truth(&mut self, world: &World, theta_max: f64) -> Result<bool, SimError> {
+        let p = world.pointing();
+        if let Some(what) = non_finite_truth(world, &p) {
+            self.non_finite = Some(format!("{what} at t = {:.1} s", world.t_s()));
+            return Ok(false);
+        }
+        let tilts = record_pointing(&mut self.truth, &p, theta_max);
+        if let Some(w) = self.csv.as_mut() {
+            world
+                .truth_row()
+                .write_csv(w)
+                .map_err(|e| SimError::Io(e.to_string()))?;
+        }
+        if let Some(sr) = self.series.as_mut() {
+            sr.t_s.push(world.t_s());
+            sr.tilt_nrad.push(tilts);
+        }
+        Ok(true)
     }
-    if let Some(w) = csv {
-        w.commit()?;
+
+    /// Seal the log with the truth footer, commit the outputs, and say how
+    /// the run ended.
+    fn finish(
+        mut self,
+        s: &Scenario,
+        steps: u64,
+        sim_s: f64,
+        started: Instant,
+    ) -> Result<RunResult, SimError> {
+        self.truth.secondary_frames_rejected = self.sec.rejected;
+        if let Some(l) = self.log.take() {
+            let footer =
+                serde_json::to_string(&self.truth).map_err(|e| SimError::Io(e.to_string()))?;
+            l.finish(&footer)?.commit()?;
+        }
+        if let Some(w) = self.csv.take() {
+            w.commit()?;
+        }
+        let wall_s = started.elapsed().as_secs_f64();
+        let mut summary = self.tally.summary(s, &self.truth, sim_s, wall_s);
+        if let Some(why) = self.non_finite.take() {
+            summary.status = RunStatus::TruthNonFinite(why);
+        } else if summary.status.is_ok() && steps > 0 && self.sec.idle >= steps {
+            summary.status = RunStatus::ConfigRefused(
+                "the secondary's flight software answered every frame idle: it did not take its configuration".into(),
+            );
+        }
+        let mut series = self.series.take();
+        if let Some(sr) = series.as_mut() {
+            sr.estimates = self.tally.estimates.take().unwrap_or_default();
+        }
+        Ok(RunResult { summary, series })
     }
-    let wall_s = started.elapsed().as_secs_f64();
-    let mut summary = tally.summary(s, &truth, sim_s, wall_s);
-    if let Some(why) = non_finite {
-        summary.status = RunStatus::TruthNonFinite(why);
-    } else if summary.status.is_ok() && steps > 0 && sec_idle >= steps {
-        summary.status = RunStatus::ConfigRefused(
-            "the secondary's flight software answered every frame idle: it did not take its configuration".into(),
-        );
+
+    /// Send spacecraft `i` its sensor frame of step `k`, take its command
+    /// (the previous one is held when none comes), count and log.
+    fn sensor_exchange<L: FswLink>(
+        &mut self,
+        links: &mut [L; 2],
+        i: usize,
+        k: u64,
+        t_ns: u64,
+        smp: &SensorSample,
+    ) -> Result<(), SimError> {
+        let frame = Frame::Sensor(SensorFrame {
+            seq: u32::try_from(k).unwrap_or(u32::MAX),
+            t_ns,
+            gyro_rad_s: smp.gyro_rad_s,
+            ang_accel_rad_s2: smp.ang_accel_rad_s2,
+            accel_m_s2: smp.accel_m_s2,
+            tilt_rad: smp.tilt_rad,
+            star_q_bn: smp.star_q_bn,
+            valid: valid::ALL,
+        });
+        let bytes = self.wire.encode(&frame)?;
+        self.reply.clear();
+        let link = links
+            .get_mut(i)
+            .ok_or_else(|| SimError::Link("no link".into()))?;
+        link.exchange(bytes, &mut self.reply)?;
+        let got_command = self.take_replies(i);
+        if i == 0 {
+            self.tally.frames_sent += 1;
+            if !got_command {
+                self.tally
+                    .reject("no command in reply (previous command held)");
+            }
+            if let Some(l) = self.log.as_mut() {
+                l.frames(self.wire.bytes())?;
+                l.frames(&self.reply)?;
+            }
+        } else if !got_command {
+            self.sec.rejected += 1;
+        }
+        Ok(())
     }
-    if let Some(sr) = series.as_mut() {
-        sr.estimates = tally.estimates.take().unwrap_or_default();
+
+    /// Decode the reply of spacecraft `i`, apply its command; whether one
+    /// came.
+    fn take_replies(&mut self, i: usize) -> bool {
+        let mut got_command = false;
+        let mut rest: &[u8] = &self.reply;
+        while let (Some(f), r) = self.dec.push(rest) {
+            rest = r;
+            if i == 0 {
+                if let Some(t) = self.tally.received(f) {
+                    got_command = true;
+                    apply(&mut self.thrust[0], &t);
+                }
+            } else {
+                match f {
+                    Ok(Frame::Command(c)) => {
+                        got_command = true;
+                        self.sec.idle += u64::from(c.mode == Mode::Idle);
+                        if c.flags & command_flags::INPUT_REJECTED != 0 {
+                            self.sec.rejected += 1;
+                        }
+                        apply(&mut self.thrust[1], &c.thrust_n);
+                    }
+                    Ok(_) => {}
+                    Err(_) => self.sec.rejected += 1,
+                }
+            }
+        }
+        got_command
     }
-    Ok(RunResult { summary, series })
+}
+
+/// Fold the pointing of one step into the footer's maxima; the beam tilts
+/// in nrad.
+fn record_pointing(truth: &mut TruthFooter, p: &PointingTruth, theta_max: f64) -> TiltPair {
+    let tilts = TiltPair {
+        primary: p.primary.total_rad * 1e9,
+        secondary: p.secondary.total_rad * 1e9,
+    };
+    truth.max_tilt_nrad.primary = truth.max_tilt_nrad.primary.max(tilts.primary);
+    truth.max_tilt_nrad.secondary = truth.max_tilt_nrad.secondary.max(tilts.secondary);
+    truth.max_relative_nrad = truth.max_relative_nrad.max(p.relative_rad * 1e9);
+    truth.samples_over_limit +=
+        u64::from(p.primary.total_rad > theta_max) + u64::from(p.secondary.total_rad > theta_max);
+    tilts
 }
 
 /// What part of the truth went non-finite, if any.
-fn non_finite_truth(world: &World, p: &crate::truth::PointingTruth) -> Option<&'static str> {
+fn non_finite_truth(world: &World, p: &PointingTruth) -> Option<&'static str> {
     if !(p.primary.total_rad.is_finite() && p.secondary.total_rad.is_finite()) {
         return Some("beam tilt");
     }
