@@ -3,7 +3,8 @@
 use super::{err, CliError};
 use crate::plots::{decimate, draw, Panel, Series};
 use crate::scenario::Scenario;
-use crate::sil::{self, RunOptions, RunResult};
+use crate::sil::{self, RunOptions, RunResult, RunSeries, TiltPair};
+use protocol::{EstimateFrame, ModelEstimate};
 use std::path::{Path, PathBuf};
 
 /// The files `write_plots` writes into its directory.
@@ -14,18 +15,112 @@ pub const PLOT_FILES: [&str; 4] = [
     "fig14_models.svg",
 ];
 
-/// Figures 11-14 of the paper for one run; figure 13 (without outlier
-/// removal) and the single-model curves come from re-running the same
-/// scenario and seed with the outlier test off.
-pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBuf>, CliError> {
+/// The estimates of figure 13's "without outlier removal" curve: the same
+/// scenario and seed run again, in process, with the outlier test off.
+///
+/// This is a second run, on purpose: the estimate without outlier removal
+/// is in nothing the first run recorded (its flight software rejected the
+/// outliers as it went). `comcal run --plots` calls it explicitly and hands
+/// the result to [`write_plots`].
+pub fn run_without_outlier_removal(s: &Scenario) -> Result<Vec<EstimateFrame>, CliError> {
+    let mut no_outlier = s.clone();
+    no_outlier.onboard.outlier_significance = 0.0;
+    let r = sil::run(
+        &no_outlier,
+        &RunOptions {
+            record_series: true,
+            ..RunOptions::default()
+        },
+    )?;
+    Ok(r.series.map(|x| x.estimates).unwrap_or_default())
+}
+
+/// Figures 11-14 of the paper for one run `r` (which must have kept its
+/// series); figure 13 compares `r` with `without_outlier_removal`, the
+/// estimates of [`run_without_outlier_removal`]. Nothing is simulated here.
+pub fn write_plots(
+    dir: &Path,
+    s: &Scenario,
+    r: &RunResult,
+    without_outlier_removal: &[EstimateFrame],
+) -> Result<Vec<PathBuf>, CliError> {
     std::fs::create_dir_all(dir).map_err(|e| err(format!("{}: {e}", dir.display())))?;
     let Some(series) = &r.series else {
         return Ok(Vec::new());
     };
-    let n = 4000;
+    let truth = s.truth.primary.com_offset_m;
+    let est = settled(&series.estimates);
+    let est2 = settled(without_outlier_removal);
+    let files = [
+        (PLOT_FILES[0], vec![fig11(s, series)]),
+        (PLOT_FILES[1], fig12(&est, truth)),
+        (PLOT_FILES[2], fig13(&est, &est2, truth)),
+        (PLOT_FILES[3], fig14(&est, truth)),
+    ];
+    let mut out = Vec::new();
+    for (name, panels) in files {
+        let p = dir.join(name);
+        draw(&p, &panels)?;
+        out.push(p);
+    }
+    Ok(out)
+}
+
+/// A curve: (time s, value) points.
+type Points = Vec<(f64, f64)>;
+
+/// The body axes' names, in order.
+const AXES: [&str; 3] = ["X", "Y", "Z"];
+
+/// Points decimated to for a time series.
+const MAX_POINTS: usize = 4000;
+
+/// The estimates after the first 100 s, whose prior-sized sigma would
+/// flatten the axes.
+fn settled(estimates: &[EstimateFrame]) -> Vec<EstimateFrame> {
+    estimates
+        .iter()
+        .filter(|e| e.t_ns as f64 * 1e-9 > 100.0)
+        .copied()
+        .collect()
+}
+
+/// One model's error against the truth on axis `i` (um) and its 1-sigma
+/// (um), over time (s).
+fn err_series(
+    est: &[EstimateFrame],
+    pick: fn(&EstimateFrame) -> ModelEstimate,
+    truth: [f64; 3],
+    i: usize,
+) -> (Points, Points) {
+    let pts: Points = est
+        .iter()
+        .map(|e| (e.t_ns as f64 * 1e-9, (pick(e).d_m[i] - truth[i]) * 1e6))
+        .collect();
+    let sig: Points = est
+        .iter()
+        .map(|e| (e.t_ns as f64 * 1e-9, pick(e).sigma_m[i] * 1e6))
+        .collect();
+    (pts, sig)
+}
+
+fn fused(e: &EstimateFrame) -> ModelEstimate {
+    e.fused
+}
+
+fn accel(e: &EstimateFrame) -> ModelEstimate {
+    e.accel
+}
+
+fn dynamics(e: &EstimateFrame) -> ModelEstimate {
+    e.dynamics
+}
+
+/// Figure 11: the beam tilt of both spacecraft against the limit.
+fn fig11(s: &Scenario, series: &RunSeries) -> Panel {
     let limit = s.onboard.theta_max_rad * 1e9;
     let t_end = series.t_s.last().copied().unwrap_or(0.0);
-    let tilt = |f: fn(&crate::sil::TiltPair) -> f64| {
+    let tilt = |f: fn(&TiltPair) -> f64| {
         decimate(
             &series
                 .t_s
@@ -33,124 +128,79 @@ pub fn write_plots(dir: &Path, s: &Scenario, r: &RunResult) -> Result<Vec<PathBu
                 .zip(&series.tilt_nrad)
                 .map(|(t, p)| (*t, f(p)))
                 .collect::<Vec<_>>(),
-            n,
+            MAX_POINTS,
         )
     };
-    let mut out = Vec::new();
-    let p = dir.join(PLOT_FILES[0]);
-    draw(
-        &p,
-        &[Panel {
-            title: format!(
-                "Figure 11: beam tilt from the line of sight ({}, seed {})",
-                s.name, s.seed
-            ),
-            x_label: "time (s)".into(),
-            y_label: "beam tilt (nrad)".into(),
-            series: vec![
-                Series::new("primary", tilt(|p| p.primary)),
-                Series::new("secondary", tilt(|p| p.secondary)),
-                Series::thin("limit 10 nrad", vec![(0.0, limit), (t_end, limit)]),
-            ],
-            y_range: Some((0.0, limit * 1.2)),
-        }],
-    )?;
-    out.push(p);
-
-    let truth = s.truth.primary.com_offset_m;
-    let axes = ["X", "Y", "Z"];
-    let err_series = |est: &[protocol::EstimateFrame],
-                      pick: fn(&protocol::EstimateFrame) -> protocol::ModelEstimate,
-                      i: usize| {
-        let pts: Vec<(f64, f64)> = est
-            .iter()
-            .map(|e| (e.t_ns as f64 * 1e-9, (pick(e).d_m[i] - truth[i]) * 1e6))
-            .collect();
-        let sig: Vec<(f64, f64)> = est
-            .iter()
-            .map(|e| (e.t_ns as f64 * 1e-9, pick(e).sigma_m[i] * 1e6))
-            .collect();
-        (pts, sig)
-    };
-    let fused = |e: &protocol::EstimateFrame| e.fused;
-    let accel = |e: &protocol::EstimateFrame| e.accel;
-    let dynm = |e: &protocol::EstimateFrame| e.dynamics;
-    // Skip the first estimates, whose prior-sized sigma would flatten the axes.
-    let est: Vec<_> = series
-        .estimates
-        .iter()
-        .filter(|e| e.t_ns as f64 * 1e-9 > 100.0)
-        .copied()
-        .collect();
-    let mut panels = Vec::new();
-    for (i, name) in axes.iter().enumerate() {
-        let (pts, sig) = err_series(&est, fused, i);
-        let neg: Vec<(f64, f64)> = sig.iter().map(|(t, s)| (*t, -s)).collect();
-        panels.push(Panel {
-            title: format!("Figure 12: fused estimation error, {name} axis"),
-            x_label: "time (s)".into(),
-            y_label: format!("error {name} (um)"),
-            series: vec![
-                Series::new("fused error", pts),
-                Series::thin("+1 sigma", sig),
-                Series::thin("-1 sigma", neg),
-            ],
-            y_range: None,
-        });
+    Panel {
+        title: format!(
+            "Figure 11: beam tilt from the line of sight ({}, seed {})",
+            s.name, s.seed
+        ),
+        x_label: "time (s)".into(),
+        y_label: "beam tilt (nrad)".into(),
+        series: vec![
+            Series::new("primary", tilt(|p| p.primary)),
+            Series::new("secondary", tilt(|p| p.secondary)),
+            Series::thin("limit 10 nrad", vec![(0.0, limit), (t_end, limit)]),
+        ],
+        y_range: Some((0.0, limit * 1.2)),
     }
-    let p = dir.join(PLOT_FILES[1]);
-    draw(&p, &panels)?;
-    out.push(p);
+}
 
-    let mut no_outlier = s.clone();
-    no_outlier.onboard.outlier_significance = 0.0;
-    let r2 = sil::run(
-        &no_outlier,
-        &RunOptions {
-            record_series: true,
-            ..RunOptions::default()
-        },
-    )?;
-    let est2: Vec<_> = r2
-        .series
-        .map(|x| x.estimates)
-        .unwrap_or_default()
-        .into_iter()
-        .filter(|e| e.t_ns as f64 * 1e-9 > 100.0)
-        .collect();
-    let mut panels = Vec::new();
-    for (i, name) in axes.iter().enumerate() {
-        panels.push(Panel {
+/// Figure 12: the fused error and its 1-sigma band, per axis.
+fn fig12(est: &[EstimateFrame], truth: [f64; 3]) -> Vec<Panel> {
+    AXES.iter()
+        .enumerate()
+        .map(|(i, name)| {
+            let (pts, sig) = err_series(est, fused, truth, i);
+            let neg: Vec<(f64, f64)> = sig.iter().map(|(t, s)| (*t, -s)).collect();
+            Panel {
+                title: format!("Figure 12: fused estimation error, {name} axis"),
+                x_label: "time (s)".into(),
+                y_label: format!("error {name} (um)"),
+                series: vec![
+                    Series::new("fused error", pts),
+                    Series::thin("+1 sigma", sig),
+                    Series::thin("-1 sigma", neg),
+                ],
+                y_range: None,
+            }
+        })
+        .collect()
+}
+
+/// Figure 13: the fused error with (`est`) and without (`est2`) outlier
+/// removal, per axis.
+fn fig13(est: &[EstimateFrame], est2: &[EstimateFrame], truth: [f64; 3]) -> Vec<Panel> {
+    AXES.iter()
+        .enumerate()
+        .map(|(i, name)| Panel {
             title: format!("Figure 13: {name} error with and without outlier removal"),
             x_label: "time (s)".into(),
             y_label: format!("error {name} (um)"),
             series: vec![
-                Series::new("with outlier removal", err_series(&est, fused, i).0),
-                Series::new("without", err_series(&est2, fused, i).0),
+                Series::new("with outlier removal", err_series(est, fused, truth, i).0),
+                Series::new("without", err_series(est2, fused, truth, i).0),
             ],
             y_range: None,
-        });
-    }
-    let p = dir.join(PLOT_FILES[2]);
-    draw(&p, &panels)?;
-    out.push(p);
+        })
+        .collect()
+}
 
-    let mut panels = Vec::new();
-    for (i, name) in axes.iter().enumerate() {
-        panels.push(Panel {
+/// Figure 14: the single models' errors against the fused one, per axis.
+fn fig14(est: &[EstimateFrame], truth: [f64; 3]) -> Vec<Panel> {
+    AXES.iter()
+        .enumerate()
+        .map(|(i, name)| Panel {
             title: format!("Figure 14: {name} error, single models against fused"),
             x_label: "time (s)".into(),
             y_label: format!("error {name} (um)"),
             series: vec![
-                Series::new("fused", err_series(&est, fused, i).0),
-                Series::new("accelerometer model", err_series(&est, accel, i).0),
-                Series::thin("dynamics model", err_series(&est, dynm, i).0),
+                Series::new("fused", err_series(est, fused, truth, i).0),
+                Series::new("accelerometer model", err_series(est, accel, truth, i).0),
+                Series::thin("dynamics model", err_series(est, dynamics, truth, i).0),
             ],
             y_range: None,
-        });
-    }
-    let p = dir.join(PLOT_FILES[3]);
-    draw(&p, &panels)?;
-    out.push(p);
-    Ok(out)
+        })
+        .collect()
 }

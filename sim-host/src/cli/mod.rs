@@ -48,7 +48,7 @@ pub mod run;
 pub mod scenarios;
 
 pub use bench::bench;
-pub use figures::{write_plots, PLOT_FILES};
+pub use figures::{run_without_outlier_removal, write_plots, PLOT_FILES};
 pub use montecarlo::{check_montecarlo_paths, merge, montecarlo, McRequest};
 pub use print::print_summary;
 pub use replay::replay;

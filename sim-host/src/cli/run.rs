@@ -1,6 +1,6 @@
 //! `comcal run`.
 
-use super::figures::{write_plots, PLOT_FILES};
+use super::figures::{run_without_outlier_removal, write_plots, PLOT_FILES};
 use super::print::print_summary;
 use super::{err, progress_bar, scenario_input, CliError, Overrides};
 use crate::output::{check_distinct, OutputError};
@@ -113,7 +113,10 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         eprintln!("truth CSV: {}", p.display());
     }
     if let Some(dir) = &req.plots {
-        let written = write_plots(dir, &s, &result)?;
+        // Figure 13 needs a second run, with the outlier test off.
+        eprintln!("figure 13: running the scenario again without outlier removal");
+        let without = run_without_outlier_removal(&s)?;
+        let written = write_plots(dir, &s, &result, &without)?;
         for w in written {
             eprintln!("figure: {}", w.display());
         }
