@@ -152,7 +152,10 @@ pub struct EstimateFrame {
 }
 
 /// One thruster: where it sits, which way it pushes, how hard it can.
+/// Unknown fields are refused (a scenario TOML's thruster tables); postcard
+/// carries no field names, so the wire bytes are unchanged.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct ThrusterSpec {
     /// Position from the nominal COM, body axes, m.
     pub r_m: [f64; 3],

@@ -31,8 +31,8 @@ pub struct SpacecraftConfig {
 impl Default for SpacecraftConfig {
     fn default() -> Self {
         Self {
-            inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
-            mass_kg: 600.0,
+            inertia_kg_m2: protocol::PAPER_INERTIA_KG_M2,
+            mass_kg: protocol::PAPER_MASS_KG,
             com_offset_m: [200e-6; 3],
             box_m: [2.0, 2.0, 1.0],
             thrusters: thrusters::default_layout(),

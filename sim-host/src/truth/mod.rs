@@ -31,6 +31,7 @@ pub use config::{
 };
 pub use csv::{write_truth_csv_header, TruthRow, TruthRowSc};
 pub use sensors::SensorSample;
+pub use thrusters::ThrusterSpec;
 pub use world::{AppliedLoads, PlantState, PointingTruth, StepTruth, World};
 
 /// A truth configuration or call that cannot be honoured.

@@ -4,42 +4,23 @@
 use nalgebra::Vector3;
 use rand::RngExt;
 use rand_distr::StandardNormal;
-use serde::{Deserialize, Serialize};
 
 /// One thruster: position of its point of action from the nominal COM (body,
 /// m), unit direction of the force it exerts on the spacecraft (body), and its
-/// maximum thrust (N).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ThrusterSpec {
-    /// Point of action from the nominal COM, body axes, m.
-    pub r_m: [f64; 3],
-    /// Unit direction of the push on the spacecraft, body axes.
-    pub dir: [f64; 3],
-    /// Maximum thrust, N.
-    pub max_n: f64,
-}
+/// maximum thrust (N). The protocol's type, the one the configuration frame
+/// carries, so the truth and the flight software share one definition.
+pub use protocol::ThrusterSpec;
 
 /// Maximum thrust of the default layout, N (100 uN).
-pub const DEFAULT_MAX_THRUST_N: f64 = 100e-6;
+pub const DEFAULT_MAX_THRUST_N: f64 = protocol::PAPER_MAX_THRUST_N;
 
-/// The benchmark layout (docs/design.md, "Thrusters"): four clusters at
+/// The benchmark layout (docs/design.md, "Thrusters"), as the protocol's
+/// presets write it ([`protocol::paper_thruster_layout`]): four clusters at
 /// `c = (sx, sy, sx*sy/2)` m for `(sx, sy)` in `(+,+), (+,-), (-,+), (-,-)`,
 /// each with three thrusters pushing inward along `(-sx,0,0)`, `(0,-sy,0)`,
 /// `(0,0,-sx*sy)`; index `k = 3*cluster + axis`.
 pub fn default_layout() -> Vec<ThrusterSpec> {
-    let mut v = Vec::with_capacity(12);
-    for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-        let c = [sx, sy, sx * sy * 0.5];
-        for dir in [[-sx, 0.0, 0.0], [0.0, -sy, 0.0], [0.0, 0.0, -sx * sy]] {
-            v.push(ThrusterSpec {
-                r_m: c,
-                dir,
-                max_n: DEFAULT_MAX_THRUST_N,
-            });
-        }
-    }
-    v
+    protocol::paper_thruster_layout().to_vec()
 }
 
 /// What a set of thrusters delivered over one step.
