@@ -13,12 +13,22 @@ pub enum SimError {
     Scenario(ScenarioError),
     /// The truth refused its configuration or a command.
     Truth(TruthError),
-    /// A file could not be written.
-    Io(String),
+    /// A file could not be written: what was being written, and why not.
+    Io {
+        /// What was being written.
+        what: String,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The truth footer could not be encoded as JSON.
+    Footer(serde_json::Error),
+    /// A frame could not be encoded.
+    Encode(protocol::EncodeError),
     /// The telemetry log failed.
     Log(LogError),
-    /// The flight-software link failed.
-    Link(String),
+    /// The flight-software link failed; the link's own error (e.g. a
+    /// [`crate::qemu::QemuError`]) is the source.
+    Link(Box<dyn std::error::Error + Send + Sync>),
     /// An output file could not be written, or may not be.
     Output(OutputError),
 }
@@ -28,9 +38,11 @@ impl std::fmt::Display for SimError {
         match self {
             Self::Scenario(e) => write!(f, "{e}"),
             Self::Truth(e) => write!(f, "truth model: {e}"),
-            Self::Io(e) => write!(f, "{e}"),
+            Self::Io { what, .. } => write!(f, "{what}"),
+            Self::Footer(_) => f.write_str("truth footer"),
+            Self::Encode(e) => write!(f, "encoding a frame: {e}"),
             Self::Log(e) => write!(f, "{e}"),
-            Self::Link(e) => write!(f, "flight-software link: {e}"),
+            Self::Link(_) => f.write_str("flight-software link"),
             Self::Output(e) => write!(f, "{e}"),
         }
     }
@@ -43,7 +55,10 @@ impl std::error::Error for SimError {
             Self::Truth(e) => Some(e),
             Self::Log(e) => e.source(),
             Self::Output(e) => e.source(),
-            Self::Io(_) | Self::Link(_) => None,
+            Self::Io { source, .. } => Some(source),
+            Self::Footer(e) => Some(e),
+            Self::Link(e) => Some(e.as_ref()),
+            Self::Encode(_) => None,
         }
     }
 }

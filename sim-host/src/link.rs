@@ -66,8 +66,7 @@ impl Wire {
     }
 
     pub(crate) fn encode(&mut self, frame: &Frame) -> Result<&[u8], SimError> {
-        self.len =
-            protocol::encode(frame, &mut self.buf).map_err(|e| SimError::Link(e.to_string()))?;
+        self.len = protocol::encode(frame, &mut self.buf).map_err(SimError::Encode)?;
         Ok(self.bytes())
     }
 

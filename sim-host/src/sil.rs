@@ -204,7 +204,10 @@ impl RunState {
             world
                 .truth_row()
                 .write_csv(w)
-                .map_err(|e| SimError::Io(e.to_string()))?;
+                .map_err(|source| SimError::Io {
+                    what: format!("truth CSV row at t = {:.1} s", world.t_s()),
+                    source,
+                })?;
         }
         if let Some(sr) = self.series.as_mut() {
             sr.t_s.push(world.t_s());
@@ -224,8 +227,7 @@ impl RunState {
     ) -> Result<RunResult, SimError> {
         self.truth.secondary_frames_rejected = self.sec.rejected;
         if let Some(l) = self.log.take() {
-            let footer =
-                serde_json::to_string(&self.truth).map_err(|e| SimError::Io(e.to_string()))?;
+            let footer = serde_json::to_string(&self.truth).map_err(SimError::Footer)?;
             l.finish(&footer)?.commit()?;
         }
         if let Some(w) = self.csv.take() {

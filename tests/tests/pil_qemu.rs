@@ -93,10 +93,11 @@ fn run_logged(
 }
 
 fn in_process_and_qemu_logs_identical(elf: &Path, float: FswFloat) {
-    assert_eq!(
-        qemu::firmware_float(elf),
-        Ok(Some(float)),
-        "{} is not an {float} firmware build",
+    // QemuError keeps its I/O source, so it is not PartialEq: match instead.
+    let found = qemu::firmware_float(elf);
+    assert!(
+        matches!(found, Ok(Some(f)) if f == float),
+        "{} is not an {float} firmware build: {found:?}",
         elf.display()
     );
     let s = short_paper(float);
@@ -264,6 +265,8 @@ fn a_firmware_that_does_not_answer_is_a_typed_error_not_a_hang() {
         assert!(run.is_err(), "a run against a dead core succeeded");
         return;
     };
+    // The link's own error is the source; its message says why.
+    let why = why.to_string();
     // QEMU either aborts on the lockup or leaves the core stuck.
     assert!(
         why.contains("QEMU exited") || why.contains("no complete reply"),

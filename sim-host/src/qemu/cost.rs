@@ -91,10 +91,13 @@ pub fn measure_cost(elf: &Path, scenario: &Scenario) -> Result<CostFigures, SimE
         match parse_cost(&text) {
             Some(c) if c.steps >= expected => return Ok(c),
             _ if waited.elapsed() > Duration::from_secs(5) => {
-                return Err(SimError::Link(format!(
-                    "no cost report for {expected} steps from the firmware (is it a `cost` build?); it wrote: {}",
-                    text.trim()
-                )))
+                return Err(SimError::Link(
+                    format!(
+                        "no cost report for {expected} steps from the firmware (is it a `cost` build?); it wrote: {}",
+                        text.trim()
+                    )
+                    .into(),
+                ))
             }
             _ => std::thread::sleep(Duration::from_millis(20)),
         }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 /// Why the processor-in-the-loop link failed.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug)]
 #[non_exhaustive]
 pub enum QemuError {
     /// The firmware ELF is missing or unreadable.
@@ -24,7 +24,7 @@ pub enum QemuError {
         reason: String,
     },
     /// No free loopback port for the serial line.
-    Port(String),
+    Port(std::io::Error),
     /// QEMU exited.
     Exited {
         /// Its exit status.
@@ -51,7 +51,7 @@ pub enum QemuError {
     /// The firmware closed the serial connection.
     Closed,
     /// Serial-line I/O failed.
-    Io(String),
+    Io(std::io::Error),
     /// A reply frame did not decode.
     Decode(DecodeError),
     /// A reply of the wrong kind (e.g. an estimate where a command was due).
@@ -70,7 +70,7 @@ impl std::fmt::Display for QemuError {
                 f,
                 "cannot start {program}: {reason} (install it, e.g. apt-get install qemu-system-arm)"
             ),
-            Self::Port(e) => write!(f, "no free loopback port: {e}"),
+            Self::Port(_) => f.write_str("no free loopback port"),
             Self::Exited { status, stderr } => write!(f, "QEMU exited ({status}): {stderr}"),
             Self::ConnectTimeout { waited } => {
                 write!(f, "QEMU serial port not listening after {waited:?}")
@@ -86,7 +86,7 @@ impl std::fmt::Display for QemuError {
                  {got_frames} of {expected_frames} frames, {partial_bytes} bytes pending"
             ),
             Self::Closed => f.write_str("firmware closed the serial line"),
-            Self::Io(e) => write!(f, "serial line: {e}"),
+            Self::Io(_) => f.write_str("serial line"),
             Self::Decode(e) => write!(f, "reply from the firmware: {e}"),
             Self::UnexpectedFrame(k) => write!(f, "unexpected reply from the firmware: {k}"),
             Self::UnexpectedBytes(n) => {
@@ -96,10 +96,17 @@ impl std::fmt::Display for QemuError {
     }
 }
 
-impl std::error::Error for QemuError {}
+impl std::error::Error for QemuError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::Port(e) | Self::Io(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 impl From<QemuError> for SimError {
     fn from(e: QemuError) -> Self {
-        SimError::Link(e.to_string())
+        SimError::Link(Box::new(e))
     }
 }

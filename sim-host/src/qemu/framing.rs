@@ -55,7 +55,7 @@ impl QemuLink {
             return Err(QemuError::UnexpectedBytes(self.rx.len()));
         }
         let s = self.stream()?;
-        let io = |e: std::io::Error| QemuError::Io(e.to_string());
+        let io = QemuError::Io;
         s.set_nonblocking(true).map_err(io)?;
         let mut probe = [0u8; 64];
         let peeked = s.peek(&mut probe);
@@ -69,7 +69,7 @@ impl QemuLink {
     }
 
     /// A serial-line error, or QEMU's exit when that is what caused it.
-    fn io_error(&mut self, e: &std::io::Error) -> QemuError {
+    fn io_error(&mut self, e: std::io::Error) -> QemuError {
         // A reset line usually means QEMU is on its way out: give it a
         // moment to be reaped so the error says why.
         let waited = Instant::now();
@@ -78,7 +78,7 @@ impl QemuLink {
                 return exited;
             }
             if waited.elapsed() > Duration::from_millis(500) {
-                return QemuError::Io(e.to_string());
+                return QemuError::Io(e);
             }
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -115,8 +115,7 @@ impl QemuLink {
             };
             let mut buf = [0u8; 1024];
             let s = self.stream()?;
-            s.set_read_timeout(Some(left))
-                .map_err(|e| QemuError::Io(e.to_string()))?;
+            s.set_read_timeout(Some(left)).map_err(QemuError::Io)?;
             match s.read(&mut buf) {
                 Ok(0) => {
                     self.check_running()?;
@@ -128,7 +127,7 @@ impl QemuLink {
                     return Err(self.timeout(progress));
                 }
                 Err(e) if e.kind() == ErrorKind::Interrupted => {}
-                Err(e) => return Err(self.io_error(&e)),
+                Err(e) => return Err(self.io_error(e)),
             }
         }
     }
@@ -156,7 +155,7 @@ impl QemuLink {
             })
             .collect();
         if let Err(e) = self.stream()?.write_all(request) {
-            return Err(self.io_error(&e));
+            return Err(self.io_error(e));
         }
         let deadline = Instant::now() + self.reply_timeout;
         let mut expected = 0usize;

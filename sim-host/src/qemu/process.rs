@@ -39,12 +39,8 @@ fn collect(mut from: impl Read + Send + 'static, into: Arc<Mutex<Vec<u8>>>) -> J
 }
 
 fn free_port() -> Result<u16, QemuError> {
-    let l =
-        TcpListener::bind((Ipv4Addr::LOCALHOST, 0)).map_err(|e| QemuError::Port(e.to_string()))?;
-    let port = l
-        .local_addr()
-        .map_err(|e| QemuError::Port(e.to_string()))?
-        .port();
+    let l = TcpListener::bind((Ipv4Addr::LOCALHOST, 0)).map_err(QemuError::Port)?;
+    let port = l.local_addr().map_err(QemuError::Port)?.port();
     Ok(port)
 }
 
@@ -90,7 +86,7 @@ impl QemuLink {
                 Err(e) => return Err(e),
             }
         }
-        Err(last.unwrap_or(QemuError::Port("no attempt made".into())))
+        Err(last.unwrap_or(QemuError::Port(std::io::Error::other("no attempt made"))))
     }
 
     fn try_start(elf: &Path, opts: &QemuOptions) -> Result<Self, QemuError> {
@@ -149,9 +145,7 @@ impl QemuLink {
                 }
             }
         };
-        stream
-            .set_nodelay(true)
-            .map_err(|e| QemuError::Io(e.to_string()))?;
+        stream.set_nodelay(true).map_err(QemuError::Io)?;
         link.stream = Some(stream);
         Ok(link)
     }
@@ -183,7 +177,7 @@ impl QemuLink {
                 })
             }
             Ok(None) => Ok(()),
-            Err(e) => Err(QemuError::Io(e.to_string())),
+            Err(e) => Err(QemuError::Io(e)),
         }
     }
 
