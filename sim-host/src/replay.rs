@@ -15,7 +15,7 @@
 
 use crate::scenario::Scenario;
 use crate::sil::{FswLink, InProcess, RunSummary, SimError, Tally, TruthFooter};
-use crate::telemetry::{LogFooter, LogItem, LogReader, RawFrame};
+use crate::telemetry::{FramesSeen, LogFooter, LogHeader, LogItem, LogReader, RawFrame};
 use crate::truth::World;
 use protocol::{encode_to_array, ConfigFrame, Frame, FrameKind, Role};
 use std::io::Read;
@@ -686,90 +686,9 @@ pub fn replay_reader<R: Read>(src: R) -> Result<ReplayReport, SimError> {
         truth_um: scenario.truth.primary.com_offset_m.map(|x| x * 1e6),
         ..TruthFooter::default()
     };
-    let mut truth = None;
-    if let Some(ft) = &footer {
-        let at = Some(ft.offset);
-        if !ft.intact() {
-            ck.problem(
-                ProblemKind::FooterChecksum,
-                at,
-                None,
-                format!(
-                    "stored {:08x}, footer bytes give {:08x}: the footer was edited or damaged",
-                    ft.stored_crc, ft.computed_crc
-                ),
-            );
-        }
-        if ft.frame_count != seen.count {
-            ck.problem(
-                ProblemKind::FooterMismatch,
-                at,
-                None,
-                format!(
-                    "the footer records {} frames, the log has {}",
-                    ft.frame_count, seen.count
-                ),
-            );
-        }
-        if ft.frames_len != seen.len || ft.frames_crc != seen.crc {
-            ck.problem(
-                ProblemKind::FooterMismatch,
-                at,
-                None,
-                format!(
-                    "frames section is {} bytes with checksum {:08x}, the footer records {} bytes with {:08x}: frames edited, reordered, added or lost",
-                    seen.len, seen.crc, ft.frames_len, ft.frames_crc
-                ),
-            );
-        }
-        if ft.header_crc != header.computed_crc {
-            ck.problem(
-                ProblemKind::FooterMismatch,
-                at,
-                None,
-                format!(
-                    "the footer was written for a header with checksum {:08x}, this header's is {:08x}",
-                    ft.header_crc, header.computed_crc
-                ),
-            );
-        }
-        match ft.json.as_deref().map(serde_json::from_str::<TruthFooter>) {
-            Some(Ok(t)) => {
-                if t.truth_um != truth_from_header.truth_um {
-                    ck.problem(
-                        ProblemKind::FooterMismatch,
-                        at,
-                        None,
-                        format!(
-                            "the footer's true offset {:?} um is not the header scenario's {:?} um",
-                            t.truth_um, truth_from_header.truth_um
-                        ),
-                    );
-                }
-                truth = Some(t);
-            }
-            Some(Err(e)) => ck.problem(
-                ProblemKind::FooterDamaged,
-                at,
-                None,
-                format!("footer JSON: {e}"),
-            ),
-            None => ck.problem(
-                ProblemKind::FooterDamaged,
-                at,
-                None,
-                "footer is not UTF-8".into(),
-            ),
-        }
-        if ft.trailing_bytes > 0 {
-            ck.problem(
-                ProblemKind::TrailingBytes,
-                at,
-                None,
-                format!("{} bytes after the footer", ft.trailing_bytes),
-            );
-        }
-    }
+    let truth = footer
+        .as_ref()
+        .and_then(|ft| ck.check_footer(ft, &seen, &header, &truth_from_header));
     let footer_missing = truth.is_none();
     let truth = truth.unwrap_or(truth_from_header);
     let dt_ns = (scenario.truth.dt_s * 1e9).round() as u64;
@@ -796,4 +715,112 @@ pub fn replay_reader<R: Read>(src: R) -> Result<ReplayReport, SimError> {
         problem_count: ck.problem_count,
         wall_s,
     })
+}
+
+impl Checker {
+    /// Check the footer against the frames seen, the header and the header
+    /// scenario's true offset; the truth figures it records, if intact.
+    fn check_footer(
+        &mut self,
+        ft: &LogFooter,
+        seen: &FramesSeen,
+        header: &LogHeader,
+        truth_from_header: &TruthFooter,
+    ) -> Option<TruthFooter> {
+        let at = Some(ft.offset);
+        if !ft.intact() {
+            self.problem(
+                ProblemKind::FooterChecksum,
+                at,
+                None,
+                format!(
+                    "stored {:08x}, footer bytes give {:08x}: the footer was edited or damaged",
+                    ft.stored_crc, ft.computed_crc
+                ),
+            );
+        }
+        if ft.frame_count != seen.count {
+            self.problem(
+                ProblemKind::FooterMismatch,
+                at,
+                None,
+                format!(
+                    "the footer records {} frames, the log has {}",
+                    ft.frame_count, seen.count
+                ),
+            );
+        }
+        if ft.frames_len != seen.len || ft.frames_crc != seen.crc {
+            self.problem(
+            ProblemKind::FooterMismatch,
+            at,
+            None,
+            format!(
+                "frames section is {} bytes with checksum {:08x}, the footer records {} bytes with {:08x}: frames edited, reordered, added or lost",
+                seen.len, seen.crc, ft.frames_len, ft.frames_crc
+            ),
+        );
+        }
+        if ft.header_crc != header.computed_crc {
+            self.problem(
+                ProblemKind::FooterMismatch,
+                at,
+                None,
+                format!(
+                "the footer was written for a header with checksum {:08x}, this header's is {:08x}",
+                ft.header_crc, header.computed_crc
+            ),
+            );
+        }
+        let truth = self.footer_truth(ft, truth_from_header);
+        if ft.trailing_bytes > 0 {
+            self.problem(
+                ProblemKind::TrailingBytes,
+                at,
+                None,
+                format!("{} bytes after the footer", ft.trailing_bytes),
+            );
+        }
+        truth
+    }
+
+    /// The truth figures of the footer's JSON, if it parses; its true
+    /// offset must be the header scenario's.
+    fn footer_truth(
+        &mut self,
+        ft: &LogFooter,
+        truth_from_header: &TruthFooter,
+    ) -> Option<TruthFooter> {
+        let at = Some(ft.offset);
+        let mut truth = None;
+        match ft.json.as_deref().map(serde_json::from_str::<TruthFooter>) {
+            Some(Ok(t)) => {
+                if t.truth_um != truth_from_header.truth_um {
+                    self.problem(
+                        ProblemKind::FooterMismatch,
+                        at,
+                        None,
+                        format!(
+                            "the footer's true offset {:?} um is not the header scenario's {:?} um",
+                            t.truth_um, truth_from_header.truth_um
+                        ),
+                    );
+                }
+                truth = Some(t);
+            }
+            Some(Err(e)) => self.problem(
+                ProblemKind::FooterDamaged,
+                at,
+                None,
+                format!("footer JSON: {e}"),
+            ),
+            None => self.problem(
+                ProblemKind::FooterDamaged,
+                at,
+                None,
+                "footer is not UTF-8".into(),
+            ),
+        }
+        truth
+    }
 }

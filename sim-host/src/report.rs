@@ -250,21 +250,7 @@ impl Tally {
         sim_s: f64,
         wall_s: f64,
     ) -> RunSummary {
-        let e = self.last_estimate.unwrap_or(EstimateFrame {
-            seq: 0,
-            t_ns: 0,
-            accel: Default::default(),
-            dynamics: Default::default(),
-            fused: Default::default(),
-            test_ratio_accel: 0.0,
-            test_ratio_dyn: 0.0,
-            updates_accel: 0,
-            outliers_accel: 0,
-            outliers_dyn: 0,
-            pointing_margin_rad: f64::NAN,
-            excitation_scale: 0.0,
-            health: 0,
-        });
+        let e = self.last_estimate.unwrap_or_else(empty_estimate);
         let um = |v: [f64; 3]| v.map(|x| x * 1e6);
         let model = |m: &protocol::ModelEstimate| {
             let est = um(m.d_m);
@@ -281,14 +267,7 @@ impl Tally {
             fsw_health: e.health,
             fsw_health_flags: health_names(e.health),
             fsw_health_seen: health_names(self.health_seen),
-            gate_rejection_fraction: {
-                let n = f64::from(e.updates_accel) + f64::from(e.outliers_accel);
-                if n > 0.0 {
-                    f64::from(e.outliers_accel) / n
-                } else {
-                    0.0
-                }
-            },
+            gate_rejection_fraction: gate_rejection_fraction(&e),
             max_window_rejection_fraction: self.max_window_rejection,
             innovations_fit: s.onboard.outlier_significance <= 0.0
                 || self.max_window_rejection <= MISFIT_FACTOR * s.onboard.outlier_significance,
@@ -316,11 +295,7 @@ impl Tally {
             outliers_accel: e.outliers_accel,
             outliers_dyn: e.outliers_dyn,
             min_margin_nrad: self.min_margin_rad * 1e9,
-            mean_excitation_scale: if self.commands > 0 {
-                self.scale_sum / self.commands as f64
-            } else {
-                0.0
-            },
+            mean_excitation_scale: self.mean_excitation_scale(),
             sim_s,
             wall_s,
             sim_wall_ratio: if wall_s > 0.0 {
@@ -333,6 +308,15 @@ impl Tally {
 }
 
 impl Tally {
+    /// Mean excitation scale over the commands, 0 for none.
+    fn mean_excitation_scale(&self) -> f64 {
+        if self.commands > 0 {
+            self.scale_sum / self.commands as f64
+        } else {
+            0.0
+        }
+    }
+
     fn watch_gate(&mut self, accepted: u32, rejected: u32) {
         self.gate_window.push_back((accepted, rejected));
         if self.gate_window.len() > GATE_WINDOW_ESTIMATES {
@@ -371,6 +355,35 @@ impl Tally {
             return RunStatus::NoEstimate("the accelerometer model accepted no sample".into());
         }
         RunStatus::Ok
+    }
+}
+
+/// The estimate a run without any reports: zeros, margin NaN.
+fn empty_estimate() -> EstimateFrame {
+    EstimateFrame {
+        seq: 0,
+        t_ns: 0,
+        accel: Default::default(),
+        dynamics: Default::default(),
+        fused: Default::default(),
+        test_ratio_accel: 0.0,
+        test_ratio_dyn: 0.0,
+        updates_accel: 0,
+        outliers_accel: 0,
+        outliers_dyn: 0,
+        pointing_margin_rad: f64::NAN,
+        excitation_scale: 0.0,
+        health: 0,
+    }
+}
+
+/// Fraction of the accelerometer samples the gate rejected, 0 for none.
+fn gate_rejection_fraction(e: &EstimateFrame) -> f64 {
+    let n = f64::from(e.updates_accel) + f64::from(e.outliers_accel);
+    if n > 0.0 {
+        f64::from(e.outliers_accel) / n
+    } else {
+        0.0
     }
 }
 
