@@ -152,8 +152,6 @@ pub struct EstimateFrame {
 }
 
 /// One thruster: where it sits, which way it pushes, how hard it can.
-/// Unknown fields are refused (a scenario TOML's thruster tables); postcard
-/// carries no field names, so the wire bytes are unchanged.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ThrusterSpec {
