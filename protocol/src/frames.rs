@@ -157,6 +157,7 @@ pub struct EstimateFrame {
 
 /// One thruster: where it sits, which way it pushes, how hard it can.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
 pub struct ThrusterSpec {
     /// Position from the nominal COM, body axes, m.
     pub r_m: [f64; 3],

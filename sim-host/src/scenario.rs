@@ -6,9 +6,7 @@
 //! the noise the onboard filters assume.
 
 use crate::truth::{TruthConfig, World};
-use protocol::{
-    AxisExcitation, ConfigFrame, FusionWeights, OmegaDotSource, Role, ThrusterSpec, Waveform,
-};
+use protocol::{AxisExcitation, ConfigFrame, FusionWeights, OmegaDotSource, Role, Waveform};
 use serde::{Deserialize, Serialize};
 
 /// Float type the flight software runs in: the wire's type.
@@ -357,22 +355,15 @@ impl Scenario {
             &r_b,
             &j,
         );
-        let mut thrusters = heapless::Vec::new();
-        for t in &sc.thrusters {
-            thrusters
-                .push(ThrusterSpec {
-                    r_m: t.r_m,
-                    dir: t.dir,
-                    max_n: t.max_n,
-                })
-                .map_err(|_| ScenarioError::Invalid {
-                    path: format!(
-                        "truth.{}.thrusters",
-                        if which == 0 { "primary" } else { "secondary" }
-                    ),
-                    allowed: "at most 16 thrusters".into(),
-                })?;
-        }
+        // The truth's layout is the wire's type: the onboard knows it exactly.
+        let thrusters =
+            heapless::Vec::from_slice(&sc.thrusters).map_err(|_| ScenarioError::Invalid {
+                path: format!(
+                    "truth.{}.thrusters",
+                    if which == 0 { "primary" } else { "secondary" }
+                ),
+                allowed: "at most 16 thrusters".into(),
+            })?;
         let tuning = match role {
             Role::Primary => self.onboard,
             Role::Secondary => self.onboard.hold_only(),
