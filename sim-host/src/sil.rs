@@ -13,7 +13,7 @@ use crate::scenario::Scenario;
 use crate::status::RunStatus;
 use crate::telemetry::LogWriter;
 use crate::truth::{write_truth_csv_header, PointingTruth, SensorSample, World};
-use protocol::{command_flags, valid, Frame, Mode, Role, SensorFrame, StreamDecoder};
+use protocol::{command_flags, Frame, Mode, Role, SensorFrame, StreamDecoder};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -259,15 +259,11 @@ impl RunState {
         t_ns: u64,
         smp: &SensorSample,
     ) -> Result<(), SimError> {
+        // The link's clock and numbering, not the truth's float time.
         let frame = Frame::Sensor(SensorFrame {
             seq: u32::try_from(k).unwrap_or(u32::MAX),
             t_ns,
-            gyro_rad_s: smp.gyro_rad_s,
-            ang_accel_rad_s2: smp.ang_accel_rad_s2,
-            accel_m_s2: smp.accel_m_s2,
-            tilt_rad: smp.tilt_rad,
-            star_q_bn: smp.star_q_bn,
-            valid: valid::ALL,
+            ..*smp
         });
         let bytes = self.wire.encode(&frame)?;
         self.reply.clear();

@@ -10,24 +10,11 @@ use nalgebra::{UnitQuaternion, Vector3};
 use rand::RngExt;
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
-use serde::{Deserialize, Serialize};
 
-/// One spacecraft's sensor sample at time `t_s`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct SensorSample {
-    /// Sample time, s.
-    pub t_s: f64,
-    /// Gyro, body, rad/s.
-    pub gyro_rad_s: [f64; 3],
-    /// Angular acceleration averaged over the last step, body, rad/s^2.
-    pub ang_accel_rad_s2: [f64; 3],
-    /// Accelerometer averaged over the last step, body, m/s^2.
-    pub accel_m_s2: [f64; 3],
-    /// Beam tilt [about Y, about Z], rad.
-    pub tilt_rad: [f64; 2],
-    /// Star tracker attitude, body to inertial, scalar last.
-    pub star_q_bn: [f64; 4],
-}
+/// One spacecraft's sensor sample: the wire's sensor frame, so the truth
+/// and the link share one type. The truth fills `t_ns` from its clock, `seq`
+/// with 0 and `valid` with every sensor; the link numbers the frames.
+pub use protocol::SensorFrame as SensorSample;
 
 /// The accelerometer's bias on one spacecraft, m/s^2: `b0 + rate t + walk`.
 #[derive(Debug, Clone)]
@@ -139,12 +126,14 @@ impl Sensors {
             star_q_bn = star_q_bn.map(|x| -x);
         }
         SensorSample {
-            t_s: x.t_s,
+            seq: 0,
+            t_ns: (x.t_s * 1e9).round() as u64,
             gyro_rad_s: gyro.into(),
             ang_accel_rad_s2: wd.into(),
             accel_m_s2: acc.into(),
             tilt_rad: [x.tilt.about_y_rad + tn.x, x.tilt.about_z_rad + tn.y],
             star_q_bn,
+            valid: protocol::valid::ALL,
         }
     }
 }
