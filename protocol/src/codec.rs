@@ -14,6 +14,12 @@ use serde::Serialize;
 /// Protocol version byte; bump it with every change to the wire format.
 pub const PROTOCOL_VERSION: u8 = 1;
 
+// The host (feature `fast-crc`) checks every frame with a 16-way sliced
+// table (16 KiB, about 4x faster); the firmware keeps the byte-wise 1 KiB
+// table, which fits its flash. Both compute the same CRC-32C.
+#[cfg(feature = "fast-crc")]
+static CRC32: Crc<u32, crc::Table<16>> = Crc::<u32, crc::Table<16>>::new(&CRC_32_ISCSI);
+#[cfg(not(feature = "fast-crc"))]
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
 const HEADER: usize = 2;
 const CRC_LEN: usize = 4;
