@@ -30,13 +30,13 @@ fn channel(a: &AxisExcitation, stop_s: f64) -> Channel {
 }
 
 /// The maneuver configuration a configuration frame asks for.
-pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> {
+pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
     let t = &c.tuning;
     let dt_s = c.dt_ns as f64 * 1e-9;
     let stop = t.excitation_end_s;
     let [ex, ey, ez] = &t.excitation;
     let [fx, fy, fz] = &t.force_excitation;
-    Ok(ManeuverConfig {
+    ManeuverConfig {
         dt_s,
         inertia_kgm2: c.inertia_kg_m2,
         thrusters: c.thrusters.clone(),
@@ -66,7 +66,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> Result<ManeuverConfig, OnboardError> 
         mpc_margin_rad: t.mpc_margin_rad,
         mpc_capture_rad_s: t.mpc_capture_rad_s,
         hold_only: c.role == Role::Secondary,
-    })
+    }
 }
 
 /// The estimator configuration a configuration frame asks for.

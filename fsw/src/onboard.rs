@@ -139,7 +139,7 @@ impl<T: RealField + Copy> Onboard<T> {
                 "tuning.float: the frame asks for a float type this flight software was not built for",
             ));
         }
-        let mut mcfg = maneuver_config(c)?;
+        let mut mcfg = maneuver_config(c);
         let plan_scale = fit_plan_to_thrusters(&mut mcfg, c.tuning.plan_capability_share)?;
         let maneuver = Maneuver::new(&mcfg).map_err(OnboardError::Maneuver)?;
         let estimator = match c.role {

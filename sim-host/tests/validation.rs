@@ -235,7 +235,7 @@ fn excitation_stops_at_its_end_even_before_its_start() {
     };
     let m = match frame
         .map_err(|e| e.to_string())
-        .and_then(|f| fsw::config::maneuver_config(&f).map_err(|e| e.to_string()))
+        .map(|f| fsw::config::maneuver_config(&f))
     {
         Ok(m) => m,
         Err(e) => unreachable!("{e}"),

@@ -104,34 +104,10 @@ pub struct EstimatorConfig {
 }
 
 impl Default for EstimatorConfig {
-    /// The paper scenario (docs/design.md, "Scenarios") with the default pipeline.
+    /// The paper's spacecraft and tuning (the preset
+    /// `protocol::ConfigFrame::paper`), as the flight software translates it.
     fn default() -> Self {
-        Self {
-            inertia_kg_m2: protocol::PAPER_INERTIA_KG_M2,
-            mass_kg: 600.0,
-            sigma_accel_m_s2: 1.85e-10 * 2.236_067_977_499_79,
-            sigma_ang_accel_rad_s2: 1e-6,
-            sigma_gyro_rad_s: 1e-8,
-            sigma_thrust_n: 0.3e-6,
-            thrust_noise_axis_fraction: 1.0,
-            thruster_arm_m: 1.5,
-            omega_dot_source: OmegaDotSource::CommandedTorque,
-            dyn_omega_dot_source: DynOmegaDotSource::AngularAccelOutput,
-            per_sample_inversion: false,
-            fusion: FusionWeights::Covariance,
-            gate_significance: Some(1e-3),
-            process_noise_d_m2_s: 0.0,
-            process_noise_bias_m2_s5: 0.0,
-            outlier_significance: 0.01,
-            outlier_window: 256,
-            outlier_min_samples: 32,
-            initial_sigma_d_m: 1e-2,
-            initial_sigma_bias_m_s2: 1e-6,
-            initial_sigma_drift_m_s3: 1e-9,
-            min_net_force_n: 1e-7,
-            paper_sigma_accel_m: 1e-6,
-            paper_sigma_dyn_m: 1e-5,
-        }
+        crate::config::estimator_config(&protocol::ConfigFrame::paper(protocol::Role::Primary))
     }
 }
 

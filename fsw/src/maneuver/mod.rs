@@ -81,27 +81,10 @@ impl ManeuverConfig {
     /// The paper scenario with the default layout, J = diag(1020, 1823,
     /// 1018), 10 Hz, plane normal +Z inertial, and the given plan.
     pub fn paper(plan: ExcitationPlan) -> Self {
+        let frame = protocol::ConfigFrame::paper(protocol::Role::Primary);
         Self {
-            dt_s: 0.1,
-            inertia_kgm2: protocol::PAPER_INERTIA_KG_M2,
-            thrusters: default_layout(),
             plan,
-            theta_max_rad: 10e-9,
-            plane_normal_inertial: [0.0, 0.0, 1.0],
-            orbit_rate_rad_s: libm::sqrt(3.986_004_418e14 / 1.0e24),
-            natural_freq_rad_s: [0.05, 0.4, 0.4],
-            damping: 0.7,
-            tilt_noise_rad: 0.5e-9,
-            star_noise_rad: 5e-6,
-            torque_noise_nm: 6e-7,
-            bias_walk_rad_s2: 1e-12,
-            initial_disturbance_nm: [0.0; 3],
-            mpc_enabled: true,
-            mpc_horizon_s: 3.0,
-            mpc_tail_s: 10.0,
-            mpc_margin_rad: 2e-9,
-            mpc_capture_rad_s: 3.0,
-            hold_only: false,
+            ..crate::config::maneuver_config(&frame)
         }
     }
 }

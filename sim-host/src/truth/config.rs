@@ -36,7 +36,7 @@ impl Default for SpacecraftConfig {
             com_offset_m: [200e-6; 3],
             box_m: [2.0, 2.0, 1.0],
             thrusters: thrusters::default_layout(),
-            thrust_noise_n: 0.3e-6,
+            thrust_noise_n: protocol::presets::PAPER_SIGMA_THRUST_N,
         }
     }
 }
@@ -103,11 +103,11 @@ fn default_accel_bias_walk() -> f64 {
 impl Default for SensorNoise {
     fn default() -> Self {
         Self {
-            gyro_rad_s: 1e-8,
-            ang_accel_rad_s2: 1e-6,
-            accel_m_s2: 1.85e-10 * 5.0_f64.sqrt(),
-            tilt_rad: 0.5e-9,
-            star_rad: 5e-6,
+            gyro_rad_s: protocol::presets::PAPER_SIGMA_GYRO_RAD_S,
+            ang_accel_rad_s2: protocol::presets::PAPER_SIGMA_ANG_ACCEL_RAD_S2,
+            accel_m_s2: protocol::presets::PAPER_SIGMA_ACCEL_M_S2,
+            tilt_rad: protocol::presets::PAPER_SIGMA_TILT_RAD,
+            star_rad: protocol::presets::PAPER_SIGMA_STAR_RAD,
             accel_glitch_rate: 0.0,
             accel_glitch_m_s2: 0.0,
             accel_bias_m_s2: DEFAULT_ACCEL_BIAS_M_S2,
