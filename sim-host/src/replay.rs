@@ -17,7 +17,7 @@ use crate::scenario::Scenario;
 use crate::sil::{FswLink, InProcess, RunSummary, SimError, Tally, TruthFooter};
 use crate::telemetry::{FramesSeen, LogFooter, LogHeader, LogItem, LogReader, RawFrame};
 use crate::truth::World;
-use protocol::{encode_to_array, ConfigFrame, Frame, FrameKind, Role};
+use protocol::{encode_to_array, ConfigFrame, DecodeError, Frame, FrameKind, Role, SensorFrame};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -228,8 +228,9 @@ fn seq_text(seq: Option<u32>) -> String {
     seq.map(|q| format!(" (seq {q})")).unwrap_or_default()
 }
 
-/// The replay in progress.
-#[derive(Debug)]
+/// What a replay has found so far: the findings the report is made of,
+/// apart from the state the replay needs only while reading.
+#[derive(Debug, Default)]
 struct Checker {
     problems: Vec<Problem>,
     problem_count: u64,
@@ -257,6 +258,34 @@ impl Checker {
                 frame,
                 detail,
             });
+        }
+    }
+
+    /// A header that fails its seal is still replayed, the report saying
+    /// so. The config frame its scenario gives is what the recorded one is
+    /// checked against; a scenario that gives none is a problem too.
+    fn check_header(
+        &mut self,
+        header: &LogHeader,
+        scenario: &Scenario,
+    ) -> Option<(ConfigFrame, Vec<u8>)> {
+        if !header.intact() {
+            self.problem(
+                ProblemKind::HeaderChecksum,
+                Some(header.crc_offset),
+                None,
+                format!(
+                    "stored {:08x}, header bytes give {:08x}: the header was edited or damaged",
+                    header.stored_crc, header.computed_crc
+                ),
+            );
+        }
+        match expected_config(scenario) {
+            Ok(x) => Some(x),
+            Err(e) => {
+                self.problem(ProblemKind::HeaderScenario, None, None, e);
+                None
+            }
         }
     }
 
@@ -425,229 +454,291 @@ pub fn replay_reader<R: Read>(src: R) -> Result<ReplayReport, SimError> {
     let mut log = LogReader::new(src)?;
     let header = log.header().clone();
     let scenario = Scenario::from_toml(&header.toml)?;
-    let mut ck = Checker {
-        problems: Vec::new(),
-        problem_count: 0,
-        compared: 0,
-        mismatches: 0,
-        first_mismatch_seq: None,
-        damage: Vec::new(),
-        damaged_frames: 0,
-        recorded_replies: 0,
-    };
-    if !header.intact() {
-        ck.problem(
-            ProblemKind::HeaderChecksum,
-            Some(header.crc_offset),
-            None,
-            format!(
-                "stored {:08x}, header bytes give {:08x}: the header was edited or damaged",
-                header.stored_crc, header.computed_crc
-            ),
-        );
-    }
-    let expected = match expected_config(&scenario) {
-        Ok(x) => Some(x),
-        Err(e) => {
-            ck.problem(ProblemKind::HeaderScenario, None, None, e);
-            None
-        }
-    };
-
-    let mut link = InProcess::new(scenario.onboard.float);
-    let mut tally = Tally::new(false);
-    let mut group = Group::default();
-    let mut frames_replayed = 0u64;
-    let mut last_t_ns = 0u64;
-    let mut reply = Vec::new();
-    let mut config_seen = false;
-    // Sequence number and time of the last sensor frame.
-    let mut last_sensor: Option<(u32, u64)> = None;
-    let mut footer: Option<LogFooter> = None;
-    let mut trailing_partial_bytes = 0;
-
+    let mut rp = Replayer::new(&header, &scenario);
+    // Each frame borrows the reader's buffer, so the reader stays here and
+    // lends the replayer one frame at a time.
     while let Some(item) = log.next_item()? {
-        let f: RawFrame<'_> = match item {
-            LogItem::Frame(f) => f,
-            LogItem::Footer(ft) => {
-                footer = Some(ft);
+        match item {
+            LogItem::Frame(f) => rp.replay_frame(&f)?,
+            end => {
+                rp.end_of_frames(end);
                 break;
             }
+        }
+    }
+    Ok(rp.finish(log.frames_seen(), &header, scenario, started))
+}
+
+/// One replay in progress: the findings, what the frames so far imply for
+/// the ones to come, and the re-run flight software they are fed to.
+struct Replayer {
+    ck: Checker,
+    /// What the recorded config frame must be; `None` when the header's
+    /// scenario gives none (already a problem), so there is nothing to
+    /// check it against.
+    expected: Option<(ConfigFrame, Vec<u8>)>,
+    link: InProcess,
+    tally: Tally,
+    group: Group,
+    frames_replayed: u64,
+    /// Time of the last sensor frame, ns: where the replayed run ended.
+    last_t_ns: u64,
+    /// The re-run's reply bytes, a buffer reused from request to request.
+    reply: Vec<u8>,
+    config_seen: bool,
+    /// Sequence number and time of the last sensor frame: what the next
+    /// one must follow and what a reply must answer.
+    last_sensor: Option<(u32, u64)>,
+    footer: Option<LogFooter>,
+    trailing_partial_bytes: u64,
+}
+
+impl Replayer {
+    /// The header is checked before anything is replayed, so its problems
+    /// lead the report.
+    fn new(header: &LogHeader, scenario: &Scenario) -> Self {
+        let mut ck = Checker::default();
+        let expected = ck.check_header(header, scenario);
+        Self {
+            ck,
+            expected,
+            link: InProcess::new(scenario.onboard.float),
+            tally: Tally::new(false),
+            group: Group::default(),
+            frames_replayed: 0,
+            last_t_ns: 0,
+            reply: Vec::new(),
+            config_seen: false,
+            last_sensor: None,
+            footer: None,
+            trailing_partial_bytes: 0,
+        }
+    }
+
+    /// Only a footer lets the log's own figures be checked; any other end
+    /// of the frames section is a problem, named where the log stops.
+    fn end_of_frames(&mut self, item: LogItem<'_>) {
+        match item {
+            // Frames are `replay_frame`'s; they do not end the section.
+            LogItem::Frame(_) => {}
+            LogItem::Footer(ft) => self.footer = Some(ft),
             LogItem::FooterDamaged { offset, why } => {
-                ck.problem(ProblemKind::FooterDamaged, Some(offset), None, why.into());
-                break;
+                self.ck
+                    .problem(ProblemKind::FooterDamaged, Some(offset), None, why.into());
             }
             LogItem::Truncated {
                 offset,
                 partial_bytes,
             } => {
-                trailing_partial_bytes = partial_bytes;
-                ck.problem(
+                self.trailing_partial_bytes = partial_bytes;
+                self.ck.problem(
                     ProblemKind::Truncated,
                     Some(offset),
                     None,
                     format!("the log ends {partial_bytes} bytes into a frame, with no footer"),
                 );
-                break;
             }
             LogItem::NoFooter { offset } => {
-                ck.problem(
+                self.ck.problem(
                     ProblemKind::FooterMissing,
                     Some(offset),
                     None,
                     "the log ends after a whole frame but without its footer (the run did not finish)"
                         .into(),
                 );
-                break;
             }
-        };
-        let (index, offset) = (Some(f.index), Some(f.offset));
-        if matches!(
-            f.kind_hint(),
-            Some(FrameKind::Command | FrameKind::Estimate)
-        ) && group.match_bytes(f.bytes)
-        {
-            // Byte-identical to a reply the re-run just gave to the request
-            // before it: that frame, in its place. Nothing to decode.
-            ck.recorded_replies += 1;
-            ck.compared += 1;
-            continue;
+        }
+    }
+
+    /// Requests (config and sensor frames) are checked and re-run at once;
+    /// replies wait in the group until the next request settles it, since
+    /// only then are all the re-run's and the log's replies to one request
+    /// in.
+    fn replay_frame(&mut self, f: &RawFrame<'_>) -> Result<(), SimError> {
+        if self.matches_rerun_reply(f) {
+            return Ok(());
         }
         let frame = match f.decode() {
             Ok(fr) => fr,
             Err(e) => {
-                ck.damaged_frames += 1;
-                group.damaged += 1;
-                if ck.damage.len() < MAX_LISTED {
-                    ck.damage.push(Damage {
-                        offset: f.end_offset(),
-                        what: e.to_string(),
-                    });
-                }
-                tally.reject(&format!("log damage: {e}"));
-                ck.problem(
-                    ProblemKind::DamagedFrame,
-                    offset,
-                    index,
-                    format!("{e} (frame ending at byte {})", f.end_offset()),
-                );
-                continue;
+                self.damaged_frame(f, &e);
+                return Ok(());
             }
         };
         match &frame {
-            Frame::Config(c) => {
-                if config_seen || f.index != 0 {
-                    ck.problem(
-                        ProblemKind::OutOfOrder,
-                        offset,
-                        index,
-                        "a config frame that is not the log's first frame".into(),
-                    );
-                }
-                config_seen = true;
-                if let Some((exp, want)) = &expected {
-                    if f.bytes != want.as_slice() {
-                        let fields = differing_fields(c, exp);
-                        let detail = if fields.is_empty() {
-                            "recorded bytes differ from the frame the header scenario gives".into()
-                        } else {
-                            format!("differing fields: {}", fields.join("; "))
-                        };
-                        ck.problem(ProblemKind::ConfigMismatch, offset, index, detail);
-                    }
-                }
-            }
-            Frame::Sensor(s) => {
-                if !config_seen {
-                    ck.problem(
-                        ProblemKind::OutOfOrder,
-                        offset,
-                        index,
-                        format!("sensor frame (seq {}) before any config frame", s.seq),
-                    );
-                    config_seen = true;
-                }
-                match last_sensor {
-                    Some((q, t)) if s.seq <= q || s.t_ns <= t => ck.problem(
-                        ProblemKind::OutOfOrder,
-                        offset,
-                        index,
-                        format!(
-                            "sensor frame seq {} at t {} ns follows seq {q} at t {t} ns",
-                            s.seq, s.t_ns
-                        ),
-                    ),
-                    Some((q, _)) if s.seq != q + 1 && group.damaged == 0 => ck.problem(
-                        ProblemKind::OutOfOrder,
-                        offset,
-                        index,
-                        format!("sensor frame seq {} follows seq {q}: frames missing", s.seq),
-                    ),
-                    None if s.seq != 0 => ck.problem(
-                        ProblemKind::OutOfOrder,
-                        offset,
-                        index,
-                        format!("first sensor frame has seq {}, not 0", s.seq),
-                    ),
-                    _ => {}
-                }
-                last_sensor = Some((s.seq, s.t_ns));
-                last_t_ns = s.t_ns;
-            }
+            Frame::Config(c) => self.check_config(f, c),
+            Frame::Sensor(s) => self.check_sensor_order(f, s),
             Frame::Command(_) | Frame::Estimate(_) => {
-                ck.recorded_replies += 1;
-                let seq = seq_of(&frame);
-                let req = last_sensor;
-                let in_order = match req {
-                    Some((q, t)) => seq == Some(q) && t_ns_of(&frame) == Some(t),
-                    None => false,
-                };
-                if !in_order && group.damaged > 0 {
-                    // Most likely a reply to a request lost to the damage
-                    // just reported: it cannot be compared.
-                    continue;
-                }
-                if !in_order {
-                    ck.problem(
-                        ProblemKind::OutOfOrder,
-                        offset,
-                        index,
-                        format!(
-                            "{:?} reply{} does not answer the sensor frame before it{}",
-                            frame.kind(),
-                            seq_text(seq),
-                            req.map(|(q, _)| format!(" (seq {q})")).unwrap_or_default()
-                        ),
-                    );
-                }
-                let at = group.recorded_bytes.len();
-                group.recorded_bytes.extend_from_slice(f.bytes);
-                group.recorded.push(Reply {
-                    kind: frame.kind(),
-                    seq,
-                    frame: index,
-                    offset,
-                    at,
-                    len: f.bytes.len(),
-                    used: false,
-                });
-                continue;
+                self.record_reply(f, &frame);
+                return Ok(());
             }
         }
-        // A request: the replies to the previous one are all in by now.
-        ck.settle(&mut group);
-        tally.frames_sent += 1;
-        frames_replayed += 1;
-        reply.clear();
-        link.exchange(f.bytes, &mut reply)?;
+        self.rerun_request(f, &frame)
+    }
+
+    /// A recorded reply byte-identical to one the re-run just gave to the
+    /// request before it is that frame, in its place: compared, with
+    /// nothing to decode.
+    fn matches_rerun_reply(&mut self, f: &RawFrame<'_>) -> bool {
+        let matched = matches!(
+            f.kind_hint(),
+            Some(FrameKind::Command | FrameKind::Estimate)
+        ) && self.group.match_bytes(f.bytes);
+        if matched {
+            self.ck.recorded_replies += 1;
+            self.ck.compared += 1;
+        }
+        matched
+    }
+
+    /// A frame that does not decode is reported and skipped; the group
+    /// counts it, since a recorded reply lost to it cannot be matched.
+    fn damaged_frame(&mut self, f: &RawFrame<'_>, e: &DecodeError) {
+        self.ck.damaged_frames += 1;
+        self.group.damaged += 1;
+        if self.ck.damage.len() < MAX_LISTED {
+            self.ck.damage.push(Damage {
+                offset: f.end_offset(),
+                what: e.to_string(),
+            });
+        }
+        self.tally.reject(&format!("log damage: {e}"));
+        self.ck.problem(
+            ProblemKind::DamagedFrame,
+            Some(f.offset),
+            Some(f.index),
+            format!("{e} (frame ending at byte {})", f.end_offset()),
+        );
+    }
+
+    /// The config frame must open the log and be the one the header's
+    /// scenario gives: otherwise the flight software is re-run in another
+    /// configuration than the header claims.
+    fn check_config(&mut self, f: &RawFrame<'_>, c: &ConfigFrame) {
+        let (index, offset) = (Some(f.index), Some(f.offset));
+        if self.config_seen || f.index != 0 {
+            self.ck.problem(
+                ProblemKind::OutOfOrder,
+                offset,
+                index,
+                "a config frame that is not the log's first frame".into(),
+            );
+        }
+        self.config_seen = true;
+        if let Some((exp, want)) = &self.expected {
+            if f.bytes != want.as_slice() {
+                let fields = differing_fields(c, exp);
+                let detail = if fields.is_empty() {
+                    "recorded bytes differ from the frame the header scenario gives".into()
+                } else {
+                    format!("differing fields: {}", fields.join("; "))
+                };
+                self.ck
+                    .problem(ProblemKind::ConfigMismatch, offset, index, detail);
+            }
+        }
+    }
+
+    /// Sensor frames must come after the config frame, numbered up from 0
+    /// with time increasing: a gap means frames lost, unless damage just
+    /// reported accounts for it.
+    fn check_sensor_order(&mut self, f: &RawFrame<'_>, s: &SensorFrame) {
+        let (index, offset) = (Some(f.index), Some(f.offset));
+        if !self.config_seen {
+            self.ck.problem(
+                ProblemKind::OutOfOrder,
+                offset,
+                index,
+                format!("sensor frame (seq {}) before any config frame", s.seq),
+            );
+            self.config_seen = true;
+        }
+        match self.last_sensor {
+            Some((q, t)) if s.seq <= q || s.t_ns <= t => self.ck.problem(
+                ProblemKind::OutOfOrder,
+                offset,
+                index,
+                format!(
+                    "sensor frame seq {} at t {} ns follows seq {q} at t {t} ns",
+                    s.seq, s.t_ns
+                ),
+            ),
+            Some((q, _)) if s.seq != q + 1 && self.group.damaged == 0 => self.ck.problem(
+                ProblemKind::OutOfOrder,
+                offset,
+                index,
+                format!("sensor frame seq {} follows seq {q}: frames missing", s.seq),
+            ),
+            None if s.seq != 0 => self.ck.problem(
+                ProblemKind::OutOfOrder,
+                offset,
+                index,
+                format!("first sensor frame has seq {}, not 0", s.seq),
+            ),
+            _ => {}
+        }
+        self.last_sensor = Some((s.seq, s.t_ns));
+        self.last_t_ns = s.t_ns;
+    }
+
+    /// A recorded reply must answer the sensor frame before it. One that
+    /// does not is out of order, unless damage just lost the request it
+    /// answers: then it cannot be compared and is dropped.
+    fn record_reply(&mut self, f: &RawFrame<'_>, frame: &Frame) {
+        let (index, offset) = (Some(f.index), Some(f.offset));
+        self.ck.recorded_replies += 1;
+        let seq = seq_of(frame);
+        let req = self.last_sensor;
+        let in_order = match req {
+            Some((q, t)) => seq == Some(q) && t_ns_of(frame) == Some(t),
+            None => false,
+        };
+        if !in_order && self.group.damaged > 0 {
+            return;
+        }
+        if !in_order {
+            self.ck.problem(
+                ProblemKind::OutOfOrder,
+                offset,
+                index,
+                format!(
+                    "{:?} reply{} does not answer the sensor frame before it{}",
+                    frame.kind(),
+                    seq_text(seq),
+                    req.map(|(q, _)| format!(" (seq {q})")).unwrap_or_default()
+                ),
+            );
+        }
+        let at = self.group.recorded_bytes.len();
+        self.group.recorded_bytes.extend_from_slice(f.bytes);
+        self.group.recorded.push(Reply {
+            kind: frame.kind(),
+            seq,
+            frame: index,
+            offset,
+            at,
+            len: f.bytes.len(),
+            used: false,
+        });
+    }
+
+    /// The request goes to the re-run flight software as the bytes
+    /// recorded, so nothing is re-encoded. The replies to the previous
+    /// request are all in by now, so that group is settled first.
+    fn rerun_request(&mut self, f: &RawFrame<'_>, frame: &Frame) -> Result<(), SimError> {
+        self.ck.settle(&mut self.group);
+        self.tally.frames_sent += 1;
+        self.frames_replayed += 1;
+        self.reply.clear();
+        self.link.exchange(f.bytes, &mut self.reply)?;
         let mut got_command = false;
-        for piece in reply.split_inclusive(|&b| b == 0) {
+        for piece in self.reply.split_inclusive(|&b| b == 0) {
             let decoded = protocol::decode(piece);
             if let Ok(fr) = &decoded {
                 got_command |= matches!(fr, Frame::Command(_));
-                let at = group.produced_bytes.len();
-                group.produced_bytes.extend_from_slice(piece);
-                group.produced.push(Reply {
+                let at = self.group.produced_bytes.len();
+                self.group.produced_bytes.extend_from_slice(piece);
+                self.group.produced.push(Reply {
                     kind: fr.kind(),
                     seq: seq_of(fr),
                     frame: None,
@@ -657,64 +748,85 @@ pub fn replay_reader<R: Read>(src: R) -> Result<ReplayReport, SimError> {
                     used: false,
                 });
             }
-            tally.received(decoded);
+            self.tally.received(decoded);
         }
         if matches!(frame, Frame::Sensor(_)) && !got_command {
-            tally.reject("no command in reply (previous command held)");
+            self.tally
+                .reject("no command in reply (previous command held)");
         }
-    }
-    ck.settle(&mut group);
-    if !config_seen {
-        ck.problem(
-            ProblemKind::OutOfOrder,
-            None,
-            None,
-            "the log has no config frame".into(),
-        );
-    }
-    if ck.recorded_replies == 0 {
-        ck.problem(
-            ProblemKind::NoReplies,
-            None,
-            None,
-            "the log records no reply of the flight software: nothing could be compared".into(),
-        );
+        Ok(())
     }
 
-    let seen = log.frames_seen();
-    let truth_from_header = TruthFooter {
-        truth_um: scenario.truth.primary.com_offset_m.map(|x| x * 1e6),
-        ..TruthFooter::default()
-    };
-    let truth = footer
-        .as_ref()
-        .and_then(|ft| ck.check_footer(ft, &seen, &header, &truth_from_header));
-    let footer_missing = truth.is_none();
-    let truth = truth.unwrap_or(truth_from_header);
-    let dt_ns = (scenario.truth.dt_s * 1e9).round() as u64;
-    let sim_s = if frames_replayed > 0 {
-        (last_t_ns + dt_ns) as f64 * 1e-9
-    } else {
-        0.0
-    };
-    let wall_s = started.elapsed().as_secs_f64();
-    let summary = tally.summary(&scenario, &truth, sim_s, wall_s);
-    Ok(ReplayReport {
-        scenario,
-        summary,
-        compared: ck.compared,
-        mismatches: ck.mismatches,
-        first_mismatch_seq: ck.first_mismatch_seq,
-        damage: ck.damage,
-        damaged_frames: ck.damaged_frames,
-        footer_missing,
-        trailing_partial_bytes,
-        frames_replayed,
-        frames_read: seen.count,
-        problems: ck.problems,
-        problem_count: ck.problem_count,
-        wall_s,
-    })
+    /// A log without a config frame or without replies certifies nothing,
+    /// however intact: there was no configuration to re-run, or nothing to
+    /// compare.
+    fn check_config_and_replies_present(&mut self) {
+        if !self.config_seen {
+            self.ck.problem(
+                ProblemKind::OutOfOrder,
+                None,
+                None,
+                "the log has no config frame".into(),
+            );
+        }
+        if self.ck.recorded_replies == 0 {
+            self.ck.problem(
+                ProblemKind::NoReplies,
+                None,
+                None,
+                "the log records no reply of the flight software: nothing could be compared".into(),
+            );
+        }
+    }
+
+    /// The last group has no next request to settle it, so it is settled
+    /// here. The summary's truth side comes from an intact footer, or else
+    /// from the header scenario, with `footer_missing` saying so.
+    fn finish(
+        mut self,
+        seen: FramesSeen,
+        header: &LogHeader,
+        scenario: Scenario,
+        started: Instant,
+    ) -> ReplayReport {
+        self.ck.settle(&mut self.group);
+        self.check_config_and_replies_present();
+        let truth_from_header = TruthFooter {
+            truth_um: scenario.truth.primary.com_offset_m.map(|x| x * 1e6),
+            ..TruthFooter::default()
+        };
+        let ck = &mut self.ck;
+        let truth = self
+            .footer
+            .as_ref()
+            .and_then(|ft| ck.check_footer(ft, &seen, header, &truth_from_header));
+        let footer_missing = truth.is_none();
+        let truth = truth.unwrap_or(truth_from_header);
+        let dt_ns = (scenario.truth.dt_s * 1e9).round() as u64;
+        let sim_s = if self.frames_replayed > 0 {
+            (self.last_t_ns + dt_ns) as f64 * 1e-9
+        } else {
+            0.0
+        };
+        let wall_s = started.elapsed().as_secs_f64();
+        let summary = self.tally.summary(&scenario, &truth, sim_s, wall_s);
+        ReplayReport {
+            scenario,
+            summary,
+            compared: self.ck.compared,
+            mismatches: self.ck.mismatches,
+            first_mismatch_seq: self.ck.first_mismatch_seq,
+            damage: self.ck.damage,
+            damaged_frames: self.ck.damaged_frames,
+            footer_missing,
+            trailing_partial_bytes: self.trailing_partial_bytes,
+            frames_replayed: self.frames_replayed,
+            frames_read: seen.count,
+            problems: self.ck.problems,
+            problem_count: self.ck.problem_count,
+            wall_s,
+        }
+    }
 }
 
 impl Checker {
