@@ -7,7 +7,7 @@
 //! for example the attitude loop is discretised at the control step, so its
 //! natural frequency times the step must stay well below 1.
 
-use crate::frames::{AxisExcitation, ConfigFrame, FusionWeights, Role, Waveform};
+use crate::frames::{AxisExcitation, ConfigFrame, FusionWeights, Role, ThrusterSpec, Waveform};
 
 /// Longest MPC horizon the flight software can hold, control steps.
 pub const MAX_MPC_HORIZON_STEPS: u16 = 64;
@@ -128,6 +128,23 @@ pub fn is_physical_inertia(j: &[[f64; 3]; 3]) -> bool {
     symmetric && a > 0.0 && minor2 > 0.0 && det > 0.0 && triangle
 }
 
+/// One thruster's range: on failure, the member out of range and what it
+/// must be. The simulator checks its truth layout with the same function.
+pub fn check_thruster(t: &ThrusterSpec) -> Result<(), (&'static str, &'static str)> {
+    let r2 = t.r_m.iter().map(|x| x * x).sum::<f64>();
+    if !(finite(&t.r_m) && r2 <= MAX_ARM_M * MAX_ARM_M) {
+        return Err(("r_m", "finite and within 10 m of the nominal COM"));
+    }
+    let d2 = t.dir.iter().map(|x| x * x).sum::<f64>();
+    if !(finite(&t.dir) && abs(d2 - 1.0) <= UNIT_TOLERANCE) {
+        return Err(("dir", "a finite unit vector"));
+    }
+    if !(positive(t.max_n) && t.max_n <= MAX_THRUST_N) {
+        return Err(("max_n", "finite, > 0 N and at most 1 N"));
+    }
+    Ok(())
+}
+
 fn check_channel(
     field: &'static str,
     k: usize,
@@ -198,21 +215,9 @@ impl ConfigFrame {
             ConfigError::field("thrusters", "at least 2 thrusters (at most 16)"),
         )?;
         for (k, t) in self.thrusters.iter().enumerate() {
-            let m = |member, allowed| ConfigError::member("thrusters", k, member, allowed);
-            let r2 = t.r_m.iter().map(|x| x * x).sum::<f64>();
-            check(
-                finite(&t.r_m) && r2 <= MAX_ARM_M * MAX_ARM_M,
-                m("r_m", "finite and within 10 m of the nominal COM"),
-            )?;
-            let d2 = t.dir.iter().map(|x| x * x).sum::<f64>();
-            check(
-                finite(&t.dir) && abs(d2 - 1.0) <= UNIT_TOLERANCE,
-                m("dir", "a finite unit vector"),
-            )?;
-            check(
-                positive(t.max_n) && t.max_n <= MAX_THRUST_N,
-                m("max_n", "finite, > 0 N and at most 1 N"),
-            )?;
+            if let Err((member, allowed)) = check_thruster(t) {
+                return Err(ConfigError::member("thrusters", k, member, allowed));
+            }
         }
         Ok(())
     }

@@ -125,24 +125,9 @@ fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioEr
         "2 to 16 thrusters",
     )?;
     for (k, t) in sc.thrusters.iter().enumerate() {
-        let p = |m: &str| format!("{at}.thrusters[{k}].{m}");
-        check(
-            t.r_m.iter().all(|x| x.is_finite())
-                && t.r_m.iter().map(|x| x * x).sum::<f64>() <= 100.0,
-            p("r_m"),
-            "finite and within 10 m of the nominal COM",
-        )?;
-        let d2: f64 = t.dir.iter().map(|x| x * x).sum();
-        check(
-            t.dir.iter().all(|x| x.is_finite()) && (d2 - 1.0).abs() <= 1e-6,
-            p("dir"),
-            "a finite unit vector",
-        )?;
-        check(
-            positive(t.max_n) && t.max_n <= 1.0,
-            p("max_n"),
-            "finite, > 0 N and at most 1 N",
-        )?;
+        if let Err((member, allowed)) = protocol::validate::check_thruster(t) {
+            return Err(bad(format!("{at}.thrusters[{k}].{member}"), allowed));
+        }
     }
     let weakest = sc
         .thrusters

@@ -1,26 +1,11 @@
 //! The `comcal` command as a user meets it: JSON fields, round trips of
 //! scenario files, clear errors for bad input, replay, Monte Carlo shards.
 
+mod common;
+use common::{comcal, stderr, stdout};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn comcal(args: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_comcal"))
-        .args(args)
-        .output()
-    {
-        Ok(o) => o,
-        Err(e) => unreachable!("cannot start comcal: {e}"),
-    }
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Output;
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("comcal-cli-{}", std::process::id()));

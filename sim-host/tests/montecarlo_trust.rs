@@ -4,32 +4,17 @@
 //! apart; an unusable --out fails before simulating; a closed or full
 //! standard output ends without a panic.
 
+mod common;
+use common::{comcal, stderr, stdout};
+
 use serde_json::Value;
 use sim_host::montecarlo::{merge, run_seed, scenario_record, stats, RunRecord, Shard};
 use sim_host::sil::RunSummary;
 use sim_host::status::RunStatus;
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn comcal(args: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_comcal"))
-        .args(args)
-        .output()
-    {
-        Ok(o) => o,
-        Err(e) => unreachable!("cannot start comcal: {e}"),
-    }
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// A fresh directory for one test.
 fn dir(test: &str) -> PathBuf {

@@ -3,26 +3,15 @@
 //! left unfinished, each refused by `comcal replay` with exit 1 and named;
 //! and outputs that are complete or absent, never overwriting an input.
 
+mod common;
+use common::{comcal, stderr};
+
 use protocol::Frame;
 use sim_host::scenario::Scenario;
 use sim_host::telemetry::{checksum, LogWriter, FOOTER_MAGIC, HEADER_FIXED};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
-
-fn comcal(args: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_comcal"))
-        .args(args)
-        .output()
-    {
-        Ok(o) => o,
-        Err(e) => unreachable!("cannot start comcal: {e}"),
-    }
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("comcal-replay-trust-{}", std::process::id()));

@@ -1,25 +1,13 @@
 //! One validation before anything is simulated, and a run that says when it
 //! has no result: one test per cause.
 
+mod common;
+use common::{comcal, stderr};
+
 use protocol::Frame;
 use sim_host::scenario::{paper, Scenario, ScenarioError};
 use sim_host::sil::{simulate, FswLink, InProcess, RunOptions, SimError};
 use sim_host::status::RunStatus;
-use std::process::{Command, Output};
-
-fn comcal(args: &[&str]) -> Output {
-    match Command::new(env!("CARGO_BIN_EXE_comcal"))
-        .args(args)
-        .output()
-    {
-        Ok(o) => o,
-        Err(e) => unreachable!("cannot start comcal: {e}"),
-    }
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// The table path a validation error names, or the error's text.
 fn invalid_path(s: &Scenario) -> String {
