@@ -40,7 +40,7 @@ impl std::fmt::Display for SimError {
             Self::Truth(e) => write!(f, "truth model: {e}"),
             Self::Io { what, .. } => write!(f, "{what}"),
             Self::Footer(_) => f.write_str("truth footer"),
-            Self::Encode(e) => write!(f, "encoding a frame: {e}"),
+            Self::Encode(_) => f.write_str("encoding a frame"),
             Self::Log(e) => write!(f, "{e}"),
             Self::Link(_) => f.write_str("flight-software link"),
             Self::Output(e) => write!(f, "{e}"),
@@ -58,7 +58,7 @@ impl std::error::Error for SimError {
             Self::Io { source, .. } => Some(source),
             Self::Footer(e) => Some(e),
             Self::Link(e) => Some(e.as_ref()),
-            Self::Encode(_) => None,
+            Self::Encode(e) => Some(e),
         }
     }
 }
