@@ -145,6 +145,21 @@ pub fn check_thruster(t: &ThrusterSpec) -> Result<(), (&'static str, &'static st
     Ok(())
 }
 
+/// The allowed range of the per-thruster thrust noise, in words.
+pub const THRUST_NOISE_RANGE: &str =
+    "finite, >= 0 N and at most a tenth of the weakest thruster's max_n";
+
+/// Whether a per-thruster thrust noise, N, is in [`THRUST_NOISE_RANGE`] for
+/// this layout: a noise above the thrust it rides on is no actuator. The
+/// simulator checks its truth with the same function.
+pub fn thrust_noise_ok(sigma_thrust_n: f64, thrusters: &[ThrusterSpec]) -> bool {
+    let weakest = thrusters
+        .iter()
+        .map(|t| t.max_n)
+        .fold(f64::INFINITY, f64::min);
+    sigma_thrust_n.is_finite() && sigma_thrust_n >= 0.0 && sigma_thrust_n <= 0.1 * weakest
+}
+
 fn check_channel(
     field: &'static str,
     k: usize,
@@ -295,19 +310,9 @@ impl ConfigFrame {
             positive(self.sigma_gyro_rad_s),
             ConfigError::field("sigma_gyro_rad_s", "finite and > 0 rad/s"),
         )?;
-        let weakest = self
-            .thrusters
-            .iter()
-            .map(|t| t.max_n)
-            .fold(f64::INFINITY, f64::min);
         check(
-            self.sigma_thrust_n.is_finite()
-                && self.sigma_thrust_n >= 0.0
-                && self.sigma_thrust_n <= 0.1 * weakest,
-            ConfigError::field(
-                "sigma_thrust_n",
-                "finite, >= 0 N and at most a tenth of the weakest thruster's max_n",
-            ),
+            thrust_noise_ok(self.sigma_thrust_n, &self.thrusters),
+            ConfigError::field("sigma_thrust_n", THRUST_NOISE_RANGE),
         )?;
         if let FusionWeights::Fixed { s1_m, s2_m } = self.tuning.fusion {
             check(

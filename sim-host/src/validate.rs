@@ -129,17 +129,10 @@ fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioEr
             return Err(bad(format!("{at}.thrusters[{k}].{member}"), allowed));
         }
     }
-    let weakest = sc
-        .thrusters
-        .iter()
-        .map(|t| t.max_n)
-        .fold(f64::INFINITY, f64::min);
     check(
-        sc.thrust_noise_n.is_finite()
-            && sc.thrust_noise_n >= 0.0
-            && sc.thrust_noise_n <= 0.1 * weakest,
+        protocol::validate::thrust_noise_ok(sc.thrust_noise_n, &sc.thrusters),
         format!("{at}.thrust_noise_n"),
-        "finite, >= 0 N and at most a tenth of the weakest thruster's max_n",
+        protocol::validate::THRUST_NOISE_RANGE,
     )
 }
 
