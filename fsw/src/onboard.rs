@@ -185,8 +185,16 @@ impl<T: RealField + Copy> Onboard<T> {
         let t_s = s.t_ns as f64 * 1e-9;
         let mut flags = 0u8;
 
-        Self::run_estimator(a, s, t_s);
-        Self::run_maneuver(a, s, t_s, &mut flags);
+        // Out of range (finite is not enough: see the check): neither the
+        // estimator nor the maneuver sees it, and the last command holds,
+        // as for a sensor the maneuver refuses.
+        if protocol::validate::sensor_frame_in_range(s) {
+            Self::run_estimator(a, s, t_s);
+            Self::run_maneuver(a, s, t_s, &mut flags);
+        } else {
+            flags |= command_flags::INPUT_REJECTED;
+            a.sticky_health |= health::INPUT_REJECTED;
+        }
         let out = a.last;
         a.applied = Some(Applied {
             torque_nm: out.torque_cmd_nm,

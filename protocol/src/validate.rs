@@ -8,7 +8,8 @@
 //! natural frequency times the step must stay well below 1.
 
 use crate::frames::{
-    AxisExcitation, ConfigFrame, ExcitationWindow, FusionWeights, Role, ThrusterSpec, Waveform,
+    AxisExcitation, ConfigFrame, ExcitationWindow, FusionWeights, Role, SensorFrame, ThrusterSpec,
+    Waveform,
 };
 
 /// Longest MPC horizon the flight software can hold, control steps.
@@ -33,6 +34,45 @@ pub const MAX_ARM_M: f64 = 10.0;
 pub const MAX_THRUST_N: f64 = 1.0;
 /// Tolerance on the unit length of a direction (squared norm within this of 1).
 pub const UNIT_TOLERANCE: f64 = 1e-6;
+/// Largest orbit rate, rad/s (low Earth orbit is about 1.1e-3 rad/s; the
+/// 1e5 km orbit 2e-5 rad/s).
+pub const MAX_ORBIT_RATE_RAD_S: f64 = 1e-2;
+/// Largest disturbance torque fed forward, N m per axis (gravity gradient
+/// is about 4e-7 N m here; a value the f32 flight software cannot hold,
+/// 1e258 say, is a corrupt frame, not a disturbance).
+pub const MAX_DISTURBANCE_FF_NM: f64 = 1e-2;
+
+/// Largest body rate a sensor frame may carry on an axis, rad/s. A
+/// drag-free spacecraft in science mode turns at the orbit rate (about
+/// 2e-5 rad/s on the 1e5 km orbit); the limit only keeps nonsense out.
+pub const MAX_SENSOR_RATE_RAD_S: f64 = 1.0;
+/// Largest angular acceleration a sensor frame may carry, rad/s^2.
+pub const MAX_SENSOR_ANG_ACCEL_RAD_S2: f64 = 1.0;
+/// Largest accelerometer sample, m/s^2 (micro-newton thrusters give about
+/// 1e-7 m/s^2).
+pub const MAX_SENSOR_ACCEL_M_S2: f64 = 1.0;
+/// Largest beam tilt a sensor frame may carry, rad (the cone is 10 nrad and
+/// the tilt sensor's range is microradians).
+pub const MAX_SENSOR_TILT_RAD: f64 = 0.1;
+/// Largest departure of the star tracker's quaternion from unit squared
+/// norm.
+pub const MAX_STAR_NORM_ERROR: f64 = 1e-2;
+
+/// Whether every sample of a sensor frame is finite and within the limits
+/// above. A finite value is not enough: the f32 flight software converts
+/// each sample, and 1e300 rad of tilt is infinity there, which once in the
+/// attitude observer never leaves it (found by `tests/tests/frame_mutation.rs`).
+pub fn sensor_frame_in_range(s: &SensorFrame) -> bool {
+    let within = |v: &[f64], max: f64| v.iter().all(|x| x.is_finite() && abs(*x) <= max);
+    let q2: f64 = s.star_q_bn.iter().map(|x| x * x).sum();
+    within(&s.gyro_rad_s, MAX_SENSOR_RATE_RAD_S)
+        && within(&s.ang_accel_rad_s2, MAX_SENSOR_ANG_ACCEL_RAD_S2)
+        && within(&s.accel_m_s2, MAX_SENSOR_ACCEL_M_S2)
+        && within(&s.tilt_rad, MAX_SENSOR_TILT_RAD)
+        && q2.is_finite()
+        && abs(q2 - 1.0) <= MAX_STAR_NORM_ERROR
+}
+
 /// Largest thruster misalignment the configuration may claim to know, rad
 /// (beyond it the small-angle error model of the estimator does not hold).
 pub const MAX_MISALIGNMENT_KNOWN_RAD: f64 = 0.1;
@@ -331,12 +371,16 @@ impl ConfigFrame {
             ConfigError::field("plane_normal_inertial", "a finite unit vector"),
         )?;
         check(
-            self.orbit_rate_rad_s.is_finite(),
-            ConfigError::field("orbit_rate_rad_s", "finite"),
+            self.orbit_rate_rad_s.is_finite() && abs(self.orbit_rate_rad_s) <= MAX_ORBIT_RATE_RAD_S,
+            ConfigError::field("orbit_rate_rad_s", "finite, at most 0.01 rad/s in size"),
         )?;
         check(
-            finite(&self.disturbance_ff_nm),
-            ConfigError::field("disturbance_ff_nm", "finite"),
+            finite(&self.disturbance_ff_nm)
+                && self
+                    .disturbance_ff_nm
+                    .iter()
+                    .all(|x| abs(*x) <= MAX_DISTURBANCE_FF_NM),
+            ConfigError::field("disturbance_ff_nm", "finite, at most 0.01 N m per axis"),
         )?;
         check(
             positive(self.sigma_tilt_rad),

@@ -518,3 +518,38 @@ proptest! {
         prop_assert!(got.is_err() || got == Ok(frame));
     }
 }
+
+#[test]
+fn a_sensor_frame_out_of_range_is_not_in_range_though_finite() {
+    use protocol::validate::{sensor_frame_in_range, MAX_SENSOR_TILT_RAD};
+    let ok = sensor();
+    assert!(sensor_frame_in_range(&ok));
+    let mut huge_tilt = ok;
+    huge_tilt.tilt_rad[1] = 1e300;
+    assert!(!sensor_frame_in_range(&huge_tilt));
+    let mut edge = ok;
+    edge.tilt_rad[0] = MAX_SENSOR_TILT_RAD;
+    assert!(sensor_frame_in_range(&edge));
+    edge.tilt_rad[0] = -MAX_SENSOR_TILT_RAD * 1.000_001;
+    assert!(!sensor_frame_in_range(&edge));
+    let mut nan_gyro = ok;
+    nan_gyro.gyro_rad_s[2] = f64::NAN;
+    assert!(!sensor_frame_in_range(&nan_gyro));
+    let mut big_accel = ok;
+    big_accel.accel_m_s2[0] = -2.0;
+    assert!(!sensor_frame_in_range(&big_accel));
+    let mut zero_q = ok;
+    zero_q.star_q_bn = [0.0; 4];
+    assert!(!sensor_frame_in_range(&zero_q));
+}
+
+#[test]
+fn a_config_with_a_disturbance_or_orbit_rate_the_f32_software_cannot_hold_is_refused() {
+    let mut c = config();
+    assert!(c.validate().is_ok());
+    c.disturbance_ff_nm[1] = 3.4e258;
+    assert!(c.validate().is_err_and(|e| e.field == "disturbance_ff_nm"));
+    let mut c = config();
+    c.orbit_rate_rad_s = -0.02;
+    assert!(c.validate().is_err_and(|e| e.field == "orbit_rate_rad_s"));
+}
