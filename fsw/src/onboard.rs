@@ -363,6 +363,9 @@ fn wire_health(sticky: u16, e: &EstimateSummary) -> u16 {
     if e.health & estimation::health::FILTER_ERROR != 0 {
         h |= health::STEP_ERROR;
     }
+    if e.accel.reopened > 0 {
+        h |= health::ACCEL_REOPENED;
+    }
     h
 }
 

@@ -205,3 +205,33 @@ fn errors_leave_state_unchanged() {
     assert_eq!(kf.counters().errors, 5);
     assert!(ConstantKf::<f64, 2>::new(SVector::zeros(), -SMatrix::identity()).is_err());
 }
+
+#[test]
+fn reopened_states_forget_their_covariance_and_keep_the_rest() {
+    // A correlated, positive definite covariance over four states.
+    let a = SMatrix::<f64, 4, 4>::from_fn(|i, j| 1.0 / (1.0 + i as f64 + j as f64));
+    let p0 = a * a.transpose() + SMatrix::<f64, 4, 4>::identity() * 0.1;
+    let x0 = SVector::<f64, 4>::new(1.0, 2.0, 3.0, 4.0);
+    let kf = ConstantKf::new(x0, p0);
+    assert!(kf.is_ok());
+    let Ok(mut kf) = kf else { return };
+    kf.reopen_states(2, &[9.0, 16.0]);
+    let p = *kf.covariance();
+    assert_eq!(*kf.state(), x0, "the estimate is kept");
+    for i in 0..4 {
+        for j in 0..4 {
+            let expected = match (i, j) {
+                (2, 2) => 9.0,
+                (3, 3) => 16.0,
+                _ if i >= 2 || j >= 2 => 0.0,
+                _ => p0[(i, j)],
+            };
+            assert_eq!(p[(i, j)], expected, "P[{i},{j}]");
+        }
+    }
+    assert!(Cholesky::new(p).is_some(), "still positive definite");
+    // Out of range: nothing happens, no panic.
+    kf.reopen_states(3, &[1.0, 1.0, 1.0]);
+    assert_eq!(kf.covariance()[(3, 3)], 1.0);
+    assert_eq!(kf.covariance()[(2, 2)], 9.0);
+}

@@ -121,6 +121,9 @@ pub mod health {
     pub const EXCITATION_STOPPED: u16 = 1 << 4;
     /// The input sensor frame was rejected.
     pub const INPUT_REJECTED: u16 = 1 << 5;
+    /// The accelerometer model's drift states were re-opened at least once
+    /// after a lock-out (its gate rejected sample after sample).
+    pub const ACCEL_REOPENED: u16 = 1 << 6;
 }
 
 /// Current COM estimate, flight software to simulator.

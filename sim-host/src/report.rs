@@ -408,6 +408,7 @@ pub fn health_names(bits: u16) -> Vec<String> {
         (health::COVARIANCE_FAULT, "covariance_fault"),
         (health::EXCITATION_STOPPED, "excitation_stopped"),
         (health::INPUT_REJECTED, "input_rejected"),
+        (health::ACCEL_REOPENED, "accel_reopened"),
     ]
     .iter()
     .filter(|(b, _)| bits & b != 0)

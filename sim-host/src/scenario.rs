@@ -233,7 +233,23 @@ pub fn builtins() -> Vec<Scenario> {
     v.extend(table3());
     v.extend(table4());
     v.extend(designed());
+    v.extend(faults());
     v
+}
+
+/// Fault scenarios on the default maneuver.
+fn faults() -> Vec<Scenario> {
+    let optimal = designed().into_iter().find(|s| s.name == "optimal");
+    optimal
+        .map(|mut s| {
+            s.name = "fault-accel-spikes".into();
+            s.description = "optimal with accelerometer spikes: 1% of samples carry a 50-sigma spike on each axis".into();
+            s.truth.noise.accel_glitch_rate = 0.01;
+            s.truth.noise.accel_glitch_m_s2 = 50.0 * s.truth.noise.accel_m_s2;
+            s
+        })
+        .into_iter()
+        .collect()
 }
 
 /// The designed maneuvers, as `comcal design` wrote them (CI regenerates

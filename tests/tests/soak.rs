@@ -125,7 +125,7 @@ impl FswLink for Soaked {
         reply.extend_from_slice(replies);
         self.exchanges += 1;
         let mut checked = self.check_replies(replies);
-        if checked.is_ok() && self.exchanges % CHECK_EVERY == 0 {
+        if checked.is_ok() && self.exchanges.is_multiple_of(CHECK_EVERY) {
             checked = self.check_covariance();
         }
         if let Err(e) = checked {

@@ -39,6 +39,17 @@ pub const TIME_UNIT_S: f64 = 1e3;
 /// `A` [1/s^2] times this maps `l` [um] to acceleration units [1e-10 m/s^2].
 pub const REGRESSOR_SCALE: f64 = ACC_UNITS_PER_M_S2 / L_UNITS_PER_M;
 
+/// Consecutive gated samples after which the drift states `alpha`, `beta`
+/// are re-opened to their prior. One spike accepted among the first
+/// samples, while the gate is still wide, puts `beta` tens of sigmas off
+/// with a covariance already small; every later sample then fails the gate
+/// and the filter never learns again (1 run in 64 on `optimal` with 1% of
+/// samples spiked at 50 sigma: 99.96% gated, the estimate left at its
+/// prior). Twenty in a row never happens otherwise: at the gate's
+/// significance of 1e-2 it is 1e-40, and even with 3% of samples spiked it
+/// is 1e-30.
+pub const LOCKOUT_SAMPLES: u16 = 20;
+
 /// Why a per-sample inversion (eq. 50) failed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[non_exhaustive]
@@ -118,6 +129,13 @@ pub struct AccelModel<T: RealField + Copy> {
     /// The thrusters' errors the filter carries but does not estimate
     /// (`None`: the catalogue is exact).
     consider: Option<ThrusterConsider<T>>,
+    /// Prior variances of `alpha` and `beta` (internal units), for a
+    /// re-opening after a lock-out.
+    drift_prior: [T; 2],
+    /// Gated samples in a row.
+    gated_in_a_row: u16,
+    /// Times the drift states were re-opened ([`LOCKOUT_SAMPLES`]).
+    reopened: u32,
 }
 
 /// Initial uncertainties of the accelerometer model (SI units).
@@ -150,6 +168,9 @@ impl<T: RealField + Copy> AccelModel<T> {
             kf: ConstantKf::new(SVector::zeros(), SMatrix::from_diagonal(&diag))?,
             t0_s: None,
             consider: None,
+            drift_prior: [lit(sa * sa), lit(sb * sb)],
+            gated_in_a_row: 0,
+            reopened: 0,
         })
     }
 
@@ -206,7 +227,31 @@ impl<T: RealField + Copy> AccelModel<T> {
             c.after_update(&k, &h, thrust_n);
         }
         self.t0_s = Some(t0);
+        if rep.accepted {
+            self.gated_in_a_row = 0;
+        } else {
+            self.gated_in_a_row = self.gated_in_a_row.saturating_add(1);
+            if self.gated_in_a_row >= LOCKOUT_SAMPLES {
+                self.reopen_drift();
+            }
+        }
         Ok(rep)
+    }
+
+    /// A lock-out ([`LOCKOUT_SAMPLES`]): forget the drift states, keep `l`.
+    fn reopen_drift(&mut self) {
+        let [va, vb] = self.drift_prior;
+        self.kf.reopen_states(3, &[va, va, va, vb, vb, vb]);
+        if let Some(c) = self.consider.as_mut() {
+            c.forget_states(3, 6);
+        }
+        self.gated_in_a_row = 0;
+        self.reopened = self.reopened.saturating_add(1);
+    }
+
+    /// Times the drift states were re-opened after a lock-out.
+    pub fn reopened(&self) -> u32 {
+        self.reopened
     }
 
     /// The estimated drift `alpha t + beta` at `t_s` (m/s^2).

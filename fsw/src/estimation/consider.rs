@@ -129,6 +129,17 @@ impl<T: RealField + Copy> ThrusterConsider<T> {
         out
     }
 
+    /// The states `first..first + count` were re-opened to their prior
+    /// (see [`super::accel_model`], lock-out): they no longer depend on
+    /// what the thrusters did before.
+    pub fn forget_states(&mut self, first: usize, count: usize) {
+        for i in first..first + count {
+            if i < self.s.nrows() {
+                self.s.row_mut(i).fill(T::zero());
+            }
+        }
+    }
+
     /// The sensitivity (for tests).
     pub fn sensitivity(&self) -> &SMatrix<T, 9, COLUMNS> {
         &self.s

@@ -117,6 +117,28 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         })
     }
 
+    /// Forget what the filter has learnt about the states
+    /// `first..first + variances.len()`: their rows and columns of the
+    /// covariance are cleared and their variances set to `variances` (a
+    /// prior), the estimate and the other states kept. The covariance stays
+    /// symmetric and positive definite (block-diagonal in these states).
+    pub fn reopen_states(&mut self, first: usize, variances: &[T]) {
+        for (k, v) in variances.iter().enumerate() {
+            let i = first + k;
+            for j in 0..N {
+                if let Some(p) = self.p.get_mut((i, j)) {
+                    *p = T::zero();
+                }
+                if let Some(p) = self.p.get_mut((j, i)) {
+                    *p = T::zero();
+                }
+            }
+            if let Some(p) = self.p.get_mut((i, i)) {
+                *p = *v;
+            }
+        }
+    }
+
     /// The state estimate.
     pub fn state(&self) -> &SVector<T, N> {
         &self.x

@@ -231,6 +231,9 @@ pub struct ModelEstimate {
     pub rejected_outlier: u32,
     /// Updates or per-sample solutions that failed (typed error, counted).
     pub errors: u32,
+    /// Times the model's drift states were re-opened after a lock-out (the
+    /// accelerometer model's gate rejecting sample after sample).
+    pub reopened: u32,
 }
 
 /// The estimator's output.
@@ -736,11 +739,12 @@ impl<T: RealField + Copy> Estimator<T> {
     pub fn estimate(&self) -> EstimateSummary {
         let (l, p_l) = self.accel.l_m();
         let d_acc = -l;
-        let accel = with_counters(
+        let mut accel = with_counters(
             model_estimate(&d_acc, &p_l),
             self.accel.filter().counters(),
             self.accel.filter().last_report(),
         );
+        accel.reopened = self.accel.reopened();
         let (d_dyn, p_dyn) = self.dynamics.d_m();
         let dynamics = with_counters(
             model_estimate(&d_dyn, &p_dyn),
