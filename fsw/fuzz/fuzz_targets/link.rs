@@ -55,7 +55,7 @@ fn check(replies: &[u8]) {
 }
 
 fn run<T: nalgebra::RealField + Copy>(mut data: &[u8]) {
-    let mut link: Box<Link<T>> = Box::default();
+    let mut link: Box<Link<T>> = Box::new(Link::new());
     let mut out = [0u8; MAX_REPLY_BYTES];
     let mut wire = [0u8; MAX_ENCODED + 8];
     while let [lo, hi, how, rest @ ..] = data {
