@@ -1,7 +1,9 @@
 //! The ranges a configuration frame must lie in for the flight software to
 //! fly it. One check, used by the flight software when a configuration frame
 //! arrives and by the simulator before it simulates anything, so the two
-//! cannot disagree about what is flyable.
+//! cannot disagree about what is flyable. Also the physical range of a
+//! sensor frame's samples ([`sensor_frame_in_range`]), which the flight
+//! software checks on every one.
 //!
 //! The limits are those of the flight software's models, not of the wire:
 //! for example the attitude loop is discretised at the control step, so its
