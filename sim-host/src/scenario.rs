@@ -232,14 +232,16 @@ pub fn builtins() -> Vec<Scenario> {
     ];
     v.extend(table3());
     v.extend(table4());
-    v.extend(designed());
-    v.extend(faults());
+    let designed = designed();
+    let faults = faults(&designed);
+    v.extend(designed);
+    v.extend(faults);
     v
 }
 
-/// Fault scenarios on the default maneuver.
-fn faults() -> Vec<Scenario> {
-    let optimal = designed().into_iter().find(|s| s.name == "optimal");
+/// Fault scenarios on the default maneuver (one of `designed`).
+fn faults(designed: &[Scenario]) -> Vec<Scenario> {
+    let optimal = designed.iter().find(|s| s.name == "optimal").cloned();
     optimal
         .map(|mut s| {
             s.name = "fault-accel-spikes".into();

@@ -18,9 +18,10 @@
 //! reached the hot path: configurations were accepted and refused, and
 //! active commands with thrust were answered.
 
+use comcal_tests::check_replies;
 use fsw::onboard::{Link, MAX_REPLY_BYTES};
 use nalgebra::RealField;
-use protocol::{cobs_fast, decode, encode, Frame, Mode, ThrusterSpec, MAX_ENCODED};
+use protocol::{cobs_fast, decode, encode, Frame, MAX_ENCODED};
 use rand::RngExt;
 use rand_pcg::Pcg64;
 use sim_host::error::SimError;
@@ -232,67 +233,13 @@ struct Tally {
     estimates: usize,
 }
 
-fn all_finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
-}
-
-fn check_replies(
-    replies: &[u8],
-    in_force: &[ThrusterSpec],
-    tally: &mut Tally,
-    what: &str,
-) -> Result<(), String> {
-    for frame in replies.split_inclusive(|b| *b == 0) {
-        match decode(frame) {
-            Ok(Frame::Command(c)) => {
-                tally.commands += 1;
-                if !c.excitation_scale.is_finite() {
-                    return Err(format!("{what}: excitation scale {}", c.excitation_scale));
-                }
-                if !c.thrust_n.is_empty() && c.thrust_n.len() != in_force.len() {
-                    return Err(format!(
-                        "{what}: {} thrusts for {} thrusters",
-                        c.thrust_n.len(),
-                        in_force.len()
-                    ));
-                }
-                for (k, (f, t)) in c.thrust_n.iter().zip(in_force).enumerate() {
-                    if !(f.is_finite() && *f >= 0.0 && *f <= t.max_n) {
-                        return Err(format!(
-                            "{what}: thruster {k} commanded {f} N, max {} N",
-                            t.max_n
-                        ));
-                    }
-                }
-                if c.mode != Mode::Idle && c.thrust_n.iter().any(|f| *f > 0.0) {
-                    tally.active_commands_with_thrust += 1;
-                }
-            }
-            Ok(Frame::Estimate(e)) => {
-                tally.estimates += 1;
-                let models = [e.accel, e.dynamics, e.fused];
-                let ok = models
-                    .iter()
-                    .all(|m| all_finite(&m.d_m) && all_finite(&m.sigma_m))
-                    && e.pointing_margin_rad.is_finite()
-                    && e.excitation_scale.is_finite();
-                if !ok {
-                    return Err(format!("{what}: estimate not finite: {e:?}"));
-                }
-            }
-            Ok(other) => return Err(format!("{what}: unexpected reply {:?}", other.kind())),
-            Err(err) => return Err(format!("{what}: a reply does not decode: {err:?}")),
-        }
-    }
-    Ok(())
-}
-
 fn hammer<T: RealField + Copy>(float: FswFloat, seed: u64, rng: &mut Pcg64) -> Tally {
     let corpus = corpus(float);
     let mut link: Box<Link<T>> = Box::new(Link::new());
     let mut out = vec![0u8; MAX_REPLY_BYTES];
     let mut tally = Tally::default();
-    let mut in_force: Vec<ThrusterSpec> = Vec::new();
+    // The limits of the configuration in force.
+    let mut in_force: Vec<f64> = Vec::new();
     let dt_ns = corpus
         .sensors
         .get(1)
@@ -335,7 +282,7 @@ fn hammer<T: RealField + Copy>(float: FswFloat, seed: u64, rng: &mut Pcg64) -> T
         let after = link.counters();
         if let Some(decoded) = config {
             if let (Ok(Frame::Config(c)), true) = (decoded, after.frames_in > before.frames_in) {
-                in_force = c.thrusters.iter().copied().collect();
+                in_force = c.thrusters.iter().map(|t| t.max_n).collect();
                 tally.configs_accepted += 1;
             } else if after.refused > before.refused {
                 tally.configs_refused += 1;
@@ -343,8 +290,17 @@ fn hammer<T: RealField + Copy>(float: FswFloat, seed: u64, rng: &mut Pcg64) -> T
         }
         let what = format!("{float} frame {i} (seed {seed:#x})");
         let replies = out.get(..n).unwrap_or(&[]);
-        let checked = check_replies(replies, &in_force, &mut tally, &what);
-        assert!(checked.is_ok(), "{}", checked.err().unwrap_or_default());
+        let checked = check_replies(replies, &in_force);
+        assert!(
+            checked.is_ok(),
+            "{what}: {}",
+            checked.as_ref().err().cloned().unwrap_or_default()
+        );
+        if let Ok(n) = checked {
+            tally.commands += n.commands;
+            tally.active_commands_with_thrust += n.active_with_thrust;
+            tally.estimates += n.estimates;
+        }
         tally.frames += 1;
     }
     tally

@@ -7,12 +7,14 @@
 //!
 //! and shorten it with `COMCAL_SOAK_STEPS` (at least 1,000).
 //!
-//! What must hold at every step: every reply decodes, every thrust is finite
-//! and within `[0, max_n]`, every estimate frame is finite; and every 10^4
+//! What must hold at every step (`comcal_tests::check_replies`): every
+//! reply decodes, every thrust is finite and within `[0, max_n]`, every
+//! estimate frame is finite; and every 10^4
 //! steps each model's covariance held on board is finite, symmetric and
 //! positive definite (a Cholesky factorisation exists), the classic way a
 //! long f32 Kalman filter dies.
 
+use comcal_tests::check_replies;
 use fsw::onboard::{Link, MAX_REPLY_BYTES};
 use nalgebra::Matrix3;
 use protocol::{decode, Frame};
@@ -48,35 +50,6 @@ impl Soaked {
             smallest_eigen_ratio: f64::INFINITY,
             failure: None,
         }
-    }
-
-    fn check_replies(&self, replies: &[u8]) -> Result<(), String> {
-        for frame in replies.split_inclusive(|b| *b == 0) {
-            match decode(frame) {
-                Ok(Frame::Command(c)) => {
-                    for (k, (f, max)) in c.thrust_n.iter().zip(&self.max_n).enumerate() {
-                        if !(f.is_finite() && *f >= 0.0 && *f <= *max) {
-                            return Err(format!("thruster {k}: {f} N (max {max} N)"));
-                        }
-                    }
-                    if !c.excitation_scale.is_finite() {
-                        return Err(format!("excitation scale {}", c.excitation_scale));
-                    }
-                }
-                Ok(Frame::Estimate(e)) => {
-                    let finite = [e.accel, e.dynamics, e.fused]
-                        .iter()
-                        .flat_map(|m| m.d_m.iter().chain(m.sigma_m.iter()))
-                        .all(|v| v.is_finite());
-                    if !finite {
-                        return Err(format!("estimate not finite: {e:?}"));
-                    }
-                }
-                Ok(other) => return Err(format!("unexpected reply {:?}", other.kind())),
-                Err(e) => return Err(format!("reply does not decode: {e:?}")),
-            }
-        }
-        Ok(())
     }
 
     /// Each model's covariance: finite, symmetric, positive definite (a
@@ -124,7 +97,7 @@ impl FswLink for Soaked {
         let replies = self.out.get(..n).unwrap_or(&[]);
         reply.extend_from_slice(replies);
         self.exchanges += 1;
-        let mut checked = self.check_replies(replies);
+        let mut checked = check_replies(replies, &self.max_n).map(|_| ());
         if checked.is_ok() && self.exchanges.is_multiple_of(CHECK_EVERY) {
             checked = self.check_covariance();
         }
