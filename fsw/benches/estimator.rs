@@ -22,6 +22,8 @@ fn input(k: u64) -> EstimatorInput {
         n_firing: 6,
         firing_axes: [6.0; 3],
         thrust_n: [0.0; protocol::MAX_THRUSTERS],
+        tilt_rad: [0.0; 2],
+        tilt_valid: false,
         valid: true,
     }
 }

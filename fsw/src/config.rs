@@ -178,7 +178,16 @@ pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
             }
             d
         },
+        thruster_pos_m: {
+            let mut r = [[0.0; 3]; protocol::MAX_THRUSTERS];
+            for (o, t) in r.iter_mut().zip(c.thrusters.iter()) {
+                *o = t.r_m;
+            }
+            r
+        },
         n_thrusters: c.thrusters.len(),
+        sigma_tilt_rad: c.sigma_tilt_rad,
+        attitude_disturbance_walk_rad_s3_rt_s: t.attitude_disturbance_walk_rad_s3_rt_s,
         thruster_misalignment_known_rad: t.thruster_misalignment_known_rad,
         thruster_scale_known: t.thruster_scale_known,
         paper_sigma_accel_m: t.paper_sigma_accel_m,

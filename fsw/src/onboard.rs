@@ -238,6 +238,8 @@ impl<T: RealField + Copy> Onboard<T> {
                 n_firing: applied.n_firing,
                 firing_axes: applied.firing_axes,
                 thrust_n: applied.thrust_n,
+                tilt_rad: s.tilt_rad,
+                tilt_valid: s.valid & valid::TILT != 0,
                 valid: s.valid & (valid::GYRO | valid::ACCEL) == (valid::GYRO | valid::ACCEL),
             };
             if est.step(&input).is_err() {
@@ -365,6 +367,9 @@ fn wire_health(sticky: u16, e: &EstimateSummary) -> u16 {
     }
     if e.accel.reopened > 0 {
         h |= health::ACCEL_REOPENED;
+    }
+    if e.health & estimation::health::FUSION_EXCLUDED != 0 {
+        h |= health::FUSION_EXCLUDED;
     }
     h
 }

@@ -121,6 +121,8 @@ fn simulate_with(seed: u64, duration_s: f64, axis_fraction: f64) -> Scenario {
             n_firing: N_FIRING,
             firing_axes: [f64::from(N_FIRING); 3],
             thrust_n: [0.0; protocol::MAX_THRUSTERS],
+            tilt_rad: [0.0; 2],
+            tilt_valid: false,
             valid: true,
         });
     }

@@ -116,6 +116,8 @@ fn trial(seed: u64) -> ([f64; 2], [f64; 2]) {
             n_firing: 2,
             firing_axes: [0.0, 0.0, 2.0],
             thrust_n: thrust,
+            tilt_rad: [0.0; 2],
+            tilt_valid: false,
             valid: true,
         };
         with.step(&input).unwrap();

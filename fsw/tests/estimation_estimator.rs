@@ -24,6 +24,8 @@ fn quiet_input(t_s: f64) -> EstimatorInput {
         n_firing: 6,
         firing_axes: [6.0; 3],
         thrust_n: [0.0; protocol::MAX_THRUSTERS],
+        tilt_rad: [0.0; 2],
+        tilt_valid: false,
         valid: true,
     }
 }
@@ -222,6 +224,8 @@ fn dynamics_model_with_net_force(source: DynOmegaDotSource) {
             n_firing: 3,
             firing_axes: [3.0; 3],
             thrust_n: [0.0; protocol::MAX_THRUSTERS],
+            tilt_rad: [0.0; 2],
+            tilt_valid: false,
             valid: true,
         };
         assert!(e.step(&inp).is_ok());

@@ -38,6 +38,10 @@ pub enum DynOmegaDotSource {
     AngularAccelOutput,
     /// Gyro differences `(omega_k - omega_{k-1}) / dt`.
     GyroDifference,
+    /// No measured angular acceleration: the torque balance is integrated
+    /// against the beam-tilt angles (the attitude response to a net
+    /// force), which see `d x F_net` far better than any rate sensor.
+    AttitudeResponse,
 }
 
 /// Everything the flight software is told beyond the vehicle and its
@@ -142,6 +146,21 @@ pub struct OnboardTuning {
     /// How well the thrusters' scale is known: 1-sigma of each thruster's
     /// relative thrust error (0: exact).
     pub thruster_scale_known: f64,
+    #[serde(default = "default_attitude_disturbance_walk")]
+    /// Random-walk density of the rate of change of the disturbance
+    /// acceleration that the attitude-response model allows, rad/s^3 per
+    /// sqrt(s): the gravity-gradient and solar torques drift slowly and
+    /// smoothly, and anything faster would be taken from the `d x F_net`
+    /// signal it has to find.
+    pub attitude_disturbance_walk_rad_s3_rt_s: f64,
+}
+
+/// Default of [`OnboardTuning::attitude_disturbance_walk_rad_s3_rt_s`]
+/// (what a scenario written before the field existed gets).
+pub const DEFAULT_ATTITUDE_DISTURBANCE_WALK_RAD_S3_RT_S: f64 = 1e-17;
+
+fn default_attitude_disturbance_walk() -> f64 {
+    DEFAULT_ATTITUDE_DISTURBANCE_WALK_RAD_S3_RT_S
 }
 
 /// A channel that does nothing.
@@ -195,6 +214,7 @@ impl OnboardTuning {
             estimate_every_steps: 10,
             thruster_misalignment_known_rad: 0.0,
             thruster_scale_known: 0.0,
+            attitude_disturbance_walk_rad_s3_rt_s: DEFAULT_ATTITUDE_DISTURBANCE_WALK_RAD_S3_RT_S,
         }
     }
 

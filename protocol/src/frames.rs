@@ -124,6 +124,9 @@ pub mod health {
     /// The accelerometer model's drift states were re-opened at least once
     /// after a lock-out (its gate rejected sample after sample).
     pub const ACCEL_REOPENED: u16 = 1 << 6;
+    /// The fused estimate leaves a model out: its innovations no longer
+    /// fit its own covariance.
+    pub const FUSION_EXCLUDED: u16 = 1 << 7;
 }
 
 /// Current COM estimate, flight software to simulator.
@@ -435,7 +438,8 @@ const TUNING: usize = TAG // float
     + 2 * U16
     + 9 * F64 // priors, process noises, axis fraction, min force, paper sigmas
     + U16
-    + 2 * F64; // thruster knowledge
+    + 2 * F64 // thruster knowledge
+    + F64; // attitude-response disturbance walk
 /// Largest postcard payload of a [`ConfigFrame`], bytes.
 pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + U64

@@ -450,6 +450,13 @@ impl ConfigFrame {
             (0.0..MAX_SCALE_KNOWN).contains(&self.tuning.thruster_scale_known),
             ConfigError::field("tuning.thruster_scale_known", "finite, >= 0 and below 0.5"),
         )?;
+        check(
+            (0.0..1e-9).contains(&self.tuning.attitude_disturbance_walk_rad_s3_rt_s),
+            ConfigError::field(
+                "tuning.attitude_disturbance_walk_rad_s3_rt_s",
+                "finite, >= 0 and below 1e-9 rad/s^3 per sqrt(s)",
+            ),
+        )?;
         self.validate_tuning_extras()?;
         check(
             self.role == Role::Secondary || self.tuning.estimate_every_steps >= 1,

@@ -409,6 +409,7 @@ pub fn health_names(bits: u16) -> Vec<String> {
         (health::EXCITATION_STOPPED, "excitation_stopped"),
         (health::INPUT_REJECTED, "input_rejected"),
         (health::ACCEL_REOPENED, "accel_reopened"),
+        (health::FUSION_EXCLUDED, "fusion_excluded"),
     ]
     .iter()
     .filter(|(b, _)| bits & b != 0)

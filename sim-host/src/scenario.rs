@@ -6,7 +6,10 @@
 //! the noise the onboard filters assume.
 
 use crate::truth::{TruthConfig, World};
-use protocol::{AxisExcitation, ConfigFrame, FusionWeights, OmegaDotSource, Role, Waveform};
+use protocol::{
+    AxisExcitation, ConfigFrame, DynOmegaDotSource, ExcitationChannel, ExcitationWindow,
+    FusionWeights, OmegaDotSource, Role, Waveform,
+};
 use serde::{Deserialize, Serialize};
 
 /// Float type the flight software runs in: the wire's type.
@@ -234,9 +237,115 @@ pub fn builtins() -> Vec<Scenario> {
     v.extend(table4());
     let designed = designed();
     let faults = faults(&designed);
+    let dual = dual_channel(&designed);
     v.extend(designed);
     v.extend(faults);
+    v.extend(dual);
     v
+}
+
+/// Where the dual-channel maneuvers hand the thrusters from the rotation
+/// windows to the net-force windows, s: the last 600 s go to a net force,
+/// 300 s along X (which shows `d_y` and `d_z`), then 300 s along Y (`d_x`).
+pub const DUAL_CHANNEL_SPLIT_S: f64 = 3000.0;
+/// Net-force square-wave amplitude of the dual-channel maneuvers, N: two
+/// of the benchmark layout's 100 uN thrusters pushing together.
+pub const DUAL_CHANNEL_FORCE_N: f64 = 2e-4;
+/// Its period, s: slow enough that the attitude loop's disturbance
+/// observer (33 s) does not mistake it for gravity gradient, fast enough
+/// for five periods per axis.
+pub const DUAL_CHANNEL_FORCE_PERIOD_S: f64 = 60.0;
+
+/// The two channels time-shared (docs/design.md, "The net-force
+/// channel"): the default maneuver's rotation windows compressed into
+/// `20..DUAL_CHANNEL_SPLIT_S`, then net-force square waves, with the
+/// attitude-response dynamics model on and the thrusters' errors drawn and
+/// known to the level each scenario states.
+fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
+    let Some(optimal) = designed.iter().find(|s| s.name == "optimal") else {
+        return Vec::new();
+    };
+    [
+        (
+            "dual-channel",
+            1e-5,
+            1e-5,
+            "thrusters aligned to 1e-5 rad and scaled to 1e-5, and known so",
+        ),
+        (
+            "dual-channel-misaligned",
+            1e-3,
+            1e-2,
+            "thrusters misaligned by 1e-3 rad and scaled by 1e-2 (1-sigma), known only to that level",
+        ),
+    ]
+    .into_iter()
+    .map(|(name, mis, scale, what)| {
+        let mut s = optimal.clone();
+        s.name = name.into();
+        s.description = format!(
+            "Both channels, time-shared: the optimal rotation windows over 20-{split:.0} s, then {f:.0} uN net-force square waves ({p:.0} s) along X and Y; attitude-response dynamics model; {what}",
+            split = DUAL_CHANNEL_SPLIT_S,
+            f = DUAL_CHANNEL_FORCE_N * 1e6,
+            p = DUAL_CHANNEL_FORCE_PERIOD_S,
+        );
+        for sc in [&mut s.truth.primary, &mut s.truth.secondary] {
+            sc.thruster_misalignment_rad = mis;
+            sc.thruster_scale_sigma = scale;
+        }
+        s.onboard.thruster_misalignment_known_rad = mis;
+        s.onboard.thruster_scale_known = scale;
+        s.onboard.dyn_omega_dot_source = DynOmegaDotSource::AttitudeResponse;
+        time_share(&mut s.onboard.windows, DUAL_CHANNEL_SPLIT_S, s.duration_s);
+        s
+    })
+    .collect()
+}
+
+/// Compress the windows' schedule from `20..end` into `20..split_s` (an
+/// open end closes at `split_s`), then give the rest of `duration_s` to
+/// the net-force windows, half along X and half along Y.
+fn time_share(
+    windows: &mut heapless::Vec<ExcitationWindow, { protocol::MAX_WINDOWS }>,
+    split_s: f64,
+    duration_s: f64,
+) {
+    const START_S: f64 = 20.0;
+    let end_s = windows
+        .iter()
+        .flat_map(|w| [w.start_s, w.stop_s])
+        .filter(|t| t.is_finite())
+        .fold(split_s, f64::max);
+    let k = (split_s - START_S) / (end_s.max(split_s) - START_S);
+    let squeeze = |t: f64| START_S + (t - START_S) * k;
+    for w in windows.iter_mut() {
+        w.start_s = squeeze(w.start_s);
+        w.stop_s = if w.stop_s.is_finite() {
+            squeeze(w.stop_s)
+        } else {
+            split_s
+        };
+    }
+    let half = 0.5 * (duration_s - split_s);
+    for (channel, start_s, stop_s) in [
+        (ExcitationChannel::ForceX, split_s, split_s + half),
+        (ExcitationChannel::ForceY, split_s + half, f64::INFINITY),
+    ] {
+        // Room for both is checked by the unit test on the built-ins.
+        let _ = windows.push(ExcitationWindow {
+            channel,
+            waveform: Waveform::Square,
+            amplitude: DUAL_CHANNEL_FORCE_N,
+            period_s: DUAL_CHANNEL_FORCE_PERIOD_S,
+            phase_rad: 0.0,
+            start_s,
+            stop_s,
+            // A step of d x F_net is what the tilt must see; the loop
+            // holds it to under a nanoradian (1 mm x 2e-4 N on pitch).
+            ramp_periods: 0,
+            noise_weights: [0.0; 3],
+        });
+    }
 }
 
 /// Fault scenarios on the default maneuver (one of `designed`).

@@ -174,6 +174,27 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         Ok(())
     }
 
+    /// Prediction of a state that moves (eqs. 42 and 45 in full):
+    /// `x' = Phi x + u`, `P' = Phi P Phi^T + Q`. On failure nothing changes.
+    /// Only symmetrised and checked finite, not factorised: it runs every
+    /// step, and the update that follows factorises the innovation anyway.
+    pub fn propagate(
+        &mut self,
+        phi: &SMatrix<T, N, N>,
+        u: &SVector<T, N>,
+        q: &SMatrix<T, N, N>,
+    ) -> Result<(), KfError> {
+        let x = phi * self.x + u;
+        let p = symmetrised(&(phi * self.p * phi.transpose() + q));
+        if !all_finite(&x) || !all_finite(&p) {
+            self.counters.errors = self.counters.errors.saturating_add(1);
+            return Err(KfError::NonFiniteInput);
+        }
+        self.x = x;
+        self.p = p;
+        Ok(())
+    }
+
     /// Prediction with a diagonal process noise `q_diag` (each >= 0). Adding
     /// a non-negative diagonal keeps a symmetric positive-definite P so, so
     /// unlike [`Self::predict`] it needs no factorisation: it runs every

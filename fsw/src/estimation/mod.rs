@@ -25,6 +25,7 @@
 //! (body, m); the test mass sits at the nominal COM, so `l = -d`.
 
 pub mod accel_model;
+pub mod attitude_response;
 pub mod chi2;
 pub mod consider;
 pub mod dyn_model;
@@ -36,6 +37,7 @@ use nalgebra::{Cholesky, Matrix3, RealField, Vector3};
 
 use crate::math::{lit, to_f64, vec3_from_f64};
 use accel_model::{per_sample_inversion, rotation_regressor, AccelModel, AccelPrior};
+use attitude_response::{AttitudeResponse, AttitudeResponseConfig};
 use consider::ThrusterConsider;
 use dyn_model::{
     euler_angular_acceleration, min_norm_offset, torque_residual, DirectFilter, DynModel,
@@ -102,8 +104,17 @@ pub struct EstimatorConfig {
     /// Thruster directions of the layout (body, unit), the first
     /// `n_thrusters` of them.
     pub thruster_dirs: [[f64; 3]; MAX_THRUSTERS],
+    /// Thruster positions of the layout (body, from the nominal COM, m),
+    /// the first `n_thrusters` of them: the attitude-response model's
+    /// thrust-noise torque.
+    pub thruster_pos_m: [[f64; 3]; MAX_THRUSTERS],
     /// Thrusters in the layout.
     pub n_thrusters: usize,
+    /// Beam-tilt sensor noise per sample (rad), pitch and yaw.
+    pub sigma_tilt_rad: f64,
+    /// Random-walk density of the disturbance acceleration's rate in the
+    /// attitude-response model (rad/s^3 per sqrt(s)).
+    pub attitude_disturbance_walk_rad_s3_rt_s: f64,
     /// 1-sigma of each thruster's direction error, rad (0: exact).
     pub thruster_misalignment_known_rad: f64,
     /// 1-sigma of each thruster's relative scale error (0: exact).
@@ -150,6 +161,11 @@ pub struct EstimatorInput {
     /// thrust noise variance on axis i is `sigma_thrust^2 * firing_axes[i]`;
     /// `[n_firing; 3]` is the conservative isotropic bound.
     pub firing_axes: [f64; 3],
+    /// Beam tilt at `t_s` (pitch, yaw; rad): what the attitude-response
+    /// model compares its integrated torque balance with.
+    pub tilt_rad: [f64; 2],
+    /// False when the tilt sensors' sample is not to be used.
+    pub tilt_valid: bool,
     /// False when the frame is not to be used (skipped and counted).
     pub valid: bool,
 }
@@ -208,6 +224,58 @@ pub mod health {
     pub const FUSION_FALLBACK: u16 = 1 << 8;
     /// The last frame was marked invalid and skipped.
     pub const INVALID_FRAME: u16 = 1 << 9;
+    /// A model's innovations no longer fit its own covariance (running
+    /// mean of its normalised innovation squared over about
+    /// [`super::CONSISTENCY_WINDOW`] samples above [`super::NIS_LIMIT`]
+    /// times its degrees of freedom): the fusion leaves it out.
+    pub const FUSION_EXCLUDED: u16 = 1 << 10;
+}
+
+/// Samples over which a model's innovation statistics are averaged
+/// (exponentially) for the fusion's consistency check.
+pub const CONSISTENCY_WINDOW: f64 = 600.0;
+/// A model whose mean NIS per degree of freedom exceeds this is left out
+/// of the fusion. For a consistent model the mean over 600 samples of a
+/// chi-square per degree of freedom is 1 with a 1-sigma of about 0.05
+/// (2 or 3 degrees of freedom), so 1.5 is ten sigmas off: a model that
+/// passes is fused, one whose innovation variance is 1.5 times what its
+/// covariance says is not.
+pub const NIS_LIMIT: f64 = 1.5;
+/// Each sample's NIS per degree of freedom is capped at this before it is
+/// averaged, so that outliers (which the gate rejects) cannot push a
+/// consistent model out: a spike in 1% of the samples adds at most 0.03.
+pub const NIS_CAP: f64 = 4.0;
+
+/// Running mean of a model's NIS per degree of freedom (capped), every
+/// update counted (a gated one too: a gate rejecting sample after sample
+/// is the inconsistency itself).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Consistency {
+    mean: f64,
+    samples: u32,
+}
+
+impl Consistency {
+    const NEW: Self = Self {
+        mean: 1.0,
+        samples: 0,
+    };
+
+    fn add(&mut self, nis: f64, dof: f64) {
+        if !nis.is_finite() {
+            return;
+        }
+        self.samples = self.samples.saturating_add(1);
+        // Plain mean until the window is full, then exponential.
+        let w = 1.0 / libm::fmin(f64::from(self.samples), CONSISTENCY_WINDOW);
+        self.mean += w * (libm::fmin(nis / dof, NIS_CAP) - self.mean);
+    }
+
+    /// Too few samples say nothing: a model is trusted until its window
+    /// is full.
+    fn fits(&self) -> bool {
+        f64::from(self.samples) < CONSISTENCY_WINDOW || self.mean <= NIS_LIMIT
+    }
 }
 
 /// One model's (or the fused) estimate.
@@ -277,6 +345,10 @@ pub struct Estimator<T: RealField + Copy> {
     gate: Option<T>,
     accel: AccelModel<T>,
     dynamics: DynModel<T>,
+    attitude: AttitudeResponse<T>,
+    attitude_gate: Option<T>,
+    fit_accel: Consistency,
+    fit_dyn: Consistency,
     inv_accel: InversionPath<T>,
     inv_dyn: InversionPath<T>,
     outliers: OutlierFilter<T>,
@@ -395,6 +467,12 @@ impl<T: RealField + Copy> Estimator<T> {
             )),
             None => None,
         };
+        let attitude_gate = match cfg.gate_significance {
+            Some(s) => Some(lit::<T>(
+                chi2::chi2_critical(s, 2).map_err(EstimatorError::Chi2)?,
+            )),
+            None => None,
+        };
         let outlier_threshold =
             chi2::chi2_critical(cfg.outlier_significance, 3).map_err(EstimatorError::Chi2)?;
         let prior = AccelPrior {
@@ -410,6 +488,11 @@ impl<T: RealField + Copy> Estimator<T> {
             gate,
             accel: Self::accel_model(cfg, &prior)?,
             dynamics: DynModel::new(cfg.initial_sigma_d_m).map_err(filt)?,
+            attitude: AttitudeResponse::new(&Self::attitude_config(cfg, &j_inv64)?)
+                .map_err(filt)?,
+            attitude_gate,
+            fit_accel: Consistency::NEW,
+            fit_dyn: Consistency::NEW,
             inv_accel: InversionPath {
                 filter: DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_accel_m)
                     .map_err(filt)?,
@@ -456,6 +539,52 @@ impl<T: RealField + Copy> Estimator<T> {
         Ok(m)
     }
 
+    /// What the attitude-response model needs: each thruster's torque arm
+    /// `r_k x u_k` and the inverse inertia. Built (and checked) whatever
+    /// the dynamics source, so that a configuration cannot be refused
+    /// only when the model is switched on.
+    fn attitude_config(
+        cfg: &EstimatorConfig,
+        j_inv64: &Matrix3<f64>,
+    ) -> Result<AttitudeResponseConfig, EstimatorError> {
+        positive(cfg.sigma_tilt_rad, "sigma_tilt_rad")?;
+        non_negative(
+            cfg.attitude_disturbance_walk_rad_s3_rt_s,
+            "attitude_disturbance_walk_rad_s3_rt_s",
+        )?;
+        let mut torque_arm_m = [[0.0; 3]; MAX_THRUSTERS];
+        for ((o, r), u) in torque_arm_m
+            .iter_mut()
+            .zip(cfg.thruster_pos_m.iter())
+            .zip(cfg.thruster_dirs.iter())
+            .take(cfg.n_thrusters)
+        {
+            let a = Vector3::from(*r).cross(&Vector3::from(*u));
+            if !a.iter().all(|v| v.is_finite()) {
+                return Err(EstimatorError::InvalidConfig("thruster_pos_m"));
+            }
+            *o = [a.x, a.y, a.z];
+        }
+        Ok(AttitudeResponseConfig {
+            inertia_inv: mat3_to_f64(j_inv64),
+            torque_arm_m,
+            n_thrusters: cfg.n_thrusters,
+            sigma_thrust_n: cfg.sigma_thrust_n,
+            sigma_tilt_rad: cfg.sigma_tilt_rad,
+            disturbance_walk_rad_s3_rt_s: cfg.attitude_disturbance_walk_rad_s3_rt_s,
+            prior_sigma_d_m: cfg.initial_sigma_d_m,
+            thruster_dir: cfg.thruster_dirs,
+            thruster_pos_m: cfg.thruster_pos_m,
+            misalignment_known_rad: cfg.thruster_misalignment_known_rad,
+            scale_known: cfg.thruster_scale_known,
+        })
+    }
+
+    /// True when the dynamics model is the attitude response.
+    fn attitude_response(&self) -> bool {
+        self.cfg.dyn_omega_dot_source == DynOmegaDotSource::AttitudeResponse
+    }
+
     /// The configuration in use.
     pub fn config(&self) -> &EstimatorConfig {
         &self.cfg
@@ -469,12 +598,19 @@ impl<T: RealField + Copy> Estimator<T> {
     pub fn step(&mut self, input: &EstimatorInput) -> Result<(), EstimatorError> {
         self.check_input(input)?;
         let keep = self.health & health::NO_ACCEL_DATA;
+        let dt_s = self.last_t_s.map(|t| input.t_s - t);
+        // The thrusters acted whether or not the gyro and accelerometer
+        // sample is usable, so the attitude response is carried over every
+        // step; only its update needs the tilt.
+        let mut attitude_flags = 0;
+        if self.attitude_response() {
+            self.step_attitude(input, dt_s, &mut attitude_flags);
+        }
         if !input.valid {
-            self.skip_invalid_frame(input.t_s, keep);
+            self.skip_invalid_frame(input.t_s, keep | attitude_flags);
             return Ok(());
         }
-        let mut flags = keep;
-        let dt_s = self.last_t_s.map(|t| input.t_s - t);
+        let mut flags = keep | attitude_flags;
         let omega: Vector3<T> = vec3_from_f64(input.gyro_rad_s);
         // The accel and ang-accel samples average the step just ended: take
         // omega at its middle when the previous gyro sample is known.
@@ -508,7 +644,9 @@ impl<T: RealField + Copy> Estimator<T> {
             flags |= health::DYN_NO_NET_FORCE;
         }
         let y = omega_dot_meas.map(|(wd, _)| torque_residual(&self.j, &omega_mid, &wd, &tau));
-        if let (Some(y), Some((_, sig)), true) = (y, omega_dot_meas, has_force) {
+        if let (Some(y), Some((_, sig)), true, false) =
+            (y, omega_dot_meas, has_force, self.attitude_response())
+        {
             let r = self.dynamics_noise_covariance(sig, f64::from(input.n_firing));
             self.update_dynamics(&y, &f_net, &r, &mut flags);
         }
@@ -531,6 +669,33 @@ impl<T: RealField + Copy> Estimator<T> {
         Ok(())
     }
 
+    /// The attitude-response model's step: the torque and force the
+    /// thrusters held over the step just ended, then the tilt at its end.
+    fn step_attitude(&mut self, input: &EstimatorInput, dt_s: Option<f64>, flags: &mut u16) {
+        if let Some(dt) = dt_s {
+            let tau: Vector3<T> = vec3_from_f64(input.torque_cmd_nm);
+            let f: Vector3<T> = vec3_from_f64(input.force_cmd_n);
+            if self
+                .attitude
+                .propagate(dt, &tau, &f, &input.thrust_n)
+                .is_err()
+            {
+                *flags |= health::FILTER_ERROR;
+            }
+        }
+        if input.tilt_valid {
+            match self.attitude.update(&input.tilt_rad, self.attitude_gate) {
+                Ok(rep) => {
+                    self.fit_dyn.add(to_f64(rep.nis), 2.0);
+                    if !rep.accepted {
+                        *flags |= health::DYN_GATED;
+                    }
+                }
+                Err(_) => *flags |= health::FILTER_ERROR,
+            }
+        }
+    }
+
     /// Refusing a bad input before anything is touched is what lets a
     /// caller retry or skip the frame with the estimator exactly as it was.
     fn check_input(&self, input: &EstimatorInput) -> Result<(), EstimatorError> {
@@ -540,7 +705,8 @@ impl<T: RealField + Copy> Estimator<T> {
             && crate::math::all_finite(&input.accel_m_s2)
             && crate::math::all_finite(&input.torque_cmd_nm)
             && crate::math::all_finite(&input.force_cmd_n)
-            && crate::math::all_finite(&input.thrust_n);
+            && crate::math::all_finite(&input.thrust_n)
+            && crate::math::all_finite(&input.tilt_rad);
         if !finite {
             return Err(EstimatorError::NonFiniteInput);
         }
@@ -624,8 +790,14 @@ impl<T: RealField + Copy> Estimator<T> {
             .accel
             .update(t_s, a_meas, a_mat, r_acc, self.gate, thrust_n)
         {
-            Ok(rep) if rep.accepted => *flags &= !health::NO_ACCEL_DATA,
-            Ok(_) => *flags |= health::ACCEL_GATED,
+            Ok(rep) => {
+                self.fit_accel.add(to_f64(rep.nis), 3.0);
+                if rep.accepted {
+                    *flags &= !health::NO_ACCEL_DATA;
+                } else {
+                    *flags |= health::ACCEL_GATED;
+                }
+            }
             Err(_) => *flags |= health::FILTER_ERROR,
         }
     }
@@ -649,6 +821,8 @@ impl<T: RealField + Copy> Estimator<T> {
                 )),
                 _ => None,
             },
+            // No rate sensor: the paper's per-sample path gets nothing.
+            DynOmegaDotSource::AttitudeResponse => None,
         }
     }
 
@@ -710,9 +884,19 @@ impl<T: RealField + Copy> Estimator<T> {
     /// its prior on some axis (1-sigma above half): it has learnt next to
     /// nothing, and the fusion should not be read as two independent models.
     fn dynamics_information_weak(&self) -> bool {
-        let (_, p_dyn) = self.dynamics.d_m();
+        let (_, p_dyn) = self.dynamics_d_m();
         let lim = lit::<T>(0.25 * self.cfg.initial_sigma_d_m * self.cfg.initial_sigma_d_m);
         (0..3).any(|i| p_dyn.get((i, i)).is_none_or(|v| *v > lim))
+    }
+
+    /// The dynamics model's `d` (m) and covariance (m^2), from whichever
+    /// of the two the configuration runs.
+    fn dynamics_d_m(&self) -> (Vector3<T>, Matrix3<T>) {
+        if self.attitude_response() {
+            self.attitude.d_m()
+        } else {
+            self.dynamics.d_m()
+        }
     }
 
     fn feed_inversion(&mut self, accel: bool, d: &Vector3<T>, flags: &mut u16) {
@@ -745,12 +929,20 @@ impl<T: RealField + Copy> Estimator<T> {
             self.accel.filter().last_report(),
         );
         accel.reopened = self.accel.reopened();
-        let (d_dyn, p_dyn) = self.dynamics.d_m();
-        let dynamics = with_counters(
-            model_estimate(&d_dyn, &p_dyn),
-            self.dynamics.filter().counters(),
-            self.dynamics.filter().last_report(),
-        );
+        let (d_dyn, p_dyn) = self.dynamics_d_m();
+        let dynamics = if self.attitude_response() {
+            with_counters(
+                model_estimate(&d_dyn, &p_dyn),
+                self.attitude.filter().counters(),
+                self.attitude.filter().last_report(),
+            )
+        } else {
+            with_counters(
+                model_estimate(&d_dyn, &p_dyn),
+                self.dynamics.filter().counters(),
+                self.dynamics.filter().last_report(),
+            )
+        };
         let inv = |p: &InversionPath<T>| {
             let (d, c) = p.filter.d_m();
             let mut e = with_counters(
@@ -770,13 +962,35 @@ impl<T: RealField + Copy> Estimator<T> {
             ((d_acc, p_l), (d_dyn, p_dyn))
         };
         let mut health = self.health;
-        let fused = match fusion::fuse(self.cfg.fusion, &x1, &p1, &x2, &p2) {
-            Ok((x, p)) => model_estimate(&x, &p),
-            Err(_) => {
-                health |= health::FUSION_FALLBACK;
+        // Inverse-covariance fusion is never worse than the better model
+        // only while both covariances are true; a model whose own
+        // innovations say otherwise is left out (the recursive pair only:
+        // the paper-literal path keeps the paper's fixed weights).
+        let (fit1, fit2) = if self.cfg.per_sample_inversion {
+            (true, true)
+        } else {
+            (self.fit_accel.fits(), self.fit_dyn.fits())
+        };
+        let fused = match (fit1, fit2) {
+            (true, false) => {
+                health |= health::FUSION_EXCLUDED;
                 model_estimate(&x1, &p1)
             }
+            (false, true) => {
+                health |= health::FUSION_EXCLUDED;
+                model_estimate(&x2, &p2)
+            }
+            _ => match fusion::fuse(self.cfg.fusion, &x1, &p1, &x2, &p2) {
+                Ok((x, p)) => model_estimate(&x, &p),
+                Err(_) => {
+                    health |= health::FUSION_FALLBACK;
+                    model_estimate(&x1, &p1)
+                }
+            },
         };
+        if !(fit1 && fit2) {
+            health |= health::FUSION_EXCLUDED;
+        }
         EstimateSummary {
             accel,
             dynamics,

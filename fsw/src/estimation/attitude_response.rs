@@ -1,0 +1,411 @@
+//! Attitude-response dynamics model: the COM from the way the spacecraft
+//! turns under a net force (beyond the paper; the physics of its eqs.
+//! 22-23).
+//!
+//! The thrusters' torque about the true COM is `tau_nom - d x F_net`
+//! (eq. 23 in the lever-arm order, see [`super::dyn_model`]), so a net
+//! force commanded with no torque about the nominal point still turns the
+//! spacecraft, with angular acceleration `J^-1 (F_net x d)`. The paper's
+//! dynamics model looks for that term in the angular-acceleration output,
+//! whose 1e-6 rad/s^2 of noise is five orders of magnitude above it (2e-4 N
+//! x 200 um / 1823 kg m^2 = 2.2e-11 rad/s^2). This model integrates the
+//! same torque balance twice and compares it with the beam-tilt angles,
+//! whose 0.5 nrad resolve it: the limit is then the thrust noise's own
+//! torque, which white per sample averages down over a net-force window.
+//!
+//! Pitch (Y) and yaw (Z) only: roll sees only the star tracker (5 urad),
+//! which carries nothing at this level, and the three components of `d`
+//! are all observable from pitch and yaw (a force along X gives `d_y` and
+//! `d_z`, along Y or Z gives `d_x`).
+//!
+//! State, per axis `i` in (pitch, yaw): the angle from the line of sight
+//! `theta_i` (nrad), its rate `omega_i` (nrad/s), the disturbance
+//! acceleration `b_i` (nrad/s^2: gravity gradient, solar pressure, the
+//! gyroscopic torque and the line of sight's own turning, which the loop's
+//! feed-forward leaves) and its rate `b_dot_i` (nrad/s^3: those torques
+//! drift smoothly over an orbit), then the COM offset `d` (um). Over a
+//! step of length `dt` the commanded torque `tau` and the net force `F`
+//! are held (zero-order hold, as the thrusters hold them), so
+//! `theta_i'' = [J^-1 tau]_i + b_i + b_dot_i s + [J^-1 (F x d)]_i + w_i`
+//! integrates exactly; `w` is the thrust noise of the firing thrusters,
+//! white per step, torque `sum_k n_k (r_k x u_k)` with `n_k` of 1-sigma
+//! `sigma_thrust`. The measurement is the tilt pair, `z = (theta_y,
+//! theta_z) + v` with `v` of 1-sigma `sigma_tilt`.
+
+use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector2, Vector3};
+
+use super::kf::{ConstantKf, KfError, UpdateReport};
+use crate::math::{lit, skew};
+use protocol::MAX_THRUSTERS;
+
+/// Number of states: four per axis (pitch, yaw), then `d`.
+pub const STATES: usize = 11;
+/// Index of `d_x`; `d_y`, `d_z` follow.
+const D0: usize = 8;
+/// Nanoradians per radian (the angle unit inside the filter).
+const NRAD_PER_RAD: f64 = 1e9;
+/// Micrometres per metre (the unit of `d` inside the filter).
+const UM_PER_M: f64 = 1e6;
+
+/// The first state of axis `a` (0: pitch, 1: yaw).
+const fn axis0(a: usize) -> usize {
+    4 * a
+}
+
+/// Prior of everything but `d`: wide enough for any attitude the loop
+/// holds on entry (10 urad, 1 urad/s) and any disturbance a calibration
+/// would run in (10 nrad/s^2 is 1e-5 N m on 1000 kg m^2, twenty times the
+/// gravity-gradient torque), so the first tilt samples set them.
+const PRIOR_SIGMA: [f64; 4] = [1e4, 1e3, 10.0, 1e-3];
+
+/// What the model needs to know of the spacecraft, SI units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AttitudeResponseConfig {
+    /// Inverse inertia about the COM, body (1/(kg m^2)).
+    pub inertia_inv: [[f64; 3]; 3],
+    /// Each thruster's torque arm `r_k x u_k` (m), the first
+    /// `n_thrusters` of them.
+    pub torque_arm_m: [[f64; 3]; MAX_THRUSTERS],
+    /// Thrusters in the layout.
+    pub n_thrusters: usize,
+    /// Thrust noise per firing thruster per step (N).
+    pub sigma_thrust_n: f64,
+    /// Tilt noise per sample (rad).
+    pub sigma_tilt_rad: f64,
+    /// Random walk of `b_dot` (rad/s^3 per sqrt(s)).
+    pub disturbance_walk_rad_s3_rt_s: f64,
+    /// Prior 1-sigma of each component of `d` (m).
+    pub prior_sigma_d_m: f64,
+    /// Thruster directions (body, unit), the first `n_thrusters` of them.
+    pub thruster_dir: [[f64; 3]; MAX_THRUSTERS],
+    /// Thruster positions (body, m), the first `n_thrusters` of them.
+    pub thruster_pos_m: [[f64; 3]; MAX_THRUSTERS],
+    /// 1-sigma of each thruster's direction error the model carries, rad.
+    pub misalignment_known_rad: f64,
+    /// 1-sigma of each thruster's scale error the model carries.
+    pub scale_known: f64,
+}
+
+/// Columns of the consider sensitivity: three error components per
+/// thruster (as in [`super::consider`]).
+pub const COLUMNS: usize = 3 * MAX_THRUSTERS;
+
+/// What the model cannot separate from the thrusters' errors: a thruster
+/// `j` that pushes with `f_j (u_j + eps_j)` instead of `f_j u_j` (`eps_j`
+/// two direction components of 1-sigma `sigma_dir` and one along `u_j` of
+/// 1-sigma `sigma_scale`, constant over the run) adds the torque
+/// `f_j r_j x eps_j`, which a net-force window turns into exactly the
+/// signature of `d x F_net` (the same thrusters make both). The filter does
+/// not estimate the errors (a Schmidt consider filter): it carries their
+/// covariance `C` and the cross-covariance `P_xe` of its state with them.
+/// With `x' = Phi x + B eps + ...` (`B` the torque of each error component
+/// integrated like the thrust noise) the prediction adds `Phi P_xe B^T +
+/// B P_xe^T Phi^T + B C B^T` to the state covariance and makes `P_xe' =
+/// Phi P_xe + B C`; an update, whose tilt does not depend on `eps`
+/// directly, makes `P_xe <- (I - K H) P_xe`. The gain then knows how far
+/// its own torque balance can be off (at 1e-2 of scale error, far further
+/// than the thrust noise), and the covariance of `d` it reports includes
+/// what the errors leave.
+#[derive(Debug, Clone)]
+struct Consider<T: RealField + Copy> {
+    /// `P_xe`, internal state units per unit error.
+    pxe: SMatrix<T, STATES, COLUMNS>,
+    /// `C_j`, dimensionless.
+    cov: [Matrix3<T>; MAX_THRUSTERS],
+    /// `[r_j x]`, m.
+    skew_r: [Matrix3<T>; MAX_THRUSTERS],
+}
+
+/// The attitude-response filter.
+#[derive(Debug, Clone)]
+pub struct AttitudeResponse<T: RealField + Copy> {
+    kf: ConstantKf<T, STATES>,
+    /// Rows Y, Z of `J^-1`, nrad/s^2 per N m.
+    jinv_yz: SMatrix<T, 2, 3>,
+    /// `torque_arm_m` in the filter's float type.
+    arms: [Vector3<T>; MAX_THRUSTERS],
+    n_thrusters: usize,
+    /// `sigma_thrust^2`, N^2.
+    var_thrust: T,
+    /// `sigma_tilt^2`, nrad^2.
+    var_tilt: T,
+    /// `walk^2`, (nrad/s^3)^2 per s.
+    var_walk: T,
+    /// `None` when the thrusters are taken as exact.
+    consider: Option<Consider<T>>,
+}
+
+impl<T: RealField + Copy> AttitudeResponse<T> {
+    /// A filter at rest with the priors above and `d = 0`.
+    pub fn new(cfg: &AttitudeResponseConfig) -> Result<Self, KfError> {
+        let sd = cfg.prior_sigma_d_m * UM_PER_M;
+        let mut p0 = SMatrix::<T, STATES, STATES>::zeros();
+        for a in 0..2 {
+            for (k, s) in PRIOR_SIGMA.iter().enumerate() {
+                if let Some(v) = p0.get_mut((axis0(a) + k, axis0(a) + k)) {
+                    *v = lit(s * s);
+                }
+            }
+        }
+        for i in D0..STATES {
+            if let Some(v) = p0.get_mut((i, i)) {
+                *v = lit(sd * sd);
+            }
+        }
+        let jinv = Matrix3::from_fn(|i, j| {
+            cfg.inertia_inv
+                .get(i)
+                .and_then(|r| r.get(j))
+                .map_or(f64::NAN, |v| v * NRAD_PER_RAD)
+        });
+        let mut arms = [Vector3::zeros(); MAX_THRUSTERS];
+        for (o, a) in arms.iter_mut().zip(cfg.torque_arm_m.iter()) {
+            *o = Vector3::new(lit(a[0]), lit(a[1]), lit(a[2]));
+        }
+        let tilt = cfg.sigma_tilt_rad * NRAD_PER_RAD;
+        let walk = cfg.disturbance_walk_rad_s3_rt_s * NRAD_PER_RAD;
+        let ok = jinv.iter().all(|v| v.is_finite())
+            && tilt.is_finite()
+            && tilt > 0.0
+            && walk.is_finite()
+            && cfg.sigma_thrust_n.is_finite()
+            && cfg.n_thrusters <= MAX_THRUSTERS;
+        if !ok {
+            return Err(KfError::NonFiniteInput);
+        }
+        Ok(Self {
+            kf: ConstantKf::new(SVector::zeros(), p0)?,
+            jinv_yz: SMatrix::<f64, 2, 3>::from_fn(|i, j| jinv[(i + 1, j)]).map(lit),
+            arms,
+            n_thrusters: cfg.n_thrusters,
+            var_thrust: lit(cfg.sigma_thrust_n * cfg.sigma_thrust_n),
+            var_tilt: lit(tilt * tilt),
+            var_walk: lit(walk * walk),
+            consider: Self::consider(cfg)?,
+        })
+    }
+
+    /// The consider state, `None` when both sigmas are zero (then nothing
+    /// is computed and the model is what it is without it).
+    fn consider(cfg: &AttitudeResponseConfig) -> Result<Option<Consider<T>>, KfError> {
+        let (sd, ss) = (cfg.misalignment_known_rad, cfg.scale_known);
+        if !(sd.is_finite() && ss.is_finite() && sd >= 0.0 && ss >= 0.0) {
+            return Err(KfError::NonFiniteInput);
+        }
+        if sd == 0.0 && ss == 0.0 {
+            return Ok(None);
+        }
+        let mut cov = [Matrix3::zeros(); MAX_THRUSTERS];
+        let mut skew_r = [Matrix3::zeros(); MAX_THRUSTERS];
+        for ((c, k), (d, r)) in cov
+            .iter_mut()
+            .zip(skew_r.iter_mut())
+            .zip(cfg.thruster_dir.iter().zip(cfg.thruster_pos_m.iter()))
+            .take(cfg.n_thrusters)
+        {
+            let u = Vector3::from(*d);
+            let n2 = u.norm_squared();
+            if !(n2.is_finite() && n2 > 0.0) {
+                return Err(KfError::NonFiniteInput);
+            }
+            let uu = u * u.transpose() / n2;
+            let m = (Matrix3::identity() - uu) * (sd * sd) + uu * (ss * ss);
+            *c = m.map(lit);
+            *k = skew(&Vector3::from(*r)).map(lit);
+        }
+        Ok(Some(Consider {
+            pxe: SMatrix::zeros(),
+            cov,
+            skew_r,
+        }))
+    }
+
+    /// Carry the state over a step of `dt_s` in which the thrusters held
+    /// the torque `torque_nm` (body, about the nominal COM, N m), the net
+    /// force `force_n` (body, N) and each thruster its force `thrust_n`
+    /// (a thruster at 0 is off and adds no noise).
+    pub fn propagate(
+        &mut self,
+        dt_s: f64,
+        torque_nm: &Vector3<T>,
+        force_n: &Vector3<T>,
+        thrust_n: &[f64; MAX_THRUSTERS],
+    ) -> Result<(), KfError> {
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            return Err(KfError::NonFiniteInput);
+        }
+        let dt = lit::<T>(dt_s);
+        let half = lit::<T>(0.5);
+        let dt2 = dt * dt * half;
+        let dt3 = dt * dt * dt / lit::<T>(6.0);
+        // nrad/s^2 from the commanded torque, and per um of d (F x d with
+        // d in um is 1e-6 N m per um).
+        let u: Vector2<T> = self.jinv_yz * torque_nm;
+        let c: SMatrix<T, 2, 3> = self.jinv_yz * skew(force_n) * lit::<T>(1.0 / UM_PER_M);
+        let mut phi = SMatrix::<T, STATES, STATES>::identity();
+        let mut inc = SVector::<T, STATES>::zeros();
+        for a in 0..2 {
+            let (th, om, b, bd) = (axis0(a), axis0(a) + 1, axis0(a) + 2, axis0(a) + 3);
+            let ua = u.get(a).copied().unwrap_or_else(T::zero);
+            set(&mut phi, th, om, dt);
+            set(&mut phi, th, b, dt2);
+            set(&mut phi, th, bd, dt3);
+            set(&mut phi, om, b, dt);
+            set(&mut phi, om, bd, dt2);
+            set(&mut phi, b, bd, dt);
+            for k in 0..3 {
+                let ck = c.get((a, k)).copied().unwrap_or_else(T::zero);
+                set(&mut phi, th, D0 + k, dt2 * ck);
+                set(&mut phi, om, D0 + k, dt * ck);
+            }
+            if let Some(v) = inc.get_mut(th) {
+                *v = dt2 * ua;
+            }
+            if let Some(v) = inc.get_mut(om) {
+                *v = dt * ua;
+            }
+        }
+        let mut q = self.process_noise(dt, thrust_n);
+        match self.consider.as_mut() {
+            Some(c) => {
+                let next_pxe = c.propagate(&phi, &self.jinv_yz, dt, thrust_n, &mut q);
+                self.kf.propagate(&phi, &inc, &q)?;
+                c.pxe = next_pxe;
+                Ok(())
+            }
+            None => self.kf.propagate(&phi, &inc, &q),
+        }
+    }
+
+    /// Thrust noise of the firing thrusters, held over the step (input
+    /// `G = (dt^2/2, dt)` per axis, correlated between pitch and yaw as the
+    /// arms make it), and the integrated random walk of the disturbance.
+    fn process_noise(&self, dt: T, thrust_n: &[f64; MAX_THRUSTERS]) -> SMatrix<T, STATES, STATES> {
+        let mut sig_tau = Matrix3::<T>::zeros();
+        for (arm, f) in self.arms.iter().zip(thrust_n.iter()).take(self.n_thrusters) {
+            if *f > 0.0 {
+                sig_tau += arm * arm.transpose();
+            }
+        }
+        let sig_alpha: SMatrix<T, 2, 2> =
+            self.jinv_yz * sig_tau * self.jinv_yz.transpose() * self.var_thrust;
+        let g = [dt * dt * lit::<T>(0.5), dt];
+        let mut q = SMatrix::<T, STATES, STATES>::zeros();
+        for a in 0..2 {
+            for b in 0..2 {
+                let s = sig_alpha.get((a, b)).copied().unwrap_or_else(T::zero);
+                for (i, gi) in g.iter().enumerate() {
+                    for (j, gj) in g.iter().enumerate() {
+                        set(&mut q, axis0(a) + i, axis0(b) + j, *gi * *gj * s);
+                    }
+                }
+            }
+        }
+        // White noise of density walk^2 on d(b_dot)/dt, integrated.
+        let w = self.var_walk;
+        for a in 0..2 {
+            let (b, bd) = (axis0(a) + 2, axis0(a) + 3);
+            set(&mut q, b, b, w * dt * dt * dt / lit::<T>(3.0));
+            set(&mut q, b, bd, w * dt * dt * lit::<T>(0.5));
+            set(&mut q, bd, b, w * dt * dt * lit::<T>(0.5));
+            set(&mut q, bd, bd, w * dt);
+        }
+        q
+    }
+
+    /// Update with the tilt pair (pitch, yaw), rad; rejected when `gate`
+    /// is given (chi-square, 2 degrees of freedom) and the NIS exceeds it.
+    pub fn update(
+        &mut self,
+        tilt_rad: &[f64; 2],
+        gate: Option<T>,
+    ) -> Result<UpdateReport<T>, KfError> {
+        let z = Vector2::new(
+            lit::<T>(tilt_rad[0] * NRAD_PER_RAD),
+            lit::<T>(tilt_rad[1] * NRAD_PER_RAD),
+        );
+        let mut h = SMatrix::<T, 2, STATES>::zeros();
+        set(&mut h, 0, axis0(0), T::one());
+        set(&mut h, 1, axis0(1), T::one());
+        let r = SMatrix::<T, 2, 2>::identity() * self.var_tilt;
+        let (rep, k) = self.kf.update_with_gain(&z, &h, &r, gate)?;
+        if let (Some(c), Some(k)) = (self.consider.as_mut(), k) {
+            let hp: SMatrix<T, 2, COLUMNS> = h * c.pxe;
+            c.pxe -= k * hp;
+        }
+        Ok(rep)
+    }
+
+    /// `d` (m) and its covariance (m^2).
+    pub fn d_m(&self) -> (Vector3<T>, Matrix3<T>) {
+        let s = lit::<T>(1.0 / UM_PER_M);
+        let x = self.kf.state();
+        let p = self.kf.covariance();
+        let d = Vector3::from_fn(|i, _| x.get(D0 + i).copied().unwrap_or_else(T::zero) * s);
+        let c = Matrix3::from_fn(|i, j| {
+            p.get((D0 + i, D0 + j)).copied().unwrap_or_else(T::zero) * (s * s)
+        });
+        (d, c)
+    }
+
+    /// The underlying filter (internal units: nrad, s, um).
+    pub fn filter(&self) -> &ConstantKf<T, STATES> {
+        &self.kf
+    }
+}
+
+impl<T: RealField + Copy> Consider<T> {
+    /// The step's `B` (each error component's torque `f_j [r_j x] e` as an
+    /// acceleration on pitch and yaw, integrated over the step like the
+    /// commanded torque): adds the errors' share to the process noise `q`
+    /// (from `P_xe` before the step) and returns `P_xe` after it.
+    fn propagate(
+        &self,
+        phi: &SMatrix<T, STATES, STATES>,
+        jinv_yz: &SMatrix<T, 2, 3>,
+        dt: T,
+        thrust_n: &[f64; MAX_THRUSTERS],
+        q: &mut SMatrix<T, STATES, STATES>,
+    ) -> SMatrix<T, STATES, COLUMNS> {
+        let g = [dt * dt * lit::<T>(0.5), dt];
+        let mut b = SMatrix::<T, STATES, COLUMNS>::zeros();
+        for (j, (f, kr)) in thrust_n.iter().zip(self.skew_r.iter()).enumerate() {
+            if *f == 0.0 {
+                continue;
+            }
+            let bj: SMatrix<T, 2, 3> = jinv_yz * kr * lit::<T>(*f);
+            for a in 0..2 {
+                for (i, gi) in g.iter().enumerate() {
+                    for e in 0..3 {
+                        if let Some(v) = bj.get((a, e)) {
+                            set(&mut b, axis0(a) + i, 3 * j + e, *gi * *v);
+                        }
+                    }
+                }
+            }
+        }
+        let mut bc = SMatrix::<T, STATES, COLUMNS>::zeros();
+        for (j, c) in self.cov.iter().enumerate() {
+            let bj = b.fixed_view::<STATES, 3>(0, 3 * j);
+            bc.fixed_view_mut::<STATES, 3>(0, 3 * j)
+                .copy_from(&(bj * c));
+        }
+        let phi_pxe = phi * self.pxe;
+        let cross = phi_pxe * b.transpose();
+        *q += cross + cross.transpose() + bc * b.transpose();
+        phi_pxe + bc
+    }
+}
+
+/// `m[(i, j)] = v`, out-of-range indices ignored (they cannot occur for
+/// the fixed sizes here, and the hot path must not be able to panic).
+fn set<T: RealField + Copy, const R: usize, const C: usize>(
+    m: &mut SMatrix<T, R, C>,
+    i: usize,
+    j: usize,
+    v: T,
+) {
+    if let Some(e) = m.get_mut((i, j)) {
+        *e = v;
+    }
+}
