@@ -297,7 +297,11 @@ fn fusion_leaves_out_an_inconsistent_dynamics_model() {
             e.step(&input).unwrap();
         }
         let s = e.estimate();
-        assert_eq!(s.health & health::FUSION_EXCLUDED != 0, excluded, "tilt x{tilt_scale}");
+        assert_eq!(
+            s.health & health::FUSION_EXCLUDED != 0,
+            excluded,
+            "tilt x{tilt_scale}"
+        );
         if excluded {
             assert_eq!(s.fused.d_m, s.accel.d_m);
             assert_eq!(s.fused.sigma_m, s.accel.sigma_m);

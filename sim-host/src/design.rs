@@ -19,7 +19,13 @@
 //!    a grid of 1/20), over the maneuver's duration; the predicted bound
 //!    adds the phases' information. Phases whose probe tilted a beam beyond
 //!    the design limit are not used.
-//! 3. The best schedule is written as a scenario and flown once over the
+//! 3. The net-force channel: one more probe flies net-force square waves
+//!    (along X, then Y) with the attitude-response dynamics model, whose
+//!    own sigma (it sits on its thrust-noise bound) gives that channel's
+//!    information rate. Every schedule is also ranked with a share of the
+//!    time handed to it at the end (the two channels use the same
+//!    thrusters, so they share time, not authority).
+//! 4. The best schedule is written as a scenario and flown once over the
 //!    whole duration; its executed bound and tilt are reported. If that
 //!    flight leaves the design limit, the next schedule is flown instead.
 
@@ -167,13 +173,29 @@ pub struct Probe {
     pub max_tilt_nrad: f64,
 }
 
+/// The net-force channel's probe.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ForceProbe {
+    /// Information per second of net-force excitation on each component
+    /// of `d`, 1/(um^2 s), from the attitude-response model's sigma.
+    pub info_per_s: [f64; 3],
+    /// What that information gives over the whole excitation time, um.
+    pub alone_um: [f64; 3],
+    /// Largest true beam tilt of either spacecraft in the probe, nrad.
+    pub max_tilt_nrad: f64,
+}
+
 /// A schedule: one or two phases and the fraction of the time on the first.
 #[derive(Debug, Clone, Serialize)]
 pub struct Schedule {
     /// The phases, in time order.
     pub phases: Vec<Phase>,
-    /// Fraction of the excitation time on each.
+    /// Fraction of the excitation time on each (of what the net-force
+    /// channel leaves).
     pub fractions: Vec<f64>,
+    /// Fraction of the excitation time handed to the net-force channel at
+    /// the end (0: none).
+    pub force_fraction: f64,
     /// Predicted bound per axis, um.
     pub predicted_um: [f64; 3],
     /// Its RMS over the axes, um.
@@ -198,6 +220,72 @@ pub struct Design {
     pub probes: usize,
     /// Probes within the tilt limit.
     pub probes_admissible: usize,
+    /// The net-force channel's probe.
+    pub force_probe: ForceProbe,
+    /// The best schedule that gives the net-force channel a share of the
+    /// time, for comparison (the flown one if that is it).
+    pub best_shared: Option<Schedule>,
+}
+
+/// Net-force square-wave amplitude of the net-force channel, N: two of the
+/// benchmark layout's 100 uN thrusters pushing together.
+pub const NET_FORCE_N: f64 = 2e-4;
+/// Its period, s: slow against the attitude loop (0.4 rad/s) so that the
+/// tilt sees `d x F_net` as a torque step the loop holds to under a
+/// nanoradian, fast enough for five periods in 300 s.
+pub const NET_FORCE_PERIOD_S: f64 = 60.0;
+/// Length of the net-force probe, s: five periods on each of X and Y.
+const FORCE_PROBE_S: f64 = 620.0;
+/// Shares of the excitation time the net-force channel is offered.
+const FORCE_FRACTIONS: [f64; 5] = [0.05, 0.1, 0.2, 0.3, 0.5];
+
+/// The net-force windows over `start_s..stop_s`: half along X (which shows
+/// `d_y` and `d_z` in pitch and yaw), then half along Y (`d_x` in yaw), as
+/// square waves with no ramp (a step of `d x F_net` is what the tilt must
+/// see, and the loop holds it to under a nanoradian).
+pub fn net_force_windows(start_s: f64, stop_s: f64) -> [ExcitationWindow; 2] {
+    let mid = 0.5 * (start_s + stop_s);
+    [
+        (ExcitationChannel::ForceX, start_s, mid),
+        (ExcitationChannel::ForceY, mid, stop_s),
+    ]
+    .map(|(channel, a, b)| ExcitationWindow {
+        channel,
+        waveform: Waveform::Square,
+        amplitude: NET_FORCE_N,
+        period_s: NET_FORCE_PERIOD_S,
+        phase_rad: 0.0,
+        start_s: a,
+        stop_s: b,
+        ramp_periods: 0,
+        noise_weights: [0.0; 3],
+    })
+}
+
+/// Probe the net-force channel: its windows alone over the probe, the
+/// attitude-response model on.
+fn probe_force(base: &Scenario) -> Result<ForceProbe, SimError> {
+    let mut s = base.clone();
+    s.duration_s = FORCE_PROBE_S;
+    s.onboard.dyn_omega_dot_source = protocol::DynOmegaDotSource::AttitudeResponse;
+    for w in net_force_windows(START_S, FORCE_PROBE_S) {
+        let _ = s.onboard.windows.push(w);
+    }
+    let r = sil::run(&s, &RunOptions::default())?;
+    let sm = &r.summary;
+    let t = FORCE_PROBE_S - START_S;
+    let info_per_s = sm.dynamics_model.sigma_um.map(|sg| 1.0 / (sg * sg * t));
+    let excitation_s = base.duration_s - START_S;
+    let ok = sm.status.is_ok() && sm.samples_over_limit == 0;
+    Ok(ForceProbe {
+        info_per_s,
+        alone_um: info_per_s.map(|i| 1.0 / (i * excitation_s).sqrt()),
+        max_tilt_nrad: if ok {
+            sm.max_tilt_nrad.primary.max(sm.max_tilt_nrad.secondary)
+        } else {
+            f64::INFINITY
+        },
+    })
 }
 
 /// The base scenario every design starts from: the paper's spacecraft and
@@ -458,33 +546,51 @@ fn probe(base: &Scenario, phase: &Phase, req: &DesignRequest) -> Result<Probe, S
 }
 
 /// The predicted bound of `probes` sharing the excitation time in
-/// `fractions`, um.
-fn predict(probes: &[&Probe], fractions: &[f64], excitation_s: f64) -> [f64; 3] {
-    let mut info = [0.0_f64; 3];
+/// `fractions` of what `force_fraction` leaves them, the rest on the
+/// net-force channel, um. The two channels' information adds: their noise
+/// is the thrust noise of different windows.
+fn predict(
+    probes: &[&Probe],
+    fractions: &[f64],
+    force: (&ForceProbe, f64),
+    excitation_s: f64,
+) -> [f64; 3] {
+    let (fp, g) = force;
+    let mut info = fp.info_per_s.map(|r| g * excitation_s * r);
     for (p, f) in probes.iter().zip(fractions.iter()) {
         for (i, r) in info.iter_mut().zip(p.info_per_s.iter()) {
-            *i += f * excitation_s * r;
+            *i += (1.0 - g) * f * excitation_s * r;
         }
     }
     info.map(|i| 1.0 / i.sqrt())
 }
 
-/// Every schedule of one or two admissible phases, best first.
-fn schedules(probes: &[Probe], req: &DesignRequest) -> Vec<Schedule> {
+/// Every schedule of one or two admissible phases, with and without a
+/// share for the net-force channel (if its probe stayed within the tilt
+/// limit), best first.
+fn schedules(probes: &[Probe], force: &ForceProbe, req: &DesignRequest) -> Vec<Schedule> {
     let limit = req.tilt_limit_rad * 1e9;
     let ok: Vec<&Probe> = probes.iter().filter(|p| p.max_tilt_nrad <= limit).collect();
     let excitation_s = req.duration_s - START_S;
+    let shares: Vec<f64> = if force.max_tilt_nrad <= limit {
+        std::iter::once(0.0).chain(FORCE_FRACTIONS).collect()
+    } else {
+        vec![0.0]
+    };
     let mut out = Vec::new();
     let mut push = |ps: Vec<&Probe>, fr: Vec<f64>| {
-        let pred = predict(&ps, &fr, excitation_s);
-        let rms = crate::bound::rms3(pred);
-        if rms.is_finite() {
-            out.push(Schedule {
-                phases: ps.iter().map(|p| p.phase).collect(),
-                fractions: fr,
-                predicted_um: pred,
-                predicted_rms_um: rms,
-            });
+        for g in &shares {
+            let pred = predict(&ps, &fr, (force, *g), excitation_s);
+            let rms = crate::bound::rms3(pred);
+            if rms.is_finite() {
+                out.push(Schedule {
+                    phases: ps.iter().map(|p| p.phase).collect(),
+                    fractions: fr.clone(),
+                    force_fraction: *g,
+                    predicted_um: pred,
+                    predicted_rms_um: rms,
+                });
+            }
         }
     };
     for (i, a) in ok.iter().enumerate() {
@@ -506,18 +612,31 @@ pub fn schedule_scenario(base: &Scenario, sched: &Schedule, description: String)
     let mut s = base.clone();
     s.description = description;
     let excitation_s = s.duration_s - START_S;
+    let g = sched.force_fraction;
+    let rotation_end = if g > 0.0 {
+        (START_S + (1.0 - g) * excitation_s).round()
+    } else {
+        f64::INFINITY
+    };
+    let rotation_s = (1.0 - g) * excitation_s;
     let mut t = START_S;
     let n = sched.phases.len();
     for (i, (p, f)) in sched.phases.iter().zip(sched.fractions.iter()).enumerate() {
         let stop = if i + 1 == n {
-            f64::INFINITY
+            rotation_end
         } else {
-            (t + f * excitation_s).round()
+            (t + f * rotation_s).round()
         };
         for w in phase_windows(p, t, stop, s.truth.dt_s) {
             let _ = s.onboard.windows.push(w);
         }
         t = stop;
+    }
+    if g > 0.0 {
+        s.onboard.dyn_omega_dot_source = protocol::DynOmegaDotSource::AttitudeResponse;
+        for w in net_force_windows(rotation_end, s.duration_s) {
+            let _ = s.onboard.windows.push(w);
+        }
     }
     s
 }
@@ -541,9 +660,12 @@ pub fn design(
         })
         .collect();
     let probes = probes?;
+    let force_probe = probe_force(&base)?;
     let limit = req.tilt_limit_rad * 1e9;
     let admissible = probes.iter().filter(|p| p.max_tilt_nrad <= limit).count();
-    for sched in schedules(&probes, req).into_iter().take(MAX_VERIFY) {
+    let ranked = schedules(&probes, &force_probe, req);
+    let best_shared = ranked.iter().find(|s| s.force_fraction > 0.0).cloned();
+    for sched in ranked.into_iter().take(MAX_VERIFY) {
         let description = format!(
             "Designed by `comcal design` for {:.1} uN thrust noise, {:.0} s: predicted bound {:.1} um RMS",
             req.thrust_noise_n * 1e6,
@@ -564,6 +686,8 @@ pub fn design(
                 flown_max_tilt_nrad: tilt,
                 probes: probes.len(),
                 probes_admissible: admissible,
+                force_probe,
+                best_shared,
             });
         }
     }

@@ -7,8 +7,8 @@
 
 use crate::truth::{TruthConfig, World};
 use protocol::{
-    AxisExcitation, ConfigFrame, DynOmegaDotSource, ExcitationChannel, ExcitationWindow,
-    FusionWeights, OmegaDotSource, Role, Waveform,
+    AxisExcitation, ConfigFrame, DynOmegaDotSource, ExcitationWindow, FusionWeights,
+    OmegaDotSource, Role, Waveform,
 };
 use serde::{Deserialize, Serialize};
 
@@ -248,14 +248,6 @@ pub fn builtins() -> Vec<Scenario> {
 /// windows to the net-force windows, s: the last 600 s go to a net force,
 /// 300 s along X (which shows `d_y` and `d_z`), then 300 s along Y (`d_x`).
 pub const DUAL_CHANNEL_SPLIT_S: f64 = 3000.0;
-/// Net-force square-wave amplitude of the dual-channel maneuvers, N: two
-/// of the benchmark layout's 100 uN thrusters pushing together.
-pub const DUAL_CHANNEL_FORCE_N: f64 = 2e-4;
-/// Its period, s: slow enough that the attitude loop's disturbance
-/// observer (33 s) does not mistake it for gravity gradient, fast enough
-/// for five periods per axis.
-pub const DUAL_CHANNEL_FORCE_PERIOD_S: f64 = 60.0;
-
 /// The two channels time-shared (docs/design.md, "The net-force
 /// channel"): the default maneuver's rotation windows compressed into
 /// `20..DUAL_CHANNEL_SPLIT_S`, then net-force square waves, with the
@@ -286,8 +278,8 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         s.description = format!(
             "Both channels, time-shared: the optimal rotation windows over 20-{split:.0} s, then {f:.0} uN net-force square waves ({p:.0} s) along X and Y; attitude-response dynamics model; {what}",
             split = DUAL_CHANNEL_SPLIT_S,
-            f = DUAL_CHANNEL_FORCE_N * 1e6,
-            p = DUAL_CHANNEL_FORCE_PERIOD_S,
+            f = crate::design::NET_FORCE_N * 1e6,
+            p = crate::design::NET_FORCE_PERIOD_S,
         );
         for sc in [&mut s.truth.primary, &mut s.truth.secondary] {
             sc.thruster_misalignment_rad = mis;
@@ -299,6 +291,21 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         time_share(&mut s.onboard.windows, DUAL_CHANNEL_SPLIT_S, s.duration_s);
         s
     })
+    .chain(std::iter::once({
+        let mut s = optimal.clone();
+        s.name = "net-force".into();
+        s.description = format!(
+            "The net-force channel alone: {f:.0} uN square waves ({p:.0} s) along X over 20-1810 s, then along Y, no rotation; attitude-response dynamics model; exact thrusters",
+            f = crate::design::NET_FORCE_N * 1e6,
+            p = crate::design::NET_FORCE_PERIOD_S,
+        );
+        s.onboard.dyn_omega_dot_source = DynOmegaDotSource::AttitudeResponse;
+        s.onboard.windows.clear();
+        for w in crate::design::net_force_windows(20.0, s.duration_s) {
+            let _ = s.onboard.windows.push(w);
+        }
+        s
+    }))
     .collect()
 }
 
@@ -326,25 +333,9 @@ fn time_share(
             split_s
         };
     }
-    let half = 0.5 * (duration_s - split_s);
-    for (channel, start_s, stop_s) in [
-        (ExcitationChannel::ForceX, split_s, split_s + half),
-        (ExcitationChannel::ForceY, split_s + half, f64::INFINITY),
-    ] {
+    for w in crate::design::net_force_windows(split_s, duration_s) {
         // Room for both is checked by the unit test on the built-ins.
-        let _ = windows.push(ExcitationWindow {
-            channel,
-            waveform: Waveform::Square,
-            amplitude: DUAL_CHANNEL_FORCE_N,
-            period_s: DUAL_CHANNEL_FORCE_PERIOD_S,
-            phase_rad: 0.0,
-            start_s,
-            stop_s,
-            // A step of d x F_net is what the tilt must see; the loop
-            // holds it to under a nanoradian (1 mm x 2e-4 N on pitch).
-            ramp_periods: 0,
-            noise_weights: [0.0; 3],
-        });
+        let _ = windows.push(w);
     }
 }
 
@@ -556,6 +547,40 @@ mod tests {
         }
         let names: Vec<&str> = d.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(names, ["optimal", "optimal-0.8un", "optimal-1.5un"]);
+    }
+
+    #[test]
+    fn the_net_force_built_ins_fly_both_channels() {
+        let all = builtins();
+        for (name, rotation_windows) in [
+            ("dual-channel", 4),
+            ("dual-channel-misaligned", 4),
+            ("net-force", 0),
+        ] {
+            let s = all.iter().find(|s| s.name == name).unwrap();
+            assert!(s.validate().is_ok(), "{name}");
+            assert_eq!(
+                s.onboard.dyn_omega_dot_source,
+                DynOmegaDotSource::AttitudeResponse
+            );
+            let w = &s.onboard.windows;
+            assert_eq!(
+                w.len(),
+                rotation_windows + 2,
+                "{name}: both force windows fit"
+            );
+            let force: Vec<_> = w.iter().filter(|w| w.channel.index() >= 3).collect();
+            assert_eq!(force.len(), 2, "{name}");
+            // The channels share time: no rotation window runs past the
+            // first net-force window's start.
+            let split = force[0].start_s;
+            assert!(
+                w.iter()
+                    .filter(|w| w.channel.index() < 3)
+                    .all(|w| w.stop_s <= split),
+                "{name}"
+            );
+        }
     }
 
     #[test]

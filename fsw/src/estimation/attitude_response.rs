@@ -34,6 +34,7 @@
 
 use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector2, Vector3};
 
+use super::accel_model::LOCKOUT_SAMPLES;
 use super::kf::{ConstantKf, KfError, UpdateReport};
 use crate::math::{lit, skew};
 use protocol::MAX_THRUSTERS;
@@ -133,6 +134,10 @@ pub struct AttitudeResponse<T: RealField + Copy> {
     var_walk: T,
     /// `None` when the thrusters are taken as exact.
     consider: Option<Consider<T>>,
+    /// Tilt updates the gate rejected in a row.
+    gated_in_a_row: u16,
+    /// Times the attitude states were re-opened after a lock-out.
+    reopened: u32,
 }
 
 impl<T: RealField + Copy> AttitudeResponse<T> {
@@ -182,6 +187,8 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
             var_tilt: lit(tilt * tilt),
             var_walk: lit(walk * walk),
             consider: Self::consider(cfg)?,
+            gated_in_a_row: 0,
+            reopened: 0,
         })
     }
 
@@ -333,7 +340,45 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
             let hp: SMatrix<T, 2, COLUMNS> = h * c.pxe;
             c.pxe -= k * hp;
         }
+        self.gated_in_a_row = if rep.accepted {
+            0
+        } else {
+            self.gated_in_a_row.saturating_add(1)
+        };
+        if self.gated_in_a_row >= LOCKOUT_SAMPLES {
+            self.reopen_attitude();
+        }
         Ok(rep)
+    }
+
+    /// Lock-out recovery, as the accelerometer model's: after
+    /// [`LOCKOUT_SAMPLES`] gated tilts in a row the angle, rate and
+    /// disturbance states no longer follow the beam (measured: one sample
+    /// gated in the first two seconds, while those states still converge,
+    /// left a run gating 40% of its tilts for 1400 s) and nothing brings
+    /// them back, since a gated sample corrects nothing. They are re-opened
+    /// to their prior, their correlations with `d` and the thrusters'
+    /// errors dropped; `d` keeps its estimate and covariance, which the
+    /// samples before the lock-out earned.
+    fn reopen_attitude(&mut self) {
+        let mut prior = [T::zero(); D0];
+        for (k, v) in prior.iter_mut().enumerate() {
+            let s = PRIOR_SIGMA.get(k % 4).copied().unwrap_or(0.0);
+            *v = lit(s * s);
+        }
+        self.kf.reopen_states(0, &prior);
+        if let Some(c) = self.consider.as_mut() {
+            for i in 0..D0 {
+                c.pxe.row_mut(i).fill(T::zero());
+            }
+        }
+        self.gated_in_a_row = 0;
+        self.reopened = self.reopened.saturating_add(1);
+    }
+
+    /// Times the attitude states were re-opened after a lock-out.
+    pub fn reopened(&self) -> u32 {
+        self.reopened
     }
 
     /// `d` (m) and its covariance (m^2).

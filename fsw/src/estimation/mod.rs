@@ -931,11 +931,13 @@ impl<T: RealField + Copy> Estimator<T> {
         accel.reopened = self.accel.reopened();
         let (d_dyn, p_dyn) = self.dynamics_d_m();
         let dynamics = if self.attitude_response() {
-            with_counters(
+            let mut e = with_counters(
                 model_estimate(&d_dyn, &p_dyn),
                 self.attitude.filter().counters(),
                 self.attitude.filter().last_report(),
-            )
+            );
+            e.reopened = self.attitude.reopened();
+            e
         } else {
             with_counters(
                 model_estimate(&d_dyn, &p_dyn),

@@ -117,6 +117,25 @@ fn print_design(d: &Design, out: Option<&PathBuf>) -> Result<(), CliError> {
         "max beam tilt of the flight {:.2} nrad (limit 10 nrad)",
         d.flown_max_tilt_nrad
     );
+    let fp = &d.force_probe;
+    println!(
+        "net-force channel alone over the whole time {} um (probe tilt {:.2} nrad)",
+        v(fp.alone_um),
+        fp.max_tilt_nrad
+    );
+    match &d.best_shared {
+        Some(b) if s.force_fraction > 0.0 => println!(
+            "flown with {:.0}% of the time on the net-force channel",
+            100.0 * b.force_fraction
+        ),
+        Some(b) => println!(
+            "best schedule sharing time with it: {:.0}% on the net-force channel, predicted {} um, RMS {:.2} um: not used",
+            100.0 * b.force_fraction,
+            v(b.predicted_um),
+            b.predicted_rms_um
+        ),
+        None => println!("net-force channel not used: its probe left the tilt limit"),
+    }
     if let Some(p) = out {
         println!("scenario '{}' written to {}", d.scenario.name, p.display());
     }
