@@ -172,7 +172,7 @@ fn torque_information_bound_um() -> Vector3<f64> {
     // Parameters: d (um), b_y, b_z (rad/s^2).
     let mut info = SMatrix::<f64, 5, 5>::zeros();
     for k in 0..STEPS {
-        let c = j_inv * nalgebra_skew(&force(k)) * 1e-6;
+        let c = j_inv * fsw::math::skew(&force(k)) * 1e-6;
         let mut h = SMatrix::<f64, 2, 5>::zeros();
         for a in 0..2 {
             for i in 0..3 {
@@ -184,10 +184,6 @@ fn torque_information_bound_um() -> Vector3<f64> {
     }
     let cov = info.try_inverse().unwrap();
     Vector3::from_fn(|i, _| cov[(i, i)].sqrt())
-}
-
-fn nalgebra_skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
 #[test]
