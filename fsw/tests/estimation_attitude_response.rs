@@ -268,8 +268,10 @@ fn a_force_free_run_learns_nothing_of_d() {
 fn fusion_leaves_out_an_inconsistent_dynamics_model() {
     use fsw::estimation::{health, DynOmegaDotSource, Estimator, EstimatorConfig, EstimatorInput};
     for (tilt_scale, excluded) in [(1.0, false), (5.0, true)] {
-        let mut cfg = EstimatorConfig::default();
-        cfg.dyn_omega_dot_source = DynOmegaDotSource::AttitudeResponse;
+        let cfg = EstimatorConfig {
+            dyn_omega_dot_source: DynOmegaDotSource::AttitudeResponse,
+            ..EstimatorConfig::default()
+        };
         let mut e = Estimator::<f64>::new(&cfg).unwrap();
         let mut rng = Pcg64::seed_from_u64(11);
         let mut g = || -> f64 { StandardNormal.sample(&mut rng) };

@@ -557,7 +557,9 @@ mod tests {
             ("dual-channel-misaligned", 4),
             ("net-force", 0),
         ] {
-            let s = all.iter().find(|s| s.name == name).unwrap();
+            let found = all.iter().find(|s| s.name == name);
+            assert!(found.is_some(), "{name} is not built in");
+            let Some(s) = found else { continue };
             assert!(s.validate().is_ok(), "{name}");
             assert_eq!(
                 s.onboard.dyn_omega_dot_source,
