@@ -68,8 +68,14 @@ pub fn measure_cost(elf: &Path, scenario: &Scenario) -> Result<CostFigures, SimE
         }
         .into());
     }
+    // CI runs this beside the test builds on two cores; on a machine that
+    // busy (measured: two Monte Carlo threads beside it) the f64
+    // firmware's first answer (its configuration, in software double) took
+    // over 10 s. The count does not depend on speed, so only a dead
+    // firmware should time out.
     let opts = QemuOptions {
         icount: true,
+        reply_timeout: std::time::Duration::from_secs(60),
         ..QemuOptions::default()
     };
     let link = QemuLink::start_with(elf, &opts)?;
