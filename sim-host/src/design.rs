@@ -760,6 +760,61 @@ mod tests {
     }
 
     #[test]
+    fn a_schedule_sharing_time_with_the_net_force_is_written_as_such() -> Result<(), DesignError> {
+        let req = DesignRequest::new(3e-7);
+        let base = base_scenario(&req);
+        let phases = candidate_phases(&base.truth.primary.thrusters)?;
+        let phase = phases.first().copied();
+        assert!(phase.is_some());
+        let Some(phase) = phase else { return Ok(()) };
+        let sched = Schedule {
+            phases: vec![phase],
+            fractions: vec![1.0],
+            force_fraction: 0.2,
+            predicted_um: [10.0; 3],
+            predicted_rms_um: 10.0,
+        };
+        let s = schedule_scenario(&base, &sched, "test".into());
+        assert!(s.validate().is_ok());
+        assert_eq!(
+            s.onboard.dyn_omega_dot_source,
+            protocol::DynOmegaDotSource::AttitudeResponse
+        );
+        // 80% of the 3580 s of excitation on the rotation, then the force.
+        let split = (START_S + 0.8 * (base.duration_s - START_S)).round();
+        let (rotation, force): (Vec<&ExcitationWindow>, Vec<&ExcitationWindow>) = s
+            .onboard
+            .windows
+            .iter()
+            .partition(|w| w.channel.index() < 3);
+        assert!(!rotation.is_empty());
+        assert!(rotation
+            .iter()
+            .all(|w| w.start_s >= START_S && w.stop_s <= split));
+        assert_eq!(force.len(), 2);
+        assert_eq!(force[0].channel, ExcitationChannel::ForceX);
+        assert_eq!(force[1].channel, ExcitationChannel::ForceY);
+        assert_eq!(force[0].start_s, split);
+        assert_eq!(force[0].stop_s, force[1].start_s);
+        assert_eq!(force[1].stop_s, base.duration_s);
+        // No share: the scenario is the rotation alone, as before.
+        let alone = schedule_scenario(
+            &base,
+            &Schedule {
+                force_fraction: 0.0,
+                ..sched
+            },
+            "t".into(),
+        );
+        assert!(alone.onboard.windows.iter().all(|w| w.channel.index() < 3));
+        assert_eq!(
+            alone.onboard.dyn_omega_dot_source,
+            protocol::DynOmegaDotSource::AngularAccelOutput
+        );
+        Ok(())
+    }
+
+    #[test]
     fn no_sample_falls_on_a_switching_edge() {
         // The square's sign flips where (2 pi s / T + phase) / (2 pi) is a
         // multiple of 1/2; the midpoint samples must keep clear of it, or
