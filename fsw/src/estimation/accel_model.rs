@@ -132,8 +132,6 @@ pub struct AccelModel<T: RealField + Copy> {
     /// Prior variances of `alpha` and `beta` (internal units), for a
     /// re-opening after a lock-out.
     drift_prior: [T; 2],
-    /// Gated samples in a row.
-    gated_in_a_row: u16,
     /// Times the drift states were re-opened ([`LOCKOUT_SAMPLES`]).
     reopened: u32,
 }
@@ -169,7 +167,6 @@ impl<T: RealField + Copy> AccelModel<T> {
             t0_s: None,
             consider: None,
             drift_prior: [lit(sa * sa), lit(sb * sb)],
-            gated_in_a_row: 0,
             reopened: 0,
         })
     }
@@ -227,13 +224,8 @@ impl<T: RealField + Copy> AccelModel<T> {
             c.after_update(&k, &h, thrust_n);
         }
         self.t0_s = Some(t0);
-        if rep.accepted {
-            self.gated_in_a_row = 0;
-        } else {
-            self.gated_in_a_row = self.gated_in_a_row.saturating_add(1);
-            if self.gated_in_a_row >= LOCKOUT_SAMPLES {
-                self.reopen_drift();
-            }
+        if self.kf.gated_in_a_row() >= LOCKOUT_SAMPLES {
+            self.reopen_drift();
         }
         Ok(rep)
     }
@@ -245,7 +237,6 @@ impl<T: RealField + Copy> AccelModel<T> {
         if let Some(c) = self.consider.as_mut() {
             c.forget_states(3, 6);
         }
-        self.gated_in_a_row = 0;
         self.reopened = self.reopened.saturating_add(1);
     }
 

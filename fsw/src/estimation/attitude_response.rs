@@ -134,8 +134,6 @@ pub struct AttitudeResponse<T: RealField + Copy> {
     var_walk: T,
     /// `None` when the thrusters are taken as exact.
     consider: Option<Consider<T>>,
-    /// Tilt updates the gate rejected in a row.
-    gated_in_a_row: u16,
     /// Times the attitude states were re-opened after a lock-out.
     reopened: u32,
 }
@@ -187,7 +185,6 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
             var_tilt: lit(tilt * tilt),
             var_walk: lit(walk * walk),
             consider: Self::consider(cfg)?,
-            gated_in_a_row: 0,
             reopened: 0,
         })
     }
@@ -340,12 +337,7 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
             let hp: SMatrix<T, 2, COLUMNS> = h * c.pxe;
             c.pxe -= k * hp;
         }
-        self.gated_in_a_row = if rep.accepted {
-            0
-        } else {
-            self.gated_in_a_row.saturating_add(1)
-        };
-        if self.gated_in_a_row >= LOCKOUT_SAMPLES {
+        if self.kf.gated_in_a_row() >= LOCKOUT_SAMPLES {
             self.reopen_attitude();
         }
         Ok(rep)
@@ -372,7 +364,6 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
                 c.pxe.row_mut(i).fill(T::zero());
             }
         }
-        self.gated_in_a_row = 0;
         self.reopened = self.reopened.saturating_add(1);
     }
 

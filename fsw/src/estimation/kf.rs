@@ -97,6 +97,9 @@ pub struct ConstantKf<T: RealField + Copy, const N: usize> {
     p: SMatrix<T, N, N>,
     counters: KfCounters,
     last: Option<UpdateReport<T>>,
+    /// Updates the gate rejected since the last accepted one (or the last
+    /// re-opening): what a model's lock-out recovery watches.
+    gated_in_a_row: u16,
 }
 
 impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
@@ -114,6 +117,7 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
             p,
             counters: KfCounters::default(),
             last: None,
+            gated_in_a_row: 0,
         })
     }
 
@@ -122,7 +126,9 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
     /// covariance are cleared and their variances set to `variances` (a
     /// prior), the estimate and the other states kept. The covariance stays
     /// symmetric and positive definite (block-diagonal in these states).
+    /// The run of gated updates starts again from zero.
     pub fn reopen_states(&mut self, first: usize, variances: &[T]) {
+        self.gated_in_a_row = 0;
         for (k, v) in variances.iter().enumerate() {
             let i = first + k;
             for j in 0..N {
@@ -157,6 +163,12 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
     /// The report of the last update that did not fail.
     pub fn last_report(&self) -> Option<UpdateReport<T>> {
         self.last
+    }
+
+    /// Updates the gate rejected in a row, up to now (a failed update
+    /// neither extends nor ends the run).
+    pub fn gated_in_a_row(&self) -> u16 {
+        self.gated_in_a_row
     }
 
     /// Prediction, eqs. 42 and 45 with `F = I`: `x` unchanged, `P + Q`.
@@ -239,8 +251,10 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
             Ok((rep, _)) => {
                 if rep.accepted {
                     self.counters.accepted = self.counters.accepted.saturating_add(1);
+                    self.gated_in_a_row = 0;
                 } else {
                     self.counters.rejected_gate = self.counters.rejected_gate.saturating_add(1);
+                    self.gated_in_a_row = self.gated_in_a_row.saturating_add(1);
                 }
                 self.last = Some(*rep);
             }
