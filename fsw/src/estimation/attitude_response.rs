@@ -35,6 +35,7 @@
 use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector2, Vector3};
 
 use super::accel_model::LOCKOUT_SAMPLES;
+use super::consider::thruster_error_covariance;
 use super::kf::{ConstantKf, KfError, UpdateReport};
 use crate::math::{lit, skew};
 use protocol::MAX_THRUSTERS;
@@ -207,14 +208,9 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
             .zip(cfg.thruster_dir.iter().zip(cfg.thruster_pos_m.iter()))
             .take(cfg.n_thrusters)
         {
-            let u = Vector3::from(*d);
-            let n2 = u.norm_squared();
-            if !(n2.is_finite() && n2 > 0.0) {
-                return Err(KfError::NonFiniteInput);
-            }
-            let uu = u * u.transpose() / n2;
-            let m = (Matrix3::identity() - uu) * (sd * sd) + uu * (ss * ss);
-            *c = m.map(lit);
+            *c = thruster_error_covariance(d, sd, ss)
+                .ok_or(KfError::NonFiniteInput)?
+                .map(lit);
             *k = skew(&Vector3::from(*r)).map(lit);
         }
         Ok(Some(Consider {

@@ -36,6 +36,27 @@ use protocol::MAX_THRUSTERS;
 /// Columns of the sensitivity: three error components per thruster.
 pub const COLUMNS: usize = 3 * MAX_THRUSTERS;
 
+/// `C_j = sigma_dir^2 (I - u u^T) + sigma_scale^2 u u^T` for a thruster
+/// pushing along `dir` (normalised here): the covariance of its error
+/// `eps_j`, two direction components and one of scale. `None` for a
+/// direction that is zero or not finite.
+pub fn thruster_error_covariance(
+    dir: &[f64; 3],
+    sigma_dir_rad: f64,
+    sigma_scale: f64,
+) -> Option<Matrix3<f64>> {
+    let u = Vector3::from(*dir);
+    let n2 = u.norm_squared();
+    if n2 <= 0.0 || !n2.is_finite() {
+        return None;
+    }
+    let uu = u * u.transpose() / n2;
+    Some(
+        (Matrix3::identity() - uu) * (sigma_dir_rad * sigma_dir_rad)
+            + uu * (sigma_scale * sigma_scale),
+    )
+}
+
 /// The sensitivity of the accelerometer model's state to the thrusters'
 /// errors, and the errors' covariance.
 #[derive(Debug, Clone)]
@@ -71,15 +92,7 @@ impl<T: RealField + Copy> ThrusterConsider<T> {
         }
         let mut cov = [Matrix3::zeros(); MAX_THRUSTERS];
         for (c, d) in cov.iter_mut().zip(dirs) {
-            let u = Vector3::from(*d);
-            let n2 = u.norm_squared();
-            if n2 <= 0.0 || !n2.is_finite() {
-                return None;
-            }
-            let uu = u * u.transpose() / n2;
-            let m = (Matrix3::identity() - uu) * (sigma_dir_rad * sigma_dir_rad)
-                + uu * (sigma_scale * sigma_scale);
-            *c = m.map(lit);
+            *c = thruster_error_covariance(d, sigma_dir_rad, sigma_scale)?.map(lit);
         }
         Some(Self {
             s: SMatrix::zeros(),
