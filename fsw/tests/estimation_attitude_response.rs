@@ -42,11 +42,6 @@ fn config() -> AttitudeResponseConfig {
     let (pos, dir, n) = layout();
     let j = Matrix3::from_diagonal(&Vector3::new(1020.0, 1823.0, 1018.0));
     let j_inv = j.try_inverse().unwrap();
-    let mut arms = [[0.0; 3]; MAX_THRUSTERS];
-    for k in 0..n {
-        let a = Vector3::from(pos[k]).cross(&Vector3::from(dir[k]));
-        arms[k] = [a.x, a.y, a.z];
-    }
     let mut inv = [[0.0; 3]; 3];
     for i in 0..3 {
         for c in 0..3 {
@@ -55,7 +50,6 @@ fn config() -> AttitudeResponseConfig {
     }
     AttitudeResponseConfig {
         inertia_inv: inv,
-        torque_arm_m: arms,
         n_thrusters: n,
         sigma_thrust_n: SIGMA_THRUST_N,
         sigma_tilt_rad: SIGMA_TILT_RAD,
@@ -66,6 +60,14 @@ fn config() -> AttitudeResponseConfig {
         misalignment_known_rad: 0.0,
         scale_known: 0.0,
     }
+}
+
+/// Each thruster's torque arm `r x u`, the truth's own.
+fn torque_arms() -> Vec<Vector3<f64>> {
+    let (pos, dir, n) = layout();
+    (0..n)
+        .map(|k| Vector3::from(pos[k]).cross(&Vector3::from(dir[k])))
+        .collect()
 }
 
 /// Net force: a 60 s square wave along X for the first half, along Y for
@@ -106,6 +108,7 @@ struct Run {
 fn fly<T: RealField + Copy>(seed: u64, d_m: Vector3<f64>) -> Run {
     let cfg = config();
     let (_, _, n) = layout();
+    let arms = torque_arms();
     let mut rng = Pcg64::seed_from_u64(seed);
     let mut g = || -> f64 { StandardNormal.sample(&mut rng) };
     let j_inv = Matrix3::from_fn(|i, c| cfg.inertia_inv[i][c]);
@@ -125,8 +128,8 @@ fn fly<T: RealField + Copy>(seed: u64, d_m: Vector3<f64>) -> Run {
         let f = force(k);
         let tau = torque_cmd(k);
         let mut tau_noise = Vector3::zeros();
-        for a in cfg.torque_arm_m.iter().take(n) {
-            tau_noise += Vector3::from(*a) * (SIGMA_THRUST_N * g());
+        for a in &arms {
+            tau_noise += a * (SIGMA_THRUST_N * g());
         }
         let alpha = j_inv * (tau + f.cross(&d_m) + tau_noise) + b_rad_s2;
         theta += omega * DT_S + alpha * (0.5 * DT_S * DT_S);
@@ -159,11 +162,9 @@ fn fly<T: RealField + Copy>(seed: u64, d_m: Vector3<f64>) -> Run {
 /// disturbance per axis): a linear regression on pitch and yaw.
 fn torque_information_bound_um() -> Vector3<f64> {
     let cfg = config();
-    let (_, _, n) = layout();
     let j_inv = Matrix3::from_fn(|i, c| cfg.inertia_inv[i][c]);
     let mut sig_tau = Matrix3::zeros();
-    for a in cfg.torque_arm_m.iter().take(n) {
-        let v = Vector3::from(*a);
+    for v in torque_arms() {
         sig_tau += v * v.transpose() * (SIGMA_THRUST_N * SIGMA_THRUST_N);
     }
     let sig_alpha = j_inv * sig_tau * j_inv.transpose();

@@ -65,9 +65,6 @@ const PRIOR_SIGMA: [f64; 4] = [1e4, 1e3, 10.0, 1e-3];
 pub struct AttitudeResponseConfig {
     /// Inverse inertia about the COM, body (1/(kg m^2)).
     pub inertia_inv: [[f64; 3]; 3],
-    /// Each thruster's torque arm `r_k x u_k` (m), the first
-    /// `n_thrusters` of them.
-    pub torque_arm_m: [[f64; 3]; MAX_THRUSTERS],
     /// Thrusters in the layout.
     pub n_thrusters: usize,
     /// Thrust noise per firing thruster per step (N).
@@ -124,7 +121,7 @@ pub struct AttitudeResponse<T: RealField + Copy> {
     kf: ConstantKf<T, STATES>,
     /// Rows Y, Z of `J^-1`, nrad/s^2 per N m.
     jinv_yz: SMatrix<T, 2, 3>,
-    /// `torque_arm_m` in the filter's float type.
+    /// Each thruster's torque arm `r_k x u_k` (m), zero beyond the layout.
     arms: [Vector3<T>; MAX_THRUSTERS],
     n_thrusters: usize,
     /// `sigma_thrust^2`, N^2.
@@ -163,8 +160,17 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
                 .map_or(f64::NAN, |v| v * NRAD_PER_RAD)
         });
         let mut arms = [Vector3::zeros(); MAX_THRUSTERS];
-        for (o, a) in arms.iter_mut().zip(cfg.torque_arm_m.iter()) {
-            *o = Vector3::new(lit(a[0]), lit(a[1]), lit(a[2]));
+        for ((o, r), u) in arms
+            .iter_mut()
+            .zip(cfg.thruster_pos_m.iter())
+            .zip(cfg.thruster_dir.iter())
+            .take(cfg.n_thrusters)
+        {
+            let a = Vector3::from(*r).cross(&Vector3::from(*u));
+            if !a.iter().all(|v| v.is_finite()) {
+                return Err(KfError::NonFiniteInput);
+            }
+            *o = a.map(lit);
         }
         let tilt = cfg.sigma_tilt_rad * NRAD_PER_RAD;
         let walk = cfg.disturbance_walk_rad_s3_rt_s * NRAD_PER_RAD;

@@ -539,10 +539,9 @@ impl<T: RealField + Copy> Estimator<T> {
         Ok(m)
     }
 
-    /// What the attitude-response model needs: each thruster's torque arm
-    /// `r_k x u_k` and the inverse inertia. Built (and checked) whatever
-    /// the dynamics source, so that a configuration cannot be refused
-    /// only when the model is switched on.
+    /// What the attitude-response model needs, the inverse inertia among
+    /// it. Built (and checked) whatever the dynamics source, so that a
+    /// configuration cannot be refused only when the model is switched on.
     fn attitude_config(
         cfg: &EstimatorConfig,
         j_inv64: &Matrix3<f64>,
@@ -552,22 +551,18 @@ impl<T: RealField + Copy> Estimator<T> {
             cfg.attitude_disturbance_walk_rad_s3_rt_s,
             "attitude_disturbance_walk_rad_s3_rt_s",
         )?;
-        let mut torque_arm_m = [[0.0; 3]; MAX_THRUSTERS];
-        for ((o, r), u) in torque_arm_m
-            .iter_mut()
-            .zip(cfg.thruster_pos_m.iter())
-            .zip(cfg.thruster_dirs.iter())
+        // The model refuses a non-finite torque arm as a filter error; a
+        // configuration names its field.
+        let finite = cfg
+            .thruster_pos_m
+            .iter()
             .take(cfg.n_thrusters)
-        {
-            let a = Vector3::from(*r).cross(&Vector3::from(*u));
-            if !a.iter().all(|v| v.is_finite()) {
-                return Err(EstimatorError::InvalidConfig("thruster_pos_m"));
-            }
-            *o = [a.x, a.y, a.z];
+            .all(|r| crate::math::all_finite(r));
+        if !finite {
+            return Err(EstimatorError::InvalidConfig("thruster_pos_m"));
         }
         Ok(AttitudeResponseConfig {
             inertia_inv: mat3_to_f64(j_inv64),
-            torque_arm_m,
             n_thrusters: cfg.n_thrusters,
             sigma_thrust_n: cfg.sigma_thrust_n,
             sigma_tilt_rad: cfg.sigma_tilt_rad,
