@@ -60,6 +60,15 @@ const fn axis0(a: usize) -> usize {
 /// gravity-gradient torque), so the first tilt samples set them.
 const PRIOR_SIGMA: [f64; 4] = [1e4, 1e3, 10.0, 1e-3];
 
+/// The prior variances of the attitude states of both axes, in state
+/// order (at start-up and at a re-opening).
+fn attitude_prior<T: RealField + Copy>() -> [T; D0] {
+    core::array::from_fn(|k| {
+        let s = PRIOR_SIGMA.get(k % 4).copied().unwrap_or(0.0);
+        lit(s * s)
+    })
+}
+
 /// What the model needs to know of the spacecraft, SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct AttitudeResponseConfig {
@@ -141,12 +150,8 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
     pub fn new(cfg: &AttitudeResponseConfig) -> Result<Self, KfError> {
         let sd = cfg.prior_sigma_d_m * UM_PER_M;
         let mut p0 = SMatrix::<T, STATES, STATES>::zeros();
-        for a in 0..2 {
-            for (k, s) in PRIOR_SIGMA.iter().enumerate() {
-                if let Some(v) = p0.get_mut((axis0(a) + k, axis0(a) + k)) {
-                    *v = lit(s * s);
-                }
-            }
+        for (i, v) in attitude_prior::<T>().into_iter().enumerate() {
+            set(&mut p0, i, i, v);
         }
         for i in D0..STATES {
             if let Some(v) = p0.get_mut((i, i)) {
@@ -355,12 +360,7 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
     /// errors dropped; `d` keeps its estimate and covariance, which the
     /// samples before the lock-out earned.
     fn reopen_attitude(&mut self) {
-        let mut prior = [T::zero(); D0];
-        for (k, v) in prior.iter_mut().enumerate() {
-            let s = PRIOR_SIGMA.get(k % 4).copied().unwrap_or(0.0);
-            *v = lit(s * s);
-        }
-        self.kf.reopen_states(0, &prior);
+        self.kf.reopen_states(0, &attitude_prior::<T>());
         if let Some(c) = self.consider.as_mut() {
             for i in 0..D0 {
                 c.pxe.row_mut(i).fill(T::zero());

@@ -925,21 +925,15 @@ impl<T: RealField + Copy> Estimator<T> {
         );
         accel.reopened = self.accel.reopened();
         let (d_dyn, p_dyn) = self.dynamics_d_m();
-        let dynamics = if self.attitude_response() {
-            let mut e = with_counters(
-                model_estimate(&d_dyn, &p_dyn),
-                self.attitude.filter().counters(),
-                self.attitude.filter().last_report(),
-            );
-            e.reopened = self.attitude.reopened();
-            e
+        let (counters, last, reopened) = if self.attitude_response() {
+            let f = self.attitude.filter();
+            (f.counters(), f.last_report(), self.attitude.reopened())
         } else {
-            with_counters(
-                model_estimate(&d_dyn, &p_dyn),
-                self.dynamics.filter().counters(),
-                self.dynamics.filter().last_report(),
-            )
+            let f = self.dynamics.filter();
+            (f.counters(), f.last_report(), 0)
         };
+        let mut dynamics = with_counters(model_estimate(&d_dyn, &p_dyn), counters, last);
+        dynamics.reopened = reopened;
         let inv = |p: &InversionPath<T>| {
             let (d, c) = p.filter.d_m();
             let mut e = with_counters(
@@ -969,14 +963,8 @@ impl<T: RealField + Copy> Estimator<T> {
             (self.fit_accel.fits(), self.fit_dyn.fits())
         };
         let fused = match (fit1, fit2) {
-            (true, false) => {
-                health |= health::FUSION_EXCLUDED;
-                model_estimate(&x1, &p1)
-            }
-            (false, true) => {
-                health |= health::FUSION_EXCLUDED;
-                model_estimate(&x2, &p2)
-            }
+            (true, false) => model_estimate(&x1, &p1),
+            (false, true) => model_estimate(&x2, &p2),
             _ => match fusion::fuse(self.cfg.fusion, &x1, &p1, &x2, &p2) {
                 Ok((x, p)) => model_estimate(&x, &p),
                 Err(_) => {
