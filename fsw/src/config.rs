@@ -171,20 +171,8 @@ pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
         initial_sigma_bias_m_s2: t.prior_sigma_bias_m_s2,
         initial_sigma_drift_m_s3: t.prior_sigma_drift_m_s3,
         min_net_force_n: t.min_net_force_n,
-        thruster_dirs: {
-            let mut d = [[0.0; 3]; protocol::MAX_THRUSTERS];
-            for (o, t) in d.iter_mut().zip(c.thrusters.iter()) {
-                *o = t.dir;
-            }
-            d
-        },
-        thruster_pos_m: {
-            let mut r = [[0.0; 3]; protocol::MAX_THRUSTERS];
-            for (o, t) in r.iter_mut().zip(c.thrusters.iter()) {
-                *o = t.r_m;
-            }
-            r
-        },
+        thruster_dirs: per_thruster(c, |t| t.dir),
+        thruster_pos_m: per_thruster(c, |t| t.r_m),
         n_thrusters: c.thrusters.len(),
         sigma_tilt_rad: c.sigma_tilt_rad,
         attitude_disturbance_walk_rad_s3_rt_s: t.attitude_disturbance_walk_rad_s3_rt_s,
@@ -193,6 +181,18 @@ pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
         paper_sigma_accel_m: t.paper_sigma_accel_m,
         paper_sigma_dyn_m: t.paper_sigma_dyn_m,
     }
+}
+
+/// One vector per thruster of the layout, zero beyond it.
+fn per_thruster(
+    c: &ConfigFrame,
+    f: impl Fn(&protocol::ThrusterSpec) -> [f64; 3],
+) -> [[f64; 3]; protocol::MAX_THRUSTERS] {
+    let mut out = [[0.0; 3]; protocol::MAX_THRUSTERS];
+    for (o, t) in out.iter_mut().zip(c.thrusters.iter()) {
+        *o = f(t);
+    }
+    out
 }
 
 /// Significance of the paper's buffered outlier test (eq. 57) when the
