@@ -124,7 +124,7 @@ impl DesignRequest {
 
 /// Time the excitation starts, s: the attitude loop and its integral
 /// action settle first.
-const START_S: f64 = 20.0;
+pub const START_S: f64 = 20.0;
 /// Period of the square couples on pitch and yaw (the cone's axes), s:
 /// candidates, each a whole number of 0.1 s steps per half period.
 const CONE_PERIODS_S: [f64; 2] = [0.4, 0.6];

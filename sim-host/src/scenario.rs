@@ -276,7 +276,8 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         let mut s = optimal.clone();
         s.name = name.into();
         s.description = format!(
-            "Both channels, time-shared: the optimal rotation windows over 20-{split:.0} s, then {f:.0} uN net-force square waves ({p:.0} s) along X and Y; attitude-response dynamics model; {what}",
+            "Both channels, time-shared: the optimal rotation windows over {a:.0}-{split:.0} s, then {f:.0} uN net-force square waves ({p:.0} s) along X and Y; attitude-response dynamics model; {what}",
+            a = crate::design::START_S,
             split = DUAL_CHANNEL_SPLIT_S,
             f = crate::design::NET_FORCE_N * 1e6,
             p = crate::design::NET_FORCE_PERIOD_S,
@@ -295,13 +296,15 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         let mut s = optimal.clone();
         s.name = "net-force".into();
         s.description = format!(
-            "The net-force channel alone: {f:.0} uN square waves ({p:.0} s) along X over 20-1810 s, then along Y, no rotation; attitude-response dynamics model; exact thrusters",
+            "The net-force channel alone: {f:.0} uN square waves ({p:.0} s) along X over {a:.0}-{m:.0} s, then along Y, no rotation; attitude-response dynamics model; exact thrusters",
             f = crate::design::NET_FORCE_N * 1e6,
             p = crate::design::NET_FORCE_PERIOD_S,
+            a = crate::design::START_S,
+            m = 0.5 * (crate::design::START_S + s.duration_s),
         );
         s.onboard.dyn_omega_dot_source = DynOmegaDotSource::AttitudeResponse;
         s.onboard.windows.clear();
-        for w in crate::design::net_force_windows(20.0, s.duration_s) {
+        for w in crate::design::net_force_windows(crate::design::START_S, s.duration_s) {
             let _ = s.onboard.windows.push(w);
         }
         s
@@ -317,7 +320,7 @@ fn time_share(
     split_s: f64,
     duration_s: f64,
 ) {
-    const START_S: f64 = 20.0;
+    use crate::design::START_S;
     let end_s = windows
         .iter()
         .flat_map(|w| [w.start_s, w.stop_s])
