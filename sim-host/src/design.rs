@@ -276,15 +276,10 @@ fn probe_force(base: &Scenario) -> Result<ForceProbe, SimError> {
     let t = FORCE_PROBE_S - START_S;
     let info_per_s = sm.dynamics_model.sigma_um.map(|sg| 1.0 / (sg * sg * t));
     let excitation_s = base.duration_s - START_S;
-    let ok = sm.status.is_ok() && sm.samples_over_limit == 0;
     Ok(ForceProbe {
         info_per_s,
         alone_um: info_per_s.map(|i| 1.0 / (i * excitation_s).sqrt()),
-        max_tilt_nrad: if ok {
-            sm.max_tilt_nrad.primary.max(sm.max_tilt_nrad.secondary)
-        } else {
-            f64::INFINITY
-        },
+        max_tilt_nrad: probe_tilt_nrad(sm),
     })
 }
 
@@ -536,13 +531,22 @@ fn probe(base: &Scenario, phase: &Phase, req: &DesignRequest) -> Result<Probe, S
     let sm = &r.summary;
     let t_eff = effective_s(phase, req.probe_s - START_S);
     let info_per_s = sm.bound_um.map(|b| 1.0 / (b * b * t_eff));
-    let tilt = sm.max_tilt_nrad.primary.max(sm.max_tilt_nrad.secondary);
-    let ok = sm.status.is_ok() && sm.samples_over_limit == 0;
     Ok(Probe {
         phase: *phase,
         info_per_s,
-        max_tilt_nrad: if ok { tilt } else { f64::INFINITY },
+        max_tilt_nrad: probe_tilt_nrad(sm),
     })
+}
+
+/// A probe's pointing cost: the larger true beam tilt of the two
+/// spacecraft, nrad, or infinity when the run failed or left the cone
+/// (such a probe is never used).
+fn probe_tilt_nrad(sm: &crate::report::RunSummary) -> f64 {
+    if sm.status.is_ok() && sm.samples_over_limit == 0 {
+        sm.max_tilt_nrad.primary.max(sm.max_tilt_nrad.secondary)
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// The predicted bound of `probes` sharing the excitation time in
