@@ -57,6 +57,9 @@ fn input_at(t: f64, th: [f64; 3], w_orb: f64) -> ManeuverInput {
         tilt_rad: [th[1], th[2]],
         star_q_bn: [qv.i, qv.j, qv.k, qv.w],
         valid: true,
+        star_valid: true,
+        accel_m_s2: [0.0; 3],
+        accel_valid: false,
     }
 }
 

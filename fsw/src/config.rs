@@ -134,6 +134,15 @@ pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
         mpc_margin_rad: t.mpc_margin_rad,
         mpc_capture_rad_s: t.mpc_capture_rad_s,
         hold_only: c.role == Role::Secondary,
+        monitor: crate::maneuver::fdir::MonitorConfig {
+            dt_s,
+            mass_kg: c.mass_kg,
+            thrust_noise_n: c.sigma_thrust_n,
+            accel_noise_m_s2: c.sigma_accel_m_s2,
+            scale_sigma: t.thruster_scale_known,
+            misalignment_rad: t.thruster_misalignment_known_rad,
+            tilt_noise_rad: c.sigma_tilt_rad,
+        },
     }
 }
 

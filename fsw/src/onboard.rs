@@ -13,8 +13,8 @@ use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, Estima
 use crate::maneuver::{Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, MAX_THRUSTERS};
 use nalgebra::RealField;
 use protocol::{
-    command_flags, health, valid, CommandFrame, ConfigError, ConfigFrame, EstimateFrame, Frame,
-    FrameKind, Mode, ModelEstimate, Role, SensorFrame, StreamDecoder,
+    command_flags, health, valid, CommandFrame, ConfigError, ConfigFrame, EstimateFrame,
+    FaultFrame, Frame, FrameKind, Mode, ModelEstimate, Role, SensorFrame, StreamDecoder,
 };
 
 /// Why a frame could not be acted on. The onboard state is unchanged by a
@@ -61,6 +61,8 @@ pub struct Replies {
     pub command: Option<CommandFrame>,
     /// Estimate, when one is due.
     pub estimate: Option<EstimateFrame>,
+    /// A thruster fault this frame's step detected (once per run).
+    pub fault: Option<FaultFrame>,
 }
 
 /// What was applied over the step that the next sensor frame closes.
@@ -166,6 +168,8 @@ impl<T: RealField + Copy> Onboard<T> {
                 predicted_margin_rad: c.tuning.theta_max_rad,
                 saturated: false,
                 excitation_stopped: false,
+                new_fault: None,
+                fault_hold: false,
             },
             last_t_ns: None,
             sticky_health: 0,
@@ -195,7 +199,15 @@ impl<T: RealField + Copy> Onboard<T> {
             flags |= command_flags::INPUT_REJECTED;
             a.sticky_health |= health::INPUT_REJECTED;
         }
+        // A detection is reported once: the held output must not repeat it.
+        let fault = a.last.new_fault.take().map(|d| fault_frame(s, &d));
         let out = a.last;
+        if fault.is_some() {
+            a.sticky_health |= health::FAULT_DETECTED;
+        }
+        if out.fault_hold {
+            flags |= command_flags::FAULT_HOLD;
+        }
         a.applied = Some(Applied {
             torque_nm: out.torque_cmd_nm,
             force_n: out.force_cmd_n,
@@ -220,6 +232,7 @@ impl<T: RealField + Copy> Onboard<T> {
         Ok(Replies {
             command: Some(command),
             estimate,
+            fault,
         })
     }
 
@@ -256,7 +269,10 @@ impl<T: RealField + Copy> Onboard<T> {
             gyro_rad_s: s.gyro_rad_s,
             tilt_rad: s.tilt_rad,
             star_q_bn: s.star_q_bn,
-            valid: s.valid & (valid::TILT | valid::STAR) == (valid::TILT | valid::STAR),
+            valid: s.valid & valid::TILT != 0,
+            star_valid: s.valid & valid::STAR != 0,
+            accel_m_s2: s.accel_m_s2,
+            accel_valid: s.valid & valid::ACCEL != 0,
         };
         match a.maneuver.step(&input) {
             Ok(out) => a.last = out,
@@ -352,6 +368,31 @@ fn command_frame(
     }
 }
 
+/// The wire's report of a fault isolated at the step of sensor frame `s`.
+fn fault_frame(s: &SensorFrame, d: &crate::maneuver::fdir::Detection) -> FaultFrame {
+    FaultFrame {
+        seq: s.seq,
+        t_ns: s.t_ns,
+        onset_t_ns: seconds_to_ns(d.onset_t_s),
+        detected_t_ns: seconds_to_ns(d.detected_t_s),
+        kind: d.kind,
+        thruster: d.thruster.unwrap_or(u8::MAX),
+        magnitude: d.magnitude,
+    }
+}
+
+/// Non-negative seconds to whole nanoseconds (saturating; NaN gives 0).
+fn seconds_to_ns(t_s: f64) -> u64 {
+    let ns = libm::round(t_s * 1e9);
+    if ns >= u64::MAX as f64 {
+        u64::MAX
+    } else if ns > 0.0 {
+        ns as u64
+    } else {
+        0
+    }
+}
+
 /// The wire's health word: the bits held since the last estimate plus
 /// what the estimator's own health says about this one.
 fn wire_health(sticky: u16, e: &EstimateSummary) -> u16 {
@@ -374,12 +415,14 @@ fn wire_health(sticky: u16, e: &EstimateSummary) -> u16 {
     h
 }
 
-/// Encoded replies of one frame: at most a command and an estimate (never
+/// Encoded replies of one frame: at most a command, an estimate and a
+/// fault report (never
 /// a configuration frame, the largest kind, so the reply buffer is sized
 /// for these two, not twice [`protocol::MAX_ENCODED`]: 3.5 KiB less RAM on the
 /// target).
-pub const MAX_REPLY_BYTES: usize =
-    protocol::codec::COMMAND_MAX_ENCODED + protocol::codec::ESTIMATE_MAX_ENCODED;
+pub const MAX_REPLY_BYTES: usize = protocol::codec::COMMAND_MAX_ENCODED
+    + protocol::codec::ESTIMATE_MAX_ENCODED
+    + protocol::codec::FAULT_MAX_ENCODED;
 
 /// What the link did with the bytes it was given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -490,6 +533,7 @@ impl<T: RealField + Copy> Link<T> {
                             flags: command_flags::INPUT_REJECTED,
                         }),
                         estimate: None,
+                        fault: None,
                     },
                     _ => Replies::default(),
                 }
@@ -503,6 +547,9 @@ impl<T: RealField + Copy> Link<T> {
         }
         if let Some(e) = replies.estimate {
             n += self.encode_reply(&Frame::Estimate(e), out.get_mut(n..));
+        }
+        if let Some(f) = replies.fault {
+            n += self.encode_reply(&Frame::Fault(f), out.get_mut(n..));
         }
         n
     }

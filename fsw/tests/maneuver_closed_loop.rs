@@ -93,6 +93,9 @@ fn run<T: RealField + Copy>(
             tilt_rad,
             star_q_bn: [qv.i, qv.j, qv.k, qv.w],
             valid: true,
+            star_valid: true,
+            accel_m_s2: [0.0; 3],
+            accel_valid: false,
         };
         let t_wall = std::time::Instant::now();
         let out = m.step(&input)?;
@@ -240,6 +243,9 @@ fn non_finite_input_is_rejected_and_changes_nothing() -> Result<(), ManeuverErro
         tilt_rad: [1e-9, -2e-9],
         star_q_bn: [0.0, 0.0, 0.0, 1.0],
         valid: true,
+        star_valid: true,
+        accel_m_s2: [0.0; 3],
+        accel_valid: false,
     };
     let mut twin = m.clone();
     let bad = ManeuverInput {

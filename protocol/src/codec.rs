@@ -12,7 +12,7 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 /// Protocol version byte; bump it with every change to the wire format.
-pub const PROTOCOL_VERSION: u8 = 4;
+pub const PROTOCOL_VERSION: u8 = 5;
 
 // The host (feature `fast-crc`) checks every frame with a 16-way sliced
 // table (16 KiB, about 4x faster); the firmware keeps the byte-wise 1 KiB
@@ -39,6 +39,8 @@ pub const SENSOR_MAX_ENCODED: usize = max_encoded_len(SENSOR_MAX_PAYLOAD);
 pub const COMMAND_MAX_ENCODED: usize = max_encoded_len(COMMAND_MAX_PAYLOAD);
 /// Largest encoded [`EstimateFrame`], bytes.
 pub const ESTIMATE_MAX_ENCODED: usize = max_encoded_len(ESTIMATE_MAX_PAYLOAD);
+/// Largest encoded [`FaultFrame`], bytes.
+pub const FAULT_MAX_ENCODED: usize = max_encoded_len(FAULT_MAX_PAYLOAD);
 /// Largest encoded [`ConfigFrame`], bytes.
 pub const CONFIG_MAX_ENCODED: usize = max_encoded_len(CONFIG_MAX_PAYLOAD);
 /// Largest encoded frame of any kind, bytes: size UART buffers with this.
@@ -58,6 +60,7 @@ pub fn encode(frame: &Frame, out: &mut [u8]) -> Result<usize, EncodeError> {
         Frame::Command(f) => encode_payload::<{ raw(COMMAND_MAX_PAYLOAD) }, _>(kind, f, out),
         Frame::Estimate(f) => encode_payload::<{ raw(ESTIMATE_MAX_PAYLOAD) }, _>(kind, f, out),
         Frame::Config(f) => encode_payload::<{ raw(CONFIG_MAX_PAYLOAD) }, _>(kind, f, out),
+        Frame::Fault(f) => encode_payload::<{ raw(FAULT_MAX_PAYLOAD) }, _>(kind, f, out),
     }
 }
 
@@ -175,6 +178,7 @@ fn decode_raw(raw: &[u8]) -> Result<Frame, DecodeError> {
         Some(FrameKind::Command) => from_payload(payload).map(Frame::Command),
         Some(FrameKind::Estimate) => from_payload(payload).map(Frame::Estimate),
         Some(FrameKind::Config) => from_payload(payload).map(Frame::Config),
+        Some(FrameKind::Fault) => from_payload(payload).map(Frame::Fault),
         None => Err(DecodeError::UnknownKind(tag)),
     }
 }

@@ -79,6 +79,10 @@ pub mod command_flags {
     /// An estimate frame follows this command in the same reply: a link
     /// reads it from here, and keeps no copy of the estimate schedule.
     pub const ESTIMATE_FOLLOWS: u8 = 1 << 3;
+    /// A thruster fault was detected (a [`super::FaultFrame`] said which and
+    /// when): the excitation is off for good and the allocation flies
+    /// without the failed thruster.
+    pub const FAULT_HOLD: u8 = 1 << 4;
 }
 
 /// Per-thruster force commands for the next step, flight software to simulator.
@@ -127,6 +131,45 @@ pub mod health {
     /// The fused estimate leaves a model out: its innovations no longer
     /// fit its own covariance.
     pub const FUSION_EXCLUDED: u16 = 1 << 7;
+    /// A thruster fault was detected since the last estimate frame.
+    pub const FAULT_DETECTED: u16 = 1 << 8;
+}
+
+/// What the thruster monitor concluded ([`FaultFrame::kind`]).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FaultKind {
+    /// One thruster delivers far more than it was commanded.
+    ThrusterStuckOn,
+    /// One commanded thruster delivers nothing.
+    ThrusterStuckOff,
+    /// The thrust noise is far above its configured level.
+    ThrustNoise,
+    /// A force step no single thruster explains.
+    Unisolated,
+}
+
+/// A detected fault, flight software to simulator: sent once, in the reply
+/// to the sensor frame that isolated it.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+pub struct FaultFrame {
+    /// Sequence number of the sensor frame that isolated the fault.
+    pub seq: u32,
+    /// Its sample time, ns.
+    pub t_ns: u64,
+    /// Sample time of the first sensor frame that showed the fault, ns.
+    pub onset_t_ns: u64,
+    /// Sample time of the frame that detected it, ns: the excitation
+    /// stopped there (the frame's own `t_ns` is when the fault was
+    /// isolated, at or after this).
+    pub detected_t_ns: u64,
+    /// What it is.
+    pub kind: FaultKind,
+    /// Layout index of the failed thruster; `u8::MAX` when none was
+    /// isolated.
+    pub thruster: u8,
+    /// Size of the unexplained force step, N (for a noise fault: the
+    /// ratio of the observed to the configured noise variance).
+    pub magnitude: f64,
 }
 
 /// Current COM estimate, flight software to simulator.
@@ -359,6 +402,8 @@ pub enum Frame {
     Estimate(EstimateFrame),
     /// Configuration, simulator to flight software.
     Config(ConfigFrame),
+    /// A detected fault, flight software to simulator.
+    Fault(FaultFrame),
 }
 
 /// Frame kind tag, the second byte of every frame.
@@ -373,6 +418,8 @@ pub enum FrameKind {
     Estimate = 3,
     /// [`ConfigFrame`].
     Config = 4,
+    /// [`FaultFrame`].
+    Fault = 5,
 }
 
 impl FrameKind {
@@ -383,6 +430,7 @@ impl FrameKind {
             2 => Some(Self::Command),
             3 => Some(Self::Estimate),
             4 => Some(Self::Config),
+            5 => Some(Self::Fault),
             _ => None,
         }
     }
@@ -396,6 +444,7 @@ impl Frame {
             Frame::Command(_) => FrameKind::Command,
             Frame::Estimate(_) => FrameKind::Estimate,
             Frame::Config(_) => FrameKind::Config,
+            Frame::Fault(_) => FrameKind::Fault,
         }
     }
 }
@@ -440,6 +489,8 @@ const TUNING: usize = TAG // float
     + U16
     + 2 * F64 // thruster knowledge
     + F64; // attitude-response disturbance walk
+/// Largest postcard payload of a [`FaultFrame`], bytes.
+pub const FAULT_MAX_PAYLOAD: usize = U32 + 3 * U64 + TAG + U8 + F64;
 /// Largest postcard payload of a [`ConfigFrame`], bytes.
 pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + U64

@@ -3,7 +3,8 @@
 
 use proptest::prelude::*;
 use protocol::codec::{
-    COMMAND_MAX_ENCODED, CONFIG_MAX_ENCODED, ESTIMATE_MAX_ENCODED, SENSOR_MAX_ENCODED,
+    COMMAND_MAX_ENCODED, CONFIG_MAX_ENCODED, ESTIMATE_MAX_ENCODED, FAULT_MAX_ENCODED,
+    SENSOR_MAX_ENCODED,
 };
 use protocol::*;
 
@@ -114,12 +115,25 @@ fn config() -> ConfigFrame {
     }
 }
 
-fn samples() -> [(&'static str, Frame); 4] {
+fn fault() -> FaultFrame {
+    FaultFrame {
+        seq: 18_007,
+        t_ns: 1_800_700_000_000,
+        onset_t_ns: 1_800_500_000_000,
+        detected_t_ns: 1_800_600_000_000,
+        kind: FaultKind::ThrusterStuckOn,
+        thruster: 3,
+        magnitude: 9.87e-5,
+    }
+}
+
+fn samples() -> [(&'static str, Frame); 5] {
     [
         ("sensor", Frame::Sensor(sensor())),
         ("command", Frame::Command(command())),
         ("estimate", Frame::Estimate(estimate())),
         ("config", Frame::Config(config())),
+        ("fault", Frame::Fault(fault())),
     ]
 }
 
@@ -233,6 +247,14 @@ fn maximum_encoded_sizes_hold() {
     e.outliers_accel = u32::MAX;
     e.outliers_dyn = u32::MAX;
     e.health = u16::MAX;
+    let f = FaultFrame {
+        seq: u32::MAX,
+        t_ns: u64::MAX,
+        onset_t_ns: u64::MAX,
+        detected_t_ns: u64::MAX,
+        thruster: u8::MAX,
+        ..fault()
+    };
     let mut g = config();
     g.dt_ns = u64::MAX;
     let t = &mut g.tuning;
@@ -263,6 +285,7 @@ fn maximum_encoded_sizes_hold() {
             ESTIMATE_MAX_PAYLOAD,
         ),
         (Frame::Config(g), CONFIG_MAX_ENCODED, CONFIG_MAX_PAYLOAD),
+        (Frame::Fault(f), FAULT_MAX_ENCODED, FAULT_MAX_PAYLOAD),
     ];
     for (frame, max_enc, max_payload) in cases {
         let n = enc(&frame).len();
@@ -377,13 +400,14 @@ fn stream_decoder_resynchronises_after_garbage() {
             }
         }
     }
-    assert_eq!(out.len(), 7);
+    let n = samples().len();
+    assert_eq!(out.len(), n + 3);
     assert!(out[0].is_err());
     for (i, (_, f)) in samples().into_iter().enumerate() {
         assert_eq!(out[i + 1], Ok(f));
     }
-    assert_eq!(out[5], Err(DecodeError::Oversize));
-    assert_eq!(out[6], Ok(Frame::Sensor(sensor())));
+    assert_eq!(out[n + 1], Err(DecodeError::Oversize));
+    assert_eq!(out[n + 2], Ok(Frame::Sensor(sensor())));
     assert_eq!(dec.pending(), 0);
     // All at once, whole frames are decoded straight from the input (no
     // partial frame buffered): the same frames and errors.
@@ -447,6 +471,13 @@ proptest! {
             pointing_margin_rad: v[0], excitation_scale: v[1], health,
         };
         prop_assert_eq!(decode(&enc(&Frame::Estimate(f))), Ok(Frame::Estimate(f)));
+    }
+
+    #[test]
+    fn fault_round_trip(seq in any::<u32>(), t in any::<u64>(), onset in any::<u64>(), kind in 0..4u8, thruster in any::<u8>(), magnitude in arb_f64()) {
+        let kind = [FaultKind::ThrusterStuckOn, FaultKind::ThrusterStuckOff, FaultKind::ThrustNoise, FaultKind::Unisolated][usize::from(kind)];
+        let f = FaultFrame { seq, t_ns: t, onset_t_ns: onset, detected_t_ns: onset / 2 + t / 2, kind, thruster, magnitude };
+        prop_assert_eq!(decode(&enc(&Frame::Fault(f))), Ok(Frame::Fault(f)));
     }
 
     #[test]

@@ -94,6 +94,73 @@ pub struct ErrorStats {
     /// The dynamics model alone, over the same ok runs.
     #[serde(default)]
     pub dynamics_model: ModelStats,
+    /// Faults flown and reported over the ok runs (omitted when none was
+    /// either).
+    #[serde(default, skip_serializing_if = "FaultStats::is_empty")]
+    pub faults: FaultStats,
+}
+
+/// Faults over the ok runs of a campaign.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct FaultStats {
+    /// Runs in which the truth flew a fault.
+    pub runs_injected: u64,
+    /// Runs in which a flight software reported one.
+    pub runs_detected: u64,
+    /// Reports per kind and thruster (`thruster_stuck_on 0`, ...).
+    pub detected_by_kind: BTreeMap<String, u64>,
+    /// Reports detected before the first fault flown started, or in a run
+    /// that flew none.
+    pub false_alarms: u64,
+    /// Detection time after the first fault flown started, over the
+    /// reports that were not false alarms: mean and worst, s.
+    pub mean_latency_s: f64,
+    /// See `mean_latency_s`.
+    pub max_latency_s: f64,
+    /// Runs with a beam over theta_max.
+    pub runs_over_limit: u64,
+    /// Samples over it, both spacecraft, all runs.
+    pub samples_over_limit: u64,
+}
+
+impl FaultStats {
+    /// No fault flown or reported.
+    pub fn is_empty(&self) -> bool {
+        self.runs_injected == 0 && self.runs_detected == 0
+    }
+
+    fn over(ok: &[&RunSummary]) -> Self {
+        let mut st = Self::default();
+        let mut latencies = Vec::new();
+        for s in ok {
+            let first = s
+                .faults
+                .injected
+                .iter()
+                .map(|f| f.start_s)
+                .min_by(f64::total_cmp);
+            st.runs_injected += u64::from(first.is_some());
+            st.runs_detected += u64::from(!s.faults.detected.is_empty());
+            st.runs_over_limit += u64::from(s.samples_over_limit > 0);
+            st.samples_over_limit += s.samples_over_limit;
+            for d in &s.faults.detected {
+                let key = match d.thruster {
+                    Some(k) => format!("{} {k}", d.kind),
+                    None => d.kind.clone(),
+                };
+                *st.detected_by_kind.entry(key).or_insert(0) += 1;
+                match first {
+                    Some(t0) if d.detected_s >= t0 => latencies.push(d.detected_s - t0),
+                    _ => st.false_alarms += 1,
+                }
+            }
+        }
+        if !latencies.is_empty() {
+            st.mean_latency_s = latencies.iter().sum::<f64>() / latencies.len() as f64;
+            st.max_latency_s = latencies.iter().copied().fold(0.0, f64::max);
+        }
+        st
+    }
 }
 
 /// One model's statistics over the ok runs (its own estimate and sigma,
@@ -292,6 +359,7 @@ fn error_stats(ok: &[&RunSummary]) -> Option<ErrorStats> {
         frames_rejected: rejected,
         accel_model: ModelStats::over(ok, |s| &s.accel_model),
         dynamics_model: ModelStats::over(ok, |s| &s.dynamics_model),
+        faults: FaultStats::over(ok),
     })
 }
 

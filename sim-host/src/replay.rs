@@ -211,6 +211,7 @@ fn seq_of(f: &Frame) -> Option<u32> {
         Frame::Sensor(s) => Some(s.seq),
         Frame::Command(c) => Some(c.seq),
         Frame::Estimate(e) => Some(e.seq),
+        Frame::Fault(f) => Some(f.seq),
         Frame::Config(_) => None,
     }
 }
@@ -220,6 +221,7 @@ fn t_ns_of(f: &Frame) -> Option<u64> {
         Frame::Sensor(s) => Some(s.t_ns),
         Frame::Command(c) => Some(c.t_ns),
         Frame::Estimate(e) => Some(e.t_ns),
+        Frame::Fault(f) => Some(f.t_ns),
         Frame::Config(_) => None,
     }
 }
@@ -568,7 +570,7 @@ impl Replayer {
         match &frame {
             Frame::Config(c) => self.check_config(f, c),
             Frame::Sensor(s) => self.check_sensor_order(f, s),
-            Frame::Command(_) | Frame::Estimate(_) => {
+            Frame::Command(_) | Frame::Estimate(_) | Frame::Fault(_) => {
                 self.record_reply(f, &frame);
                 return Ok(());
             }
@@ -582,7 +584,7 @@ impl Replayer {
     fn matches_rerun_reply(&mut self, f: &RawFrame<'_>) -> bool {
         let matched = matches!(
             f.kind_hint(),
-            Some(FrameKind::Command | FrameKind::Estimate)
+            Some(FrameKind::Command | FrameKind::Estimate | FrameKind::Fault)
         ) && self.group.match_bytes(f.bytes);
         if matched {
             self.ck.recorded_replies += 1;

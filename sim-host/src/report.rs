@@ -49,6 +49,142 @@ pub struct TruthFooter {
     /// recorded before the bound was.
     #[serde(default)]
     pub bound_um: [f64; 3],
+    /// When each beam was over theta_max (none: never).
+    #[serde(default, skip_serializing_if = "OverLimitTimes::is_empty")]
+    pub over_limit_s: OverLimitTimes,
+    /// The faults the truth flew, and those the secondary's flight software
+    /// reported (the primary's are frames of the log).
+    #[serde(default, skip_serializing_if = "FaultReport::is_empty")]
+    pub faults: FaultReport,
+}
+
+/// First and last sample time with the beam over theta_max, s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct OverLimitTimes {
+    /// The primary's beam.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub primary: Option<[f64; 2]>,
+    /// The secondary's beam.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub secondary: Option<[f64; 2]>,
+}
+
+impl OverLimitTimes {
+    /// Neither beam was ever over.
+    pub fn is_empty(&self) -> bool {
+        self.primary.is_none() && self.secondary.is_none()
+    }
+
+    /// Note a sample at `t_s` over the limit on spacecraft `which` (0, 1).
+    pub fn note(&mut self, which: usize, t_s: f64) {
+        let slot = if which == 0 {
+            &mut self.primary
+        } else {
+            &mut self.secondary
+        };
+        *slot = Some(slot.map_or([t_s, t_s], |[first, _]| [first, t_s]));
+    }
+}
+
+/// One fault the truth flew.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InjectedFault {
+    /// `primary` or `secondary`.
+    pub spacecraft: String,
+    /// The scenario's kind (`thruster_stuck_on`, ...).
+    pub kind: String,
+    /// Thruster (layout index), for a thruster fault.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thruster: Option<usize>,
+    /// Sensor, for a dropout.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensor: Option<String>,
+    /// Starts, s.
+    pub start_s: f64,
+    /// Ends, s (none: at the end of the run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_s: Option<f64>,
+}
+
+impl InjectedFault {
+    /// The report of a scenario fault.
+    pub fn of(f: &crate::truth::faults::FaultSpec) -> Self {
+        let sensor = match f.kind {
+            crate::truth::faults::FaultKind::SensorDropout { sensor } => {
+                Some(sensor.name().to_string())
+            }
+            _ => None,
+        };
+        Self {
+            spacecraft: f.spacecraft.name().into(),
+            kind: f.kind.name().into(),
+            thruster: f.kind.thruster(),
+            sensor,
+            start_s: f.start_s,
+            end_s: f.end_s(),
+        }
+    }
+}
+
+/// One fault a flight software reported.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectedFault {
+    /// `primary` or `secondary`.
+    pub spacecraft: String,
+    /// `thruster_stuck_on`, `thruster_stuck_off`, `thrust_noise` or
+    /// `unisolated`.
+    pub kind: String,
+    /// The thruster it isolated (none: none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thruster: Option<u8>,
+    /// First sample that showed it, s.
+    pub onset_s: f64,
+    /// Sample that detected it (the excitation stopped there), s.
+    pub detected_s: f64,
+    /// Sample that isolated it (the allocation flies without the thruster
+    /// from there), s.
+    pub isolated_s: f64,
+    /// Size of the force step, N (noise: the noise statistic).
+    pub magnitude: f64,
+}
+
+impl DetectedFault {
+    /// The report of a fault frame from spacecraft `spacecraft`.
+    pub fn of(spacecraft: &str, f: &protocol::FaultFrame) -> Self {
+        let kind = match f.kind {
+            protocol::FaultKind::ThrusterStuckOn => "thruster_stuck_on",
+            protocol::FaultKind::ThrusterStuckOff => "thruster_stuck_off",
+            protocol::FaultKind::ThrustNoise => "thrust_noise",
+            protocol::FaultKind::Unisolated => "unisolated",
+        };
+        Self {
+            spacecraft: spacecraft.into(),
+            kind: kind.into(),
+            thruster: (f.thruster != u8::MAX).then_some(f.thruster),
+            onset_s: f.onset_t_ns as f64 * 1e-9,
+            detected_s: f.detected_t_ns as f64 * 1e-9,
+            isolated_s: f.t_ns as f64 * 1e-9,
+            magnitude: f.magnitude,
+        }
+    }
+}
+
+/// Faults flown and faults reported.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct FaultReport {
+    /// What the truth flew.
+    #[serde(default)]
+    pub injected: Vec<InjectedFault>,
+    /// What the flight software reported, in the order it did.
+    #[serde(default)]
+    pub detected: Vec<DetectedFault>,
+}
+
+impl FaultReport {
+    /// No fault flown and none reported.
+    pub fn is_empty(&self) -> bool {
+        self.injected.is_empty() && self.detected.is_empty()
+    }
 }
 
 /// What a run reports (`--json` prints this object).
@@ -102,6 +238,12 @@ pub struct RunSummary {
     pub max_relative_nrad: f64,
     /// Samples over the pointing limit (both spacecraft).
     pub samples_over_limit: u64,
+    /// When each beam was over theta_max (omitted: never).
+    #[serde(default, skip_serializing_if = "OverLimitTimes::is_empty")]
+    pub over_limit_s: OverLimitTimes,
+    /// Faults flown and reported (omitted: none).
+    #[serde(default, skip_serializing_if = "FaultReport::is_empty")]
+    pub faults: FaultReport,
     /// Frames sent to the primary's flight software.
     pub frames_sent: u64,
     /// Frames from it, command and estimate.
@@ -185,6 +327,8 @@ pub struct Tally {
     pub gate_window: std::collections::VecDeque<(u32, u32)>,
     /// Largest fraction of samples the gate rejected over one window.
     pub max_window_rejection: f64,
+    /// Fault frames, in the order they came.
+    pub faults: Vec<protocol::FaultFrame>,
 }
 
 /// Estimate frames in the window over which the gate's rejection rate is
@@ -245,6 +389,11 @@ impl Tally {
                 self.last_estimate = Some(*e);
                 None
             }
+            Ok(Frame::Fault(fault)) => {
+                self.frames_received += 1;
+                self.faults.push(*fault);
+                None
+            }
             Ok(other) => {
                 self.reject(&format!("fsw->sim unexpected {:?} frame", other.kind()));
                 None
@@ -296,6 +445,16 @@ impl Tally {
             max_tilt_nrad: truth.max_tilt_nrad,
             max_relative_nrad: truth.max_relative_nrad,
             samples_over_limit: truth.samples_over_limit,
+            over_limit_s: truth.over_limit_s,
+            faults: FaultReport {
+                injected: truth.faults.injected.clone(),
+                detected: self
+                    .faults
+                    .iter()
+                    .map(|f| DetectedFault::of("primary", f))
+                    .chain(truth.faults.detected.iter().cloned())
+                    .collect(),
+            },
             frames_sent: self.frames_sent,
             frames_received: self.frames_received,
             frames_rejected: self.rejected.values().sum(),
@@ -410,6 +569,7 @@ pub fn health_names(bits: u16) -> Vec<String> {
         (health::INPUT_REJECTED, "input_rejected"),
         (health::ACCEL_REOPENED, "accel_reopened"),
         (health::FUSION_EXCLUDED, "fusion_excluded"),
+        (health::FAULT_DETECTED, "fault_detected"),
     ]
     .iter()
     .filter(|(b, _)| bits & b != 0)

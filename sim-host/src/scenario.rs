@@ -342,19 +342,83 @@ fn time_share(
     }
 }
 
+/// When the built-in faults start, s: mid-maneuver.
+pub const FAULT_START_S: f64 = 1800.0;
+
 /// Fault scenarios on the default maneuver (one of `designed`).
 fn faults(designed: &[Scenario]) -> Vec<Scenario> {
-    let optimal = designed.iter().find(|s| s.name == "optimal").cloned();
-    optimal
-        .map(|mut s| {
-            s.name = "fault-accel-spikes".into();
-            s.description = "optimal with accelerometer spikes: 1% of samples carry a 50-sigma spike on each axis".into();
-            s.truth.noise.accel_glitch_rate = 0.01;
-            s.truth.noise.accel_glitch_m_s2 = 50.0 * s.truth.noise.accel_m_s2;
-            s
+    use crate::truth::faults::{FaultKind, FaultSpec, Sensor, Spacecraft};
+    let Some(optimal) = designed.iter().find(|s| s.name == "optimal") else {
+        return Vec::new();
+    };
+    let with = |name: &str, description: String, faults: Vec<FaultSpec>| {
+        let mut s = optimal.clone();
+        s.name = name.into();
+        s.description = description;
+        s.truth.faults = faults;
+        s
+    };
+    let on_primary = |kind: FaultKind, start_s: f64, duration_s: Option<f64>| FaultSpec {
+        kind,
+        spacecraft: Spacecraft::Primary,
+        start_s,
+        duration_s,
+    };
+    let t0 = FAULT_START_S;
+    let mut spikes = with(
+        "fault-accel-spikes",
+        "optimal with accelerometer spikes: 1% of samples carry a 50-sigma spike on each axis"
+            .into(),
+        Vec::new(),
+    );
+    spikes.truth.noise.accel_glitch_rate = 0.01;
+    spikes.truth.noise.accel_glitch_m_s2 = 50.0 * spikes.truth.noise.accel_m_s2;
+    let dropouts = [Sensor::Gyro, Sensor::Accel, Sensor::Tilt, Sensor::Star]
+        .iter()
+        .enumerate()
+        .map(|(i, &sensor)| {
+            on_primary(
+                FaultKind::SensorDropout { sensor },
+                t0 + 100.0 * i as f64,
+                Some(10.0),
+            )
         })
-        .into_iter()
-        .collect()
+        .collect();
+    vec![
+        spikes,
+        with(
+            "fault-thruster-stuck-on",
+            format!("optimal with the primary's thruster 0 stuck on at its maximum from {t0} s"),
+            vec![on_primary(FaultKind::ThrusterStuckOn { thruster: 0 }, t0, None)],
+        ),
+        with(
+            "fault-thruster-stuck-off",
+            format!("optimal with the primary's thruster 0 stuck off from {t0} s"),
+            vec![on_primary(FaultKind::ThrusterStuckOff { thruster: 0 }, t0, None)],
+        ),
+        with(
+            "fault-thrust-noise-burst",
+            format!("optimal with the primary's thruster 0 five times noisier over {t0}-{} s", t0 + 60.0),
+            vec![on_primary(
+                FaultKind::ThrustNoiseBurst {
+                    thruster: 0,
+                    factor: 5.0,
+                },
+                t0,
+                Some(60.0),
+            )],
+        ),
+        with(
+            "fault-sensor-dropouts",
+            format!(
+                "optimal with 10 s dropouts of the primary's gyro, accelerometer, tilt sensor and star tracker from {t0}, {}, {} and {} s",
+                t0 + 100.0,
+                t0 + 200.0,
+                t0 + 300.0
+            ),
+            dropouts,
+        ),
+    ]
 }
 
 /// The designed maneuvers, as `comcal design` wrote them (CI regenerates

@@ -21,8 +21,8 @@ use std::time::Instant;
 pub use crate::error::SimError;
 pub use crate::link::{FswLink, InProcess};
 pub use crate::report::{
-    health_names, ModelSummary, RunResult, RunSeries, RunSummary, Tally, TiltPair, TruthFooter,
-    GATE_WINDOW_ESTIMATES, MISFIT_FACTOR,
+    health_names, DetectedFault, InjectedFault, ModelSummary, RunResult, RunSeries, RunSummary,
+    Tally, TiltPair, TruthFooter, GATE_WINDOW_ESTIMATES, MISFIT_FACTOR,
 };
 
 /// Where a run writes what it records.
@@ -137,6 +137,10 @@ pub fn simulate<L: FswLink>(
         ],
         truth: TruthFooter {
             truth_um: s.truth.primary.com_offset_m.map(|x| x * 1e6),
+            faults: crate::report::FaultReport {
+                injected: s.truth.faults.iter().map(InjectedFault::of).collect(),
+                detected: Vec::new(),
+            },
             ..TruthFooter::default()
         },
         series: opts.record_series.then(RunSeries::default),
@@ -218,7 +222,7 @@ impl RunState {
             self.non_finite = Some(format!("{what} at t = {:.1} s", world.t_s()));
             return Ok(None);
         }
-        let tilts = record_pointing(&mut self.truth, &p, theta_max);
+        let tilts = record_pointing(&mut self.truth, &p, theta_max, world.t_s());
         if let Some(w) = self.csv.as_mut() {
             world
                 .truth_row()
@@ -336,6 +340,12 @@ impl RunState {
                 }
             } else {
                 match &f {
+                    Ok(Frame::Fault(fault)) => {
+                        self.truth
+                            .faults
+                            .detected
+                            .push(DetectedFault::of("secondary", fault));
+                    }
                     Ok(Frame::Command(c)) => {
                         got_command = true;
                         self.sec.idle += u64::from(c.mode == Mode::Idle);
@@ -355,7 +365,12 @@ impl RunState {
 
 /// Fold the pointing of one step into the footer's maxima; the beam tilts
 /// in nrad.
-fn record_pointing(truth: &mut TruthFooter, p: &PointingTruth, theta_max: f64) -> TiltPair {
+fn record_pointing(
+    truth: &mut TruthFooter,
+    p: &PointingTruth,
+    theta_max: f64,
+    t_s: f64,
+) -> TiltPair {
     let tilts = TiltPair {
         primary: p.primary.total_rad * 1e9,
         secondary: p.secondary.total_rad * 1e9,
@@ -365,6 +380,14 @@ fn record_pointing(truth: &mut TruthFooter, p: &PointingTruth, theta_max: f64) -
     truth.max_relative_nrad = truth.max_relative_nrad.max(p.relative_rad * 1e9);
     truth.samples_over_limit +=
         u64::from(p.primary.total_rad > theta_max) + u64::from(p.secondary.total_rad > theta_max);
+    for (which, tilt) in [p.primary.total_rad, p.secondary.total_rad]
+        .into_iter()
+        .enumerate()
+    {
+        if tilt > theta_max {
+            truth.over_limit_s.note(which, t_s);
+        }
+    }
     tilts
 }
 

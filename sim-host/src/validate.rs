@@ -60,6 +60,7 @@ pub fn validate(s: &Scenario) -> Result<(), ScenarioError> {
     validate_spacecraft("truth.primary", &s.truth.primary)?;
     validate_spacecraft("truth.secondary", &s.truth.secondary)?;
     validate_environment(s)?;
+    validate_faults(s)?;
     let world = World::new(&s.truth, s.seed).map_err(|e| ScenarioError::Truth(Box::new(e)))?;
     for role in [Role::Primary, Role::Secondary] {
         let frame = s.config_frame(role, &world)?;
@@ -67,6 +68,18 @@ pub fn validate(s: &Scenario) -> Result<(), ScenarioError> {
             .validate()
             .map_err(|e| bad(scenario_path(role, &e), e.allowed))?;
         dry_configure(s.onboard.float, role, frame)?;
+    }
+    Ok(())
+}
+
+fn validate_faults(s: &Scenario) -> Result<(), ScenarioError> {
+    for (i, f) in s.truth.faults.iter().enumerate() {
+        let sc = match f.spacecraft {
+            crate::truth::faults::Spacecraft::Primary => &s.truth.primary,
+            crate::truth::faults::Spacecraft::Secondary => &s.truth.secondary,
+        };
+        f.check(sc.thrusters.len())
+            .map_err(|(key, allowed)| bad(format!("truth.faults[{i}].{key}"), allowed))?;
     }
     Ok(())
 }

@@ -15,8 +15,8 @@ pub struct ReplyCount {
 }
 
 /// Check a flight software's reply bytes against what it must never send,
-/// whatever it was sent: every frame decodes and is a command or an
-/// estimate; a command names every thruster of the configuration in force
+/// whatever it was sent: every frame decodes and is a command, an
+/// estimate or a fault report (its size finite); a command names every thruster of the configuration in force
 /// (`max_n`, its limits) or none, and each thrust is finite and within
 /// `[0, max_n]`; the excitation scale, and every estimate, sigma and
 /// pointing margin of an estimate frame, is finite.
@@ -55,6 +55,11 @@ pub fn check_replies(replies: &[u8], max_n: &[f64]) -> Result<ReplyCount, String
                     && e.excitation_scale.is_finite();
                 if !ok {
                     return Err(format!("estimate not finite: {e:?}"));
+                }
+            }
+            Ok(Frame::Fault(f)) => {
+                if !f.magnitude.is_finite() {
+                    return Err(format!("fault report not finite: {f:?}"));
                 }
             }
             Ok(other) => return Err(format!("unexpected reply {:?}", other.kind())),

@@ -272,6 +272,43 @@ impl<T: RealField + Copy> Allocator<T> {
         self.count
     }
 
+    /// Force and torque (about the nominal COM) of thruster `k` per newton
+    /// of its thrust; `None` outside the layout.
+    pub fn unit_wrench(&self, k: usize) -> Option<(Vector3<T>, Vector3<T>)> {
+        if k >= self.count {
+            return None;
+        }
+        let col = self.b.column(k);
+        Some((
+            col.fixed_rows::<3>(0).into_owned(),
+            col.fixed_rows::<3>(3).into_owned(),
+        ))
+    }
+
+    /// The most thruster `k` may be commanded, N (0 once it is
+    /// [disabled](Allocator::disable)); `None` outside the layout.
+    pub fn max_n(&self, k: usize) -> Option<T> {
+        if k >= self.count {
+            return None;
+        }
+        self.max_n.get(k).copied()
+    }
+
+    /// Fly without thruster `k` from now on (a failed thruster): its column
+    /// and its upper bound become 0, so no solution commands it, bounded or
+    /// not (the unbounded solve that starts the bisection has no bound
+    /// rows). A [`WarmStart`] kept from before may hold a basis that fires
+    /// it: reset it.
+    pub fn disable(&mut self, k: usize) -> Result<(), AllocationError> {
+        if k >= self.count {
+            return Err(AllocationError::BadLayout);
+        }
+        let m = self.max_n.get_mut(k).ok_or(AllocationError::BadLayout)?;
+        *m = T::zero();
+        self.b.column_mut(k).fill(T::zero());
+        Ok(())
+    }
+
     /// The wrench `(force, torque about nominal COM)` of per-thruster forces.
     pub fn wrench(&self, forces_n: &[T; MAX_THRUSTERS]) -> (Vector3<T>, Vector3<T>) {
         let mut w = nalgebra::Vector6::<T>::zeros();

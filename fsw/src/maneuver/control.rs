@@ -126,18 +126,19 @@ impl<T: RealField + Copy> AxisLoop<T> {
     }
 
     /// Measurement update with the angle `meas_rad` (the first one sets the
-    /// angle directly).
-    pub fn update(&mut self, meas_rad: T) {
+    /// angle directly); returns the innovation, rad (0 for the first).
+    pub fn update(&mut self, meas_rad: T) -> T {
         if !self.initialised {
             self.theta = meas_rad;
             self.initialised = true;
-            return;
+            return T::zero();
         }
         let innov = meas_rad - self.theta;
         let [k0, k1, k2] = self.gain;
         self.theta += k0 * innov;
         self.omega += k1 * innov;
         self.bias += k2 * innov;
+        innov
     }
 
     /// Commanded angular acceleration for the fed-forward excitation
@@ -146,6 +147,16 @@ impl<T: RealField + Copy> AxisLoop<T> {
         alpha_exc
             - self.kp * (self.theta - self.theta_ref)
             - self.kd * (self.omega - self.omega_ref)
+            - self.bias
+    }
+
+    /// [`AxisLoop::command`] with the gains `kp` (1/s^2) and `kd` (1/s) in
+    /// place of the loop's own (the faster recovery after a thruster
+    /// fault).
+    pub fn command_with(&self, alpha_exc: T, kp: T, kd: T) -> T {
+        alpha_exc
+            - kp * (self.theta - self.theta_ref)
+            - kd * (self.omega - self.omega_ref)
             - self.bias
     }
 

@@ -11,6 +11,7 @@
 pub mod allocation;
 pub mod control;
 pub mod excitation;
+pub mod fdir;
 pub mod mpc;
 pub mod pointing;
 
@@ -24,6 +25,19 @@ pub use allocation::{
 use control::{roll_error_rad, steady_kalman_gain, AxisLoop};
 pub use excitation::{Channel, ExcitationPlan, Waveform};
 use mpc::{AxisModel, MAX_HORIZON, MAX_TAIL};
+
+/// How long pitch and yaw close at the recovery bandwidth after a
+/// thruster fault, s.
+pub const RECOVERY_S: f64 = 20.0;
+/// Their bandwidth meanwhile, rad/s.
+pub const RECOVERY_BANDWIDTH_RAD_S: f64 = 3.0;
+
+/// How long the excitation stays paused after the tilt sensor is back, s:
+/// the pitch and yaw observers ran open loop through the dropout and need
+/// a few of their time constants to settle before the MPC can trust their
+/// prediction again (resuming at once took the beam to 11.8 nrad after a
+/// 10 s dropout).
+pub const RESUME_SETTLE_S: f64 = 5.0;
 
 /// Configuration of the maneuver (SI units, f64 at this boundary).
 #[derive(Debug, Clone, PartialEq)]
@@ -75,6 +89,8 @@ pub struct ManeuverConfig {
     pub mpc_capture_rad_s: f64,
     /// Hold pointing only (the secondary): no excitation.
     pub hold_only: bool,
+    /// The thruster fault monitor's configuration ([`fdir`]).
+    pub monitor: fdir::MonitorConfig,
 }
 
 impl ManeuverConfig {
@@ -100,8 +116,16 @@ pub struct ManeuverInput {
     pub tilt_rad: [f64; 2],
     /// Star tracker, scalar last, body to inertial.
     pub star_q_bn: [f64; 4],
-    /// Sensors valid this step (false: propagate only).
+    /// The tilt sample is valid (false: pitch and yaw propagate only, and
+    /// the excitation pauses until [`RESUME_SETTLE_S`] after it is back).
     pub valid: bool,
+    /// The star-tracker sample is valid (false: roll propagates only).
+    pub star_valid: bool,
+    /// Accelerometer, body, m/s^2 (mean over the step that just ended):
+    /// the thruster fault monitor's input.
+    pub accel_m_s2: [f64; 3],
+    /// The accelerometer sample is valid.
+    pub accel_valid: bool,
 }
 
 /// One control step's output (command frame), f64 at the boundary.
@@ -126,8 +150,14 @@ pub struct ManeuverOutput {
     pub predicted_margin_rad: f64,
     /// The allocation had to scale the wanted wrench down.
     pub saturated: bool,
-    /// No admissible excitation: pitch/yaw excitation stopped this step.
+    /// No admissible excitation, a sensor dropout or a thruster fault:
+    /// pitch/yaw excitation stopped this step.
     pub excitation_stopped: bool,
+    /// The thruster fault this step detected (once).
+    pub new_fault: Option<fdir::Detection>,
+    /// A thruster fault was detected at this step or before: the
+    /// excitation is off for good.
+    pub fault_hold: bool,
 }
 
 /// Maneuver failures.
@@ -184,11 +214,62 @@ pub struct Maneuver<T: RealField + Copy> {
     tail: usize,
     mpc_enabled: bool,
     hold_only: bool,
+    damping: f64,
+    /// The excitation is paused until then (a tilt dropout), s.
+    paused_until_s: Option<f64>,
     plan_cache: PlanCache<T>,
     /// The allocation's noise weights in force, and its warm start (valid
     /// for these weights only).
     weights: [f64; 3],
     warm: WarmStart<T>,
+    monitor: fdir::ThrusterMonitor<T>,
+    /// The wrench a stuck-on thruster gives whatever it is told (force,
+    /// torque about the nominal COM), once it is isolated.
+    stuck_wrench: (Vector3<T>, Vector3<T>),
+    /// What the thrusters were expected to give over the step the next
+    /// sample closes: net force, N, and the commands, N.
+    expected_force_n: Vector3<T>,
+    last_thrust_n: [T; MAX_THRUSTERS],
+    /// The last [`HISTORY`] samples, oldest overwritten first.
+    history: [ObserverStep<T>; HISTORY],
+    history_head: usize,
+}
+
+/// Samples of observer history kept for the replay after an isolation:
+/// enough to reach back to the onset of the slowest isolation.
+const HISTORY: usize = fdir::ISOLATE_MAX_SAMPLES as usize + 2;
+
+/// What the attitude observers did at one sample, kept so that once a
+/// thruster fault is isolated they can be run again from its onset with
+/// the fault's torque in the model: until then they had propagated
+/// without it, and the rate they lag by is what carries the beam out.
+#[derive(Debug, Clone, Copy)]
+struct ObserverStep<T: RealField + Copy> {
+    /// Sample time, s.
+    t_s: f64,
+    /// The sample's angles (roll, pitch tilt, yaw tilt), rad, and whether
+    /// the observers used them (star tracker, tilt).
+    meas_rad: Vector3<T>,
+    valid: [bool; 2],
+    /// The fault monitor's force departure at the sample, N.
+    departure_n: Vector3<T>,
+    /// Angle, rate and disturbance per axis after the sample's update.
+    state: [[T; 3]; 3],
+    /// Acceleration applied over the step that starts here, rad/s^2.
+    applied_rad_s2: Vector3<T>,
+}
+
+impl<T: RealField + Copy> ObserverStep<T> {
+    fn empty() -> Self {
+        Self {
+            t_s: f64::NAN,
+            meas_rad: Vector3::zeros(),
+            valid: [false; 2],
+            departure_n: Vector3::zeros(),
+            state: [[T::zero(); 3]; 3],
+            applied_rad_s2: Vector3::zeros(),
+        }
+    }
 }
 
 /// The planned pitch/yaw excitation over the horizon, kept from step to
@@ -219,6 +300,8 @@ impl<T: RealField + Copy> Maneuver<T> {
             return Err(ManeuverError::BadConfig);
         }
         let alloc = Allocator::new(&cfg.thrusters)?;
+        let monitor =
+            fdir::ThrusterMonitor::new(&cfg.monitor, &alloc).ok_or(ManeuverError::BadConfig)?;
         let axes = Self::axis_loops(cfg, &jf, &jf_inv)?;
         let capture = Self::capture_rates(cfg, &jf)?;
         Ok(Self {
@@ -237,6 +320,8 @@ impl<T: RealField + Copy> Maneuver<T> {
             tail: tl,
             mpc_enabled: cfg.mpc_enabled,
             hold_only: cfg.hold_only,
+            damping: cfg.damping,
+            paused_until_s: None,
             plan_cache: PlanCache {
                 ring: [Vector2::zeros(); MAX_HORIZON],
                 head: 0,
@@ -244,6 +329,12 @@ impl<T: RealField + Copy> Maneuver<T> {
             },
             weights: [0.0; 3],
             warm: WarmStart::default(),
+            monitor,
+            stuck_wrench: (Vector3::zeros(), Vector3::zeros()),
+            expected_force_n: Vector3::zeros(),
+            last_thrust_n: [T::zero(); MAX_THRUSTERS],
+            history: [ObserverStep::empty(); HISTORY],
+            history_head: 0,
         })
     }
 
@@ -496,28 +587,209 @@ impl<T: RealField + Copy> Maneuver<T> {
         let (uq, roll) = self.attitude(&input.star_q_bn)?;
         // Work on a copy so that an error leaves the state untouched.
         let mut next = self.axes;
-        if input.valid {
-            Self::update_observers(&mut next, roll, &input.tilt_rad);
+        let innovation = Self::update_observers(&mut next, roll, input);
+        if !input.valid {
+            self.paused_until_s = Some(input.t_s + RESUME_SETTLE_S);
         }
-        let alpha_exc = if self.hold_only {
+        // The fault response below changes the allocator, so a fault is
+        // acted on only once this step cannot fail any more; the monitor
+        // works on a copy until then.
+        let mut monitor = self.monitor;
+        let new_fault = if input.accel_valid {
+            monitor.step(
+                &fdir::MonitorInput {
+                    t_s: input.t_s,
+                    accel_m_s2: vec3_from_f64(input.accel_m_s2),
+                    expected_force_n: self.expected_force_n,
+                    thrust_n: &self.last_thrust_n,
+                    innovation_rad: innovation,
+                },
+                &self.alloc,
+                &self.j_inv,
+            )
+        } else {
+            None
+        };
+        let meas_rad = Vector3::new(roll, lit(input.tilt_rad[0]), lit(input.tilt_rad[1]));
+        if let Some(d) = new_fault {
+            self.replay_observers(&mut next, &d, &meas_rad, input, &monitor.last_departure_n());
+        }
+        let fault_hold = monitor.detected_t_s().is_some();
+        // Excitation pauses without the attitude sensors and stops for good
+        // on a thruster fault: the references are captured back to the LOS.
+        let pause = self.paused_until_s.is_some_and(|t| input.t_s < t) || fault_hold;
+        let alpha_exc = if self.hold_only || pause {
             Vector3::zeros()
         } else {
             self.excitation_alpha(input.t_s)
         };
-        let decision = self.guard_decision(&next, &alpha_exc, input.t_s);
-        let exc = self.guarded_excitation(&next, &alpha_exc, &decision);
-        let acc = Self::commanded_accel(&next, &exc);
+        let mut decision = self.guard_decision(&next, &alpha_exc, input.t_s);
+        if pause && !self.hold_only {
+            decision.stopped = true;
+            decision.scale = T::zero();
+            decision.axis_scale = [T::zero(); 2];
+        }
+        let exc = self.guarded_excitation(&next, &alpha_exc, &decision, pause);
+        let acc = self.commanded_accel(&next, &exc, monitor.detected_t_s(), input.t_s);
         let gyro_torque = self.gyroscopic_torque(&next, &uq);
-        let torque = self.j * acc + gyro_torque;
-        let force = self.planned_force(input.t_s);
+        let wanted_torque = self.j * acc + gyro_torque;
+        let wanted_force = if pause {
+            Vector3::zeros()
+        } else {
+            self.planned_force(input.t_s)
+        };
         self.set_weights(input.t_s);
-        let al = self.alloc.allocate_warm(&force, &torque, &mut self.warm)?;
+        // Only a new fault changes the allocator; it is built aside so that
+        // an error leaves the old one in place.
+        let realloc = match new_fault {
+            Some(d) => {
+                let mut a = self.alloc.clone();
+                let mut st = self.stuck_wrench;
+                Self::reallocate(&mut a, &mut st, &d)?;
+                Some((a, st))
+            }
+            None => None,
+        };
+        let (alloc, stuck) = match &realloc {
+            Some((a, st)) => (a, *st),
+            None => (&self.alloc, self.stuck_wrench),
+        };
+        // A kept basis may fire the failed thruster (the warm start is a
+        // memo: resetting it changes no answer).
+        if new_fault.is_some() {
+            self.warm = WarmStart::default();
+        }
+        let mut al = alloc.allocate_warm(
+            &(wanted_force - stuck.0),
+            &(wanted_torque - stuck.1),
+            &mut self.warm,
+        )?;
+        al.force_n += stuck.0;
+        al.torque_nm += stuck.1;
         let applied = self.j_inv * (al.torque_nm - gyro_torque);
+        self.record_history(ObserverStep {
+            t_s: input.t_s,
+            meas_rad,
+            valid: [input.star_valid, input.valid],
+            departure_n: monitor.last_departure_n(),
+            state: next.map(|a| [a.theta, a.omega, a.bias]),
+            applied_rad_s2: applied,
+        });
         for ((ax, a_app), a_exc) in next.iter_mut().zip(applied.iter()).zip(exc.iter()) {
             ax.propagate(*a_app, *a_exc);
         }
         self.axes = next;
-        Ok(self.output(&al, &decision))
+        self.monitor = monitor;
+        if let Some((a, st)) = realloc {
+            self.alloc = a;
+            self.stuck_wrench = st;
+        }
+        self.expected_force_n = al.force_n;
+        self.last_thrust_n = al.forces_n;
+        let mut out = self.output(&al, &decision);
+        out.new_fault = new_fault;
+        out.fault_hold = fault_hold;
+        Ok(out)
+    }
+
+    fn record_history(&mut self, step: ObserverStep<T>) {
+        if let Some(slot) = self.history.get_mut(self.history_head) {
+            *slot = step;
+        }
+        self.history_head = (self.history_head + 1) % HISTORY;
+    }
+
+    /// Run the observers again from the sample before the fault's onset to
+    /// this one (`meas_rad`, `departure_n`), with the torque of the
+    /// isolated thruster in each step's applied acceleration: the force
+    /// the monitor saw over the step along the thruster's direction, times
+    /// its torque arm. Only the angle, rate and disturbance states change
+    /// (the references follow the excitation, which the fault did not
+    /// touch). Nothing happens when the history does not reach back far
+    /// enough, or the fault names no thruster.
+    fn replay_observers(
+        &self,
+        next: &mut [AxisLoop<T>; 3],
+        d: &fdir::Detection,
+        meas_rad: &Vector3<T>,
+        input: &ManeuverInput,
+        departure_n: &Vector3<T>,
+    ) {
+        let Some((u, tau)) = d
+            .thruster
+            .and_then(|k| self.alloc.unit_wrench(usize::from(k)))
+        else {
+            return;
+        };
+        let fault_alpha = |departure: &Vector3<T>| self.j_inv * tau * departure.dot(&u);
+        // The sample before the onset, oldest first from there.
+        let half = 0.5 * self.dt_s;
+        let Some(start) = (0..HISTORY).find(|&i| {
+            let j = (self.history_head + i) % HISTORY;
+            self.history
+                .get(j)
+                .is_some_and(|h| (h.t_s - (d.onset_t_s - self.dt_s)).abs() < half)
+        }) else {
+            return;
+        };
+        let entry = |i: usize| self.history.get((self.history_head + i) % HISTORY);
+        let Some(first) = entry(start) else {
+            return;
+        };
+        let mut axes = *next;
+        for (ax, st) in axes.iter_mut().zip(first.state.iter()) {
+            [ax.theta, ax.omega, ax.bias] = *st;
+        }
+        let mut prev = *first;
+        for i in start + 1..=HISTORY {
+            // The samples after the start, then this one.
+            let (meas, valid, departure) = match entry(i).filter(|_| i < HISTORY) {
+                Some(h) => (h.meas_rad, h.valid, h.departure_n),
+                None => (*meas_rad, [input.star_valid, input.valid], *departure_n),
+            };
+            let alpha = prev.applied_rad_s2 + fault_alpha(&departure);
+            for (k, ax) in axes.iter_mut().enumerate() {
+                ax.propagate(alpha[k], T::zero());
+                let used = if k == 0 { valid[0] } else { valid[1] };
+                if used {
+                    ax.update(meas[k]);
+                }
+            }
+            match entry(i).filter(|_| i < HISTORY) {
+                Some(h) => prev = *h,
+                None => break,
+            }
+        }
+        for (n, ax) in next.iter_mut().zip(axes.iter()) {
+            n.theta = ax.theta;
+            n.omega = ax.omega;
+            n.bias = ax.bias;
+        }
+    }
+
+    /// Fly without an isolated failed thruster: a stuck-on one keeps giving
+    /// its maximum, which the rest must now counter (`stuck`); a stuck-off
+    /// one is simply left out. A fault with no thruster changes nothing
+    /// here (the excitation stops all the same).
+    fn reallocate(
+        alloc: &mut Allocator<T>,
+        stuck: &mut (Vector3<T>, Vector3<T>),
+        d: &fdir::Detection,
+    ) -> Result<(), ManeuverError> {
+        let Some(k) = d.thruster.map(usize::from) else {
+            return Ok(());
+        };
+        if d.kind == fdir::FaultKind::ThrusterStuckOn {
+            let (u, tau) = alloc
+                .unit_wrench(k)
+                .ok_or(ManeuverError::Allocation(AllocationError::BadLayout))?;
+            let max_n = alloc
+                .max_n(k)
+                .ok_or(ManeuverError::Allocation(AllocationError::BadLayout))?;
+            *stuck = (stuck.0 + u * max_n, stuck.1 + tau * max_n);
+        }
+        alloc.disable(k)?;
+        Ok(())
     }
 
     /// The noise weights of the windows running over this step (none when
@@ -564,12 +836,20 @@ impl<T: RealField + Copy> Maneuver<T> {
 
     /// Roll is observed by the star tracker, pitch and yaw by the beam
     /// tilt (far finer, and what the cone is about).
-    fn update_observers(next: &mut [AxisLoop<T>; 3], roll: T, tilt_rad: &[f64; 2]) {
+    /// Each only with its sensor valid. Returns the pitch and yaw
+    /// innovations (the fault monitor's torque evidence; zero without a
+    /// tilt sample).
+    fn update_observers(next: &mut [AxisLoop<T>; 3], roll: T, input: &ManeuverInput) -> Vector2<T> {
         let [ax, ay, az] = next;
-        let [tilt_y, tilt_z] = *tilt_rad;
-        ax.update(roll);
-        ay.update(lit(tilt_y));
-        az.update(lit(tilt_z));
+        let [tilt_y, tilt_z] = input.tilt_rad;
+        if input.star_valid {
+            ax.update(roll);
+        }
+        if input.valid {
+            Vector2::new(ay.update(lit(tilt_y)), az.update(lit(tilt_z)))
+        } else {
+            Vector2::zeros()
+        }
     }
 
     /// The MPC's excitation scale for pitch and yaw. Holding pointing has
@@ -642,9 +922,14 @@ impl<T: RealField + Copy> Maneuver<T> {
         next: &[AxisLoop<T>; 3],
         alpha_exc: &Vector3<T>,
         decision: &mpc::MpcDecision<T>,
+        pause: bool,
     ) -> Vector3<T> {
         let [sy, sz] = decision.axis_scale;
-        let roll_scale = if self.hold_only { T::zero() } else { T::one() };
+        let roll_scale = if self.hold_only || pause {
+            T::zero()
+        } else {
+            T::one()
+        };
         let (ey, ez) = if decision.stopped {
             (
                 next[1].capture_accel(self.capture[0]),
@@ -657,13 +942,35 @@ impl<T: RealField + Copy> Maneuver<T> {
     }
 
     /// Each axis' loop closes on its own estimate around the excitation it
-    /// feeds forward.
-    fn commanded_accel(next: &[AxisLoop<T>; 3], exc: &Vector3<T>) -> Vector3<T> {
-        Vector3::new(
-            next[0].command(exc.x),
-            next[1].command(exc.y),
-            next[2].command(exc.z),
-        )
+    /// feeds forward; for [`RECOVERY_S`] after a thruster fault pitch and
+    /// yaw close at [`RECOVERY_BANDWIDTH_RAD_S`] instead: the fault turned
+    /// the beam for the samples it took to find it, and at the nominal
+    /// 0.4 rad/s the rate it left (about 2e-8 rad/s) would carry the beam
+    /// some 50 nrad out before the loop brought it back.
+    fn commanded_accel(
+        &self,
+        next: &[AxisLoop<T>; 3],
+        exc: &Vector3<T>,
+        fault_t_s: Option<f64>,
+        t_s: f64,
+    ) -> Vector3<T> {
+        let recovering = fault_t_s.is_some_and(|t0| t_s < t0 + RECOVERY_S);
+        if recovering {
+            let wn = lit::<T>(RECOVERY_BANDWIDTH_RAD_S);
+            let kp = wn * wn;
+            let kd = lit::<T>(2.0 * self.damping) * wn;
+            Vector3::new(
+                next[0].command(exc.x),
+                next[1].command_with(exc.y, kp, kd),
+                next[2].command_with(exc.z, kp, kd),
+            )
+        } else {
+            Vector3::new(
+                next[0].command(exc.x),
+                next[1].command(exc.y),
+                next[2].command(exc.z),
+            )
+        }
     }
 
     /// Rate relative to inertial: the LOS frame turns at the orbit rate
@@ -716,6 +1023,8 @@ impl<T: RealField + Copy> Maneuver<T> {
             predicted_margin_rad: margin,
             saturated: al.saturated,
             excitation_stopped: decision.stopped,
+            new_fault: None,
+            fault_hold: false,
         }
     }
 }

@@ -52,6 +52,14 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
         "  max beam tilt    primary {:.2} nrad, secondary {:.2} nrad; samples over limit {}",
         r.max_tilt_nrad.primary, r.max_tilt_nrad.secondary, r.samples_over_limit
     );
+    for (name, span) in [
+        ("primary", r.over_limit_s.primary),
+        ("secondary", r.over_limit_s.secondary),
+    ] {
+        if let Some([first, last]) = span {
+            println!("  {name} beam over the limit first at {first:.1} s, last at {last:.1} s");
+        }
+    }
     println!(
         "  max relative beam angle (x^T y') {:.2} nrad",
         r.max_relative_nrad
@@ -60,6 +68,7 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
         "  smallest predicted margin {:.2} nrad, mean excitation scale {:.3}",
         r.min_margin_nrad, r.mean_excitation_scale
     );
+    print_faults(r)?;
     println!(
         "frames: sent {}, received {}, rejected {}; secondary link rejected {}",
         r.frames_sent, r.frames_received, r.frames_rejected, r.secondary_frames_rejected
@@ -75,6 +84,46 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
         "time: {:.1} s simulated in {:.2} s wall, ratio {:.0}",
         r.sim_s, r.wall_s, r.sim_wall_ratio
     );
+    Ok(())
+}
+
+/// Faults flown and reported, when there are any.
+fn print_faults(r: &RunSummary) -> Result<(), StdoutError> {
+    if r.faults.is_empty() {
+        return Ok(());
+    }
+    println!("faults:");
+    for f in &r.faults.injected {
+        let what = match (f.thruster, &f.sensor) {
+            (Some(k), _) => format!(" thruster {k}"),
+            (None, Some(sensor)) => format!(" {sensor}"),
+            (None, None) => String::new(),
+        };
+        let until = f
+            .end_s
+            .map_or("the end".to_string(), |e| format!("{e:.1} s"));
+        println!(
+            "  flown     {} {}{what} from {:.1} s to {until}",
+            f.spacecraft, f.kind, f.start_s
+        );
+    }
+    for d in &r.faults.detected {
+        let what = d
+            .thruster
+            .map_or(String::new(), |k| format!(" thruster {k}"));
+        let size = if d.kind == "thrust_noise" {
+            format!("noise statistic {:.2} (1 nominal)", d.magnitude)
+        } else {
+            format!("force step {:.1} uN", d.magnitude * 1e6)
+        };
+        println!(
+            "  reported  {} {}{what}: onset {:.1} s, detected {:.1} s (excitation stopped), isolated {:.1} s, {size}",
+            d.spacecraft, d.kind, d.onset_s, d.detected_s, d.isolated_s
+        );
+    }
+    if r.faults.detected.is_empty() {
+        println!("  reported  none");
+    }
     Ok(())
 }
 
@@ -144,6 +193,35 @@ pub(crate) fn print_stats(st: &McStats) -> Result<(), StdoutError> {
         e.max_tilt_nrad.primary, e.max_tilt_nrad.secondary
     );
     println!("  frames rejected    {}", e.frames_rejected);
+    let f = &e.faults;
+    if !f.is_empty() {
+        let kinds: Vec<String> = f
+            .detected_by_kind
+            .iter()
+            .map(|(k, n)| format!("{n} {k}"))
+            .collect();
+        println!(
+            "  faults: flown in {} runs, reported in {} ({}); {} reported before any was flown",
+            f.runs_injected,
+            f.runs_detected,
+            if kinds.is_empty() {
+                "none".to_string()
+            } else {
+                kinds.join(", ")
+            },
+            f.false_alarms
+        );
+        if f.runs_detected > 0 {
+            println!(
+                "  detection after the fault started: mean {:.2} s, worst {:.2} s",
+                f.mean_latency_s, f.max_latency_s
+            );
+        }
+        println!(
+            "  runs with a beam over the limit {}, samples over it {}",
+            f.runs_over_limit, f.samples_over_limit
+        );
+    }
     for (name, m) in [
         ("accelerometer model", &e.accel_model),
         ("dynamics model     ", &e.dynamics_model),

@@ -589,7 +589,8 @@ pub fn samples_from_log(path: &Path) -> Result<(Scenario, Vec<MethodSample>), Me
                         }
                         loads = thrust_loads(&layout, &held_n);
                     }
-                    Frame::Command(_) | Frame::Estimate(_) | Frame::Config(_) => {}
+                    Frame::Command(_) | Frame::Estimate(_) | Frame::Config(_) | Frame::Fault(_) => {
+                    }
                 }
             }
             LogItem::Footer(f) => {

@@ -223,6 +223,9 @@ pub struct TruthConfig {
     pub srp: SrpConfig,
     /// Gravity-gradient torque on or off.
     pub gravity_gradient_torque: bool,
+    /// Faults flown (none by default; see [`super::faults`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<super::faults::FaultSpec>,
 }
 
 impl Default for TruthConfig {
@@ -235,6 +238,7 @@ impl Default for TruthConfig {
             orbit: OrbitConfig::default(),
             srp: SrpConfig::default(),
             gravity_gradient_torque: true,
+            faults: Vec::new(),
         }
     }
 }

@@ -16,6 +16,7 @@
 pub mod attitude;
 pub mod config;
 pub mod csv;
+pub mod faults;
 pub mod gravity;
 pub mod orbit;
 pub mod pointing;

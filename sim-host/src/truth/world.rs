@@ -22,6 +22,7 @@
 use super::attitude::{self, AttitudeState, RigidBody};
 use super::config::{finite_pos, SensorNoise, SpacecraftConfig, TruthConfig};
 use super::csv::{TruthRow, TruthRowSc};
+use super::faults::{FaultKind, FaultSpec, Spacecraft, ThrusterFaults};
 use super::gravity::{self, GravityModel};
 use super::orbit::{self, OrbitState};
 use super::pointing::{self, BeamTilt};
@@ -100,6 +101,14 @@ struct Craft {
     rng_thrust: Pcg64,
     /// Sensor noise streams and the accelerometer bias.
     sensors: Sensors,
+    /// Thruster faults on this spacecraft, and the extra noise of the
+    /// bursts (reused from step to step).
+    faults: ThrusterFaults,
+    burst_n: Vec<(usize, f64)>,
+    /// Sensor dropouts on this spacecraft.
+    dropouts: Vec<FaultSpec>,
+    /// The last sample, whose values a dropped-out sensor holds.
+    last_sample: Option<SensorSample>,
 }
 
 impl Craft {
@@ -110,6 +119,7 @@ impl Craft {
         state: PlantState,
         noise: &SensorNoise,
         rng: impl Fn(&str) -> Pcg64,
+        faults: (ThrusterFaults, Vec<FaultSpec>),
     ) -> Self {
         Craft {
             body,
@@ -133,8 +143,78 @@ impl Craft {
             loads: AppliedLoads::default(),
             rng_thrust: rng("thrust"),
             sensors: Sensors::new(noise, &rng),
+            faults: faults.0,
+            burst_n: Vec::new(),
+            dropouts: faults.1,
+            last_sample: None,
         }
     }
+
+    /// The commands `cmd_n` flown over the step that starts at `t_s` by
+    /// thrusters of which some are faulty (see [`super::faults`]).
+    fn fly_faulty(&mut self, t_s: f64, cmd_n: &[f64]) -> thrusters::ThrustOutput {
+        let cmd = self.faults.commands(t_s, cmd_n, &self.layout);
+        let mut out = thrusters::apply_flown(
+            &self.layout,
+            &self.flown,
+            cmd,
+            &self.d_m,
+            self.thrust_noise_n,
+            &mut self.rng_thrust,
+        );
+        self.faults
+            .burst_noise(t_s, self.thrust_noise_n, &mut self.burst_n);
+        for &(k, amount_n) in &self.burst_n {
+            if let (Some(spec), Some(real)) = (self.layout.get(k), self.flown.get(k)) {
+                let fk = Vector3::from(real.dir) * amount_n;
+                out.force_n += fk;
+                out.torque_nm +=
+                    thrusters::thruster_torque_nm(&fk, &Vector3::from(spec.r_m), &self.d_m);
+            }
+        }
+        out
+    }
+
+    /// The sample with every sensor that is dropped out at `t_s` flagged
+    /// invalid and holding its last value; kept as the next last sample.
+    fn with_dropouts(&mut self, t_s: f64, mut s: SensorSample) -> SensorSample {
+        let last = self.last_sample.unwrap_or(s);
+        for f in &self.dropouts {
+            let FaultKind::SensorDropout { sensor } = f.kind else {
+                continue;
+            };
+            if !f.active(t_s) {
+                continue;
+            }
+            s.valid &= !sensor.valid_bit();
+            match sensor {
+                super::faults::Sensor::Gyro => s.gyro_rad_s = last.gyro_rad_s,
+                super::faults::Sensor::Accel => s.accel_m_s2 = last.accel_m_s2,
+                super::faults::Sensor::Tilt => s.tilt_rad = last.tilt_rad,
+                super::faults::Sensor::Star => s.star_q_bn = last.star_q_bn,
+            }
+        }
+        self.last_sample = Some(s);
+        s
+    }
+}
+
+/// Spacecraft `which`'s share of the scenario's faults: its thruster faults
+/// (each with its stream `fault.<index>`) and its sensor dropouts.
+fn faults_of(
+    all: &[FaultSpec],
+    which: Spacecraft,
+    master_seed: u64,
+) -> (ThrusterFaults, Vec<FaultSpec>) {
+    let thr = ThrusterFaults::new(all, which, |i| {
+        crate::rng::stream(master_seed, &format!("fault.{i}"))
+    });
+    let dropouts = all
+        .iter()
+        .filter(|f| f.spacecraft == which && matches!(f.kind, FaultKind::SensorDropout { .. }))
+        .copied()
+        .collect();
+    (thr, dropouts)
 }
 
 /// The truth of both spacecraft.
@@ -218,10 +298,12 @@ impl World {
         let gm = gravity.gm_m3_s2();
         let states = initial_states(cfg, gm);
         let cfgs = [&cfg.primary, &cfg.secondary];
-        let names = ["primary", "secondary"];
+        let which = [Spacecraft::Primary, Spacecraft::Secondary];
         let sc = [0usize, 1].map(|i| {
-            let rng = |what: &str| crate::rng::stream(master_seed, &format!("{what}.{}", names[i]));
-            Craft::new(cfgs[i], bodies[i], states[i], &cfg.noise, rng)
+            let name = which[i].name();
+            let rng = |what: &str| crate::rng::stream(master_seed, &format!("{what}.{name}"));
+            let faults = faults_of(&cfg.faults, which[i], master_seed);
+            Craft::new(cfgs[i], bodies[i], states[i], &cfg.noise, rng, faults)
         });
         let mut w = World {
             t_s: 0.0,
@@ -342,14 +424,18 @@ impl World {
         for (i, cmd) in cmds.iter().enumerate() {
             let thrust = {
                 let c = &mut self.sc[i];
-                thrusters::apply_flown(
-                    &c.layout,
-                    &c.flown,
-                    cmd,
-                    &c.d_m,
-                    c.thrust_noise_n,
-                    &mut c.rng_thrust,
-                )
+                if c.faults.is_empty() {
+                    thrusters::apply_flown(
+                        &c.layout,
+                        &c.flown,
+                        cmd,
+                        &c.d_m,
+                        c.thrust_noise_n,
+                        &mut c.rng_thrust,
+                    )
+                } else {
+                    c.fly_faulty(t0, cmd)
+                }
             };
             let st0 = self.sc[i].state;
             let r0 = st0.orbit.r_m;
@@ -434,7 +520,12 @@ impl World {
                 q_bn: c.state.attitude.q_bn,
                 tilt: tilts[i],
             };
-            c.sensors.sample(&n, &input)
+            let smp = c.sensors.sample(&n, &input);
+            if c.dropouts.is_empty() {
+                smp
+            } else {
+                c.with_dropouts(t_s, smp)
+            }
         })
     }
 

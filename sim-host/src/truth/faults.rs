@@ -1,0 +1,281 @@
+//! Faults the truth can fly: thrusters that stick or turn noisy, sensors
+//! that drop out. Each is a scenario option (`[[truth.faults]]`), none is
+//! on by default, and the one that draws noise draws it from its own
+//! stream (`fault.<index in the list>`), so that adding a fault shifts no
+//! other noise source.
+//!
+//! ```toml
+//! [[truth.faults]]
+//! kind = "thruster_stuck_on"   # or thruster_stuck_off, thrust_noise_burst, sensor_dropout
+//! spacecraft = "primary"       # or secondary
+//! thruster = 0                 # layout index (thruster kinds)
+//! start_s = 1800.0
+//! duration_s = 60.0            # optional: to the end of the run
+//! # factor = 5.0               # thrust_noise_burst: noise times this
+//! # sensor = "tilt"            # sensor_dropout: gyro, accel, tilt or star
+//! ```
+
+use rand_distr::StandardNormal;
+use serde::{Deserialize, Serialize};
+
+use rand::RngExt;
+
+/// Which spacecraft a fault is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Spacecraft {
+    /// The calibrating spacecraft.
+    Primary,
+    /// The one that holds its pointing.
+    Secondary,
+}
+
+impl Spacecraft {
+    /// Index in the world (0 primary, 1 secondary).
+    pub fn index(self) -> usize {
+        match self {
+            Self::Primary => 0,
+            Self::Secondary => 1,
+        }
+    }
+
+    /// Its name in the scenario and the reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Primary => "primary",
+            Self::Secondary => "secondary",
+        }
+    }
+}
+
+/// A sensor that can drop out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sensor {
+    /// Gyro.
+    Gyro,
+    /// Accelerometer.
+    Accel,
+    /// Beam-tilt sensor.
+    Tilt,
+    /// Star tracker.
+    Star,
+}
+
+impl Sensor {
+    /// Its validity bit in the sensor frame.
+    pub fn valid_bit(self) -> u8 {
+        match self {
+            Self::Gyro => protocol::valid::GYRO,
+            Self::Accel => protocol::valid::ACCEL,
+            Self::Tilt => protocol::valid::TILT,
+            Self::Star => protocol::valid::STAR,
+        }
+    }
+
+    /// Its name in the scenario and the reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Gyro => "gyro",
+            Self::Accel => "accel",
+            Self::Tilt => "tilt",
+            Self::Star => "star",
+        }
+    }
+}
+
+/// What goes wrong.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum FaultKind {
+    /// The thruster gives its maximum whatever it is commanded.
+    ThrusterStuckOn {
+        /// Layout index.
+        thruster: usize,
+    },
+    /// The thruster gives nothing whatever it is commanded.
+    ThrusterStuckOff {
+        /// Layout index.
+        thruster: usize,
+    },
+    /// The thruster's noise is `factor` times its nominal level while it
+    /// fires.
+    ThrustNoiseBurst {
+        /// Layout index.
+        thruster: usize,
+        /// Noise over the nominal, at least 1.
+        factor: f64,
+    },
+    /// The sensor's samples are flagged invalid; each holds the last valid
+    /// value (a stale sample, which the flight software must not use).
+    SensorDropout {
+        /// Which sensor.
+        sensor: Sensor,
+    },
+}
+
+impl FaultKind {
+    /// The kind's name, as the scenario writes it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::ThrusterStuckOn { .. } => "thruster_stuck_on",
+            Self::ThrusterStuckOff { .. } => "thruster_stuck_off",
+            Self::ThrustNoiseBurst { .. } => "thrust_noise_burst",
+            Self::SensorDropout { .. } => "sensor_dropout",
+        }
+    }
+
+    /// The thruster it is on, if any.
+    pub fn thruster(&self) -> Option<usize> {
+        match self {
+            Self::ThrusterStuckOn { thruster }
+            | Self::ThrusterStuckOff { thruster }
+            | Self::ThrustNoiseBurst { thruster, .. } => Some(*thruster),
+            Self::SensorDropout { .. } => None,
+        }
+    }
+}
+
+/// One fault of the scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FaultSpec {
+    /// What goes wrong (the `kind` key and its own keys).
+    #[serde(flatten)]
+    pub kind: FaultKind,
+    /// Where.
+    pub spacecraft: Spacecraft,
+    /// When it starts, s.
+    pub start_s: f64,
+    /// How long it lasts, s (none: to the end of the run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
+}
+
+impl FaultSpec {
+    /// Whether it acts over the step that starts at `t_s`.
+    pub fn active(&self, t_s: f64) -> bool {
+        t_s >= self.start_s && self.duration_s.is_none_or(|d| t_s < self.start_s + d)
+    }
+
+    /// When it ends, s (none: it does not).
+    pub fn end_s(&self) -> Option<f64> {
+        self.duration_s.map(|d| self.start_s + d)
+    }
+
+    /// What is wrong with it, for a spacecraft with `n_thrusters`
+    /// thrusters: the key and the range it must lie in.
+    pub fn check(&self, n_thrusters: usize) -> Result<(), (&'static str, String)> {
+        if !(self.start_s.is_finite() && self.start_s >= 0.0) {
+            return Err(("start_s", "finite, >= 0 s".into()));
+        }
+        if let Some(d) = self.duration_s {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(("duration_s", "finite, > 0 s".into()));
+            }
+        }
+        if let Some(k) = self.kind.thruster() {
+            if k >= n_thrusters {
+                return Err((
+                    "thruster",
+                    format!("a layout index, 0 to {}", n_thrusters.saturating_sub(1)),
+                ));
+            }
+        }
+        if let FaultKind::ThrustNoiseBurst { factor, .. } = self.kind {
+            if !(factor.is_finite() && (1.0..=1e3).contains(&factor)) {
+                return Err(("factor", "1 to 1000".into()));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The thruster faults of one spacecraft as its truth flies them.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct ThrusterFaults {
+    /// (fault, its noise stream) for every thruster fault on this
+    /// spacecraft.
+    faults: Vec<(FaultSpec, rand_pcg::Pcg64)>,
+    /// The commands after the faults, reused from step to step.
+    cmd_n: Vec<f64>,
+}
+
+impl ThrusterFaults {
+    /// The thruster faults on spacecraft `which` of `all`, each with its
+    /// stream `rng(i)` for its index `i` in the list.
+    pub(crate) fn new(
+        all: &[FaultSpec],
+        which: Spacecraft,
+        rng: impl Fn(usize) -> rand_pcg::Pcg64,
+    ) -> Self {
+        Self {
+            faults: all
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| f.spacecraft == which && f.kind.thruster().is_some())
+                .map(|(i, f)| (*f, rng(i)))
+                .collect(),
+            cmd_n: Vec::new(),
+        }
+    }
+
+    /// Whether there are none (the step then flies the commands as given).
+    pub(crate) fn is_empty(&self) -> bool {
+        self.faults.is_empty()
+    }
+
+    /// The commands as the faulty thrusters take them over the step that
+    /// starts at `t_s`: stuck on at its maximum in `layout`, stuck off at 0.
+    pub(crate) fn commands(
+        &mut self,
+        t_s: f64,
+        cmd_n: &[f64],
+        layout: &[protocol::ThrusterSpec],
+    ) -> &[f64] {
+        self.cmd_n.clear();
+        self.cmd_n.extend_from_slice(cmd_n);
+        for (f, _) in &self.faults {
+            if !f.active(t_s) {
+                continue;
+            }
+            match f.kind {
+                FaultKind::ThrusterStuckOn { thruster } => {
+                    if let (Some(c), Some(spec)) =
+                        (self.cmd_n.get_mut(thruster), layout.get(thruster))
+                    {
+                        *c = spec.max_n;
+                    }
+                }
+                FaultKind::ThrusterStuckOff { thruster } => {
+                    if let Some(c) = self.cmd_n.get_mut(thruster) {
+                        *c = 0.0;
+                    }
+                }
+                _ => {}
+            }
+        }
+        &self.cmd_n
+    }
+
+    /// The extra noise of the noise bursts acting over the step that
+    /// starts at `t_s`, for the commands [`ThrusterFaults::commands`] gave
+    /// last (a thruster that does not fire is silent): `(thruster, N along
+    /// its direction)` pairs in `out`. Every burst draws one number per
+    /// step while it is active, firing or not, so that its stream does not
+    /// depend on the commands.
+    pub(crate) fn burst_noise(&mut self, t_s: f64, sigma_n: f64, out: &mut Vec<(usize, f64)>) {
+        out.clear();
+        for (f, rng) in &mut self.faults {
+            let FaultKind::ThrustNoiseBurst { thruster, factor } = f.kind else {
+                continue;
+            };
+            if !f.active(t_s) {
+                continue;
+            }
+            let z: f64 = rng.sample(StandardNormal);
+            if self.cmd_n.get(thruster).is_some_and(|c| *c > 0.0) {
+                out.push((thruster, sigma_n * (factor * factor - 1.0).sqrt() * z));
+            }
+        }
+    }
+}

@@ -1,0 +1,265 @@
+//! Faults in flight: a thruster stuck on, stuck off or noisy, and sensor
+//! dropouts, flown by the truth (`truth::faults`) against the flight
+//! software, which must find the fault from the net force, stop exciting,
+//! fly without the failed thruster and say what it found and when.
+//!
+//! The built-in fault scenarios start their faults at 1800 s of a 3600 s
+//! run; these tests fly the same faults at 200 s of a 400 s run, inside
+//! the same designed maneuver, to keep the suite short.
+
+use protocol::{command_flags, decode, CommandFrame, Frame, Mode};
+use sim_host::link::{FswLink, InProcess};
+use sim_host::scenario::Scenario;
+use sim_host::sil::{run, run_with, RunOptions, RunSummary, SimError};
+use sim_host::truth::faults::FaultSpec;
+
+const START_S: f64 = 200.0;
+const DURATION_S: f64 = 400.0;
+const THETA_MAX_NRAD: f64 = 10.0;
+
+/// The flight software in this process, with every command it sent kept.
+struct Recording {
+    inner: InProcess,
+    commands: Vec<CommandFrame>,
+}
+
+impl FswLink for Recording {
+    fn exchange(&mut self, request: &[u8], reply: &mut Vec<u8>) -> Result<(), SimError> {
+        let start = reply.len();
+        self.inner.exchange(request, reply)?;
+        let new = reply.get(start..).unwrap_or(&[]);
+        for frame in new.split_inclusive(|b| *b == 0) {
+            if let Ok(Frame::Command(c)) = decode(frame) {
+                self.commands.push(c);
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The built-in `name` with its faults moved to start at [`START_S`] and
+/// the run cut to `duration_s`.
+fn shortened(name: &str, duration_s: f64) -> Scenario {
+    let s = Scenario::load(name);
+    assert!(s.is_ok(), "{:?}", s.as_ref().err());
+    let Ok(mut s) = s else { unreachable!() };
+    let first = s
+        .truth
+        .faults
+        .iter()
+        .map(|f| f.start_s)
+        .fold(f64::INFINITY, f64::min);
+    s.truth.faults = s
+        .truth
+        .faults
+        .iter()
+        .map(|f| FaultSpec {
+            start_s: f.start_s - first + START_S,
+            ..*f
+        })
+        .collect();
+    s.duration_s = duration_s;
+    s
+}
+
+/// Run with the primary's commands recorded.
+fn run_recorded(s: &Scenario) -> (RunSummary, Vec<CommandFrame>) {
+    let mut links = [
+        Recording {
+            inner: InProcess::new(s.onboard.float),
+            commands: Vec::new(),
+        },
+        Recording {
+            inner: InProcess::new(s.onboard.float),
+            commands: Vec::new(),
+        },
+    ];
+    let r = run_with(s, &RunOptions::default(), &mut links);
+    assert!(r.is_ok(), "{:?}", r.as_ref().err());
+    let Ok(r) = r else { unreachable!() };
+    assert!(r.summary.status.is_ok(), "{:?}", r.summary.status);
+    let [primary, _] = links;
+    (r.summary, primary.commands)
+}
+
+fn t_s(c: &CommandFrame) -> f64 {
+    c.t_ns as f64 * 1e-9
+}
+
+/// What every thruster fault must give: one report, of `kind` (and of
+/// thruster 0 when `thruster` says so), detected within a second of the
+/// start and isolated within a second more; from the detection on no
+/// excitation and the fault flag on every command; from the isolation on
+/// the failed thruster never commanded; no beam over the limit before the
+/// fault, and none more than `recover_s` after the isolation.
+fn check_thruster_fault(name: &str, kind: &str, thruster: Option<u8>, recover_s: f64) {
+    let s = shortened(name, DURATION_S);
+    let (m, commands) = run_recorded(&s);
+    assert_eq!(m.faults.injected.len(), 1, "{:?}", m.faults);
+    assert_eq!(m.faults.detected.len(), 1, "one report: {:?}", m.faults);
+    let d = &m.faults.detected[0];
+    assert_eq!(
+        (d.spacecraft.as_str(), d.kind.as_str(), d.thruster),
+        ("primary", kind, thruster)
+    );
+    assert!(
+        d.onset_s >= START_S && d.detected_s - START_S <= 1.0,
+        "{d:?}"
+    );
+    assert!(
+        d.isolated_s >= d.detected_s && d.isolated_s - d.detected_s <= 1.0,
+        "{d:?}"
+    );
+    let before: Vec<&CommandFrame> = commands.iter().filter(|c| t_s(c) < START_S).collect();
+    assert!(
+        before.iter().any(|c| c.mode == Mode::Calibrate),
+        "the maneuver was exciting before the fault"
+    );
+    assert!(before
+        .iter()
+        .all(|c| c.flags & command_flags::FAULT_HOLD == 0));
+    for c in commands.iter().filter(|c| t_s(c) >= d.detected_s - 1e-6) {
+        assert_eq!(c.mode, Mode::ExcitationStopped, "at {} s", t_s(c));
+        assert!(c.flags & command_flags::FAULT_HOLD != 0, "at {} s", t_s(c));
+        assert_eq!(c.excitation_scale, 0.0, "at {} s", t_s(c));
+    }
+    if let Some(k) = thruster {
+        for c in commands.iter().filter(|c| t_s(c) >= d.isolated_s - 1e-6) {
+            assert_eq!(
+                c.thrust_n.get(usize::from(k)).copied(),
+                Some(0.0),
+                "failed thruster commanded at {} s",
+                t_s(c)
+            );
+        }
+    }
+    let over = m.samples_over_limit > 0;
+    assert_eq!(
+        over,
+        m.max_tilt_nrad.primary.max(m.max_tilt_nrad.secondary) > THETA_MAX_NRAD
+    );
+    assert!(m.over_limit_s.secondary.is_none(), "{:?}", m.over_limit_s);
+    if let Some([first, last]) = m.over_limit_s.primary {
+        assert!(
+            first >= START_S,
+            "over the limit before the fault: {first} s"
+        );
+        assert!(
+            last <= d.isolated_s + recover_s,
+            "still over the limit at {last} s, isolated at {} s",
+            d.isolated_s
+        );
+    }
+}
+
+#[test]
+fn a_stuck_on_thruster_is_found_named_and_flown_without() {
+    check_thruster_fault("fault-thruster-stuck-on", "thruster_stuck_on", Some(0), 2.0);
+}
+
+#[test]
+fn a_stuck_off_thruster_is_found_named_and_flown_without() {
+    check_thruster_fault(
+        "fault-thruster-stuck-off",
+        "thruster_stuck_off",
+        Some(0),
+        2.0,
+    );
+}
+
+#[test]
+fn a_noise_burst_stops_the_excitation_within_the_burst_and_keeps_the_cone() {
+    let s = shortened("fault-thrust-noise-burst", DURATION_S);
+    let (m, commands) = run_recorded(&s);
+    assert_eq!(m.faults.detected.len(), 1, "{:?}", m.faults);
+    let d = &m.faults.detected[0];
+    assert_eq!((d.kind.as_str(), d.thruster), ("thrust_noise", None));
+    assert!(
+        d.detected_s >= START_S && d.detected_s < START_S + 60.0,
+        "{d:?}"
+    );
+    assert!(commands
+        .iter()
+        .filter(|c| t_s(c) >= d.detected_s - 1e-6)
+        .all(|c| c.mode == Mode::ExcitationStopped));
+    assert_eq!(m.samples_over_limit, 0, "{:?}", m.max_tilt_nrad);
+}
+
+#[test]
+fn sensor_dropouts_pause_the_excitation_and_cost_the_estimate_little() {
+    // Gyro, accelerometer, tilt and star tracker 100 s apart.
+    let s = shortened("fault-sensor-dropouts", START_S + 400.0);
+    let (m, commands) = run_recorded(&s);
+    assert!(m.faults.detected.is_empty(), "{:?}", m.faults.detected);
+    assert_eq!(m.samples_over_limit, 0, "{:?}", m.max_tilt_nrad);
+    // The tilt sensor at +200 s for 10 s: the excitation pauses over the
+    // dropout and the settling after it (the pitch and yaw loops have no
+    // measurement), and comes back after.
+    let (from, to) = (START_S + 200.0, START_S + 210.0);
+    // The last sample without tilt is one step before the dropout ends.
+    let settled = to - s.truth.dt_s + fsw::maneuver::RESUME_SETTLE_S;
+    let during: Vec<&CommandFrame> = commands
+        .iter()
+        .filter(|c| t_s(c) >= from + 0.05 && t_s(c) < settled - 0.05)
+        .collect();
+    assert!(!during.is_empty());
+    assert!(
+        during.iter().all(|c| c.mode == Mode::ExcitationStopped),
+        "excitation during the dropout {from}-{to} s or its settling: {:?}",
+        during
+            .iter()
+            .filter(|c| c.mode != Mode::ExcitationStopped)
+            .map(|c| (t_s(c), c.mode, c.flags))
+            .take(5)
+            .collect::<Vec<_>>()
+    );
+    assert!(
+        commands
+            .iter()
+            .any(|c| t_s(c) > settled && t_s(c) < settled + 60.0 && c.mode == Mode::Calibrate),
+        "the excitation did not come back after {settled} s"
+    );
+    let mut nominal = s.clone();
+    nominal.truth.faults.clear();
+    let n = run(&nominal, &RunOptions::default());
+    assert!(n.is_ok(), "{:?}", n.as_ref().err());
+    let Ok(n) = n else { return };
+    for k in 0..3 {
+        assert!(
+            m.sigma_um[k] <= 1.1 * n.summary.sigma_um[k],
+            "sigma {:?} um against {:?} um without the dropouts",
+            m.sigma_um,
+            n.summary.sigma_um
+        );
+    }
+}
+
+#[test]
+fn nominal_runs_report_no_fault() {
+    // The designed maneuver, its glitching accelerometer, and thrusters
+    // misaligned and mis-scaled as far as the built-ins go.
+    for name in [
+        "optimal",
+        "glitches",
+        "dual-channel-misaligned",
+        "net-force",
+    ] {
+        let s = Scenario::load(name);
+        assert!(s.is_ok(), "{:?}", s.as_ref().err());
+        let Ok(mut s) = s else { return };
+        s.duration_s = DURATION_S;
+        let r = run(&s, &RunOptions::default());
+        assert!(r.is_ok(), "{name}: {:?}", r.as_ref().err());
+        let Ok(r) = r else { return };
+        assert!(
+            r.summary.faults.detected.is_empty(),
+            "{name}: false alarm {:?}",
+            r.summary.faults.detected
+        );
+        assert!(!r
+            .summary
+            .fsw_health_seen
+            .iter()
+            .any(|f| f == "fault_detected"));
+    }
+}
