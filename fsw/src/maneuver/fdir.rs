@@ -16,8 +16,9 @@
 //! [`CONFIRM_SAMPLES`] samples in a row depart from it by more than
 //! [`STEP_SHARE`] of the smallest maximum thrust (20 uN in the benchmark
 //! layout), each within [`SAME_DIRECTION_COS`] of the first. One sample is
-//! not enough: a 300-sigma accelerometer glitch is 74 uN, and glitches
-//! come one sample at a time.
+//! not enough: a 300-sigma accelerometer glitch is 74 uN. Nor are two: at
+//! 1% of samples spiked at 50 sigma (21 uN), two spikes in a row in about
+//! the same direction came in 5 of 64 runs of an hour.
 //!
 //! The step is *detected* then (the excitation stops at once), and
 //! *isolated* when the evidence says which thruster it is: the step's
@@ -37,9 +38,13 @@
 //! # Noise: a noisy thruster
 //! The residual's departure from the baseline, squared and divided by the
 //! variance predicted from the firing thrusters, the accelerometer and the
-//! thrusters' knowledge errors, is averaged over about 10 s (each sample
-//! capped at [`NOISE_CAP`] so that glitches cannot raise it alone); above
-//! [`NOISE_LIMIT`] the thrust noise is declared out of family. Noise on
+//! thrusters' knowledge errors, is averaged over about 10 s, from 12 s
+//! after the start ([`NOISE_WARMUP_SAMPLES`]). A sample above
+//! [`NOISE_SKIP`] is left out: an accelerometer glitch is tens to
+//! hundreds of sigmas, a noisy thruster's samples a few (capping them at
+//! 25 instead let 1% of 50-sigma glitches raise the average past the
+//! limit in 18 of 64 runs). Above [`NOISE_LIMIT`] the thrust noise is
+//! declared out of family. Noise on
 //! one thruster cannot be told from noise on another along the same axis,
 //! so no thruster is isolated; the response is to stop exciting.
 
@@ -53,7 +58,7 @@ pub use protocol::FaultKind;
 /// Step threshold, as a share of the smallest maximum thrust.
 pub const STEP_SHARE: f64 = 0.2;
 /// Samples in a row over the threshold that make a step.
-pub const CONFIRM_SAMPLES: u8 = 2;
+pub const CONFIRM_SAMPLES: u8 = 3;
 /// Lead of the best candidate over the next, in standard deviations of
 /// its score, that isolates it.
 pub const ISOLATE_SIGMAS: f64 = 3.0;
@@ -71,10 +76,25 @@ pub const ISOLATE_FIT: f64 = 0.5;
 pub const BASELINE_TIME_S: f64 = 100.0;
 /// Samples averaged into the first baseline before any test.
 pub const INIT_SAMPLES: u32 = 20;
+/// Samples of baseline before the noise test starts. The baseline is a
+/// running mean until it has [`BASELINE_TIME_S`] of samples (an EWMA
+/// after), so that a glitch among its first samples fades as `1/n`: a
+/// 50-sigma glitch among the first 20 biased it by 1 uN, which alone
+/// raised the noise statistic to 2.8 and stopped a nominal run.
+pub const NOISE_WARMUP_SAMPLES: u32 = 100;
 /// Averaging time of the noise statistic, s.
 pub const NOISE_TIME_S: f64 = 10.0;
-/// Cap on one sample's normalised square in the noise statistic.
-pub const NOISE_CAP: f64 = 25.0;
+/// A sample whose normalised square is above this is a glitch, left out
+/// of the noise statistic (a 5x noisy thruster's samples pass it up to
+/// 2.5 of their own sigmas).
+pub const NOISE_SKIP: f64 = 25.0;
+/// The thrusters' scale and direction errors are drawn once and stay:
+/// over a run a thruster's error is one draw, not a fresh one per sample,
+/// and a draw of 2-3 sigmas is common among twelve thrusters. The noise
+/// statistic allows them this many of their sigmas (at 1 sigma, the
+/// thrusters misaligned by 1e-3 rad and mis-scaled by 1e-2 of
+/// `dual-channel-misaligned` stopped 23 of 64 nominal runs).
+pub const KNOWLEDGE_SIGMAS: f64 = 3.0;
 /// Noise statistic above which the thrust noise is out of family (a
 /// consistent residual averages 1).
 pub const NOISE_LIMIT: f64 = 2.0;
@@ -198,8 +218,10 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             noise_gain: lit((cfg.dt_s / NOISE_TIME_S).min(1.0)),
             var_accel_n2: lit(3.0 * accel_n * accel_n),
             var_thrust_n2: lit(cfg.thrust_noise_n * cfg.thrust_noise_n),
-            var_knowledge: lit(cfg.scale_sigma * cfg.scale_sigma
-                + 2.0 * cfg.misalignment_rad * cfg.misalignment_rad),
+            var_knowledge: lit(KNOWLEDGE_SIGMAS
+                * KNOWLEDGE_SIGMAS
+                * (cfg.scale_sigma * cfg.scale_sigma
+                    + 2.0 * cfg.misalignment_rad * cfg.misalignment_rad)),
             baseline_n: Vector3::zeros(),
             seen: 0,
             run: 0,
@@ -259,7 +281,12 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             return self.pending_step(input, e_n, alloc, j_inv);
         }
         self.run = 0;
-        self.baseline_n += (resid_n - self.baseline_n) * self.baseline_gain;
+        self.seen = self.seen.saturating_add(1);
+        let running = T::one() / lit::<T>(f64::from(self.seen));
+        self.baseline_n += (resid_n - self.baseline_n) * running.max(self.baseline_gain);
+        if self.seen < INIT_SAMPLES + NOISE_WARMUP_SAMPLES {
+            return None;
+        }
         self.noise_test(input, e_norm)
     }
 
@@ -386,7 +413,10 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
         if var <= T::zero() {
             return None;
         }
-        let z = (e_norm * e_norm / var).min(lit(NOISE_CAP));
+        let z = e_norm * e_norm / var;
+        if z > lit(NOISE_SKIP) {
+            return None;
+        }
         let before = self.noise;
         self.noise += (z - self.noise) * self.noise_gain;
         let half = lit::<T>(0.5 * NOISE_LIMIT);
