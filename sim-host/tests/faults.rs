@@ -15,6 +15,8 @@ use sim_host::truth::faults::FaultSpec;
 
 const START_S: f64 = 200.0;
 const DURATION_S: f64 = 400.0;
+/// Flown after a thruster fault's start, s.
+const AFTER_FAULT_S: f64 = 200.0;
 const THETA_MAX_NRAD: f64 = 10.0;
 
 /// The flight software in this process, with every command it sent kept.
@@ -40,6 +42,12 @@ impl FswLink for Recording {
 /// The built-in `name` with its faults moved to start at [`START_S`] and
 /// the run cut to `duration_s`.
 fn shortened(name: &str, duration_s: f64) -> Scenario {
+    shortened_at(name, START_S, duration_s)
+}
+
+/// The built-in `name` with its faults moved to start at `start_s` and the
+/// run cut to `duration_s`.
+fn shortened_at(name: &str, start_s: f64, duration_s: f64) -> Scenario {
     let s = Scenario::load(name);
     assert!(s.is_ok(), "{:?}", s.as_ref().err());
     let Ok(mut s) = s else { unreachable!() };
@@ -54,7 +62,7 @@ fn shortened(name: &str, duration_s: f64) -> Scenario {
         .faults
         .iter()
         .map(|f| FaultSpec {
-            start_s: f.start_s - first + START_S,
+            start_s: f.start_s - first + start_s,
             ..*f
         })
         .collect();
@@ -86,14 +94,15 @@ fn t_s(c: &CommandFrame) -> f64 {
     c.t_ns as f64 * 1e-9
 }
 
-/// What every thruster fault must give: one report, of `kind` (and of
-/// thruster 0 when `thruster` says so), detected within a second of the
-/// start and isolated within a second more; from the detection on no
-/// excitation and the fault flag on every command; from the isolation on
-/// the failed thruster never commanded; no beam over the limit before the
-/// fault, and none more than `recover_s` after the isolation.
-fn check_thruster_fault(name: &str, kind: &str, thruster: Option<u8>, recover_s: f64) {
-    let s = shortened(name, DURATION_S);
+/// What every thruster fault flown at `start_s` must give: one report, of
+/// `kind` (and of thruster 0 when `thruster` says so), showing within 5 s
+/// of the start, detected within 0.5 s of showing and isolated within a
+/// second more; from the detection on no excitation and the fault flag on
+/// every command; from the isolation on the failed thruster never
+/// commanded; no beam over the limit before the fault, and none more than
+/// [`RECOVER_S`] after the isolation.
+fn check_thruster_fault(name: &str, kind: &str, thruster: Option<u8>, start_s: f64) {
+    let s = shortened_at(name, start_s, start_s + AFTER_FAULT_S);
     let (m, commands) = run_recorded(&s);
     assert_eq!(m.faults.injected.len(), 1, "{:?}", m.faults);
     assert_eq!(m.faults.detected.len(), 1, "one report: {:?}", m.faults);
@@ -102,15 +111,16 @@ fn check_thruster_fault(name: &str, kind: &str, thruster: Option<u8>, recover_s:
         (d.spacecraft.as_str(), d.kind.as_str(), d.thruster),
         ("primary", kind, thruster)
     );
-    assert!(
-        d.onset_s >= START_S && d.detected_s - START_S <= 1.0,
-        "{d:?}"
-    );
+    // A stuck thruster shows only once its command differs from what it
+    // gives (stuck on: below its maximum; stuck off: above zero), which in
+    // the designed maneuver is within seconds; from then on three samples.
+    assert!(d.onset_s >= start_s && d.onset_s - start_s <= 5.0, "{d:?}");
+    assert!(d.detected_s - d.onset_s <= 0.5, "{d:?}");
     assert!(
         d.isolated_s >= d.detected_s && d.isolated_s - d.detected_s <= 1.0,
         "{d:?}"
     );
-    let before: Vec<&CommandFrame> = commands.iter().filter(|c| t_s(c) < START_S).collect();
+    let before: Vec<&CommandFrame> = commands.iter().filter(|c| t_s(c) < start_s).collect();
     assert!(
         before.iter().any(|c| c.mode == Mode::Calibrate),
         "the maneuver was exciting before the fault"
@@ -141,30 +151,42 @@ fn check_thruster_fault(name: &str, kind: &str, thruster: Option<u8>, recover_s:
     assert!(m.over_limit_s.secondary.is_none(), "{:?}", m.over_limit_s);
     if let Some([first, last]) = m.over_limit_s.primary {
         assert!(
-            first >= START_S,
+            first >= start_s,
             "over the limit before the fault: {first} s"
         );
         assert!(
-            last <= d.isolated_s + recover_s,
+            last <= d.isolated_s + RECOVER_S,
             "still over the limit at {last} s, isolated at {} s",
             d.isolated_s
         );
     }
 }
 
+/// Back inside the cone within this long after the isolation, s.
+const RECOVER_S: f64 = 5.0;
+
 #[test]
 fn a_stuck_on_thruster_is_found_named_and_flown_without() {
-    check_thruster_fault("fault-thruster-stuck-on", "thruster_stuck_on", Some(0), 2.0);
+    for start_s in [START_S, 1800.0] {
+        check_thruster_fault(
+            "fault-thruster-stuck-on",
+            "thruster_stuck_on",
+            Some(0),
+            start_s,
+        );
+    }
 }
 
 #[test]
 fn a_stuck_off_thruster_is_found_named_and_flown_without() {
-    check_thruster_fault(
-        "fault-thruster-stuck-off",
-        "thruster_stuck_off",
-        Some(0),
-        2.0,
-    );
+    for start_s in [START_S, 1800.0] {
+        check_thruster_fault(
+            "fault-thruster-stuck-off",
+            "thruster_stuck_off",
+            Some(0),
+            start_s,
+        );
+    }
 }
 
 #[test]

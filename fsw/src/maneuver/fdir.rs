@@ -20,6 +20,10 @@
 //! 1% of samples spiked at 50 sigma (21 uN), two spikes in a row in about
 //! the same direction came in 5 of 64 runs of an hour.
 //!
+//! A smaller step that lasts (a stuck-off thruster the loop asks for only
+//! a little at a time) is caught by a slow (1 s) average of the departure
+//! going over [`SLOW_LIMIT_N`], the average then standing for the samples.
+//!
 //! The step is *detected* then (the excitation stops at once), and
 //! *isolated* when the evidence says which thruster it is: the step's
 //! direction names the thrusters along it (stuck on) or against it (stuck
@@ -57,6 +61,16 @@ pub use protocol::FaultKind;
 
 /// Step threshold, as a share of the smallest maximum thrust.
 pub const STEP_SHARE: f64 = 0.2;
+/// Gain per sample of the slow average of the departure (about 1 s).
+pub const SLOW_GAIN: f64 = 0.1;
+/// Slow average above which a small step counts as one, N. A stuck-off
+/// thruster the attitude loop asks for only a little at a time never
+/// departs by the step threshold three samples in a row; flown at 200 s of
+/// the designed maneuver, thruster 0 stuck off did so for 3.2 s while the
+/// loop, pushing on the dead thruster, let the beam reach 131 nrad. Each
+/// sample enters the average clipped to the step threshold, so that a
+/// glitch moves it by at most 2 uN.
+pub const SLOW_LIMIT_N: f64 = 8e-6;
 /// Samples in a row over the threshold that make a step.
 pub const CONFIRM_SAMPLES: u8 = 3;
 /// Lead of the best candidate over the next, in standard deviations of
@@ -179,6 +193,8 @@ pub struct ThrusterMonitor<T: RealField + Copy> {
     tilt_noise_rad: T,
     /// The residual's departure from its baseline at the last sample, N.
     last_departure_n: Vector3<T>,
+    /// Its slow average, each sample clipped to the step threshold, N.
+    slow_n: Vector3<T>,
     /// A step found and not yet isolated: when it was detected.
     detected_t_s: Option<f64>,
     detected: Option<Detection>,
@@ -234,6 +250,7 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             noise_rise_t_s: 0.0,
             tilt_noise_rad: lit(cfg.tilt_noise_rad),
             last_departure_n: Vector3::zeros(),
+            slow_n: Vector3::zeros(),
             detected_t_s: None,
             detected: None,
         })
@@ -277,8 +294,19 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
         let e_n = resid_n - self.baseline_n;
         self.last_departure_n = e_n;
         let e_norm = e_n.norm();
+        let clipped = if e_norm > self.threshold_n {
+            e_n * (self.threshold_n / e_norm)
+        } else {
+            e_n
+        };
+        self.slow_n += (clipped - self.slow_n) * lit::<T>(SLOW_GAIN);
         if self.detected_t_s.is_some() || e_norm > self.threshold_n {
             return self.pending_step(input, e_n, alloc, j_inv);
+        }
+        if self.slow_n.norm() > lit(SLOW_LIMIT_N) {
+            // A small step: its average stands for the sample.
+            let slow = self.slow_n;
+            return self.pending_step(input, slow, alloc, j_inv);
         }
         self.run = 0;
         self.seen = self.seen.saturating_add(1);
@@ -494,6 +522,23 @@ mod tests {
         f / MASS_KG + Vector3::from(a) * SIGMA_ACCEL
     }
 
+    /// Sample `i`: accelerometer `a` under the thrusts `t` as commanded,
+    /// no tilt innovation.
+    fn untilted<'a>(
+        i: usize,
+        a: Vector3<f64>,
+        alloc: &Allocator<f64>,
+        t: &'a [f64; MAX_THRUSTERS],
+    ) -> MonitorInput<'a, f64> {
+        MonitorInput {
+            t_s: i as f64 * DT_S,
+            accel_m_s2: a,
+            expected_force_n: alloc.wrench(t).0,
+            thrust_n: t,
+            innovation_rad: Vector2::zeros(),
+        }
+    }
+
     /// A yaw couple of 50 uN on thrusters 0 and 9 (the benchmark layout).
     fn couple() -> [f64; MAX_THRUSTERS] {
         let mut t = [0.0; MAX_THRUSTERS];
@@ -515,13 +560,7 @@ mod tests {
                 Vector3::zeros()
             };
             let a = sample(&mut rng, &alloc, &t, 1.0, glitch);
-            let input = MonitorInput {
-                t_s: i as f64 * DT_S,
-                accel_m_s2: a,
-                expected_force_n: alloc.wrench(&t).0,
-                thrust_n: &t,
-                innovation_rad: Vector2::zeros(),
-            };
+            let input = untilted(i, a, &alloc, &t);
             assert_eq!(m.step(&input, &alloc, &j_inv), None, "sample {i}");
         }
         assert!(m.detected_t_s().is_none());
@@ -600,13 +639,7 @@ mod tests {
         for i in 0..2000 {
             let factor = if i >= 1000 { 5.0 } else { 1.0 };
             let a = sample(&mut rng, &alloc, &t, factor, Vector3::zeros());
-            let input = MonitorInput {
-                t_s: i as f64 * DT_S,
-                accel_m_s2: a,
-                expected_force_n: alloc.wrench(&t).0,
-                thrust_n: &t,
-                innovation_rad: Vector2::zeros(),
-            };
+            let input = untilted(i, a, &alloc, &t);
             if let Some(d) = m.step(&input, &alloc, &j_inv) {
                 found = Some((i, d));
                 break;
