@@ -97,10 +97,16 @@ pub struct Onboard<T: RealField + Copy> {
     active: Option<Active<T>>,
 }
 
-/// Say in the command whether an estimate frame follows it.
+/// Say in the command whether an estimate frame, a fault frame, or both
+/// follow it: a link reads them from here.
 fn mark_estimate_follows(mut r: Replies) -> Replies {
-    if let (Some(c), true) = (r.command.as_mut(), r.estimate.is_some()) {
-        c.flags |= command_flags::ESTIMATE_FOLLOWS;
+    if let Some(c) = r.command.as_mut() {
+        if r.estimate.is_some() {
+            c.flags |= command_flags::ESTIMATE_FOLLOWS;
+        }
+        if r.fault.is_some() {
+            c.flags |= command_flags::FAULT_FOLLOWS;
+        }
     }
     r
 }

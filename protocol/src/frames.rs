@@ -83,6 +83,9 @@ pub mod command_flags {
     /// when): the excitation is off for good and the allocation flies
     /// without the failed thruster.
     pub const FAULT_HOLD: u8 = 1 << 4;
+    /// A fault frame follows this command (after the estimate, if one
+    /// follows too) in the same reply.
+    pub const FAULT_FOLLOWS: u8 = 1 << 5;
 }
 
 /// Per-thruster force commands for the next step, flight software to simulator.

@@ -93,6 +93,11 @@ fn run_logged(
 }
 
 fn in_process_and_qemu_logs_identical(elf: &Path, float: FswFloat) {
+    logs_identical(elf, float, &short_paper(float));
+}
+
+/// The in-process and the QEMU flight software give the same log for `s`.
+fn logs_identical(elf: &Path, float: FswFloat, s: &Scenario) {
     // QemuError keeps its I/O source, so it is not PartialEq: match instead.
     let found = qemu::firmware_float(elf);
     assert!(
@@ -100,15 +105,14 @@ fn in_process_and_qemu_logs_identical(elf: &Path, float: FswFloat) {
         "{} is not an {float} firmware build: {found:?}",
         elf.display()
     );
-    let s = short_paper(float);
-    let sil_log = log_path(&format!("{float}-sil"));
-    let pil_log = log_path(&format!("{float}-pil"));
+    let sil_log = log_path(&format!("{float}-{}-sil", s.name));
+    let pil_log = log_path(&format!("{float}-{}-pil", s.name));
 
     let mut in_process = [
         AnyLink::InProcess(InProcess::new(float)),
         AnyLink::InProcess(InProcess::new(float)),
     ];
-    let sil = run_logged(&s, &sil_log, &mut in_process);
+    let sil = run_logged(s, &sil_log, &mut in_process);
     assert!(
         sil.is_ok(),
         "in-process run failed: {:?}",
@@ -126,7 +130,7 @@ fn in_process_and_qemu_logs_identical(elf: &Path, float: FswFloat) {
         AnyLink::Qemu(Box::new(qemu)),
         AnyLink::InProcess(InProcess::new(float)),
     ];
-    let pil = run_logged(&s, &pil_log, &mut mixed);
+    let pil = run_logged(s, &pil_log, &mut mixed);
     // Stops QEMU before the assertions, whatever they find.
     drop(mixed);
     assert!(pil.is_ok(), "QEMU run failed: {:?}", pil.as_ref().err());
@@ -143,10 +147,16 @@ fn in_process_and_qemu_logs_identical(elf: &Path, float: FswFloat) {
         steps + 1,
         "config plus one sensor frame per step"
     );
+    let faults = pil
+        .faults
+        .detected
+        .iter()
+        .filter(|d| d.spacecraft == "primary")
+        .count() as u64;
     assert_eq!(
         pil.frames_received,
-        steps + estimates,
-        "a command per step plus the estimates"
+        steps + estimates + faults,
+        "a command per step plus the estimates and the fault reports"
     );
     assert_eq!(
         pil.frames_rejected, 0,
@@ -192,6 +202,36 @@ fn paper_f32_in_process_and_qemu_logs_are_byte_identical() {
 fn paper_f64_in_process_and_qemu_logs_are_byte_identical() {
     if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF_F64", false) {
         in_process_and_qemu_logs_identical(&elf, FswFloat::F64);
+    }
+}
+
+/// A stuck thruster under QEMU: the fault report, the flags that announce
+/// it and the flight without the thruster are the same bytes as in
+/// process (the f32 firmware; 300 steps, the fault at 22 s of the designed
+/// maneuver).
+#[test]
+fn a_thruster_fault_in_process_and_under_qemu_gives_the_same_log() {
+    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF", true) {
+        let s = Scenario::load("fault-thruster-stuck-on");
+        assert!(s.is_ok(), "{:?}", s.as_ref().err());
+        let Ok(mut s) = s else { return };
+        for f in &mut s.truth.faults {
+            f.start_s = 22.0;
+        }
+        s.duration_s = 30.0;
+        s.onboard.float = FswFloat::F32;
+        let mut sil_only = [
+            AnyLink::InProcess(InProcess::new(FswFloat::F32)),
+            AnyLink::InProcess(InProcess::new(FswFloat::F32)),
+        ];
+        let r = sil::run_with(&s, &RunOptions::default(), &mut sil_only);
+        assert!(
+            r.as_ref()
+                .is_ok_and(|r| r.summary.faults.detected.len() == 1),
+            "the fault must be found within the run for the comparison to mean something: {:?}",
+            r.map(|r| r.summary.faults)
+        );
+        logs_identical(&elf, FswFloat::F32, &s);
     }
 }
 

@@ -105,7 +105,7 @@ impl QemuLink {
         self.check_idle()?;
         // Only a sensor frame is answered (a configuration frame is not,
         // nor is a frame the firmware cannot decode); whether an estimate
-        // follows its command the command says, so this link keeps no copy
+        // or a fault report follows its command the command says, so this link keeps no copy
         // of the flight software's estimate schedule.
         let sensors = request
             .split(|&b| b == 0)
@@ -136,6 +136,18 @@ impl QemuLink {
                     other => {
                         return Err(QemuError::UnexpectedFrame(format!(
                             "{:?} frame where an estimate was due",
+                            other.kind()
+                        )))
+                    }
+                }
+            }
+            if command.flags & command_flags::FAULT_FOLLOWS != 0 {
+                expected += 1;
+                match self.read_frame(reply, deadline, (expected, got))? {
+                    Frame::Fault(_) => got += 1,
+                    other => {
+                        return Err(QemuError::UnexpectedFrame(format!(
+                            "{:?} frame where a fault report was due",
                             other.kind()
                         )))
                     }
