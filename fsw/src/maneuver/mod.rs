@@ -588,9 +588,11 @@ impl<T: RealField + Copy> Maneuver<T> {
         // Work on a copy so that an error leaves the state untouched.
         let mut next = self.axes;
         let innovation = Self::update_observers(&mut next, roll, input);
-        if !input.valid {
-            self.paused_until_s = Some(input.t_s + RESUME_SETTLE_S);
-        }
+        let paused_until_s = if input.valid {
+            self.paused_until_s
+        } else {
+            Some(input.t_s + RESUME_SETTLE_S)
+        };
         // The fault response below changes the allocator, so a fault is
         // acted on only once this step cannot fail any more; the monitor
         // works on a copy until then.
@@ -617,7 +619,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         let fault_hold = monitor.detected_t_s().is_some();
         // Excitation pauses without the attitude sensors and stops for good
         // on a thruster fault: the references are captured back to the LOS.
-        let pause = self.paused_until_s.is_some_and(|t| input.t_s < t) || fault_hold;
+        let pause = paused_until_s.is_some_and(|t| input.t_s < t) || fault_hold;
         let alpha_exc = if self.hold_only || pause {
             Vector3::zeros()
         } else {
@@ -680,6 +682,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         }
         self.axes = next;
         self.monitor = monitor;
+        self.paused_until_s = paused_until_s;
         if let Some((a, st)) = realloc {
             self.alloc = a;
             self.stuck_wrench = st;

@@ -5,7 +5,7 @@
 use super::{QemuError, QemuLink};
 use crate::error::SimError;
 use crate::link::{FswLink, InProcess};
-use protocol::{command_flags, Frame};
+use protocol::{command_flags, Frame, FrameKind};
 use std::io::{ErrorKind, Read, Write};
 use std::time::{Duration, Instant};
 
@@ -129,29 +129,33 @@ impl QemuLink {
                 }
             };
             got += 1;
-            if command.flags & command_flags::ESTIMATE_FOLLOWS != 0 {
-                expected += 1;
-                match self.read_frame(reply, deadline, (expected, got))? {
-                    Frame::Estimate(_) => got += 1,
-                    other => {
-                        return Err(QemuError::UnexpectedFrame(format!(
-                            "{:?} frame where an estimate was due",
-                            other.kind()
-                        )))
-                    }
+            // What follows the command, in the order the flight software
+            // writes it.
+            let follows = [
+                (
+                    command_flags::ESTIMATE_FOLLOWS,
+                    FrameKind::Estimate,
+                    "an estimate",
+                ),
+                (
+                    command_flags::FAULT_FOLLOWS,
+                    FrameKind::Fault,
+                    "a fault report",
+                ),
+            ];
+            for (flag, kind, what) in follows {
+                if command.flags & flag == 0 {
+                    continue;
                 }
-            }
-            if command.flags & command_flags::FAULT_FOLLOWS != 0 {
                 expected += 1;
-                match self.read_frame(reply, deadline, (expected, got))? {
-                    Frame::Fault(_) => got += 1,
-                    other => {
-                        return Err(QemuError::UnexpectedFrame(format!(
-                            "{:?} frame where a fault report was due",
-                            other.kind()
-                        )))
-                    }
+                let f = self.read_frame(reply, deadline, (expected, got))?;
+                if f.kind() != kind {
+                    return Err(QemuError::UnexpectedFrame(format!(
+                        "{:?} frame where {what} was due",
+                        f.kind()
+                    )));
                 }
+                got += 1;
             }
         }
         if !self.rx.is_empty() {
