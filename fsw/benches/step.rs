@@ -60,6 +60,7 @@ fn input_at(t: f64, th: [f64; 3], w_orb: f64) -> ManeuverInput {
         star_valid: true,
         accel_m_s2: [0.0; 3],
         accel_valid: false,
+        flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
     }
 }
 

@@ -10,7 +10,10 @@
 
 use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config};
 use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, EstimatorInput};
-use crate::maneuver::{Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, MAX_THRUSTERS};
+use crate::maneuver::{
+    missed_steps, Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand,
+    MAX_THRUSTERS,
+};
 use nalgebra::RealField;
 use protocol::{
     command_flags, health, valid, CommandFrame, ConfigError, ConfigFrame, EstimateFrame,
@@ -36,6 +39,10 @@ pub enum OnboardError {
     Estimator(EstimatorError),
     /// Sensor time did not increase.
     TimeNotIncreasing,
+    /// A sensor frame numbered at or below the last one taken: a duplicate
+    /// or a frame overtaken on the link. It is not acted on and not
+    /// answered (its number was answered already, or is past).
+    StaleSequence,
 }
 
 impl core::fmt::Display for OnboardError {
@@ -48,6 +55,7 @@ impl core::fmt::Display for OnboardError {
             Self::Maneuver(e) => write!(f, "maneuver: {e}"),
             Self::Estimator(e) => write!(f, "estimator: {e}"),
             Self::TimeNotIncreasing => f.write_str("sensor time not increasing"),
+            Self::StaleSequence => f.write_str("sensor frame duplicated or out of order"),
         }
     }
 }
@@ -82,9 +90,16 @@ struct Active<T: RealField + Copy> {
     estimator: Option<Estimator<T>>,
     estimate_every: u16,
     since_estimate: u16,
+    dt_s: f64,
+    /// What the last command flies over its step, what it planned for the
+    /// step after, and what the command before planned for its step (see
+    /// [`protocol::Flown`]).
     applied: Option<Applied>,
+    applied_next: Option<Applied>,
+    applied_alt: Option<Applied>,
     last: ManeuverOutput,
     last_t_ns: Option<u64>,
+    last_seq: Option<u32>,
     sticky_health: u16,
     min_margin_rad: f64,
     plan_scale: f64,
@@ -163,7 +178,10 @@ impl<T: RealField + Copy> Onboard<T> {
             estimator,
             estimate_every: c.tuning.estimate_every_steps,
             since_estimate: 0,
+            dt_s: c.dt_ns as f64 * 1e-9,
             applied: None,
+            applied_next: None,
+            applied_alt: None,
             last: ManeuverOutput {
                 thrust_n: [0.0; MAX_THRUSTERS],
                 n_thrusters: 0,
@@ -176,8 +194,10 @@ impl<T: RealField + Copy> Onboard<T> {
                 excitation_stopped: false,
                 new_fault: None,
                 fault_hold: false,
+                next: None,
             },
             last_t_ns: None,
+            last_seq: None,
             sticky_health: 0,
             min_margin_rad: f64::INFINITY,
             plan_scale,
@@ -188,18 +208,28 @@ impl<T: RealField + Copy> Onboard<T> {
 
     fn sense(&mut self, s: &SensorFrame) -> Result<Replies, OnboardError> {
         let a = self.active.as_mut().ok_or(OnboardError::NotConfigured)?;
+        // Sequence first: a duplicate or an overtaken frame also fails the
+        // time check, but it is the link's doing, not the clock's.
+        if a.last_seq.is_some_and(|q| s.seq <= q) {
+            return Err(OnboardError::StaleSequence);
+        }
         if a.last_t_ns.is_some_and(|t| s.t_ns <= t) {
             return Err(OnboardError::TimeNotIncreasing);
         }
-        a.last_t_ns = Some(s.t_ns);
         let t_s = s.t_ns as f64 * 1e-9;
+        let missed = a
+            .last_t_ns
+            .map(|t| missed_steps(t as f64 * 1e-9, t_s, a.dt_s));
+        let flew = flew_over_step(a, &s.flown, missed);
+        a.last_t_ns = Some(s.t_ns);
+        a.last_seq = Some(s.seq);
         let mut flags = 0u8;
 
         // Out of range (finite is not enough: see the check): neither the
         // estimator nor the maneuver sees it, and the last command holds,
         // as for a sensor the maneuver refuses.
         if protocol::validate::sensor_frame_in_range(s) {
-            Self::run_estimator(a, s, t_s);
+            Self::run_estimator(a, s, t_s, flew);
             Self::run_maneuver(a, s, t_s, &mut flags);
         } else {
             flags |= command_flags::INPUT_REJECTED;
@@ -214,12 +244,24 @@ impl<T: RealField + Copy> Onboard<T> {
         if out.fault_hold {
             flags |= command_flags::FAULT_HOLD;
         }
+        a.applied_alt = if missed == Some(0) {
+            a.applied_next
+        } else {
+            None
+        };
         a.applied = Some(Applied {
             torque_nm: out.torque_cmd_nm,
             force_n: out.force_cmd_n,
             n_firing: out.n_firing,
-            firing_axes: firing_axes(&out, &a.thruster_dirs),
+            firing_axes: firing_axes(&out.thrust_n, &a.thruster_dirs),
             thrust_n: out.thrust_n,
+        });
+        a.applied_next = out.next.map(|n| Applied {
+            torque_nm: n.torque_cmd_nm,
+            force_n: n.force_cmd_n,
+            n_firing: n.n_firing,
+            firing_axes: firing_axes(&n.thrust_n, &a.thruster_dirs),
+            thrust_n: n.thrust_n,
         });
         a.min_margin_rad = a.min_margin_rad.min(out.predicted_margin_rad);
         if out.saturated {
@@ -245,8 +287,9 @@ impl<T: RealField + Copy> Onboard<T> {
     /// The accelerometer sample closes the step over which `applied` acted,
     /// so the estimator runs before the maneuver replaces it; an estimator
     /// error only costs this sample and is reported in the next estimate.
-    fn run_estimator(a: &mut Active<T>, s: &SensorFrame, t_s: f64) {
-        if let (Some(est), Some(applied)) = (a.estimator.as_mut(), a.applied) {
+    /// `flew` is what the thrusters flew over that step.
+    fn run_estimator(a: &mut Active<T>, s: &SensorFrame, t_s: f64, flew: Option<Applied>) {
+        if let (Some(est), Some(applied)) = (a.estimator.as_mut(), flew) {
             let input = EstimatorInput {
                 t_s,
                 gyro_rad_s: s.gyro_rad_s,
@@ -279,6 +322,7 @@ impl<T: RealField + Copy> Onboard<T> {
             star_valid: s.valid & valid::STAR != 0,
             accel_m_s2: s.accel_m_s2,
             accel_valid: s.valid & valid::ACCEL != 0,
+            flown: s.flown,
         };
         match a.maneuver.step(&input) {
             Ok(out) => a.last = out,
@@ -333,11 +377,39 @@ impl<T: RealField + Copy> Onboard<T> {
     }
 }
 
+/// What the thrusters flew over the step a sensor frame closes, from what
+/// it says flew (`flown`) and the control steps no sensor frame closed
+/// since the last one (`missed`; none before the first frame): after a
+/// lost frame the thrusters fly the last command's plan for the step after
+/// it, then nothing.
+fn flew_over_step<T: RealField + Copy>(
+    a: &Active<T>,
+    flown: &[protocol::Flown; protocol::FLOWN_HISTORY],
+    missed: Option<u32>,
+) -> Option<Applied> {
+    use protocol::Flown;
+    let nothing = Applied {
+        torque_nm: [0.0; 3],
+        force_n: [0.0; 3],
+        n_firing: 0,
+        firing_axes: [0.0; 3],
+        thrust_n: [0.0; protocol::MAX_THRUSTERS],
+    };
+    a.applied?;
+    let [closing, ..] = *flown;
+    Some(match (missed, closing) {
+        (None | Some(0), Flown::Command) => a.applied?,
+        (None | Some(0), Flown::Next) => a.applied_alt.unwrap_or(nothing),
+        (Some(1), Flown::Next | Flown::Command) => a.applied_next.unwrap_or(nothing),
+        _ => nothing,
+    })
+}
+
 /// Each firing thruster's noise lands on the axes it points along: the
 /// estimator weighs each accelerometer axis by the noise it actually got.
-fn firing_axes(out: &ManeuverOutput, thruster_dirs: &[[f64; 3]]) -> [f64; 3] {
+fn firing_axes(thrust_n: &[f64], thruster_dirs: &[[f64; 3]]) -> [f64; 3] {
     let mut firing_axes = [0.0; 3];
-    for (f, dir) in out.thrust_n.iter().zip(thruster_dirs.iter()) {
+    for (f, dir) in thrust_n.iter().zip(thruster_dirs.iter()) {
         if *f > 0.0 {
             for (acc, c) in firing_axes.iter_mut().zip(dir.iter()) {
                 *acc += c * c;
@@ -364,11 +436,19 @@ fn command_frame(
     let n = usize::from(out.n_thrusters).min(MAX_THRUSTERS);
     let thrust_n =
         heapless::Vec::from_slice(out.thrust_n.get(..n).unwrap_or(&[])).unwrap_or_default();
+    let next_thrust_n = out
+        .next
+        .as_ref()
+        .map(|c: &NextCommand| {
+            heapless::Vec::from_slice(c.thrust_n.get(..n).unwrap_or(&[])).unwrap_or_default()
+        })
+        .unwrap_or_default();
     CommandFrame {
         seq: s.seq,
         t_ns: s.t_ns,
         mode,
         thrust_n,
+        next_thrust_n,
         excitation_scale,
         flags,
     }
@@ -486,7 +566,10 @@ impl<T: RealField + Copy> Link<T> {
     /// Feed one received byte; when it completes a frame, the replies are
     /// encoded into `out` and their length returned. A refused sensor frame
     /// is answered with an idle, zero-thrust command flagged
-    /// `INPUT_REJECTED`, so the other side always hears why.
+    /// `INPUT_REJECTED` (and `CONFIG_NEEDED` when there is no
+    /// configuration), so the other side always hears why; a duplicated or
+    /// overtaken one ([`OnboardError::StaleSequence`]) is counted and not
+    /// answered, since its number was answered already.
     pub fn push_byte(&mut self, byte: u8, out: &mut [u8]) -> usize {
         match self.decoder.push_byte(byte) {
             Some(decoded) => self.answer(&decoded, out),
@@ -528,15 +611,22 @@ impl<T: RealField + Copy> Link<T> {
             Err(e) => {
                 self.counters.refused = self.counters.refused.saturating_add(1);
                 self.last_error = Some(e);
+                let needs_config = if e == OnboardError::NotConfigured {
+                    command_flags::CONFIG_NEEDED
+                } else {
+                    0
+                };
                 match frame {
+                    Frame::Sensor(_) if e == OnboardError::StaleSequence => Replies::default(),
                     Frame::Sensor(s) => Replies {
                         command: Some(CommandFrame {
                             seq: s.seq,
                             t_ns: s.t_ns,
                             mode: Mode::Idle,
                             thrust_n: heapless::Vec::new(),
+                            next_thrust_n: heapless::Vec::new(),
                             excitation_scale: 0.0,
-                            flags: command_flags::INPUT_REJECTED,
+                            flags: command_flags::INPUT_REJECTED | needs_config,
                         }),
                         estimate: None,
                         fault: None,

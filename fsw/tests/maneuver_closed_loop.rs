@@ -96,6 +96,7 @@ fn run<T: RealField + Copy>(
             star_valid: true,
             accel_m_s2: [0.0; 3],
             accel_valid: false,
+            flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
         };
         let t_wall = std::time::Instant::now();
         let out = m.step(&input)?;
@@ -246,6 +247,7 @@ fn non_finite_input_is_rejected_and_changes_nothing() -> Result<(), ManeuverErro
         star_valid: true,
         accel_m_s2: [0.0; 3],
         accel_valid: false,
+        flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
     };
     let mut twin = m.clone();
     let bad = ManeuverInput {

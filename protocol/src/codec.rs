@@ -12,7 +12,7 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 /// Protocol version byte; bump it with every change to the wire format.
-pub const PROTOCOL_VERSION: u8 = 5;
+pub const PROTOCOL_VERSION: u8 = 6;
 
 // The host (feature `fast-crc`) checks every frame with a 16-way sliced
 // table (16 KiB, about 4x faster); the firmware keeps the byte-wise 1 KiB

@@ -52,6 +52,32 @@ pub struct SensorFrame {
     pub star_q_bn: [f64; 4],
     /// Validity bits, see [`valid`].
     pub valid: u8,
+    /// What the thrusters flew over the step this frame closes (`[0]`)
+    /// and the [`FLOWN_HISTORY`]` - 1` steps before it, so that a flight
+    /// software that missed frames knows what flew over their steps too.
+    pub flown: [Flown; FLOWN_HISTORY],
+}
+
+/// Steps a sensor frame says the thrusters flew ([`SensorFrame::flown`]).
+pub const FLOWN_HISTORY: usize = 4;
+
+/// What the thrusters flew over a control step. A command answers the
+/// sensor frame of its step and flies over that step; when none has come
+/// by then (lost on the link), the thruster electronics fly the
+/// `next_thrust_n` the command before gave for exactly this step, and
+/// after that nothing (zero thrust) until a command comes: a held command
+/// is the "last safe one" only for the step it was computed for (with an
+/// excitation that alternates every step, holding the last command flew
+/// the same half of the couple twice and took the beam to 120 nrad).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Flown {
+    /// The command that answered the step's own sensor frame.
+    #[default]
+    Command,
+    /// The `next_thrust_n` of the command of the step before.
+    Next,
+    /// No thrust.
+    Nothing,
 }
 
 /// What the flight software is doing.
@@ -86,6 +112,10 @@ pub mod command_flags {
     /// A fault frame follows this command (after the estimate, if one
     /// follows too) in the same reply.
     pub const FAULT_FOLLOWS: u8 = 1 << 5;
+    /// The flight software has no configuration (it was never given one,
+    /// or it restarted and lost it): it commands no thrust and asks for
+    /// its configuration again.
+    pub const CONFIG_NEEDED: u8 = 1 << 6;
 }
 
 /// Per-thruster force commands for the next step, flight software to simulator.
@@ -99,6 +129,10 @@ pub struct CommandFrame {
     pub mode: Mode,
     /// Force per thruster, N, each in [0, max]; zero means off.
     pub thrust_n: Vec<f64, MAX_THRUSTERS>,
+    /// What to fly over the step after, should its command not come
+    /// ([`Flown::Next`]): the plan's next excitation and the feedback on
+    /// the predicted state, N, each in [0, max]; empty: nothing.
+    pub next_thrust_n: Vec<f64, MAX_THRUSTERS>,
     /// Excitation scale applied by the MPC, 0..=1.
     pub excitation_scale: f64,
     /// Bits of [`command_flags`].
@@ -464,9 +498,10 @@ const TAG: usize = 1;
 const LEN16: usize = 1;
 
 /// Largest postcard payload of a [`SensorFrame`], bytes.
-pub const SENSOR_MAX_PAYLOAD: usize = U32 + U64 + 15 * F64 + U8;
+pub const SENSOR_MAX_PAYLOAD: usize = U32 + U64 + 15 * F64 + U8 + FLOWN_HISTORY * TAG;
 /// Largest postcard payload of a [`CommandFrame`], bytes.
-pub const COMMAND_MAX_PAYLOAD: usize = U32 + U64 + TAG + LEN16 + MAX_THRUSTERS * F64 + F64 + U8;
+pub const COMMAND_MAX_PAYLOAD: usize =
+    U32 + U64 + TAG + 2 * (LEN16 + MAX_THRUSTERS * F64) + F64 + U8;
 const MODEL_ESTIMATE: usize = 6 * F64;
 /// Largest postcard payload of an [`EstimateFrame`], bytes.
 pub const ESTIMATE_MAX_PAYLOAD: usize =

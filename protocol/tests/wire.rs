@@ -18,6 +18,7 @@ fn sensor() -> SensorFrame {
         tilt_rad: [5.0e-9, -2.5e-9],
         star_q_bn: [0.0, 0.0, 0.5, 0.866_025_403_784_438_6],
         valid: valid::ALL,
+        flown: [Flown::Next, Flown::Command, Flown::Nothing, Flown::Command],
     }
 }
 
@@ -26,11 +27,13 @@ fn command() -> CommandFrame {
     for k in 0..12 {
         let _ = thrust_n.push(1.0e-6 * f64::from(k));
     }
+    let next_thrust_n = thrust_n.iter().rev().copied().collect();
     CommandFrame {
         seq: 42,
         t_ns: 4_200_000_000,
         mode: Mode::Calibrate,
         thrust_n,
+        next_thrust_n,
         excitation_scale: 0.75,
         flags: command_flags::EXCITATION_SCALED,
     }
@@ -234,8 +237,10 @@ fn maximum_encoded_sizes_hold() {
     c.t_ns = u64::MAX;
     c.flags = u8::MAX;
     c.thrust_n.clear();
+    c.next_thrust_n.clear();
     for _ in 0..MAX_THRUSTERS {
         let _ = c.thrust_n.push(f64::MAX);
+        let _ = c.next_thrust_n.push(f64::MAX);
     }
     let mut s = sensor();
     s.seq = u32::MAX;
@@ -445,6 +450,7 @@ proptest! {
             tilt_rad: [v[9], v[10]],
             star_q_bn: [v[11], v[12], v[13], v[14]],
             valid,
+            flown: [0u8, 1, 2, 3].map(|k| [Flown::Command, Flown::Next, Flown::Nothing][usize::from((valid >> k) % 3)]),
         };
         prop_assert_eq!(decode(&enc(&Frame::Sensor(f))), Ok(Frame::Sensor(f)));
     }
@@ -455,6 +461,7 @@ proptest! {
         let f = CommandFrame {
             seq, t_ns: t, mode,
             thrust_n: heapless::Vec::from_slice(&thrust).unwrap_or_default(),
+            next_thrust_n: thrust.iter().rev().copied().collect(),
             excitation_scale: scale, flags,
         };
         prop_assert_eq!(decode(&enc(&Frame::Command(f.clone()))), Ok(Frame::Command(f)));

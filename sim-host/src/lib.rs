@@ -5,6 +5,7 @@ pub mod design;
 pub mod error;
 pub mod experiments;
 pub mod link;
+pub mod link_faults;
 pub mod methods;
 pub mod montecarlo;
 pub mod output;

@@ -11,6 +11,15 @@ use protocol::Frame;
 pub trait FswLink {
     /// Send one encoded frame; append every reply byte to `reply`.
     fn exchange(&mut self, request: &[u8], reply: &mut Vec<u8>) -> Result<(), SimError>;
+
+    /// Lose every state, as a reset of the flight software's processor
+    /// does: what follows meets an unconfigured flight software.
+    fn restart(&mut self) -> Result<(), SimError> {
+        Err(SimError::Link(
+            "this link cannot restart its flight software (an fsw_restart fault needs the in-process one)"
+                .into(),
+        ))
+    }
 }
 
 /// The flight software in this process, behind its own codec.
@@ -40,6 +49,17 @@ impl InProcess {
     }
 }
 
+impl InProcess {
+    /// What its link did with the bytes it was given since the last
+    /// (re)start: frames taken, undecodable, refused, sent.
+    pub fn counters(&self) -> fsw::onboard::LinkCounters {
+        match &self.link {
+            FloatLink::F32(l) => l.counters(),
+            FloatLink::F64(l) => l.counters(),
+        }
+    }
+}
+
 impl FswLink for InProcess {
     fn exchange(&mut self, request: &[u8], reply: &mut Vec<u8>) -> Result<(), SimError> {
         let n = match &mut self.link {
@@ -47,6 +67,14 @@ impl FswLink for InProcess {
             FloatLink::F64(l) => l.push(request, &mut self.out),
         };
         reply.extend_from_slice(self.out.get(..n).unwrap_or(&[]));
+        Ok(())
+    }
+
+    fn restart(&mut self) -> Result<(), SimError> {
+        self.link = match self.link {
+            FloatLink::F32(_) => FloatLink::F32(Box::default()),
+            FloatLink::F64(_) => FloatLink::F64(Box::default()),
+        };
         Ok(())
     }
 }
@@ -68,6 +96,14 @@ impl Wire {
     pub(crate) fn encode(&mut self, frame: &Frame) -> Result<&[u8], SimError> {
         self.len = protocol::encode(frame, &mut self.buf).map_err(SimError::Encode)?;
         Ok(self.bytes())
+    }
+
+    /// Send these encoded bytes next (a frame encoded before).
+    pub(crate) fn load(&mut self, encoded: &[u8]) {
+        self.buf.clear();
+        self.buf.extend_from_slice(encoded);
+        self.buf.resize(protocol::MAX_ENCODED.max(encoded.len()), 0);
+        self.len = encoded.len();
     }
 
     pub(crate) fn bytes(&self) -> &[u8] {

@@ -56,6 +56,64 @@ pub struct TruthFooter {
     /// reported (the primary's are frames of the log).
     #[serde(default, skip_serializing_if = "FaultReport::is_empty")]
     pub faults: FaultReport,
+    /// What each spacecraft's link and its command discipline did (none:
+    /// a perfect link and no restart).
+    #[serde(default, skip_serializing_if = "LinkReport::is_quiet")]
+    pub link: LinkReport,
+}
+
+/// One spacecraft's link over a run: what the link did to the frames,
+/// and what the simulator's side did about it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct LinkSide {
+    /// What the link did, both ways (see `crate::link_faults`).
+    pub link: crate::link_faults::LinkCounts,
+    /// Replies that did not decode (a bit flip on the way down).
+    pub replies_undecodable: u64,
+    /// Commands not applied because one numbered as high or higher was
+    /// already (a duplicate, or one overtaken on the link).
+    pub commands_ignored: u64,
+    /// Steps whose command did not come, flown on the plan the command
+    /// before gave for them (`protocol::Flown::Next`).
+    pub steps_on_next: u64,
+    /// Steps flown with no thrust: no command, and none the step before
+    /// to plan for them.
+    pub steps_without_thrust: u64,
+    /// Restarts of the flight software, s.
+    pub restarts_s: Vec<f64>,
+    /// Configuration frames sent again because the flight software asked, s.
+    pub configs_resent_s: Vec<f64>,
+}
+
+impl LinkSide {
+    fn is_quiet(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
+/// Both spacecraft's links.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct LinkReport {
+    /// The calibrating spacecraft's.
+    pub primary: LinkSide,
+    /// The holding spacecraft's.
+    pub secondary: LinkSide,
+}
+
+impl LinkReport {
+    /// Nothing happened on either link.
+    pub fn is_quiet(&self) -> bool {
+        self.primary.is_quiet() && self.secondary.is_quiet()
+    }
+
+    /// Spacecraft `which`'s (0 primary, else secondary).
+    pub fn side_mut(&mut self, which: usize) -> &mut LinkSide {
+        if which == 0 {
+            &mut self.primary
+        } else {
+            &mut self.secondary
+        }
+    }
 }
 
 /// First and last sample time with the beam over theta_max, s.
@@ -244,6 +302,10 @@ pub struct RunSummary {
     /// Faults flown and reported (omitted: none).
     #[serde(default, skip_serializing_if = "FaultReport::is_empty")]
     pub faults: FaultReport,
+    /// What each link did to its frames and what the simulator's side did
+    /// about it (omitted: a perfect link and no restart).
+    #[serde(default, skip_serializing_if = "LinkReport::is_quiet")]
+    pub link: LinkReport,
     /// Frames sent to the primary's flight software.
     pub frames_sent: u64,
     /// Frames from it, command and estimate.
@@ -455,6 +517,7 @@ impl Tally {
                     .chain(truth.faults.detected.iter().cloned())
                     .collect(),
             },
+            link: truth.link.clone(),
             frames_sent: self.frames_sent,
             frames_received: self.frames_received,
             frames_rejected: self.rejected.values().sum(),

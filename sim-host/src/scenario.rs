@@ -418,6 +418,29 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
             ),
             dropouts,
         ),
+        with(
+            "fault-link-noise",
+            "optimal over a bad link, both spacecraft, both ways, all run: 1% of frames lost, bit flips at 1e-4 per byte, 0.5% duplicated, 0.5% overtaken".into(),
+            [Spacecraft::Primary, Spacecraft::Secondary]
+                .into_iter()
+                .map(|spacecraft| FaultSpec {
+                    kind: FaultKind::LinkNoise {
+                        loss: 0.01,
+                        bit_flip_per_byte: 1e-4,
+                        duplicate: 0.005,
+                        reorder: 0.005,
+                    },
+                    spacecraft,
+                    start_s: 0.0,
+                    duration_s: None,
+                })
+                .collect(),
+        ),
+        with(
+            "fault-fsw-restart",
+            format!("optimal with the primary's flight software restarted at {t0} s (its state lost)"),
+            vec![on_primary(FaultKind::FswRestart, t0, None)],
+        ),
     ]
 }
 

@@ -9,21 +9,28 @@
 
 use crate::bound::{BoundModel, CrBound, ExecutedStep};
 use crate::link::Wire;
+use crate::link_faults::LinkChannel;
 use crate::output::{check_distinct, AtomicFile, OutputError};
 use crate::scenario::Scenario;
 use crate::status::RunStatus;
 use crate::telemetry::LogWriter;
+use crate::truth::faults::{FaultKind, Spacecraft};
 use crate::truth::{write_truth_csv_header, PointingTruth, SensorSample, World};
-use protocol::{command_flags, Frame, Mode, Role, SensorFrame, StreamDecoder};
+use protocol::{command_flags, Flown, Frame, Mode, Role, SensorFrame, StreamDecoder};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 pub use crate::error::SimError;
 pub use crate::link::{FswLink, InProcess};
 pub use crate::report::{
-    health_names, DetectedFault, InjectedFault, ModelSummary, RunResult, RunSeries, RunSummary,
-    Tally, TiltPair, TruthFooter, GATE_WINDOW_ESTIMATES, MISFIT_FACTOR,
+    health_names, DetectedFault, InjectedFault, LinkReport, LinkSide, ModelSummary, RunResult,
+    RunSeries, RunSummary, Tally, TiltPair, TruthFooter, GATE_WINDOW_ESTIMATES, MISFIT_FACTOR,
 };
+
+/// Least time between two configuration frames sent to a flight software
+/// that asks for one, s: the first is sent at once, and one lost on the
+/// link is sent again this much later if it still asks.
+pub const CONFIG_RETRY_S: f64 = 1.0;
 
 /// Where a run writes what it records.
 #[derive(Debug, Default, Clone)]
@@ -78,6 +85,22 @@ struct SecondaryCount {
 struct RunState {
     wire: Wire,
     reply: Vec<u8>,
+    /// Each spacecraft's link, its bursts and what is left of them.
+    channels: [LinkChannel; 2],
+    delivered: Vec<u8>,
+    raw_reply: Vec<u8>,
+    /// Per spacecraft: its configuration frame as first sent, the
+    /// restarts still to fly (s, in order), whether it asked for its
+    /// configuration and when one was last sent, the number of the last
+    /// command applied and its plan for the step after it, and what flew
+    /// over the step that the next sensor frame closes.
+    config_bytes: [Vec<u8>; 2],
+    restarts_s: [Vec<f64>; 2],
+    config_due: [bool; 2],
+    config_sent_s: [Option<f64>; 2],
+    last_command_seq: [Option<u32>; 2],
+    next_thrust_n: [Vec<f64>; 2],
+    flown: [[Flown; protocol::FLOWN_HISTORY]; 2],
     dec: StreamDecoder,
     tally: Tally,
     log: Option<Log>,
@@ -107,8 +130,12 @@ pub fn simulate<L: FswLink>(
     let mut reply = Vec::with_capacity(2 * protocol::MAX_ENCODED);
 
     let mut wire = Wire::new();
+    let mut config_bytes: [Vec<u8>; 2] = Default::default();
     for (i, role) in [Role::Primary, Role::Secondary].into_iter().enumerate() {
         let bytes = wire.encode(&Frame::Config(s.config_frame(role, &world)?))?;
+        if let Some(c) = config_bytes.get_mut(i) {
+            c.extend_from_slice(bytes);
+        }
         reply.clear();
         let link = links
             .get_mut(i)
@@ -123,9 +150,38 @@ pub fn simulate<L: FswLink>(
         }
     }
 
+    let channel = |which| {
+        LinkChannel::new(&s.truth.faults, which, |i| {
+            crate::rng::stream(s.seed, &format!("fault.{i}"))
+        })
+    };
+    let restarts = |which| {
+        let mut t: Vec<f64> = s
+            .truth
+            .faults
+            .iter()
+            .filter(|f| f.spacecraft == which && f.kind == FaultKind::FswRestart)
+            .map(|f| f.start_s)
+            .collect();
+        t.sort_by(f64::total_cmp);
+        t
+    };
     let mut st = RunState {
         wire,
         reply,
+        channels: [channel(Spacecraft::Primary), channel(Spacecraft::Secondary)],
+        delivered: Vec::with_capacity(2 * protocol::MAX_ENCODED),
+        raw_reply: Vec::with_capacity(2 * protocol::MAX_ENCODED),
+        config_bytes,
+        restarts_s: [
+            restarts(Spacecraft::Primary),
+            restarts(Spacecraft::Secondary),
+        ],
+        config_due: [false; 2],
+        config_sent_s: [None; 2],
+        last_command_seq: [None; 2],
+        next_thrust_n: [Vec::new(), Vec::new()],
+        flown: [[Flown::Command; protocol::FLOWN_HISTORY]; 2],
         dec: StreamDecoder::new(),
         tally,
         log,
@@ -263,6 +319,9 @@ impl RunState {
         started: Instant,
     ) -> Result<RunResult, SimError> {
         self.truth.secondary_frames_rejected = self.sec.rejected;
+        for (i, ch) in self.channels.iter().enumerate() {
+            self.truth.link.side_mut(i).link = ch.counts();
+        }
         self.truth.bound_um = self.bound.sigma_l_um();
         if let Some(l) = self.log.take() {
             let footer = serde_json::to_string(&self.truth).map_err(SimError::Footer)?;
@@ -287,8 +346,10 @@ impl RunState {
         Ok(RunResult { summary, series })
     }
 
-    /// Send spacecraft `i` its sensor frame of step `k`, take its command
-    /// (the previous one is held when none comes), count and log.
+    /// Send spacecraft `i` its sensor frame of step `k` (a restart due
+    /// first, and its configuration again if it asked), take its command
+    /// (when none comes, the last one's plan for this step flies, or
+    /// nothing: see [`Flown`]), count and log.
     fn sensor_exchange<L: FswLink>(
         &mut self,
         links: &mut [L; 2],
@@ -297,28 +358,31 @@ impl RunState {
         t_ns: u64,
         smp: &SensorSample,
     ) -> Result<(), SimError> {
-        // The link's clock and numbering, not the truth's float time.
-        let frame = Frame::Sensor(SensorFrame {
-            seq: u32::try_from(k).unwrap_or(u32::MAX),
-            t_ns,
-            ..*smp
-        });
-        let bytes = self.wire.encode(&frame)?;
-        self.reply.clear();
+        let t_s = t_ns as f64 * 1e-9;
         let link = links
             .get_mut(i)
             .ok_or_else(|| SimError::Link("no link".into()))?;
-        link.exchange(bytes, &mut self.reply)?;
-        let got_command = self.take_replies(i);
+        self.restart_if_due(link, i, t_s)?;
+        let seq = u32::try_from(k).unwrap_or(u32::MAX);
+        let early_command = self.send_config_if_asked(link, i, t_s, seq)?;
+        // The link's clock and numbering, not the truth's float time.
+        let flown = self.flown.get(i).copied().unwrap_or_default();
+        let frame = Frame::Sensor(SensorFrame {
+            seq,
+            t_ns,
+            flown,
+            ..*smp
+        });
+        self.wire.encode(&frame)?;
+        self.carry(link, i, t_s)?;
+        let got_command = self.take_replies(i, seq) || early_command;
+        self.fly_without_command(i, seq, got_command);
         if i == 0 {
             self.tally.frames_sent += 1;
             if !got_command {
-                self.tally
-                    .reject("no command in reply (previous command held)");
-            }
-            if let Some(l) = self.log.as_mut() {
-                l.frames(self.wire.bytes())?;
-                l.frames(&self.reply)?;
+                self.tally.reject(
+                    "no command in reply (the step flew the plan of the one before, or nothing)",
+                );
             }
         } else if !got_command {
             self.sec.rejected += 1;
@@ -326,13 +390,159 @@ impl RunState {
         Ok(())
     }
 
-    /// Decode the reply of spacecraft `i`, apply its command; whether one
-    /// came.
-    fn take_replies(&mut self, i: usize) -> bool {
+    /// The burst in `self.wire` through spacecraft `i`'s link to its flight
+    /// software and its reply back into `self.reply`; the primary's log
+    /// gets what reached the flight software and what it answered.
+    fn carry<L: FswLink>(&mut self, link: &mut L, i: usize, t_s: f64) -> Result<(), SimError> {
+        self.reply.clear();
+        let Some(ch) = self.channels.get_mut(i) else {
+            return Err(SimError::Link("no link".into()));
+        };
+        if ch.is_clean() {
+            link.exchange(self.wire.bytes(), &mut self.reply)?;
+            if i == 0 {
+                if let Some(l) = self.log.as_mut() {
+                    l.frames(self.wire.bytes())?;
+                    l.frames(&self.reply)?;
+                }
+            }
+            return Ok(());
+        }
+        self.delivered.clear();
+        ch.uplink(t_s, self.wire.bytes(), &mut self.delivered);
+        self.raw_reply.clear();
+        if !self.delivered.is_empty() {
+            link.exchange(&self.delivered, &mut self.raw_reply)?;
+        }
+        ch.downlink(t_s, &self.raw_reply, &mut self.reply);
+        if i == 0 {
+            if let Some(l) = self.log.as_mut() {
+                l.frames(&self.delivered)?;
+                l.frames(&self.raw_reply)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// A restart due by `t_s` loses the flight software's state.
+    fn restart_if_due<L: FswLink>(
+        &mut self,
+        link: &mut L,
+        i: usize,
+        t_s: f64,
+    ) -> Result<(), SimError> {
+        let Some(due) = self.restarts_s.get_mut(i) else {
+            return Ok(());
+        };
+        if due.first().is_some_and(|t| *t <= t_s) {
+            due.remove(0);
+            link.restart()?;
+            self.truth.link.side_mut(i).restarts_s.push(t_s);
+        }
+        Ok(())
+    }
+
+    /// A flight software that asked for its configuration
+    /// (`CONFIG_NEEDED`) gets the one it was first given, again at most
+    /// every [`CONFIG_RETRY_S`] while it keeps asking. Whether a command
+    /// came back with it (one held back on the link comes out behind any
+    /// burst).
+    fn send_config_if_asked<L: FswLink>(
+        &mut self,
+        link: &mut L,
+        i: usize,
+        t_s: f64,
+        seq: u32,
+    ) -> Result<bool, SimError> {
+        let asked = self.config_due.get(i).copied().unwrap_or(false);
+        let last = self.config_sent_s.get(i).copied().flatten();
+        if !asked || last.is_some_and(|t| t_s - t < CONFIG_RETRY_S - 1e-9) {
+            return Ok(false);
+        }
+        if let Some(bytes) = self.config_bytes.get(i) {
+            self.wire.load(bytes);
+        }
+        self.carry(link, i, t_s)?;
+        if i == 0 {
+            self.tally.frames_sent += 1;
+        }
+        if let Some(d) = self.config_due.get_mut(i) {
+            *d = false;
+        }
+        if let Some(t) = self.config_sent_s.get_mut(i) {
+            *t = Some(t_s);
+        }
+        self.truth.link.side_mut(i).configs_resent_s.push(t_s);
+        Ok(self.take_replies(i, seq))
+    }
+
+    /// A step whose command did not come flies the last command's plan for
+    /// it, if the last command was the step before's, or nothing (see
+    /// [`Flown`]); the next sensor frame says which.
+    fn fly_without_command(&mut self, i: usize, seq: u32, got_command: bool) {
+        let (Some(flown), Some(thrust)) = (self.flown.get_mut(i), self.thrust.get_mut(i)) else {
+            return;
+        };
+        // The newest first: the next sensor frame closes this step.
+        flown.rotate_right(1);
+        let now = &mut flown[0];
+        if got_command {
+            *now = Flown::Command;
+            return;
+        }
+        let last = self.last_command_seq.get(i).copied().flatten();
+        let next = self.next_thrust_n.get(i).map_or(&[][..], Vec::as_slice);
+        let side = self.truth.link.side_mut(i);
+        if last.is_some_and(|q| q.checked_add(1) == Some(seq)) && !next.is_empty() {
+            apply(thrust, next);
+            *now = Flown::Next;
+            side.steps_on_next += 1;
+        } else {
+            apply(thrust, &[]);
+            *now = Flown::Nothing;
+            side.steps_without_thrust += 1;
+        }
+    }
+
+    /// Decode the reply of spacecraft `i` to its sensor frame `seq`, apply
+    /// its command; whether one came. Only the command answering `seq` is
+    /// applied, once: a duplicate, or one for an earlier step that the link
+    /// held back, is counted and not applied, nor are the frames after it.
+    fn take_replies(&mut self, i: usize, seq: u32) -> bool {
         let mut got_command = false;
+        // The estimate and fault frames that follow an ignored command are
+        // its, and are ignored with it.
+        let mut ignoring = false;
         let mut rest: &[u8] = &self.reply;
         while let (Some(f), r) = self.dec.push(rest) {
             rest = r;
+            if let Ok(Frame::Command(c)) = &f {
+                let last = self.last_command_seq.get(i).copied().flatten();
+                ignoring = c.seq != seq || last == Some(seq);
+            }
+            if ignoring && f.is_ok() {
+                if matches!(f, Ok(Frame::Command(_))) {
+                    self.truth.link.side_mut(i).commands_ignored += 1;
+                }
+                continue;
+            }
+            if let Ok(Frame::Command(c)) = &f {
+                if let Some(q) = self.last_command_seq.get_mut(i) {
+                    *q = Some(c.seq);
+                }
+                if let Some(n) = self.next_thrust_n.get_mut(i) {
+                    n.clear();
+                    n.extend_from_slice(&c.next_thrust_n);
+                }
+                if c.flags & command_flags::CONFIG_NEEDED != 0 {
+                    if let Some(d) = self.config_due.get_mut(i) {
+                        *d = true;
+                    }
+                }
+            }
+            if f.is_err() && !self.channels.get(i).is_some_and(LinkChannel::is_clean) {
+                self.truth.link.side_mut(i).replies_undecodable += 1;
+            }
             if i == 0 {
                 if let Some(t) = self.tally.received(&f) {
                     got_command = true;

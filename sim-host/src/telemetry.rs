@@ -627,6 +627,7 @@ mod tests {
             tilt_rad: [1e-9, -1e-9],
             star_q_bn: [0.0, 0.0, 0.0, 1.0],
             valid: protocol::valid::ALL,
+            flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
         })
     }
 

@@ -37,6 +37,10 @@ impl FswLink for Recording {
         }
         Ok(())
     }
+
+    fn restart(&mut self) -> Result<(), SimError> {
+        self.inner.restart()
+    }
 }
 
 /// The built-in `name` with its faults moved to start at [`START_S`] and
@@ -70,24 +74,23 @@ fn shortened_at(name: &str, start_s: f64, duration_s: f64) -> Scenario {
     s
 }
 
-/// Run with the primary's commands recorded.
-fn run_recorded(s: &Scenario) -> (RunSummary, Vec<CommandFrame>) {
-    let mut links = [
-        Recording {
-            inner: InProcess::new(s.onboard.float),
-            commands: Vec::new(),
-        },
-        Recording {
-            inner: InProcess::new(s.onboard.float),
-            commands: Vec::new(),
-        },
-    ];
+/// Run with every command recorded, on both links; the links after it.
+fn run_recording(s: &Scenario) -> (RunSummary, [Recording; 2]) {
+    let mut links = [0, 1].map(|_| Recording {
+        inner: InProcess::new(s.onboard.float),
+        commands: Vec::new(),
+    });
     let r = run_with(s, &RunOptions::default(), &mut links);
     assert!(r.is_ok(), "{:?}", r.as_ref().err());
     let Ok(r) = r else { unreachable!() };
     assert!(r.summary.status.is_ok(), "{:?}", r.summary.status);
-    let [primary, _] = links;
-    (r.summary, primary.commands)
+    (r.summary, links)
+}
+
+/// Run with the primary's commands recorded.
+fn run_recorded(s: &Scenario) -> (RunSummary, Vec<CommandFrame>) {
+    let (summary, [primary, _]) = run_recording(s);
+    (summary, primary.commands)
 }
 
 fn t_s(c: &CommandFrame) -> f64 {
@@ -283,5 +286,164 @@ fn nominal_runs_report_no_fault() {
             .fsw_health_seen
             .iter()
             .any(|f| f == "fault_detected"));
+    }
+}
+
+#[test]
+fn a_bad_link_is_counted_and_costs_the_estimate_little() {
+    // Both links, both ways, from the start: 1% lost, 1e-4 bit flips per
+    // byte, 0.5% duplicated, 0.5% overtaken.
+    let s = shortened_at("fault-link-noise", 0.0, DURATION_S);
+    let mut nominal = s.clone();
+    nominal.truth.faults.clear();
+    let (r, mut links) = run_recording(&s);
+    let (n, _) = run_recorded(&nominal);
+    // The flight software's side: every corrupted sensor burst fails its
+    // CRC or its framing there and is counted, and so is every repeated
+    // sensor frame (refused as stale).
+    for (name, link, side) in [
+        ("primary", &links[0], &r.link.primary),
+        ("secondary", &links[1], &r.link.secondary),
+    ] {
+        let c = link.inner.counters();
+        let up = &side.link.up;
+        assert!(
+            f64::from(c.decode_errors) >= 0.9 * up.corrupted as f64,
+            "{name}: {c:?} for {up:?}"
+        );
+        // A duplicate's second copy is stale (refused), or both copies
+        // were corrupted (undecodable).
+        assert!(
+            u64::from(c.refused) + u64::from(c.decode_errors) >= up.duplicated + up.corrupted,
+            "{name}: {c:?} for {up:?}"
+        );
+        assert!(c.refused > 0, "{name}: {c:?}");
+    }
+    let commands = std::mem::take(&mut links[0].commands);
+    // The flight software answered every sensor frame it took once, in
+    // order: never a duplicate, never one overtaken on the link.
+    assert!(
+        commands.windows(2).all(|w| w[1].seq > w[0].seq),
+        "a command answers a stale sensor frame"
+    );
+    for (name, side) in [
+        ("primary", &r.link.primary),
+        ("secondary", &r.link.secondary),
+    ] {
+        let (up, down) = (&side.link.up, &side.link.down);
+        // 4,000 bursts each way: every kind of fault happened.
+        for (what, k) in [
+            ("up lost", up.lost),
+            ("up corrupted", up.corrupted),
+            ("up duplicated", up.duplicated),
+            ("up overtaken", up.reordered),
+            ("down lost", down.lost),
+            ("down corrupted", down.corrupted),
+            ("down duplicated", down.duplicated),
+            ("down overtaken", down.reordered),
+        ] {
+            assert!(k > 0, "{name}: no {what} burst in {up:?} {down:?}");
+        }
+        // Each corrupted reply fails its CRC or its framing and is
+        // counted; none is taken.
+        assert!(
+            side.replies_undecodable as f64 >= 0.9 * down.corrupted as f64,
+            "{name}: {} undecodable replies for {} corrupted bursts",
+            side.replies_undecodable,
+            down.corrupted
+        );
+        // A duplicated or overtaken reply brings a command already
+        // applied, or one for a past step: never applied.
+        assert!(
+            side.commands_ignored >= down.duplicated,
+            "{name}: {} commands ignored for {} duplicated replies",
+            side.commands_ignored,
+            down.duplicated
+        );
+        // A step whose command was lost flew the plan the command before
+        // gave for it.
+        assert!(side.steps_on_next > 0, "{name}: {side:?}");
+    }
+    // The estimate: its spread within 10% of the nominal one, its error
+    // within 3 sigma (the Monte Carlo figures are in the README).
+    for k in 0..3 {
+        assert!(
+            r.sigma_um[k] <= 1.1 * n.sigma_um[k],
+            "axis {k}: sigma {} um over a bad link, {} um nominal",
+            r.sigma_um[k],
+            n.sigma_um[k]
+        );
+        assert!(
+            r.error_um[k].abs() <= 3.0 * r.sigma_um[k],
+            "{:?}",
+            r.error_um
+        );
+    }
+    assert!(
+        r.max_tilt_nrad.secondary <= THETA_MAX_NRAD,
+        "{:?}",
+        r.max_tilt_nrad
+    );
+}
+
+#[test]
+fn a_restarted_flight_software_asks_for_its_configuration_holds_then_resumes() {
+    let s = shortened_at("fault-fsw-restart", START_S, DURATION_S);
+    let (r, commands) = run_recorded(&s);
+    assert_eq!(r.link.primary.restarts_s, vec![START_S]);
+    // It asked at once (its first answer), and got it before the next
+    // sensor frame.
+    let asked: Vec<&CommandFrame> = commands
+        .iter()
+        .filter(|c| c.flags & command_flags::CONFIG_NEEDED != 0)
+        .collect();
+    assert_eq!(asked.len(), 1, "{asked:?}");
+    assert!(asked
+        .iter()
+        .all(|c| c.mode == Mode::Idle && c.thrust_n.is_empty()));
+    assert!((t_s(asked[0]) - START_S).abs() < 1e-6);
+    assert_eq!(r.link.primary.configs_resent_s.len(), 1);
+    assert!((r.link.primary.configs_resent_s[0] - (START_S + 0.1)).abs() < 1e-6);
+    // Safe first: the plan's channels open again at least 20 s later, so
+    // the thrust right after the restart is the hold's, a fraction of the
+    // excitation's.
+    let mean_thrust = |from: f64, to: f64| {
+        let picked: Vec<f64> = commands
+            .iter()
+            .filter(|c| (from..to).contains(&t_s(c)))
+            .map(|c| c.thrust_n.iter().sum::<f64>())
+            .collect();
+        picked.iter().sum::<f64>() / picked.len().max(1) as f64
+    };
+    let holding = mean_thrust(START_S + 0.15, START_S + 19.0);
+    let before = mean_thrust(START_S - 50.0, START_S - 1.0);
+    let resumed = mean_thrust(START_S + 60.0, DURATION_S);
+    assert!(
+        holding < 0.2 * before,
+        "hold {holding} N, before {before} N"
+    );
+    assert!(
+        resumed > 0.5 * before,
+        "resumed {resumed} N, before {before} N"
+    );
+    // Both beams stay inside the cone throughout.
+    assert!(
+        r.max_tilt_nrad.primary <= THETA_MAX_NRAD,
+        "{:?}",
+        r.max_tilt_nrad
+    );
+    assert!(
+        r.max_tilt_nrad.secondary <= THETA_MAX_NRAD,
+        "{:?}",
+        r.max_tilt_nrad
+    );
+    // The estimate restarted with the flight software: it comes from the
+    // samples after the restart alone, and is consistent with the truth.
+    for k in 0..3 {
+        assert!(
+            r.error_um[k].abs() <= 3.0 * r.sigma_um[k],
+            "{:?}",
+            r.error_um
+        );
     }
 }

@@ -82,6 +82,29 @@ impl Channel {
             && (!on || (self.period_s.is_finite() && self.period_s > 0.0))
     }
 
+    /// Start no earlier than `t_s`: a channel already running then (a
+    /// configuration taken mid-plan, as after a restart) opens again at
+    /// its first whole period from `t_s` on, with its phase kept and its
+    /// ramp flown again from rest, so that its start leaves the rate its
+    /// first start left; one whose stop comes first never runs. A channel that
+    /// starts at or after `t_s`, or is off, is left as it is.
+    pub fn start_no_earlier_than(&mut self, t_s: f64) {
+        if self.waveform == Waveform::Off
+            || self.start_s >= t_s
+            || self.period_s.is_nan()
+            || self.period_s <= 0.0
+        {
+            return;
+        }
+        let periods = libm::ceil((t_s - self.start_s) / self.period_s);
+        let start_s = self.start_s + periods * self.period_s;
+        if start_s >= self.stop_s {
+            self.waveform = Waveform::Off;
+        } else {
+            self.start_s = start_s;
+        }
+    }
+
     /// Value at time `t_s` (N m or N).
     pub fn value(&self, t_s: f64) -> f64 {
         let s = t_s - self.start_s;
@@ -186,6 +209,14 @@ impl ExcitationPlan {
             .chain(self.windows.iter().map(|w| (w.target, &w.shape)))
     }
 
+    /// Every shape starts no earlier than `t_s`
+    /// ([`Channel::start_no_earlier_than`]).
+    pub fn start_no_earlier_than(&mut self, t_s: f64) {
+        for (_, c) in self.shapes_mut() {
+            c.start_no_earlier_than(t_s);
+        }
+    }
+
     /// Every shape, mutable, with its target.
     pub fn shapes_mut(&mut self) -> impl Iterator<Item = (usize, &mut Channel)> + '_ {
         self.torque
@@ -282,6 +313,54 @@ mod tests {
         // converges to the continuous reference (left-point ZOH would carry
         // an O(dt) velocity bias a(0) dt / 2).
         integrate_rate(ch, j, t_end, dt).1
+    }
+
+    #[test]
+    fn a_channel_started_late_opens_at_a_whole_period_with_its_phase_and_ramp() {
+        let ch = Channel {
+            waveform: Waveform::Cosine,
+            amplitude: 2e-4,
+            period_s: 16.0,
+            phase_rad: 0.3,
+            start_s: 100.0,
+            ramp_s: 32.0,
+            stop_s: 100.0 + 16.0 * 200.0,
+        };
+        let mut late = ch;
+        late.start_no_earlier_than(1000.5);
+        // 57 periods after 100 s is 1012 s, the first at or after 1000.5 s.
+        assert_eq!(late.start_s, 100.0 + 57.0 * 16.0);
+        assert_eq!(late.value(1011.9), 0.0);
+        // From rest again: a quarter of the ramp in, a quarter of the value.
+        let t = late.start_s + 8.0;
+        assert!((late.value(t) - 0.25 * ch.value(t)).abs() < 1e-12 * ch.amplitude);
+        // Past the ramp, the planned wave itself, phase kept.
+        for k in 0..50 {
+            let t = late.start_s + 32.0 + 3.7 * k as f64;
+            assert!((late.value(t) - ch.value(t)).abs() < 1e-12 * ch.amplitude);
+        }
+        // Its ramp leaves the impulse the first start's ramp left (whole
+        // periods later, the same function of the time since the start).
+        let impulse = |c: &Channel| {
+            let dt = 1e-3;
+            let mut sum = 0.0;
+            for k in 0..32_000 {
+                sum += c.value(c.start_s + (k as f64 + 0.5) * dt) * dt;
+            }
+            sum
+        };
+        let (first, again) = (impulse(&ch), impulse(&late));
+        assert!(
+            (first - again).abs() < 1e-9 * first.abs().max(1e-12),
+            "{first} {again}"
+        );
+        // Started after the stop: never runs; starting later: untouched.
+        let mut gone = ch;
+        gone.start_no_earlier_than(ch.stop_s - 1.0);
+        assert_eq!(gone.waveform, Waveform::Off);
+        let mut early = ch;
+        early.start_no_earlier_than(50.0);
+        assert_eq!(early, ch);
     }
 
     #[test]

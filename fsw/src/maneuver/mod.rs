@@ -39,6 +39,21 @@ pub const RECOVERY_BANDWIDTH_RAD_S: f64 = 3.0;
 /// 10 s dropout).
 pub const RESUME_SETTLE_S: f64 = 5.0;
 
+/// How long a maneuver configured mid-plan (after a restart, its state
+/// lost) only holds before the plan's channels open again, s: the
+/// observers start from nothing and need a few time constants (about
+/// 2.5 s each at 0.4 rad/s) before the MPC can trust their prediction.
+pub const RESTART_SETTLE_S: f64 = 20.0;
+
+/// Most control steps the observers are carried over when sensor frames
+/// were lost on the link (60 s at 10 Hz): past that the model of what the
+/// thrusters did is a guess, and the measurements take over.
+pub const MAX_CATCH_UP_STEPS: u32 = 600;
+
+/// How long pitch and yaw close at [`RECOVERY_BANDWIDTH_RAD_S`] after a
+/// step the thrusters flew with nothing (its command lost on the link), s.
+pub const LINK_RECOVERY_S: f64 = 5.0;
+
 /// Configuration of the maneuver (SI units, f64 at this boundary).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ManeuverConfig {
@@ -126,6 +141,23 @@ pub struct ManeuverInput {
     pub accel_m_s2: [f64; 3],
     /// The accelerometer sample is valid.
     pub accel_valid: bool,
+    /// What the thrusters flew over the step this sample closes and the
+    /// ones before it, newest first.
+    pub flown: [protocol::Flown; protocol::FLOWN_HISTORY],
+}
+
+/// The command planned for the step after, should its own be lost
+/// ([`protocol::Flown::Next`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NextCommand {
+    /// Per-thruster force, N.
+    pub thrust_n: [f64; MAX_THRUSTERS],
+    /// Torque about the nominal COM, body, N m.
+    pub torque_cmd_nm: [f64; 3],
+    /// Net force, body, N.
+    pub force_cmd_n: [f64; 3],
+    /// Thrusters firing.
+    pub n_firing: u8,
 }
 
 /// One control step's output (command frame), f64 at the boundary.
@@ -158,6 +190,8 @@ pub struct ManeuverOutput {
     /// A thruster fault was detected at this step or before: the
     /// excitation is off for good.
     pub fault_hold: bool,
+    /// The command for the step after, should its own not come.
+    pub next: Option<NextCommand>,
 }
 
 /// Maneuver failures.
@@ -233,6 +267,56 @@ pub struct Maneuver<T: RealField + Copy> {
     /// The last [`HISTORY`] samples, oldest overwritten first.
     history: [ObserverStep<T>; HISTORY],
     history_head: usize,
+    /// The last step taken, for the steps a lost frame changed.
+    last_step: Option<LastStep<T>>,
+    /// Warm start of the allocation of the next step's command (the
+    /// excitation alternates from step to step, so it has its own).
+    warm_next: WarmStart<T>,
+    /// Pitch and yaw close at the recovery bandwidth until then, s:
+    /// configured mid-plan, or a step flown with nothing.
+    recover_until_s: Option<f64>,
+    /// How far the plan runs behind the clock, s: a step the thrusters
+    /// flew with nothing (its command and the plan for it lost on the
+    /// link) skipped that step's excitation, and the plan resumes where it
+    /// stopped (see [`Maneuver::catch_up`]).
+    plan_delay_s: f64,
+}
+
+/// What a step commanded, or planned for the step after it.
+#[derive(Debug, Clone, Copy)]
+struct Planned<T: RealField + Copy> {
+    /// Acceleration applied and fed forward, rad/s^2.
+    applied_rad_s2: Vector3<T>,
+    exc_rad_s2: Vector3<T>,
+    /// Net force, N, and the thrusts, N.
+    force_n: Vector3<T>,
+    thrust_n: [T; MAX_THRUSTERS],
+}
+
+/// What the last step commanded, kept so that the observers and the fault
+/// monitor follow what the thrusters really flew when a frame was lost on
+/// the link (see [`protocol::Flown`]): its own command, the one planned
+/// for its interval by the step before (`alt`), the one it planned for
+/// the interval after (`next`), or nothing (the gyroscopic term alone).
+#[derive(Debug, Clone, Copy)]
+struct LastStep<T: RealField + Copy> {
+    t_s: f64,
+    commanded: Planned<T>,
+    alt: Option<Planned<T>>,
+    next: Option<Planned<T>>,
+    /// With no thrust, rad/s^2.
+    free_rad_s2: Vector3<T>,
+}
+
+/// Control steps between two samples that no sensor frame closed (lost on
+/// the link), at most [`MAX_CATCH_UP_STEPS`].
+pub fn missed_steps(t_last_s: f64, t_s: f64, dt_s: f64) -> u32 {
+    let steps = libm::round((t_s - t_last_s) / dt_s);
+    if steps > 1.0 {
+        (steps - 1.0).min(f64::from(MAX_CATCH_UP_STEPS)) as u32
+    } else {
+        0
+    }
 }
 
 /// Samples of observer history kept for the replay after an isolation:
@@ -335,6 +419,10 @@ impl<T: RealField + Copy> Maneuver<T> {
             last_thrust_n: [T::zero(); MAX_THRUSTERS],
             history: [ObserverStep::empty(); HISTORY],
             history_head: 0,
+            last_step: None,
+            warm_next: WarmStart::default(),
+            recover_until_s: None,
+            plan_delay_s: 0.0,
         })
     }
 
@@ -530,7 +618,11 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// 2` (1e-8 rad/s for the 2e-4 N m roll cosine: 40 urad in 4000 s), the
     /// midpoint hold has none.
     fn excitation_alpha(&self, t_s: f64) -> Vector3<T> {
-        self.j_inv * vec3_from_f64::<T>(self.cfg_plan.torque_nm(t_s + 0.5 * self.dt_s))
+        self.j_inv
+            * vec3_from_f64::<T>(
+                self.cfg_plan
+                    .torque_nm(t_s - self.plan_delay_s + 0.5 * self.dt_s),
+            )
     }
 
     /// The planned pitch/yaw excitation of the step the cache was last
@@ -583,10 +675,53 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// One control step. On error nothing changes (but for the plan
     /// cache, which is a memo of a function of time).
     pub fn step(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
+        // What a step sets before it can fail goes back when it does.
+        let (delay_s, recover_until_s) = (self.plan_delay_s, self.recover_until_s);
+        let out = self.step_inner(input);
+        if out.is_err() {
+            self.recover_until_s = recover_until_s;
+            if self.plan_delay_s != delay_s {
+                self.plan_delay_s = delay_s;
+                self.plan_cache.t_s = None;
+            }
+        }
+        out
+    }
+
+    fn step_inner(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
         Self::check_input(input)?;
         let (uq, roll) = self.attitude(&input.star_q_bn)?;
+        if self.last_step.is_none() {
+            self.open_plan_late(input.t_s);
+        }
         // Work on a copy so that an error leaves the state untouched.
         let mut next = self.axes;
+        let mut skipped = 0u32;
+        let flew = self.catch_up(&mut next, input.t_s, &input.flown, &mut skipped);
+        // Steps flown with nothing put the plan behind by as much: the
+        // references stopped with the thrusters, and the excitation takes
+        // up where it stopped, so no half of a couple goes missing (at the
+        // loop's bandwidth alone that half, 2e-8 rad/s, carried the beam
+        // 85 nrad out).
+        let plan_delay_s = self.plan_delay_s + f64::from(skipped) * self.dt_s;
+        let recover_until_s = if skipped > 0 {
+            self.plan_delay_s = plan_delay_s;
+            self.plan_cache.t_s = None;
+            // A half of a couple the thrusters did not fly leaves the body
+            // a rate off the plan (2e-8 rad/s), and when more than one
+            // frame went missing in a row the flight software can only
+            // guess which steps flew what: at the recovery bandwidth the
+            // loop takes out what it got wrong before it carries the beam
+            // out (at 0.4 rad/s, 86 nrad after five bad steps in 0.7 s).
+            let until = input.t_s + LINK_RECOVERY_S;
+            Some(self.recover_until_s.map_or(until, |t| t.max(until)))
+        } else {
+            self.recover_until_s
+        };
+        let (expected_force_n, flew_thrust_n) = match &flew {
+            Some(p) => (p.force_n, p.thrust_n),
+            None => (self.expected_force_n, self.last_thrust_n),
+        };
         let innovation = Self::update_observers(&mut next, roll, input);
         let paused_until_s = if input.valid {
             self.paused_until_s
@@ -602,8 +737,8 @@ impl<T: RealField + Copy> Maneuver<T> {
                 &fdir::MonitorInput {
                     t_s: input.t_s,
                     accel_m_s2: vec3_from_f64(input.accel_m_s2),
-                    expected_force_n: self.expected_force_n,
-                    thrust_n: &self.last_thrust_n,
+                    expected_force_n,
+                    thrust_n: &flew_thrust_n,
                     innovation_rad: innovation,
                 },
                 &self.alloc,
@@ -632,6 +767,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             decision.axis_scale = [T::zero(); 2];
         }
         let exc = self.guarded_excitation(&next, &alpha_exc, &decision, pause);
+        self.recover_until_s = recover_until_s;
         let acc = self.commanded_accel(&next, &exc, monitor.detected_t_s(), input.t_s);
         let gyro_torque = self.gyroscopic_torque(&next, &uq);
         let wanted_torque = self.j * acc + gyro_torque;
@@ -669,20 +805,56 @@ impl<T: RealField + Copy> Maneuver<T> {
         al.force_n += stuck.0;
         al.torque_nm += stuck.1;
         let applied = self.j_inv * (al.torque_nm - gyro_torque);
-        self.record_history(ObserverStep {
+        let history_step = ObserverStep {
             t_s: input.t_s,
             meas_rad,
             valid: [input.star_valid, input.valid],
             departure_n: monitor.last_departure_n(),
             state: next.map(|a| [a.theta, a.omega, a.bias]),
             applied_rad_s2: applied,
-        });
+        };
         for ((ax, a_app), a_exc) in next.iter_mut().zip(applied.iter()).zip(exc.iter()) {
             ax.propagate(*a_app, *a_exc);
         }
+        let mut warm_next = self.warm_next;
+        let (planned_next, al_next) = self.next_command(
+            &next,
+            &mut warm_next,
+            &NextInputs {
+                decision: &decision,
+                pause,
+                fault_t_s: monitor.detected_t_s(),
+                t_s: input.t_s + self.dt_s,
+                gyro_torque,
+                alloc,
+                stuck,
+            },
+        )?;
+        self.warm_next = warm_next;
+        self.record_history(history_step);
         self.axes = next;
         self.monitor = monitor;
         self.paused_until_s = paused_until_s;
+        let alt = self.last_step.and_then(|l| {
+            let consecutive = missed_steps(l.t_s, input.t_s, self.dt_s) == 0 && input.t_s > l.t_s;
+            if consecutive {
+                l.next
+            } else {
+                None
+            }
+        });
+        self.last_step = Some(LastStep {
+            t_s: input.t_s,
+            commanded: Planned {
+                applied_rad_s2: applied,
+                exc_rad_s2: exc,
+                force_n: al.force_n,
+                thrust_n: al.forces_n,
+            },
+            alt,
+            next: Some(planned_next),
+            free_rad_s2: -(self.j_inv * gyro_torque),
+        });
         if let Some((a, st)) = realloc {
             self.alloc = a;
             self.stuck_wrench = st;
@@ -690,9 +862,143 @@ impl<T: RealField + Copy> Maneuver<T> {
         self.expected_force_n = al.force_n;
         self.last_thrust_n = al.forces_n;
         let mut out = self.output(&al, &decision);
+        out.next = Some(next_output(&al_next));
         out.new_fault = new_fault;
         out.fault_hold = fault_hold;
         Ok(out)
+    }
+
+    /// A configuration that arrives while its plan already runs (the
+    /// first sensor frame is later than a channel's start: a restart lost
+    /// the state) holds first: every channel opens again at a whole period
+    /// [`RESTART_SETTLE_S`] or more later ([`ExcitationPlan::start_no_earlier_than`]),
+    /// and meanwhile pitch and yaw close at [`RECOVERY_BANDWIDTH_RAD_S`]:
+    /// the observers start from rest while the body still moves with the
+    /// excitation it was flying, and at the nominal bandwidth that rate
+    /// carried the beam to 24 nrad.
+    /// A function of the first sample's time only, so that a first step
+    /// that fails and the one after it open the plan alike.
+    fn open_plan_late(&mut self, t0_s: f64) {
+        let running = self
+            .cfg_plan
+            .shapes()
+            .any(|(_, c)| c.waveform != Waveform::Off && c.start_s < t0_s);
+        if running {
+            self.cfg_plan.start_no_earlier_than(t0_s + RESTART_SETTLE_S);
+            self.plan_cache.t_s = None;
+            self.recover_until_s = Some(t0_s + RESTART_SETTLE_S);
+        }
+    }
+
+    /// Make the observers follow what the thrusters flew since the last
+    /// sample ([`protocol::Flown`], newest first in `flown`) when it was
+    /// not what that sample commanded: its interval flew the step before's
+    /// plan for it, or nothing; a step no sensor frame closed (lost on the
+    /// link) flew the last command's plan for it, or nothing. Steps further
+    /// back than the frame tells are taken to have flown what the thrusters
+    /// fly when nothing is lost. Counts the steps flown with nothing in
+    /// `skipped`; returns what flew over the interval this sample closes,
+    /// when it was not the command (for the fault monitor).
+    fn catch_up(
+        &self,
+        next: &mut [AxisLoop<T>; 3],
+        t_s: f64,
+        flown: &[protocol::Flown; protocol::FLOWN_HISTORY],
+        skipped: &mut u32,
+    ) -> Option<Planned<T>> {
+        use protocol::Flown;
+        let last = self.last_step?;
+        let nothing = Planned {
+            applied_rad_s2: last.free_rad_s2,
+            exc_rad_s2: Vector3::zeros(),
+            force_n: Vector3::zeros(),
+            thrust_n: [T::zero(); MAX_THRUSTERS],
+        };
+        let missed = missed_steps(last.t_s, t_s, self.dt_s);
+        // What the frame says flew over interval `j` after the last sample
+        // (0: the one its command was for).
+        let said = |j: u32| flown.get((missed - j) as usize).copied();
+        let mut closing = match said(0).unwrap_or(Flown::Command) {
+            Flown::Command => None,
+            Flown::Next => Some(last.alt.unwrap_or(nothing)),
+            Flown::Nothing => {
+                *skipped += 1;
+                Some(nothing)
+            }
+        };
+        if let Some(flew) = closing {
+            // The interval was propagated with the command: move the
+            // observers and the references by the difference.
+            let dt = lit::<T>(self.dt_s);
+            let half_dt2 = dt * dt * lit::<T>(0.5);
+            let da = flew.applied_rad_s2 - last.commanded.applied_rad_s2;
+            let de = flew.exc_rad_s2 - last.commanded.exc_rad_s2;
+            for ((ax, a), e) in next.iter_mut().zip(da.iter()).zip(de.iter()) {
+                ax.theta += *a * half_dt2;
+                ax.omega += *a * dt;
+                ax.theta_ref += *e * half_dt2;
+                ax.omega_ref += *e * dt;
+            }
+        }
+        for j in 1..=missed {
+            let planned = if j == 1 {
+                last.next
+                    .filter(|_| said(1).unwrap_or(Flown::Next) != Flown::Nothing)
+            } else {
+                None
+            };
+            let flew = planned.unwrap_or_else(|| {
+                *skipped += 1;
+                nothing
+            });
+            for ((ax, a_app), a_exc) in next
+                .iter_mut()
+                .zip(flew.applied_rad_s2.iter())
+                .zip(flew.exc_rad_s2.iter())
+            {
+                ax.propagate(*a_app, *a_exc);
+            }
+            closing = Some(flew);
+        }
+        closing
+    }
+
+    /// The command for the step after this one, should its own not come:
+    /// the plan's excitation at `t_s` and the feedback on the state the
+    /// observers predict for then, allocated like this step's.
+    fn next_command(
+        &self,
+        predicted: &[AxisLoop<T>; 3],
+        warm: &mut WarmStart<T>,
+        n: &NextInputs<'_, T>,
+    ) -> Result<(Planned<T>, allocation::Allocation<T>), ManeuverError> {
+        let alpha_exc = if self.hold_only || n.pause {
+            Vector3::zeros()
+        } else {
+            self.excitation_alpha(n.t_s)
+        };
+        let exc = self.guarded_excitation(predicted, &alpha_exc, n.decision, n.pause);
+        let acc = self.commanded_accel(predicted, &exc, n.fault_t_s, n.t_s);
+        let wanted_torque = self.j * acc + n.gyro_torque;
+        let wanted_force = if n.pause {
+            Vector3::zeros()
+        } else {
+            self.planned_force(n.t_s)
+        };
+        let mut al = n.alloc.allocate_warm(
+            &(wanted_force - n.stuck.0),
+            &(wanted_torque - n.stuck.1),
+            warm,
+        )?;
+        al.force_n += n.stuck.0;
+        al.torque_nm += n.stuck.1;
+        let planned = Planned {
+            applied_rad_s2: self.j_inv * (al.torque_nm - n.gyro_torque),
+            exc_rad_s2: exc,
+            force_n: al.force_n,
+            thrust_n: al.forces_n,
+        };
+        Ok((planned, al))
     }
 
     fn record_history(&mut self, step: ObserverStep<T>) {
@@ -801,7 +1107,8 @@ impl<T: RealField + Copy> Maneuver<T> {
         let w = if self.hold_only {
             [0.0; 3]
         } else {
-            self.cfg_plan.noise_weights(t_s + 0.5 * self.dt_s)
+            self.cfg_plan
+                .noise_weights(t_s - self.plan_delay_s + 0.5 * self.dt_s)
         };
         if w != self.weights {
             self.alloc.set_noise_weights(&w);
@@ -957,7 +1264,8 @@ impl<T: RealField + Copy> Maneuver<T> {
         fault_t_s: Option<f64>,
         t_s: f64,
     ) -> Vector3<T> {
-        let recovering = fault_t_s.is_some_and(|t0| t_s < t0 + RECOVERY_S);
+        let recovering = fault_t_s.is_some_and(|t0| t_s < t0 + RECOVERY_S)
+            || self.recover_until_s.is_some_and(|t| t_s < t);
         if recovering {
             let wn = lit::<T>(RECOVERY_BANDWIDTH_RAD_S);
             let kp = wn * wn;
@@ -994,7 +1302,10 @@ impl<T: RealField + Copy> Maneuver<T> {
         if self.hold_only {
             Vector3::zeros()
         } else {
-            vec3_from_f64::<T>(self.cfg_plan.force_n(t_s + 0.5 * self.dt_s))
+            vec3_from_f64::<T>(
+                self.cfg_plan
+                    .force_n(t_s - self.plan_delay_s + 0.5 * self.dt_s),
+            )
         }
     }
 
@@ -1028,7 +1339,35 @@ impl<T: RealField + Copy> Maneuver<T> {
             excitation_stopped: decision.stopped,
             new_fault: None,
             fault_hold: false,
+            next: None,
         }
+    }
+}
+
+/// What the next step's command is built from besides the predicted
+/// state: this step's MPC decision and mode, and the allocator in force.
+struct NextInputs<'a, T: RealField + Copy> {
+    decision: &'a mpc::MpcDecision<T>,
+    pause: bool,
+    fault_t_s: Option<f64>,
+    /// The step the command is for, s.
+    t_s: f64,
+    gyro_torque: Vector3<T>,
+    alloc: &'a Allocator<T>,
+    stuck: (Vector3<T>, Vector3<T>),
+}
+
+/// The wire's view of the next step's command.
+fn next_output<T: RealField + Copy>(al: &allocation::Allocation<T>) -> NextCommand {
+    let mut thrust_n = [0.0; MAX_THRUSTERS];
+    for (o, f) in thrust_n.iter_mut().zip(al.forces_n.iter()) {
+        *o = to_f64(*f);
+    }
+    NextCommand {
+        thrust_n,
+        torque_cmd_nm: vec3_to_f64(&al.torque_nm),
+        force_cmd_n: vec3_to_f64(&al.force_n),
+        n_firing: al.n_firing,
     }
 }
 

@@ -69,6 +69,7 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
         r.min_margin_nrad, r.mean_excitation_scale
     );
     print_faults(r)?;
+    print_link(r)?;
     println!(
         "frames: sent {}, received {}, rejected {}; secondary link rejected {}",
         r.frames_sent, r.frames_received, r.frames_rejected, r.secondary_frames_rejected
@@ -123,6 +124,43 @@ fn print_faults(r: &RunSummary) -> Result<(), StdoutError> {
     }
     if r.faults.detected.is_empty() {
         println!("  reported  none");
+    }
+    Ok(())
+}
+
+/// What each link did, when anything happened on one.
+fn print_link(r: &RunSummary) -> Result<(), StdoutError> {
+    if r.link.is_quiet() {
+        return Ok(());
+    }
+    println!("link (bursts: one per step and direction):");
+    for (name, side) in [
+        ("primary", &r.link.primary),
+        ("secondary", &r.link.secondary),
+    ] {
+        let (up, down) = (&side.link.up, &side.link.down);
+        if up.bursts > 0 && (up.lost + up.corrupted + up.duplicated + up.reordered) > 0 {
+            println!(
+                "  {name} up    {} bursts: {} lost, {} corrupted, {} duplicated, {} overtaken",
+                up.bursts, up.lost, up.corrupted, up.duplicated, up.reordered
+            );
+            println!(
+                "  {name} down  {} bursts: {} lost, {} corrupted, {} duplicated, {} overtaken",
+                down.bursts, down.lost, down.corrupted, down.duplicated, down.reordered
+            );
+        }
+        if side.commands_ignored + side.steps_on_next + side.steps_without_thrust > 0 {
+            println!(
+                "  {name} commands: {} ignored (duplicate or late), {} steps flown on the plan sent the step before, {} with no thrust",
+                side.commands_ignored, side.steps_on_next, side.steps_without_thrust
+            );
+        }
+        for t in &side.restarts_s {
+            println!("  {name} flight software restarted at {t:.1} s");
+        }
+        for t in &side.configs_resent_s {
+            println!("  {name} configuration sent again at {t:.1} s (asked for)");
+        }
     }
     Ok(())
 }

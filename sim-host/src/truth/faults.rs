@@ -14,6 +14,24 @@
 //! # factor = 5.0               # thrust_noise_burst: noise times this
 //! # sensor = "tilt"            # sensor_dropout: gyro, accel, tilt or star
 //! ```
+//!
+//! The link and the flight software can fail too:
+//!
+//! ```toml
+//! [[truth.faults]]
+//! kind = "link_noise"          # both ways, each frame on its own draw
+//! spacecraft = "primary"
+//! start_s = 0.0
+//! loss = 0.01                  # chance a frame is lost
+//! bit_flip_per_byte = 1e-4     # chance per byte that a bit flips
+//! duplicate = 0.005            # chance a frame arrives twice
+//! reorder = 0.005              # chance a frame arrives after the next one
+//!
+//! [[truth.faults]]
+//! kind = "fsw_restart"         # the state lost, as after a reset
+//! spacecraft = "primary"
+//! start_s = 1800.0
+//! ```
 
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
@@ -112,6 +130,26 @@ pub enum FaultKind {
         /// Which sensor.
         sensor: Sensor,
     },
+    /// The link between the spacecraft's flight software and the rest of
+    /// the spacecraft misbehaves, both ways, each frame on its own draw
+    /// (see `crate::link_faults`).
+    LinkNoise {
+        /// Chance that a frame is lost.
+        #[serde(default)]
+        loss: f64,
+        /// Chance per byte that one of its bits flips.
+        #[serde(default)]
+        bit_flip_per_byte: f64,
+        /// Chance that a frame arrives twice.
+        #[serde(default)]
+        duplicate: f64,
+        /// Chance that a frame is held back and arrives after the next one.
+        #[serde(default)]
+        reorder: f64,
+    },
+    /// The flight software restarts at `start_s`: its state is lost, as
+    /// after a reset, and it comes back unconfigured.
+    FswRestart,
 }
 
 impl FaultKind {
@@ -122,6 +160,8 @@ impl FaultKind {
             Self::ThrusterStuckOff { .. } => "thruster_stuck_off",
             Self::ThrustNoiseBurst { .. } => "thrust_noise_burst",
             Self::SensorDropout { .. } => "sensor_dropout",
+            Self::LinkNoise { .. } => "link_noise",
+            Self::FswRestart => "fsw_restart",
         }
     }
 
@@ -131,7 +171,7 @@ impl FaultKind {
             Self::ThrusterStuckOn { thruster }
             | Self::ThrusterStuckOff { thruster }
             | Self::ThrustNoiseBurst { thruster, .. } => Some(*thruster),
-            Self::SensorDropout { .. } => None,
+            Self::SensorDropout { .. } | Self::LinkNoise { .. } | Self::FswRestart => None,
         }
     }
 }
@@ -185,6 +225,30 @@ impl FaultSpec {
             if !(factor.is_finite() && (1.0..=1e3).contains(&factor)) {
                 return Err(("factor", "1 to 1000".into()));
             }
+        }
+        if let FaultKind::LinkNoise {
+            loss,
+            bit_flip_per_byte,
+            duplicate,
+            reorder,
+        } = self.kind
+        {
+            for (key, p) in [
+                ("loss", loss),
+                ("bit_flip_per_byte", bit_flip_per_byte),
+                ("duplicate", duplicate),
+                ("reorder", reorder),
+            ] {
+                if !(p.is_finite() && (0.0..=0.5).contains(&p)) {
+                    return Err((key, "a probability, 0 to 0.5".into()));
+                }
+            }
+        }
+        if self.kind == FaultKind::FswRestart && self.duration_s.is_some() {
+            return Err((
+                "duration_s",
+                "none: a restart is an instant (leave the key out)".into(),
+            ));
         }
         Ok(())
     }

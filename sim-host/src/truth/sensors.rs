@@ -134,6 +134,7 @@ impl Sensors {
             tilt_rad: [x.tilt.about_y_rad + tn.x, x.tilt.about_z_rad + tn.y],
             star_q_bn,
             valid: protocol::valid::ALL,
+            flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
         }
     }
 }
