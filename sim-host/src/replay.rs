@@ -16,6 +16,7 @@
 use crate::scenario::Scenario;
 use crate::sil::{FswLink, InProcess, RunSummary, SimError, Tally, TruthFooter};
 use crate::telemetry::{FramesSeen, LogFooter, LogHeader, LogItem, LogReader, RawFrame};
+use crate::truth::faults::{FaultKind, Spacecraft};
 use crate::truth::World;
 use protocol::{encode_to_array, ConfigFrame, DecodeError, Frame, FrameKind, Role, SensorFrame};
 use std::io::Read;
@@ -138,6 +139,10 @@ pub struct ReplayReport {
     pub damage: Vec<Damage>,
     /// Damaged frames, all of them.
     pub damaged_frames: u64,
+    /// Frames damaged on a noisy link and recorded so (the header's
+    /// scenario flies one on the primary): part of the record, not damage
+    /// to the log.
+    pub link_damaged_frames: u64,
     /// The log had no intact truth footer (truth-side figures are zero).
     pub footer_missing: bool,
     /// Bytes of an incomplete frame at the end of the log.
@@ -186,6 +191,8 @@ struct Group {
     /// Damaged frames since the request (recorded replies among them
     /// cannot be matched).
     damaged: u64,
+    /// Recorded replies seen since the group was last settled.
+    seen: u64,
 }
 
 impl Group {
@@ -361,6 +368,7 @@ impl Checker {
         g.produced.clear();
         g.produced_bytes.clear();
         g.damaged = 0;
+        g.seen = 0;
     }
 }
 
@@ -493,6 +501,18 @@ struct Replayer {
     last_sensor: Option<(u32, u64)>,
     footer: Option<LogFooter>,
     trailing_partial_bytes: u64,
+    /// The header's scenario flies a noisy link on the primary: the log
+    /// records what crossed the flight software's side of it, so frames
+    /// damaged, lost, repeated or overtaken on the link are part of the
+    /// record (the footer's count and checksum still seal it), and the
+    /// replies to a burst of requests follow the whole burst.
+    link_noise: bool,
+    /// Frames the link damaged, as recorded (with `link_noise` only).
+    link_damaged: u64,
+    /// The primary's restarts the header's scenario flies, s, in order,
+    /// still to come; and whether one came since the last config frame.
+    restarts_s: Vec<f64>,
+    restarted: bool,
 }
 
 impl Replayer {
@@ -514,6 +534,24 @@ impl Replayer {
             last_sensor: None,
             footer: None,
             trailing_partial_bytes: 0,
+            link_noise: scenario.truth.faults.iter().any(|f| {
+                f.spacecraft == Spacecraft::Primary && matches!(f.kind, FaultKind::LinkNoise { .. })
+            }),
+            link_damaged: 0,
+            restarts_s: {
+                let mut t: Vec<f64> = scenario
+                    .truth
+                    .faults
+                    .iter()
+                    .filter(|f| {
+                        f.spacecraft == Spacecraft::Primary && f.kind == FaultKind::FswRestart
+                    })
+                    .map(|f| f.start_s)
+                    .collect();
+                t.sort_by(f64::total_cmp);
+                t
+            },
+            restarted: false,
         }
     }
 
@@ -589,6 +627,7 @@ impl Replayer {
         if matched {
             self.ck.recorded_replies += 1;
             self.ck.compared += 1;
+            self.group.seen += 1;
         }
         matched
     }
@@ -596,6 +635,14 @@ impl Replayer {
     /// A frame that does not decode is reported and skipped; the group
     /// counts it, since a recorded reply lost to it cannot be matched.
     fn damaged_frame(&mut self, f: &RawFrame<'_>, e: &DecodeError) {
+        if self.link_noise {
+            // Damaged on the link, and recorded so: what the flight
+            // software got (the footer's seal says the log is as written).
+            self.link_damaged += 1;
+            self.group.damaged += 1;
+            self.tally.reject(&format!("link damage: {e}"));
+            return;
+        }
         self.ck.damaged_frames += 1;
         self.group.damaged += 1;
         if self.ck.damage.len() < MAX_LISTED {
@@ -618,7 +665,9 @@ impl Replayer {
     /// configuration than the header claims.
     fn check_config(&mut self, f: &RawFrame<'_>, c: &ConfigFrame) {
         let (index, offset) = (Some(f.index), Some(f.offset));
-        if self.config_seen || f.index != 0 {
+        let again_after_restart = self.config_seen && self.restarted;
+        self.restarted = false;
+        if !again_after_restart && (self.config_seen || f.index != 0) {
             self.ck.problem(
                 ProblemKind::OutOfOrder,
                 offset,
@@ -655,6 +704,15 @@ impl Replayer {
             );
             self.config_seen = true;
         }
+        if self.link_noise && self.config_seen {
+            // Lost, repeated and overtaken frames are the link's; the
+            // flight software refuses the stale ones itself.
+            if self.last_sensor.is_none_or(|(q, _)| s.seq > q) {
+                self.last_sensor = Some((s.seq, s.t_ns));
+                self.last_t_ns = s.t_ns;
+            }
+            return;
+        }
         match self.last_sensor {
             Some((q, t)) if s.seq <= q || s.t_ns <= t => self.ck.problem(
                 ProblemKind::OutOfOrder,
@@ -689,9 +747,12 @@ impl Replayer {
     fn record_reply(&mut self, f: &RawFrame<'_>, frame: &Frame) {
         let (index, offset) = (Some(f.index), Some(f.offset));
         self.ck.recorded_replies += 1;
+        self.group.seen += 1;
         let seq = seq_of(frame);
         let req = self.last_sensor;
         let in_order = match req {
+            // A burst's replies follow the whole burst.
+            Some((q, _)) if self.link_noise => seq.is_some_and(|r| r <= q),
             Some((q, t)) => seq == Some(q) && t_ns_of(frame) == Some(t),
             None => false,
         };
@@ -728,7 +789,24 @@ impl Replayer {
     /// recorded, so nothing is re-encoded. The replies to the previous
     /// request are all in by now, so that group is settled first.
     fn rerun_request(&mut self, f: &RawFrame<'_>, frame: &Frame) -> Result<(), SimError> {
-        self.ck.settle(&mut self.group);
+        // Over a noisy link the replies to a burst of requests come after
+        // all of them: the group settles once some have been recorded.
+        if !self.link_noise || self.group.seen > 0 {
+            self.ck.settle(&mut self.group);
+        }
+        if let Frame::Sensor(sf) = frame {
+            // The run restarted the flight software before the first
+            // sensor frame at or after the restart's time.
+            if self
+                .restarts_s
+                .first()
+                .is_some_and(|t| sf.t_ns as f64 * 1e-9 >= *t - 1e-9)
+            {
+                self.restarts_s.remove(0);
+                self.link.restart()?;
+                self.restarted = true;
+            }
+        }
         self.tally.frames_sent += 1;
         self.frames_replayed += 1;
         self.reply.clear();
@@ -753,8 +831,9 @@ impl Replayer {
             self.tally.received(&decoded);
         }
         if matches!(frame, Frame::Sensor(_)) && !got_command {
-            self.tally
-                .reject("no command in reply (previous command held)");
+            self.tally.reject(
+                "no command in reply (the step flew the plan of the one before, or nothing)",
+            );
         }
         Ok(())
     }
@@ -820,6 +899,7 @@ impl Replayer {
             first_mismatch_seq: self.ck.first_mismatch_seq,
             damage: self.ck.damage,
             damaged_frames: self.ck.damaged_frames,
+            link_damaged_frames: self.link_damaged,
             footer_missing,
             trailing_partial_bytes: self.trailing_partial_bytes,
             frames_replayed: self.frames_replayed,

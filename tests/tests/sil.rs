@@ -233,3 +233,52 @@ fn outlier_removal_rejects_glitches() {
     assert_eq!(wo.outliers_accel, 0);
     assert!(nees(wo) > 16.27, "without removal the glitches must show");
 }
+
+/// A run over a noisy link records what crossed the flight software's side
+/// of it, frames damaged on the link included; one across a restart records
+/// the configuration sent again. Both replay bit for bit and are certified;
+/// the log's own seal still catches an edit of such a log.
+#[test]
+fn logs_over_a_noisy_link_and_across_a_restart_replay_bit_identically() {
+    let Ok(mut noisy) = Scenario::load("fault-link-noise") else {
+        unreachable!("built-in")
+    };
+    noisy.duration_s = 300.0;
+    let (summary, bytes) = logged(&noisy, "noisy.tlm");
+    let Ok(rep) = replay_bytes(&bytes) else {
+        unreachable!("replay failed")
+    };
+    assert!(rep.verified(), "{:?}", rep.problems);
+    assert_eq!(rep.mismatches, 0);
+    assert!(rep.link_damaged_frames > 0, "no frame damaged on the link");
+    assert!(rep.compared > 2_500, "{}", rep.compared);
+    assert_eq!(
+        rep.summary.estimate_um, summary.estimate_um,
+        "the replayed estimate is the run's"
+    );
+    let mut edited = bytes.clone();
+    let at = bytes.len() / 2;
+    edited[at] ^= 0x10;
+    let Ok(rep) = replay_bytes(&edited) else {
+        unreachable!("an edited frame section must not fail the replay")
+    };
+    assert!(!rep.verified(), "an edited log certified");
+
+    let Ok(mut restarted) = Scenario::load("fault-fsw-restart") else {
+        unreachable!("built-in")
+    };
+    for f in &mut restarted.truth.faults {
+        f.start_s = 100.0;
+    }
+    restarted.duration_s = 200.0;
+    let (summary, bytes) = logged(&restarted, "restart.tlm");
+    assert_eq!(summary.link.primary.restarts_s, vec![100.0]);
+    let Ok(rep) = replay_bytes(&bytes) else {
+        unreachable!("replay failed")
+    };
+    assert!(rep.verified(), "{:?}", rep.problems);
+    assert_eq!(
+        rep.summary.estimate_um, summary.estimate_um,
+        "the replayed estimate is the run's"
+    );
+}

@@ -69,6 +69,12 @@ pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
             .unwrap_or_default(),
         r.frames_read as f64 / r.wall_s.max(1e-9)
     );
+    if r.link_damaged_frames > 0 {
+        eprintln!(
+            "replay: {} frames damaged on the scenario's noisy link, recorded as the flight software got them (the log's seal covers them)",
+            r.link_damaged_frames
+        );
+    }
     if !r.verified() {
         eprintln!(
             "replay: NOT VERIFIED: {} problem(s) in {}; the summary covers the intact part only",
