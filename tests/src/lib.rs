@@ -18,7 +18,7 @@ pub struct ReplyCount {
 /// whatever it was sent: every frame decodes and is a command, an
 /// estimate or a fault report (its size finite); a command names every thruster of the configuration in force
 /// (`max_n`, its limits) or none, and each thrust is finite and within
-/// `[0, max_n]`; the excitation scale, and every estimate, sigma and
+/// `[0, max_n]`, and so does its plan for the step after; the excitation scale, and every estimate, sigma and
 /// pointing margin of an estimate frame, is finite.
 pub fn check_replies(replies: &[u8], max_n: &[f64]) -> Result<ReplyCount, String> {
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
@@ -30,16 +30,22 @@ pub fn check_replies(replies: &[u8], max_n: &[f64]) -> Result<ReplyCount, String
                 if !c.excitation_scale.is_finite() {
                     return Err(format!("excitation scale {}", c.excitation_scale));
                 }
-                if !c.thrust_n.is_empty() && c.thrust_n.len() != max_n.len() {
-                    return Err(format!(
-                        "{} thrusts for {} thrusters",
-                        c.thrust_n.len(),
-                        max_n.len()
-                    ));
-                }
-                for (k, (f, max)) in c.thrust_n.iter().zip(max_n).enumerate() {
-                    if !(f.is_finite() && *f >= 0.0 && *f <= *max) {
-                        return Err(format!("thruster {k} commanded {f} N, max {max} N"));
+                // The command, and the one for the step after should the
+                // next be lost: either flies.
+                for (what, thrusts) in
+                    [("", &c.thrust_n), (" for the step after", &c.next_thrust_n)]
+                {
+                    if !thrusts.is_empty() && thrusts.len() != max_n.len() {
+                        return Err(format!(
+                            "{} thrusts{what} for {} thrusters",
+                            thrusts.len(),
+                            max_n.len()
+                        ));
+                    }
+                    for (k, (f, max)) in thrusts.iter().zip(max_n).enumerate() {
+                        if !(f.is_finite() && *f >= 0.0 && *f <= *max) {
+                            return Err(format!("thruster {k} commanded {f} N{what}, max {max} N"));
+                        }
                     }
                 }
                 if c.mode != Mode::Idle && c.thrust_n.iter().any(|f| *f > 0.0) {
