@@ -447,3 +447,23 @@ fn a_restarted_flight_software_asks_for_its_configuration_holds_then_resumes() {
         );
     }
 }
+
+#[test]
+fn link_faults_and_restarts_are_refused_under_qemu_before_anything_runs() {
+    for name in ["fault-link-noise", "fault-fsw-restart"] {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_comcal"))
+            .args(["run", "--scenario", name, "--fsw", "qemu", "--quiet"])
+            .args(["--firmware", "/nonexistent/firmware.elf"])
+            .output();
+        let Ok(o) = o else {
+            unreachable!("cannot start comcal")
+        };
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {stderr}");
+        assert!(
+            stderr.contains("needs the in-process flight software"),
+            "{name}: {stderr}"
+        );
+        assert!(o.stdout.is_empty(), "{name}: a result printed");
+    }
+}

@@ -64,6 +64,18 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         "inprocess" => crate::sil::run(&s, &opts)?,
         "qemu" => {
             use crate::qemu::{firmware_float, AnyLink, QemuLink};
+            use crate::truth::faults::{FaultKind, Spacecraft};
+            // The QEMU link reads the replies each request announces, and
+            // a firmware cannot be reset from here.
+            if let Some(f) = s.truth.faults.iter().find(|f| {
+                f.spacecraft == Spacecraft::Primary
+                    && matches!(f.kind, FaultKind::LinkNoise { .. } | FaultKind::FswRestart)
+            }) {
+                return Err(err(format!(
+                    "--fsw qemu: the primary's {} fault needs the in-process flight software (--fsw inprocess)",
+                    f.kind.name()
+                )));
+            }
             match firmware_float(&req.firmware)? {
                 Some(f) if f == s.onboard.float => {}
                 Some(f) => {
