@@ -83,6 +83,34 @@ struct Applied {
     thrust_n: [f64; protocol::MAX_THRUSTERS],
 }
 
+impl Applied {
+    /// No thrust at all.
+    const NOTHING: Applied = Applied {
+        torque_nm: [0.0; 3],
+        force_n: [0.0; 3],
+        n_firing: 0,
+        firing_axes: [0.0; 3],
+        thrust_n: [0.0; protocol::MAX_THRUSTERS],
+    };
+
+    /// A command as flown, its thrusts landing along `thruster_dirs`.
+    fn of(
+        thrust_n: [f64; MAX_THRUSTERS],
+        torque_nm: [f64; 3],
+        force_n: [f64; 3],
+        n_firing: u8,
+        thruster_dirs: &[[f64; 3]],
+    ) -> Self {
+        Self {
+            torque_nm,
+            force_n,
+            n_firing,
+            firing_axes: firing_axes(&thrust_n, thruster_dirs),
+            thrust_n,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 struct Active<T: RealField + Copy> {
     role: Role,
@@ -249,19 +277,21 @@ impl<T: RealField + Copy> Onboard<T> {
         } else {
             None
         };
-        a.applied = Some(Applied {
-            torque_nm: out.torque_cmd_nm,
-            force_n: out.force_cmd_n,
-            n_firing: out.n_firing,
-            firing_axes: firing_axes(&out.thrust_n, &a.thruster_dirs),
-            thrust_n: out.thrust_n,
-        });
-        a.applied_next = out.next.map(|n| Applied {
-            torque_nm: n.torque_cmd_nm,
-            force_n: n.force_cmd_n,
-            n_firing: n.n_firing,
-            firing_axes: firing_axes(&n.thrust_n, &a.thruster_dirs),
-            thrust_n: n.thrust_n,
+        a.applied = Some(Applied::of(
+            out.thrust_n,
+            out.torque_cmd_nm,
+            out.force_cmd_n,
+            out.n_firing,
+            &a.thruster_dirs,
+        ));
+        a.applied_next = out.next.map(|n| {
+            Applied::of(
+                n.thrust_n,
+                n.torque_cmd_nm,
+                n.force_cmd_n,
+                n.n_firing,
+                &a.thruster_dirs,
+            )
         });
         a.min_margin_rad = a.min_margin_rad.min(out.predicted_margin_rad);
         if out.saturated {
@@ -388,13 +418,7 @@ fn flew_over_step<T: RealField + Copy>(
     missed: Option<u32>,
 ) -> Option<Applied> {
     use protocol::Flown;
-    let nothing = Applied {
-        torque_nm: [0.0; 3],
-        force_n: [0.0; 3],
-        n_firing: 0,
-        firing_axes: [0.0; 3],
-        thrust_n: [0.0; protocol::MAX_THRUSTERS],
-    };
+    let nothing = Applied::NOTHING;
     a.applied?;
     let [closing, ..] = *flown;
     Some(match (missed, closing) {
@@ -434,14 +458,14 @@ fn command_frame(
         (Role::Primary, false) => Mode::Calibrate,
     };
     let n = usize::from(out.n_thrusters).min(MAX_THRUSTERS);
-    let thrust_n =
-        heapless::Vec::from_slice(out.thrust_n.get(..n).unwrap_or(&[])).unwrap_or_default();
+    let layout = |t: &[f64; MAX_THRUSTERS]| {
+        heapless::Vec::from_slice(t.get(..n).unwrap_or(&[])).unwrap_or_default()
+    };
+    let thrust_n = layout(&out.thrust_n);
     let next_thrust_n = out
         .next
         .as_ref()
-        .map(|c: &NextCommand| {
-            heapless::Vec::from_slice(c.thrust_n.get(..n).unwrap_or(&[])).unwrap_or_default()
-        })
+        .map(|c: &NextCommand| layout(&c.thrust_n))
         .unwrap_or_default();
     CommandFrame {
         seq: s.seq,

@@ -16,7 +16,7 @@
 use crate::scenario::Scenario;
 use crate::sil::{FswLink, InProcess, RunSummary, SimError, Tally, TruthFooter};
 use crate::telemetry::{FramesSeen, LogFooter, LogHeader, LogItem, LogReader, RawFrame};
-use crate::truth::faults::{FaultKind, Spacecraft};
+use crate::truth::faults::{has_link_noise, restart_times_s, Spacecraft};
 use crate::truth::World;
 use protocol::{encode_to_array, ConfigFrame, DecodeError, Frame, FrameKind, Role, SensorFrame};
 use std::io::Read;
@@ -534,23 +534,9 @@ impl Replayer {
             last_sensor: None,
             footer: None,
             trailing_partial_bytes: 0,
-            link_noise: scenario.truth.faults.iter().any(|f| {
-                f.spacecraft == Spacecraft::Primary && matches!(f.kind, FaultKind::LinkNoise { .. })
-            }),
+            link_noise: has_link_noise(&scenario.truth.faults, Spacecraft::Primary),
             link_damaged: 0,
-            restarts_s: {
-                let mut t: Vec<f64> = scenario
-                    .truth
-                    .faults
-                    .iter()
-                    .filter(|f| {
-                        f.spacecraft == Spacecraft::Primary && f.kind == FaultKind::FswRestart
-                    })
-                    .map(|f| f.start_s)
-                    .collect();
-                t.sort_by(f64::total_cmp);
-                t
-            },
+            restarts_s: restart_times_s(&scenario.truth.faults, Spacecraft::Primary),
             restarted: false,
         }
     }

@@ -14,7 +14,7 @@ use crate::output::{check_distinct, AtomicFile, OutputError};
 use crate::scenario::Scenario;
 use crate::status::RunStatus;
 use crate::telemetry::LogWriter;
-use crate::truth::faults::{FaultKind, Spacecraft};
+use crate::truth::faults::{restart_times_s, Spacecraft};
 use crate::truth::{write_truth_csv_header, PointingTruth, SensorSample, World};
 use protocol::{command_flags, Flown, Frame, Mode, Role, SensorFrame, StreamDecoder};
 use std::path::{Path, PathBuf};
@@ -78,6 +78,40 @@ struct SecondaryCount {
     idle: u64,
 }
 
+/// One spacecraft's side of its link, as the simulator keeps it: the link
+/// itself, the configuration frame as first sent, the restarts still to
+/// fly (s, in order), whether the flight software asked for its
+/// configuration and when one was last sent, the number of the last
+/// command applied and its plan for the step after it, and what flew over
+/// the steps the next sensor frame tells of (newest first).
+struct Side {
+    channel: LinkChannel,
+    config_bytes: Vec<u8>,
+    restarts_s: Vec<f64>,
+    config_due: bool,
+    config_sent_s: Option<f64>,
+    last_command_seq: Option<u32>,
+    next_thrust_n: Vec<f64>,
+    flown: [Flown; protocol::FLOWN_HISTORY],
+}
+
+impl Side {
+    fn new(s: &Scenario, which: Spacecraft, config_bytes: Vec<u8>) -> Self {
+        Self {
+            channel: LinkChannel::new(&s.truth.faults, which, |i| {
+                crate::rng::stream(s.seed, &format!("fault.{i}"))
+            }),
+            config_bytes,
+            restarts_s: restart_times_s(&s.truth.faults, which),
+            config_due: false,
+            config_sent_s: None,
+            last_command_seq: None,
+            next_thrust_n: Vec::new(),
+            flown: [Flown::Command; protocol::FLOWN_HISTORY],
+        }
+    }
+}
+
 /// What a run carries from step to step: the encoder, the reply buffer and
 /// its decoder, the primary's tally and log, the secondary's count, the
 /// held commands, what the truth records and the bound of what was
@@ -85,22 +119,11 @@ struct SecondaryCount {
 struct RunState {
     wire: Wire,
     reply: Vec<u8>,
-    /// Each spacecraft's link, its bursts and what is left of them.
-    channels: [LinkChannel; 2],
+    /// Each spacecraft's side of its link (primary, secondary), and the
+    /// bytes a noisy one delivered and was answered with.
+    sides: [Side; 2],
     delivered: Vec<u8>,
     raw_reply: Vec<u8>,
-    /// Per spacecraft: its configuration frame as first sent, the
-    /// restarts still to fly (s, in order), whether it asked for its
-    /// configuration and when one was last sent, the number of the last
-    /// command applied and its plan for the step after it, and what flew
-    /// over the step that the next sensor frame closes.
-    config_bytes: [Vec<u8>; 2],
-    restarts_s: [Vec<f64>; 2],
-    config_due: [bool; 2],
-    config_sent_s: [Option<f64>; 2],
-    last_command_seq: [Option<u32>; 2],
-    next_thrust_n: [Vec<f64>; 2],
-    flown: [[Flown; protocol::FLOWN_HISTORY]; 2],
     dec: StreamDecoder,
     tally: Tally,
     log: Option<Log>,
@@ -150,38 +173,16 @@ pub fn simulate<L: FswLink>(
         }
     }
 
-    let channel = |which| {
-        LinkChannel::new(&s.truth.faults, which, |i| {
-            crate::rng::stream(s.seed, &format!("fault.{i}"))
-        })
-    };
-    let restarts = |which| {
-        let mut t: Vec<f64> = s
-            .truth
-            .faults
-            .iter()
-            .filter(|f| f.spacecraft == which && f.kind == FaultKind::FswRestart)
-            .map(|f| f.start_s)
-            .collect();
-        t.sort_by(f64::total_cmp);
-        t
-    };
+    let [primary_config, secondary_config] = config_bytes;
     let mut st = RunState {
         wire,
         reply,
-        channels: [channel(Spacecraft::Primary), channel(Spacecraft::Secondary)],
+        sides: [
+            Side::new(s, Spacecraft::Primary, primary_config),
+            Side::new(s, Spacecraft::Secondary, secondary_config),
+        ],
         delivered: Vec::with_capacity(2 * protocol::MAX_ENCODED),
         raw_reply: Vec::with_capacity(2 * protocol::MAX_ENCODED),
-        config_bytes,
-        restarts_s: [
-            restarts(Spacecraft::Primary),
-            restarts(Spacecraft::Secondary),
-        ],
-        config_due: [false; 2],
-        config_sent_s: [None; 2],
-        last_command_seq: [None; 2],
-        next_thrust_n: [Vec::new(), Vec::new()],
-        flown: [[Flown::Command; protocol::FLOWN_HISTORY]; 2],
         dec: StreamDecoder::new(),
         tally,
         log,
@@ -319,8 +320,8 @@ impl RunState {
         started: Instant,
     ) -> Result<RunResult, SimError> {
         self.truth.secondary_frames_rejected = self.sec.rejected;
-        for (i, ch) in self.channels.iter().enumerate() {
-            self.truth.link.side_mut(i).link = ch.counts();
+        for (i, side) in self.sides.iter().enumerate() {
+            self.truth.link.side_mut(i).link = side.channel.counts();
         }
         self.truth.bound_um = self.bound.sigma_l_um();
         if let Some(l) = self.log.take() {
@@ -366,7 +367,7 @@ impl RunState {
         let seq = u32::try_from(k).unwrap_or(u32::MAX);
         let early_command = self.send_config_if_asked(link, i, t_s, seq)?;
         // The link's clock and numbering, not the truth's float time.
-        let flown = self.flown.get(i).copied().unwrap_or_default();
+        let flown = self.sides.get(i).map_or_else(Default::default, |d| d.flown);
         let frame = Frame::Sensor(SensorFrame {
             seq,
             t_ns,
@@ -395,7 +396,7 @@ impl RunState {
     /// gets what reached the flight software and what it answered.
     fn carry<L: FswLink>(&mut self, link: &mut L, i: usize, t_s: f64) -> Result<(), SimError> {
         self.reply.clear();
-        let Some(ch) = self.channels.get_mut(i) else {
+        let Some(ch) = self.sides.get_mut(i).map(|d| &mut d.channel) else {
             return Err(SimError::Link("no link".into()));
         };
         if ch.is_clean() {
@@ -431,7 +432,7 @@ impl RunState {
         i: usize,
         t_s: f64,
     ) -> Result<(), SimError> {
-        let Some(due) = self.restarts_s.get_mut(i) else {
+        let Some(due) = self.sides.get_mut(i).map(|d| &mut d.restarts_s) else {
             return Ok(());
         };
         if due.first().is_some_and(|t| *t <= t_s) {
@@ -454,23 +455,19 @@ impl RunState {
         t_s: f64,
         seq: u32,
     ) -> Result<bool, SimError> {
-        let asked = self.config_due.get(i).copied().unwrap_or(false);
-        let last = self.config_sent_s.get(i).copied().flatten();
-        if !asked || last.is_some_and(|t| t_s - t < CONFIG_RETRY_S - 1e-9) {
+        let Some(side) = self.sides.get_mut(i) else {
+            return Ok(false);
+        };
+        let last = side.config_sent_s;
+        if !side.config_due || last.is_some_and(|t| t_s - t < CONFIG_RETRY_S - 1e-9) {
             return Ok(false);
         }
-        if let Some(bytes) = self.config_bytes.get(i) {
-            self.wire.load(bytes);
-        }
+        self.wire.load(&side.config_bytes);
+        side.config_due = false;
+        side.config_sent_s = Some(t_s);
         self.carry(link, i, t_s)?;
         if i == 0 {
             self.tally.frames_sent += 1;
-        }
-        if let Some(d) = self.config_due.get_mut(i) {
-            *d = false;
-        }
-        if let Some(t) = self.config_sent_s.get_mut(i) {
-            *t = Some(t_s);
         }
         self.truth.link.side_mut(i).configs_resent_s.push(t_s);
         Ok(self.take_replies(i, seq))
@@ -480,27 +477,26 @@ impl RunState {
     /// it, if the last command was the step before's, or nothing (see
     /// [`Flown`]); the next sensor frame says which.
     fn fly_without_command(&mut self, i: usize, seq: u32, got_command: bool) {
-        let (Some(flown), Some(thrust)) = (self.flown.get_mut(i), self.thrust.get_mut(i)) else {
+        let (Some(side), Some(thrust)) = (self.sides.get_mut(i), self.thrust.get_mut(i)) else {
             return;
         };
         // The newest first: the next sensor frame closes this step.
-        flown.rotate_right(1);
-        let now = &mut flown[0];
+        side.flown.rotate_right(1);
+        let now = &mut side.flown[0];
         if got_command {
             *now = Flown::Command;
             return;
         }
-        let last = self.last_command_seq.get(i).copied().flatten();
-        let next = self.next_thrust_n.get(i).map_or(&[][..], Vec::as_slice);
-        let side = self.truth.link.side_mut(i);
-        if last.is_some_and(|q| q.checked_add(1) == Some(seq)) && !next.is_empty() {
-            apply(thrust, next);
+        let report = self.truth.link.side_mut(i);
+        let last = side.last_command_seq;
+        if last.is_some_and(|q| q.checked_add(1) == Some(seq)) && !side.next_thrust_n.is_empty() {
+            apply(thrust, &side.next_thrust_n);
             *now = Flown::Next;
-            side.steps_on_next += 1;
+            report.steps_on_next += 1;
         } else {
             apply(thrust, &[]);
             *now = Flown::Nothing;
-            side.steps_without_thrust += 1;
+            report.steps_without_thrust += 1;
         }
     }
 
@@ -516,9 +512,11 @@ impl RunState {
         let mut rest: &[u8] = &self.reply;
         while let (Some(f), r) = self.dec.push(rest) {
             rest = r;
+            let Some(side) = self.sides.get_mut(i) else {
+                return false;
+            };
             if let Ok(Frame::Command(c)) = &f {
-                let last = self.last_command_seq.get(i).copied().flatten();
-                ignoring = c.seq != seq || last == Some(seq);
+                ignoring = c.seq != seq || side.last_command_seq == Some(seq);
             }
             if ignoring && f.is_ok() {
                 if matches!(f, Ok(Frame::Command(_))) {
@@ -527,20 +525,12 @@ impl RunState {
                 continue;
             }
             if let Ok(Frame::Command(c)) = &f {
-                if let Some(q) = self.last_command_seq.get_mut(i) {
-                    *q = Some(c.seq);
-                }
-                if let Some(n) = self.next_thrust_n.get_mut(i) {
-                    n.clear();
-                    n.extend_from_slice(&c.next_thrust_n);
-                }
-                if c.flags & command_flags::CONFIG_NEEDED != 0 {
-                    if let Some(d) = self.config_due.get_mut(i) {
-                        *d = true;
-                    }
-                }
+                side.last_command_seq = Some(c.seq);
+                side.next_thrust_n.clear();
+                side.next_thrust_n.extend_from_slice(&c.next_thrust_n);
+                side.config_due |= c.flags & command_flags::CONFIG_NEEDED != 0;
             }
-            if f.is_err() && !self.channels.get(i).is_some_and(LinkChannel::is_clean) {
+            if f.is_err() && !side.channel.is_clean() {
                 self.truth.link.side_mut(i).replies_undecodable += 1;
             }
             if i == 0 {

@@ -797,13 +797,8 @@ impl<T: RealField + Copy> Maneuver<T> {
         if new_fault.is_some() {
             self.warm = WarmStart::default();
         }
-        let mut al = alloc.allocate_warm(
-            &(wanted_force - stuck.0),
-            &(wanted_torque - stuck.1),
-            &mut self.warm,
-        )?;
-        al.force_n += stuck.0;
-        al.torque_nm += stuck.1;
+        let al =
+            allocate_around_stuck(alloc, stuck, &wanted_force, &wanted_torque, &mut self.warm)?;
         let applied = self.j_inv * (al.torque_nm - gyro_torque);
         let history_step = ObserverStep {
             t_s: input.t_s,
@@ -985,13 +980,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         } else {
             self.planned_force(n.t_s)
         };
-        let mut al = n.alloc.allocate_warm(
-            &(wanted_force - n.stuck.0),
-            &(wanted_torque - n.stuck.1),
-            warm,
-        )?;
-        al.force_n += n.stuck.0;
-        al.torque_nm += n.stuck.1;
+        let al = allocate_around_stuck(n.alloc, n.stuck, &wanted_force, &wanted_torque, warm)?;
         let planned = Planned {
             applied_rad_s2: self.j_inv * (al.torque_nm - n.gyro_torque),
             exc_rad_s2: exc,
@@ -1318,10 +1307,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         al: &allocation::Allocation<T>,
         decision: &mpc::MpcDecision<T>,
     ) -> ManeuverOutput {
-        let mut thrust_n = [0.0; MAX_THRUSTERS];
-        for (o, f) in thrust_n.iter_mut().zip(al.forces_n.iter()) {
-            *o = to_f64(*f);
-        }
+        let thrust_n = thrusts_f64(&al.forces_n);
         let margin = if self.guarded() {
             to_f64(decision.predicted_margin_rad)
         } else {
@@ -1344,6 +1330,31 @@ impl<T: RealField + Copy> Maneuver<T> {
     }
 }
 
+/// The thrusts for a wanted wrench when a stuck-on thruster gives
+/// `stuck` (force, torque) whatever it is told: the rest is allocated
+/// (warm-started from `warm`), and the result is the whole wrench flown.
+fn allocate_around_stuck<T: RealField + Copy>(
+    alloc: &Allocator<T>,
+    stuck: (Vector3<T>, Vector3<T>),
+    force_n: &Vector3<T>,
+    torque_nm: &Vector3<T>,
+    warm: &mut WarmStart<T>,
+) -> Result<allocation::Allocation<T>, AllocationError> {
+    let mut al = alloc.allocate_warm(&(force_n - stuck.0), &(torque_nm - stuck.1), warm)?;
+    al.force_n += stuck.0;
+    al.torque_nm += stuck.1;
+    Ok(al)
+}
+
+/// Per-thruster forces at the f64 boundary.
+fn thrusts_f64<T: RealField + Copy>(forces_n: &[T; MAX_THRUSTERS]) -> [f64; MAX_THRUSTERS] {
+    let mut thrust_n = [0.0; MAX_THRUSTERS];
+    for (o, f) in thrust_n.iter_mut().zip(forces_n.iter()) {
+        *o = to_f64(*f);
+    }
+    thrust_n
+}
+
 /// What the next step's command is built from besides the predicted
 /// state: this step's MPC decision and mode, and the allocator in force.
 struct NextInputs<'a, T: RealField + Copy> {
@@ -1359,12 +1370,8 @@ struct NextInputs<'a, T: RealField + Copy> {
 
 /// The wire's view of the next step's command.
 fn next_output<T: RealField + Copy>(al: &allocation::Allocation<T>) -> NextCommand {
-    let mut thrust_n = [0.0; MAX_THRUSTERS];
-    for (o, f) in thrust_n.iter_mut().zip(al.forces_n.iter()) {
-        *o = to_f64(*f);
-    }
     NextCommand {
-        thrust_n,
+        thrust_n: thrusts_f64(&al.forces_n),
         torque_cmd_nm: vec3_to_f64(&al.torque_nm),
         force_cmd_n: vec3_to_f64(&al.force_n),
         n_firing: al.n_firing,

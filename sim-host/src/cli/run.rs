@@ -64,13 +64,10 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         "inprocess" => crate::sil::run(&s, &opts)?,
         "qemu" => {
             use crate::qemu::{firmware_float, AnyLink, QemuLink};
-            use crate::truth::faults::{FaultKind, Spacecraft};
+            use crate::truth::faults::{link_fault, Spacecraft};
             // The QEMU link reads the replies each request announces, and
             // a firmware cannot be reset from here.
-            if let Some(f) = s.truth.faults.iter().find(|f| {
-                f.spacecraft == Spacecraft::Primary
-                    && matches!(f.kind, FaultKind::LinkNoise { .. } | FaultKind::FswRestart)
-            }) {
+            if let Some(f) = link_fault(&s.truth.faults, Spacecraft::Primary) {
                 return Err(err(format!(
                     "--fsw qemu: the primary's {} fault needs the in-process flight software (--fsw inprocess)",
                     f.kind.name()

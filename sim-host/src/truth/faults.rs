@@ -254,6 +254,33 @@ impl FaultSpec {
     }
 }
 
+/// When spacecraft `which`'s flight software restarts (`fsw_restart`), s,
+/// in order.
+pub fn restart_times_s(all: &[FaultSpec], which: Spacecraft) -> Vec<f64> {
+    let mut t: Vec<f64> = all
+        .iter()
+        .filter(|f| f.spacecraft == which && f.kind == FaultKind::FswRestart)
+        .map(|f| f.start_s)
+        .collect();
+    t.sort_by(f64::total_cmp);
+    t
+}
+
+/// Whether spacecraft `which`'s link is ever noisy (`link_noise`).
+pub fn has_link_noise(all: &[FaultSpec], which: Spacecraft) -> bool {
+    all.iter()
+        .any(|f| f.spacecraft == which && matches!(f.kind, FaultKind::LinkNoise { .. }))
+}
+
+/// The first fault on spacecraft `which` that acts on its link rather
+/// than its truth (`link_noise`, `fsw_restart`), if any.
+pub fn link_fault(all: &[FaultSpec], which: Spacecraft) -> Option<&FaultSpec> {
+    all.iter().find(|f| {
+        f.spacecraft == which
+            && matches!(f.kind, FaultKind::LinkNoise { .. } | FaultKind::FswRestart)
+    })
+}
+
 /// The thruster faults of one spacecraft as its truth flies them.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct ThrusterFaults {
