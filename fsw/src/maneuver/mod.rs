@@ -675,6 +675,11 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// One control step. On error nothing changes (but for the plan
     /// cache, which is a memo of a function of time).
     pub fn step(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
+        // A function of the first sample's time alone, so it stays when
+        // the step fails (the next first step then finds nothing to open).
+        if self.last_step.is_none() {
+            self.open_plan_late(input.t_s);
+        }
         // What a step sets before it can fail goes back when it does.
         let (delay_s, recover_until_s) = (self.plan_delay_s, self.recover_until_s);
         let out = self.step_inner(input);
@@ -691,9 +696,6 @@ impl<T: RealField + Copy> Maneuver<T> {
     fn step_inner(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
         Self::check_input(input)?;
         let (uq, roll) = self.attitude(&input.star_q_bn)?;
-        if self.last_step.is_none() {
-            self.open_plan_late(input.t_s);
-        }
         // Work on a copy so that an error leaves the state untouched.
         let mut next = self.axes;
         let mut skipped = 0u32;
@@ -796,6 +798,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         // memo: resetting it changes no answer).
         if new_fault.is_some() {
             self.warm = WarmStart::default();
+            self.warm_next = WarmStart::default();
         }
         let al =
             allocate_around_stuck(alloc, stuck, &wanted_force, &wanted_torque, &mut self.warm)?;
@@ -1101,7 +1104,9 @@ impl<T: RealField + Copy> Maneuver<T> {
         };
         if w != self.weights {
             self.alloc.set_noise_weights(&w);
+            // A kept basis holds for the costs it was found with only.
             self.warm = WarmStart::default();
+            self.warm_next = WarmStart::default();
             self.weights = w;
         }
     }
