@@ -23,7 +23,7 @@ impl QemuLink {
         let peeked = s.peek(&mut probe);
         s.set_nonblocking(false).map_err(io)?;
         match peeked {
-            Ok(0) => Err(QemuError::Closed),
+            Ok(0) => Err(self.exit_or(QemuError::Closed)),
             Ok(n) => Err(QemuError::UnexpectedBytes(n)),
             Err(e) if e.kind() == ErrorKind::WouldBlock => Ok(()),
             Err(e) => Err(io(e)),
@@ -32,16 +32,23 @@ impl QemuLink {
 
     /// A serial-line error, or QEMU's exit when that is what caused it.
     fn io_error(&mut self, e: std::io::Error) -> QemuError {
-        // A reset line usually means QEMU is on its way out: give it time
-        // to be reaped so the error says why (an abort that writes a core
-        // dump can take seconds on a machine that keeps them).
+        self.exit_or(QemuError::Io(e))
+    }
+
+    /// QEMU's exit, when it is on its way out, else `fallback`. A reset or
+    /// closed line usually means QEMU is exiting (only QEMU holds the
+    /// firmware's end of it): give it time to be reaped so the error says
+    /// why (an abort that writes a core dump can take seconds on a machine
+    /// that keeps them; on a loaded one the line closed before QEMU was
+    /// reaped, and the error said only that it closed).
+    fn exit_or(&mut self, fallback: QemuError) -> QemuError {
         let waited = Instant::now();
         loop {
             if let Err(exited) = self.check_running() {
                 return exited;
             }
             if waited.elapsed() > Duration::from_secs(5) {
-                return QemuError::Io(e);
+                return fallback;
             }
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -80,10 +87,7 @@ impl QemuLink {
             let s = self.stream()?;
             s.set_read_timeout(Some(left)).map_err(QemuError::Io)?;
             match s.read(&mut buf) {
-                Ok(0) => {
-                    self.check_running()?;
-                    return Err(QemuError::Closed);
-                }
+                Ok(0) => return Err(self.exit_or(QemuError::Closed)),
                 Ok(n) => self.rx.extend_from_slice(buf.get(..n).unwrap_or(&[])),
                 Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::TimedOut) => {
                     self.check_running()?;
