@@ -7,6 +7,7 @@
 use crate::cobs_fast;
 use crate::error::{DecodeError, EncodeError};
 use crate::frames::*;
+#[cfg(not(feature = "fast-crc"))]
 use crc::{Crc, CRC_32_ISCSI};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
@@ -14,13 +15,25 @@ use serde::Serialize;
 /// Protocol version byte; bump it with every change to the wire format.
 pub const PROTOCOL_VERSION: u8 = 6;
 
-// The host (feature `fast-crc`) checks every frame with a 16-way sliced
-// table (16 KiB, about 4x faster); the firmware keeps the byte-wise 1 KiB
-// table, which fits its flash. Both compute the same CRC-32C.
-#[cfg(feature = "fast-crc")]
-static CRC32: Crc<u32, crc::Table<16>> = Crc::<u32, crc::Table<16>>::new(&CRC_32_ISCSI);
 #[cfg(not(feature = "fast-crc"))]
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
+
+/// CRC-32C of `bytes`. The host (feature `fast-crc`) checks every frame
+/// with the CPU's CRC instruction (`crc32c`, SSE4.2 when the CPU has it):
+/// software-in-the-loop runs eight frames through this per control step.
+/// The firmware keeps the byte-wise 1 KiB table, which fits its flash. Both
+/// compute the same CRC-32C (a test checks them against each other).
+#[inline]
+pub fn crc32c(bytes: &[u8]) -> u32 {
+    #[cfg(feature = "fast-crc")]
+    {
+        crc32c::crc32c(bytes)
+    }
+    #[cfg(not(feature = "fast-crc"))]
+    {
+        CRC32.checksum(bytes)
+    }
+}
 const HEADER: usize = 2;
 const CRC_LEN: usize = 4;
 
@@ -80,7 +93,7 @@ fn encode_payload<const RAW: usize, T: Serialize>(
     let (head, _) = raw.split_at_mut(HEADER);
     head.copy_from_slice(&[PROTOCOL_VERSION, kind]);
     let body = raw.get(..crc_at).ok_or(EncodeError::PayloadTooLarge)?;
-    let crc = CRC32.checksum(body).to_le_bytes();
+    let crc = crc32c(body).to_le_bytes();
     raw.get_mut(crc_at..crc_at + CRC_LEN)
         .ok_or(EncodeError::PayloadTooLarge)?
         .copy_from_slice(&crc);
@@ -162,7 +175,7 @@ fn decode_raw(raw: &[u8]) -> Result<Frame, DecodeError> {
     let (body, crc_bytes) = raw.split_at(raw.len() - CRC_LEN);
     let mut crc = [0u8; CRC_LEN];
     crc.copy_from_slice(crc_bytes);
-    if CRC32.checksum(body) != u32::from_le_bytes(crc) {
+    if crc32c(body) != u32::from_le_bytes(crc) {
         return Err(DecodeError::BadCrc);
     }
     let (head, payload) = body.split_at(HEADER);
@@ -189,5 +202,29 @@ fn from_payload<T: DeserializeOwned>(payload: &[u8]) -> Result<T, DecodeError> {
         Ok((_, rest)) => Err(DecodeError::TrailingBytes(rest.len())),
         Err(postcard::Error::DeserializeUnexpectedEnd) => Err(DecodeError::Truncated),
         Err(_) => Err(DecodeError::BadPayload),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::crc32c;
+    use crc::{Crc, CRC_32_ISCSI};
+
+    /// Whichever implementation this build uses, it computes the CRC-32C of
+    /// the byte-wise reference: every length up to several of the
+    /// instruction's 8-byte words and a frame's worth, at every alignment.
+    #[test]
+    fn crc32c_is_the_bytewise_crc32c() {
+        let reference = Crc::<u32>::new(&CRC_32_ISCSI);
+        let bytes: [u8; 1100] =
+            core::array::from_fn(|i| (i as u32).wrapping_mul(2_654_435_761).to_le_bytes()[3]);
+        for start in 0..9 {
+            for len in (0..80).chain([255, 256, 1024, 1091]) {
+                let s = &bytes[start..start + len];
+                assert_eq!(crc32c(s), reference.checksum(s), "start {start} len {len}");
+            }
+        }
+        // The check value of the CRC-32C catalogue entry.
+        assert_eq!(crc32c(b"123456789"), 0xe306_9283);
     }
 }

@@ -42,7 +42,6 @@
 //! knowing the file length: [`LogReader`] streams a log of any length in
 //! bounded memory.
 
-use crc::{Crc, Digest, Table, CRC_32_ISCSI};
 use protocol::{DecodeError, Frame, FrameKind};
 use std::io::{self, Read, Write};
 
@@ -59,26 +58,24 @@ pub const FOOTER_FIXED: usize = FOOTER_MAGIC.len() + 8 + 8 + 4 + 4 + 4;
 /// Largest header or footer text a reader accepts, bytes.
 pub const MAX_TEXT: usize = 1 << 20;
 
-static CRC32C: Crc<u32, Table<16>> = Crc::<u32, Table<16>>::new(&CRC_32_ISCSI);
-
-/// The log's checksum (CRC-32C) of some bytes.
+/// The log's checksum (CRC-32C, the frames' own) of some bytes.
 pub fn checksum(bytes: &[u8]) -> u32 {
-    CRC32C.checksum(bytes)
+    protocol::codec::crc32c(bytes)
 }
 
 /// A CRC over bytes arriving in pieces.
 #[derive(Clone)]
-struct RunningCrc(Digest<'static, u32, Table<16>>);
+struct RunningCrc(u32);
 
 impl RunningCrc {
     fn new() -> Self {
-        Self(CRC32C.digest())
+        Self(0)
     }
     fn update(&mut self, bytes: &[u8]) {
-        self.0.update(bytes);
+        self.0 = crc32c::crc32c_append(self.0, bytes);
     }
     fn value(&self) -> u32 {
-        self.0.clone().finalize()
+        self.0
     }
 }
 
