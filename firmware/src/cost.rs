@@ -1,6 +1,6 @@
 //! Cost figures measured on the target itself, printed over semihosting:
-//! the stack high-water mark (by painting) and the instructions per control
-//! step. QEMU's DWT cycle counter reads 0, but under `-icount shift=0` one
+//! the stack high-water mark (by painting), overall and over the control
+//! steps alone, and the instructions per control step. QEMU's DWT cycle counter reads 0, but under `-icount shift=0` one
 //! virtual nanosecond is one instruction, so the SysTick (running on the
 //! virtual core clock) counts instructions; the ratio is calibrated at start
 //! against a loop of known length. Instructions, not cycles.
@@ -44,6 +44,10 @@ pub struct Meter {
     cal_ticks: u32,
     stack_top: usize,
     paint_bottom: usize,
+    /// High-water mark before the first control step (the configuration
+    /// frames), bytes; the stack is painted again after it, so that the
+    /// control steps' own mark is measured apart.
+    setup_high_water: Option<(usize, bool)>,
     frame_ticks: u64,
     steps: u32,
     sum_ticks: u64,
@@ -67,6 +71,7 @@ impl Meter {
             cal_ticks,
             stack_top,
             paint_bottom,
+            setup_high_water: None,
             frame_ticks: 0,
             steps: 0,
             sum_ticks: 0,
@@ -93,6 +98,16 @@ impl Meter {
         // Config frames (no reply) and idle delimiters are not control
         // steps; every sensor frame is answered.
         if !replied {
+            if self.steps == 0 {
+                // Before the first control step: the configuration. Painted
+                // again, the steps measure their own mark.
+                let hw = high_water(self.stack_top, self.paint_bottom);
+                self.setup_high_water = match self.setup_high_water {
+                    Some(old) if old.0 >= hw.0 => Some(old),
+                    _ => Some(hw),
+                };
+                self.paint_bottom = paint().1;
+            }
             return;
         }
         self.steps += 1;
@@ -106,15 +121,26 @@ impl Meter {
 
     fn report(&self) {
         let mean = self.sum_ticks / u64::from(self.steps.max(1));
-        let (hw, clipped) = high_water(self.stack_top, self.paint_bottom);
+        let stepping = high_water(self.stack_top, self.paint_bottom);
+        let setup = self.setup_high_water.unwrap_or((0, false));
+        let overall = if setup.0 > stepping.0 {
+            setup
+        } else {
+            stepping
+        };
+        let at_least = |clipped: bool| if clipped { ">=" } else { "" };
         hprintln!(
-            "cost: steps {} instructions/step mean {} max {} min {} stack high-water {}{} bytes",
+            "cost: steps {} instructions/step mean {} max {} min {} stack high-water {}{} bytes configuring {}{} stepping {}{}",
             self.steps,
             self.instructions(mean),
             self.instructions(u64::from(self.max_ticks)),
             self.instructions(u64::from(self.min_ticks)),
-            if clipped { ">=" } else { "" },
-            hw
+            at_least(overall.1),
+            overall.0,
+            at_least(setup.1),
+            setup.0,
+            at_least(stepping.1),
+            stepping.0
         );
     }
 }

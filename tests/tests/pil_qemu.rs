@@ -290,15 +290,19 @@ fn fsw_cost_figures() {
         let cost = qemu::measure_cost(&elf, &s);
         assert!(cost.is_ok(), "{float}: {:?}", cost.as_ref().err());
         let Ok(c) = cost else { continue };
+        let part = |b: Option<u64>| b.map_or("unknown".to_string(), |b| b.to_string());
         println!(
             "FSW-COST {float} steps {} instructions_per_step_mean {} instructions_per_step_max {} \
-             instructions_per_step_min {} stack_high_water_bytes {}{}",
+             instructions_per_step_min {} stack_high_water_bytes {}{} \
+             stack_high_water_configuring_bytes {} stack_high_water_stepping_bytes {}",
             c.steps,
             c.instructions_mean,
             c.instructions_max,
             c.instructions_min,
             if c.stack_clipped { ">=" } else { "" },
-            c.stack_bytes
+            c.stack_bytes,
+            part(c.stack_configuring_bytes),
+            part(c.stack_stepping_bytes)
         );
     }
 }

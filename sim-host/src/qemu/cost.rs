@@ -25,6 +25,13 @@ pub struct CostFigures {
     pub stack_bytes: u64,
     /// The stack used the whole painted window: `stack_bytes` is a lower bound.
     pub stack_clipped: bool,
+    /// The high-water mark while configuring (the frames before the first
+    /// control step) and over the control steps alone, bytes (`None` from
+    /// a firmware that reports only the overall mark); `stack_bytes` is the
+    /// larger.
+    pub stack_configuring_bytes: Option<u64>,
+    /// See `stack_configuring_bytes`.
+    pub stack_stepping_bytes: Option<u64>,
 }
 
 /// The last report line of a `cost` build's semihosting output.
@@ -41,6 +48,7 @@ pub fn parse_cost(console: &str) -> Option<CostFigures> {
     let num = |key: &str| after(key).and_then(|w| w.parse::<u64>().ok());
     let stack = after("high-water")?;
     let clipped = stack.starts_with(">=");
+    let part = |key: &str| after(key).and_then(|w| w.trim_start_matches(">=").parse::<u64>().ok());
     Some(CostFigures {
         steps: num("steps")?,
         instructions_mean: num("mean")?,
@@ -48,6 +56,8 @@ pub fn parse_cost(console: &str) -> Option<CostFigures> {
         instructions_min: num("min")?,
         stack_bytes: stack.trim_start_matches(">=").parse().ok()?,
         stack_clipped: clipped,
+        stack_configuring_bytes: part("configuring"),
+        stack_stepping_bytes: part("stepping"),
     })
 }
 
@@ -107,5 +117,41 @@ pub fn measure_cost(elf: &Path, scenario: &Scenario) -> Result<CostFigures, SimE
             }
             _ => std::thread::sleep(Duration::from_millis(20)),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_cost;
+
+    #[test]
+    fn the_last_report_is_read_with_its_parts_of_the_stack() {
+        let console = "cost: calibration 50000 ticks per 1000002 instructions\n\
+            cost: steps 100 instructions/step mean 5 max 9 min 1 stack high-water 700 bytes configuring 700 stepping 400\n\
+            cost: steps 200 instructions/step mean 6 max 10 min 1 stack high-water 800 bytes configuring 700 stepping >=800\n";
+        let c = parse_cost(console);
+        assert!(c.is_some());
+        let Some(c) = c else { return };
+        assert_eq!(
+            (c.steps, c.instructions_mean, c.instructions_max),
+            (200, 6, 10)
+        );
+        assert_eq!((c.stack_bytes, c.stack_clipped), (800, false));
+        assert_eq!(c.stack_configuring_bytes, Some(700));
+        assert_eq!(c.stack_stepping_bytes, Some(800));
+    }
+
+    #[test]
+    fn a_report_without_the_parts_still_gives_the_overall_mark() {
+        let c = parse_cost(
+            "cost: steps 100 instructions/step mean 5 max 9 min 1 stack high-water >=262144 bytes\n",
+        );
+        assert!(c.is_some());
+        let Some(c) = c else { return };
+        assert_eq!((c.stack_bytes, c.stack_clipped), (262_144, true));
+        assert_eq!(
+            (c.stack_configuring_bytes, c.stack_stepping_bytes),
+            (None, None)
+        );
     }
 }
