@@ -184,6 +184,11 @@ impl<T: RealField + Copy> Onboard<T> {
         }
     }
 
+    // Out of line: inlined, its temporaries sat in the frame that every
+    // sensor frame runs through too (measured on the Cortex-M4F with
+    // `.ci/fsw-cost`: the control steps' stack high-water 72 KB inlined,
+    // 41 KB out of line).
+    #[inline(never)]
     fn configure(&mut self, c: &ConfigFrame) -> Result<(), OnboardError> {
         c.validate().map_err(OnboardError::Config)?;
         if c.tuning.float != crate::config::float_type::<T>() {
@@ -193,17 +198,18 @@ impl<T: RealField + Copy> Onboard<T> {
         }
         let mut mcfg = maneuver_config(c);
         let plan_scale = fit_plan_to_thrusters(&mut mcfg, c.tuning.plan_capability_share)?;
-        let maneuver = Maneuver::new(&mcfg).map_err(OnboardError::Maneuver)?;
-        let estimator = match c.role {
-            Role::Primary => {
-                Some(Estimator::new(&estimator_config(c)).map_err(OnboardError::Estimator)?)
-            }
-            Role::Secondary => None,
-        };
-        self.active = Some(Active {
+        // The configuration in force is dropped, and the new one built where
+        // it stays: beside the old one it needed room for both on the stack
+        // (21 KB in f32), which is the firmware's RAM. What the checks above
+        // refuse leaves the old one running; a build that fails below leaves
+        // none (every sensor frame is then answered idle, asking for a
+        // configuration).
+        self.active = None;
+        let prepared = Maneuver::prepare(&mcfg).map_err(OnboardError::Maneuver)?;
+        let a = self.active.insert(Active {
             role: c.role,
-            maneuver,
-            estimator,
+            maneuver: Maneuver::from_prepared(&mcfg, prepared),
+            estimator: None,
             estimate_every: c.tuning.estimate_every_steps,
             since_estimate: 0,
             dt_s: c.dt_ns as f64 * 1e-9,
@@ -231,9 +237,19 @@ impl<T: RealField + Copy> Onboard<T> {
             plan_scale,
             thruster_dirs: c.thrusters.iter().map(|t| t.dir).collect(),
         });
+        if c.role == Role::Primary {
+            if let Err(e) = Estimator::new_in(&mut a.estimator, &estimator_config(c)) {
+                self.active = None;
+                return Err(OnboardError::Estimator(e));
+            }
+        }
         Ok(())
     }
 
+    // Out of line too: the link answers from two entry points (`push` and
+    // `push_byte`), and with `configure` out of line the compiler inlined
+    // this into both (measured: 20 KB more flash in f32).
+    #[inline(never)]
     fn sense(&mut self, s: &SensorFrame) -> Result<Replies, OnboardError> {
         let a = self.active.as_mut().ok_or(OnboardError::NotConfigured)?;
         // Sequence first: a duplicate or an overtaken frame also fails the

@@ -355,6 +355,40 @@ fn a_frame_asking_for_another_float_type_is_refused() {
         .is_ok());
 }
 
+/// A configuration that validation refuses leaves the one in force running
+/// (the flight software answers the next sensor frame as before); one that
+/// passes replaces it.
+#[test]
+fn a_refused_configuration_leaves_the_one_in_force() {
+    let s = paper();
+    let (frame, sensor) = match sim_host::truth::World::new(&s.truth, s.seed) {
+        Ok(mut w) => (s.config_frame(protocol::Role::Primary, &w), w.sense()[0]),
+        Err(e) => unreachable!("{e}"),
+    };
+    let Ok(frame) = frame else {
+        unreachable!("config frame")
+    };
+    let mut fsw = fsw::onboard::Onboard::<f64>::new();
+    assert!(fsw.handle(&Frame::Config(frame.clone())).is_ok());
+    let mut bad = frame.clone();
+    bad.tuning.mpc_margin_rad = f64::NAN;
+    let refused = fsw.handle(&Frame::Config(bad));
+    assert!(
+        matches!(refused, Err(fsw::onboard::OnboardError::Config(_))),
+        "{refused:?}"
+    );
+    let answered = fsw.handle(&Frame::Sensor(sensor));
+    match answered {
+        Ok(r) => assert!(
+            r.command.is_some_and(
+                |c| c.mode != protocol::Mode::Idle && c.thrust_n.len() == frame.thrusters.len()
+            ),
+            "the configuration in force answers"
+        ),
+        Err(e) => unreachable!("the configuration in force was dropped: {e}"),
+    }
+}
+
 /// The in-process flight software, checking that a command says an
 /// estimate follows exactly when one does.
 struct FlagCheck(InProcess, std::rc::Rc<std::cell::Cell<(u32, u32)>>);

@@ -150,6 +150,25 @@ pub struct AccelPrior {
 impl<T: RealField + Copy> AccelModel<T> {
     /// A filter at `l = alpha = beta = 0` with the given prior.
     pub fn new(prior: &AccelPrior) -> Result<Self, KfError> {
+        let mut m = Self::blank();
+        m.init(prior)?;
+        Ok(m)
+    }
+
+    /// No prior yet: only a place for [`AccelModel::init`] to fill (the
+    /// estimator builds its models where they stay).
+    pub(crate) fn blank() -> Self {
+        Self {
+            kf: ConstantKf::blank(),
+            t0_s: None,
+            consider: None,
+            drift_prior: [T::zero(); 2],
+            reopened: 0,
+        }
+    }
+
+    /// [`AccelModel::new`] in place, the consider state dropped.
+    pub(crate) fn init(&mut self, prior: &AccelPrior) -> Result<(), KfError> {
         let sl = prior.sigma_l_m * L_UNITS_PER_M;
         let sa = prior.sigma_alpha_m_s3 * ACC_UNITS_PER_M_S2 * TIME_UNIT_S;
         let sb = prior.sigma_beta_m_s2 * ACC_UNITS_PER_M_S2;
@@ -162,13 +181,20 @@ impl<T: RealField + Copy> AccelModel<T> {
             };
             *v = lit(s * s);
         }
-        Ok(Self {
-            kf: ConstantKf::new(SVector::zeros(), SMatrix::from_diagonal(&diag))?,
-            t0_s: None,
-            consider: None,
-            drift_prior: [lit(sa * sa), lit(sb * sb)],
-            reopened: 0,
-        })
+        self.kf
+            .init(SVector::zeros(), SMatrix::from_diagonal(&diag))?;
+        self.t0_s = None;
+        self.consider = None;
+        self.drift_prior = [lit(sa * sa), lit(sb * sb)];
+        self.reopened = 0;
+        Ok(())
+    }
+
+    /// The consider state, built where it stays (`None` is what
+    /// [`ThrusterConsider::new`] gives for an exact catalogue or an invalid
+    /// one).
+    pub(crate) fn consider_slot(&mut self) -> &mut Option<ThrusterConsider<T>> {
+        &mut self.consider
     }
 
     /// Time in internal units (ks from the first sample).

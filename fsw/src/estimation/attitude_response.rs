@@ -148,6 +148,30 @@ pub struct AttitudeResponse<T: RealField + Copy> {
 impl<T: RealField + Copy> AttitudeResponse<T> {
     /// A filter at rest with the priors above and `d = 0`.
     pub fn new(cfg: &AttitudeResponseConfig) -> Result<Self, KfError> {
+        let mut m = Self::blank();
+        m.init(cfg)?;
+        Ok(m)
+    }
+
+    /// Nothing configured yet: only a place for [`AttitudeResponse::init`]
+    /// to fill (the estimator builds its models where they stay).
+    pub(crate) fn blank() -> Self {
+        Self {
+            kf: ConstantKf::blank(),
+            jinv_yz: SMatrix::zeros(),
+            arms: [Vector3::zeros(); MAX_THRUSTERS],
+            n_thrusters: 0,
+            var_thrust: T::zero(),
+            var_tilt: T::zero(),
+            var_walk: T::zero(),
+            consider: None,
+            reopened: 0,
+        }
+    }
+
+    /// [`AttitudeResponse::new`] in place; after an error `self` is not a
+    /// usable filter (the estimator then drops it).
+    pub(crate) fn init(&mut self, cfg: &AttitudeResponseConfig) -> Result<(), KfError> {
         let sd = cfg.prior_sigma_d_m * UM_PER_M;
         let mut p0 = SMatrix::<T, STATES, STATES>::zeros();
         for (i, v) in attitude_prior::<T>().into_iter().enumerate() {
@@ -188,47 +212,48 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
         if !ok {
             return Err(KfError::NonFiniteInput);
         }
-        Ok(Self {
-            kf: ConstantKf::new(SVector::zeros(), p0)?,
-            jinv_yz: SMatrix::<f64, 2, 3>::from_fn(|i, j| jinv[(i + 1, j)]).map(lit),
-            arms,
-            n_thrusters: cfg.n_thrusters,
-            var_thrust: lit(cfg.sigma_thrust_n * cfg.sigma_thrust_n),
-            var_tilt: lit(tilt * tilt),
-            var_walk: lit(walk * walk),
-            consider: Self::consider(cfg)?,
-            reopened: 0,
-        })
+        self.kf.init(SVector::zeros(), p0)?;
+        self.jinv_yz = SMatrix::<f64, 2, 3>::from_fn(|i, j| jinv[(i + 1, j)]).map(lit);
+        self.arms = arms;
+        self.n_thrusters = cfg.n_thrusters;
+        self.var_thrust = lit(cfg.sigma_thrust_n * cfg.sigma_thrust_n);
+        self.var_tilt = lit(tilt * tilt);
+        self.var_walk = lit(walk * walk);
+        self.init_consider(cfg)?;
+        self.reopened = 0;
+        Ok(())
     }
 
-    /// The consider state, `None` when both sigmas are zero (then nothing
-    /// is computed and the model is what it is without it).
-    fn consider(cfg: &AttitudeResponseConfig) -> Result<Option<Consider<T>>, KfError> {
+    /// The consider state, built where it stays; `None` when both sigmas
+    /// are zero (then nothing is computed and the model is what it is
+    /// without it).
+    fn init_consider(&mut self, cfg: &AttitudeResponseConfig) -> Result<(), KfError> {
         let (sd, ss) = (cfg.misalignment_known_rad, cfg.scale_known);
         if !(sd.is_finite() && ss.is_finite() && sd >= 0.0 && ss >= 0.0) {
             return Err(KfError::NonFiniteInput);
         }
         if sd == 0.0 && ss == 0.0 {
-            return Ok(None);
+            self.consider = None;
+            return Ok(());
         }
-        let mut cov = [Matrix3::zeros(); MAX_THRUSTERS];
-        let mut skew_r = [Matrix3::zeros(); MAX_THRUSTERS];
-        for ((c, k), (d, r)) in cov
+        let c = self.consider.insert(Consider {
+            pxe: SMatrix::zeros(),
+            cov: [Matrix3::zeros(); MAX_THRUSTERS],
+            skew_r: [Matrix3::zeros(); MAX_THRUSTERS],
+        });
+        for ((cv, k), (d, r)) in c
+            .cov
             .iter_mut()
-            .zip(skew_r.iter_mut())
+            .zip(c.skew_r.iter_mut())
             .zip(cfg.thruster_dir.iter().zip(cfg.thruster_pos_m.iter()))
             .take(cfg.n_thrusters)
         {
-            *c = thruster_error_covariance(d, sd, ss)
+            *cv = thruster_error_covariance(d, sd, ss)
                 .ok_or(KfError::NonFiniteInput)?
                 .map(lit);
             *k = skew(&Vector3::from(*r)).map(lit);
         }
-        Ok(Some(Consider {
-            pxe: SMatrix::zeros(),
-            cov,
-            skew_r,
-        }))
+        Ok(())
     }
 
     /// Carry the state over a step of `dt_s` in which the thrusters held

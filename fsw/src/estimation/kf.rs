@@ -105,6 +105,25 @@ pub struct ConstantKf<T: RealField + Copy, const N: usize> {
 impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
     /// A filter at `x0` with covariance `p0` (finite, positive definite).
     pub fn new(x0: SVector<T, N>, p0: SMatrix<T, N, N>) -> Result<Self, KfError> {
+        let mut f = Self::blank();
+        f.init(x0, p0)?;
+        Ok(f)
+    }
+
+    /// Zero state and covariance: only a place for [`ConstantKf::init`]
+    /// to fill (a model built in place starts from it).
+    pub(crate) fn blank() -> Self {
+        Self {
+            x: SVector::zeros(),
+            p: SMatrix::zeros(),
+            counters: KfCounters::default(),
+            last: None,
+            gated_in_a_row: 0,
+        }
+    }
+
+    /// [`ConstantKf::new`] in place; on an error `self` is left as it was.
+    pub(crate) fn init(&mut self, x0: SVector<T, N>, p0: SMatrix<T, N, N>) -> Result<(), KfError> {
         if !all_finite(&x0) || !all_finite(&p0) {
             return Err(KfError::NonFiniteInput);
         }
@@ -112,13 +131,12 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         if Cholesky::new(p).is_none() {
             return Err(KfError::NotPositiveDefinite);
         }
-        Ok(Self {
-            x: x0,
-            p,
-            counters: KfCounters::default(),
-            last: None,
-            gated_in_a_row: 0,
-        })
+        self.x = x0;
+        self.p = p;
+        self.counters = KfCounters::default();
+        self.last = None;
+        self.gated_in_a_row = 0;
+        Ok(())
     }
 
     /// Forget what the filter has learnt about the states

@@ -426,6 +426,18 @@ fn with_counters<T: RealField + Copy>(
 impl<T: RealField + Copy> Estimator<T> {
     /// Build an estimator; every configuration value is checked.
     pub fn new(cfg: &EstimatorConfig) -> Result<Self, EstimatorError> {
+        let mut slot = None;
+        Self::new_in(&mut slot, cfg)?;
+        slot.ok_or(EstimatorError::InvalidConfig("estimator"))
+    }
+
+    /// [`Estimator::new`] built in `slot`: filled when this returns `Ok`;
+    /// after an error, left as it was by a refused configuration value and
+    /// `None` otherwise. The estimator is written where it stays and its
+    /// two large models are filled there: built by value and returned, it
+    /// (11 KB in f32) and each model were temporaries on the stack of the
+    /// configuration, which is the flight software's RAM high-water mark.
+    pub fn new_in(slot: &mut Option<Self>, cfg: &EstimatorConfig) -> Result<(), EstimatorError> {
         positive(cfg.mass_kg, "mass_kg")?;
         positive(cfg.sigma_accel_m_s2, "sigma_accel_m_s2")?;
         positive(cfg.sigma_ang_accel_rad_s2, "sigma_ang_accel_rad_s2")?;
@@ -481,27 +493,31 @@ impl<T: RealField + Copy> Estimator<T> {
             sigma_beta_m_s2: cfg.initial_sigma_bias_m_s2,
         };
         let filt = EstimatorError::Filter;
-        Ok(Self {
+        // Small parts first: a `?` inside the literal would make all of it
+        // a temporary again.
+        let dynamics = DynModel::new(cfg.initial_sigma_d_m).map_err(filt)?;
+        let inv_accel =
+            DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_accel_m).map_err(filt)?;
+        let inv_dyn =
+            DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_dyn_m).map_err(filt)?;
+        let est = slot.insert(Self {
             cfg: *cfg,
             j: j64.map(lit),
             j_inv: j_inv64.map(lit),
             gate,
-            accel: Self::accel_model(cfg, &prior)?,
-            dynamics: DynModel::new(cfg.initial_sigma_d_m).map_err(filt)?,
-            attitude: AttitudeResponse::new(&Self::attitude_config(cfg, &j_inv64)?)
-                .map_err(filt)?,
+            accel: AccelModel::blank(),
+            dynamics,
+            attitude: AttitudeResponse::blank(),
             attitude_gate,
             fit_accel: Consistency::NEW,
             fit_dyn: Consistency::NEW,
             inv_accel: InversionPath {
-                filter: DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_accel_m)
-                    .map_err(filt)?,
+                filter: inv_accel,
                 rejected_outlier: 0,
                 errors: 0,
             },
             inv_dyn: InversionPath {
-                filter: DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_dyn_m)
-                    .map_err(filt)?,
+                filter: inv_dyn,
                 rejected_outlier: 0,
                 errors: 0,
             },
@@ -515,16 +531,27 @@ impl<T: RealField + Copy> Estimator<T> {
             health: health::NO_ACCEL_DATA,
             frames: 0,
             invalid_frames: 0,
-        })
+        });
+        // The two large models are filled where they stay.
+        let filled = Self::init_accel_model(&mut est.accel, cfg, &prior).and_then(|()| {
+            est.attitude
+                .init(&Self::attitude_config(cfg, &j_inv64)?)
+                .map_err(filt)
+        });
+        if filled.is_err() {
+            *slot = None;
+        }
+        filled
     }
 
-    /// The accelerometer model, carrying the thrusters' errors when the
-    /// configuration does not take the catalogue as exact.
-    fn accel_model(
+    /// The accelerometer model in place, carrying the thrusters' errors
+    /// when the configuration does not take the catalogue as exact.
+    fn init_accel_model(
+        m: &mut AccelModel<T>,
         cfg: &EstimatorConfig,
         prior: &AccelPrior,
-    ) -> Result<AccelModel<T>, EstimatorError> {
-        let mut m = AccelModel::new(prior).map_err(EstimatorError::Filter)?;
+    ) -> Result<(), EstimatorError> {
+        m.init(prior).map_err(EstimatorError::Filter)?;
         let dirs = cfg
             .thruster_dirs
             .get(..cfg.n_thrusters)
@@ -532,11 +559,13 @@ impl<T: RealField + Copy> Estimator<T> {
         let sd = cfg.thruster_misalignment_known_rad;
         let ss = cfg.thruster_scale_known;
         if sd > 0.0 || ss > 0.0 {
-            let c = ThrusterConsider::new(dirs, sd, ss, cfg.mass_kg)
-                .ok_or(EstimatorError::InvalidConfig("thruster_dirs"))?;
-            m.set_consider(c);
+            let c = m.consider_slot();
+            *c = ThrusterConsider::new(dirs, sd, ss, cfg.mass_kg);
+            if c.is_none() {
+                return Err(EstimatorError::InvalidConfig("thruster_dirs"));
+            }
         }
-        Ok(m)
+        Ok(())
     }
 
     /// What the attitude-response model needs, the inverse inertia among

@@ -282,6 +282,21 @@ pub struct Maneuver<T: RealField + Copy> {
     plan_delay_s: f64,
 }
 
+/// What [`Maneuver::prepare`] found: the parts of a maneuver whose
+/// building can fail.
+#[derive(Debug)]
+pub(crate) struct Prepared<T: RealField + Copy> {
+    h: usize,
+    tl: usize,
+    jf: Matrix3<f64>,
+    jf_inv: Matrix3<f64>,
+    nn: f64,
+    alloc: Allocator<T>,
+    monitor: fdir::ThrusterMonitor<T>,
+    axes: [AxisLoop<T>; 3],
+    capture: [f64; 2],
+}
+
 /// What a step commanded, or planned for the step after it.
 #[derive(Debug, Clone, Copy)]
 struct Planned<T: RealField + Copy> {
@@ -374,6 +389,14 @@ struct PlanCache<T: RealField + Copy> {
 impl<T: RealField + Copy> Maneuver<T> {
     /// Build from the configuration.
     pub fn new(cfg: &ManeuverConfig) -> Result<Self, ManeuverError> {
+        Self::prepare(cfg).map(|p| Self::from_prepared(cfg, p))
+    }
+
+    /// Everything of [`Maneuver::new`] that can fail; [`Maneuver::from_prepared`]
+    /// cannot. Apart, so that a caller can build the maneuver where it
+    /// stays: a `?` in the same expression made the whole maneuver (8 KB in
+    /// f32) a temporary on the configuration's stack.
+    pub(crate) fn prepare(cfg: &ManeuverConfig) -> Result<Prepared<T>, ManeuverError> {
         Self::check_config(cfg)?;
         let (h, tl) = Self::mpc_steps(cfg)?;
         let jf = Self::inertia_f64(cfg);
@@ -388,20 +411,35 @@ impl<T: RealField + Copy> Maneuver<T> {
             fdir::ThrusterMonitor::new(&cfg.monitor, &alloc).ok_or(ManeuverError::BadConfig)?;
         let axes = Self::axis_loops(cfg, &jf, &jf_inv)?;
         let capture = Self::capture_rates(cfg, &jf)?;
-        Ok(Self {
-            cfg_plan: cfg.plan,
-            j: jf.map(lit),
-            j_inv: jf_inv.map(lit),
+        Ok(Prepared {
+            h,
+            tl,
+            jf,
+            jf_inv,
+            nn,
             alloc,
+            monitor,
             axes,
-            n_inertial: vec3_from_f64(cfg.plane_normal_inertial) / lit::<T>(nn),
+            capture,
+        })
+    }
+
+    /// The maneuver from what [`Maneuver::prepare`] found for `cfg`.
+    pub(crate) fn from_prepared(cfg: &ManeuverConfig, p: Prepared<T>) -> Self {
+        Self {
+            cfg_plan: cfg.plan,
+            j: p.jf.map(lit),
+            j_inv: p.jf_inv.map(lit),
+            alloc: p.alloc,
+            axes: p.axes,
+            n_inertial: vec3_from_f64(cfg.plane_normal_inertial) / lit::<T>(p.nn),
             orbit_rate: lit(cfg.orbit_rate_rad_s),
             dt_s: cfg.dt_s,
             theta_max: lit(cfg.theta_max_rad),
             rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
-            capture: capture.map(lit),
-            horizon: h,
-            tail: tl,
+            capture: p.capture.map(lit),
+            horizon: p.h,
+            tail: p.tl,
             mpc_enabled: cfg.mpc_enabled,
             hold_only: cfg.hold_only,
             damping: cfg.damping,
@@ -413,7 +451,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             },
             weights: [0.0; 3],
             warm: WarmStart::default(),
-            monitor,
+            monitor: p.monitor,
             stuck_wrench: (Vector3::zeros(), Vector3::zeros()),
             expected_force_n: Vector3::zeros(),
             last_thrust_n: [T::zero(); MAX_THRUSTERS],
@@ -423,7 +461,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             warm_next: WarmStart::default(),
             recover_until_s: None,
             plan_delay_s: 0.0,
-        })
+        }
     }
 
     /// Share of an axis' pure-couple authority the capture may ask for; the
