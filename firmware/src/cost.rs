@@ -1,7 +1,8 @@
 //! Cost figures measured on the target itself, printed over semihosting:
 //! the stack high-water mark (by painting), overall and over the control
-//! steps alone, and the instructions per control step. QEMU's DWT cycle counter reads 0, but under `-icount shift=0` one
-//! virtual nanosecond is one instruction, so the SysTick (running on the
+//! steps alone, and the instructions per control step. QEMU's DWT cycle
+//! counter reads 0, but under `-icount shift=0` one virtual nanosecond is
+//! one instruction, so the SysTick (running on the
 //! virtual core clock) counts instructions; the ratio is calibrated at start
 //! against a loop of known length. Instructions, not cycles.
 

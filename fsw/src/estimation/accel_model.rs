@@ -190,13 +190,6 @@ impl<T: RealField + Copy> AccelModel<T> {
         Ok(())
     }
 
-    /// The consider state, built where it stays (`None` is what
-    /// [`ThrusterConsider::new`] gives for an exact catalogue or an invalid
-    /// one).
-    pub(crate) fn consider_slot(&mut self) -> &mut Option<ThrusterConsider<T>> {
-        &mut self.consider
-    }
-
     /// Time in internal units (ks from the first sample).
     fn t_ks(&self, t_s: f64) -> f64 {
         (t_s - self.t0_s.unwrap_or(t_s)) / TIME_UNIT_S
@@ -219,9 +212,19 @@ impl<T: RealField + Copy> AccelModel<T> {
     }
 
     /// Carry the thrusters' errors in the covariance from now on
-    /// ([`super::consider`]).
-    pub fn set_consider(&mut self, c: ThrusterConsider<T>) {
-        self.consider = Some(c);
+    /// ([`super::consider`]), the consider state built where it stays (by
+    /// value it was a 2.3 KB temporary on the configuration's stack);
+    /// `false`, and none carried, where [`ThrusterConsider::new`] gives
+    /// none.
+    pub fn consider_thrusters(
+        &mut self,
+        dirs: &[[f64; 3]],
+        sigma_dir_rad: f64,
+        sigma_scale: f64,
+        mass_kg: f64,
+    ) -> bool {
+        self.consider = ThrusterConsider::new(dirs, sigma_dir_rad, sigma_scale, mass_kg);
+        self.consider.is_some()
     }
 
     /// Update with one accelerometer sample `a_m_s2` (the commanded

@@ -38,7 +38,6 @@ use nalgebra::{Cholesky, Matrix3, RealField, Vector3};
 use crate::math::{lit, to_f64, vec3_from_f64};
 use accel_model::{per_sample_inversion, rotation_regressor, AccelModel, AccelPrior};
 use attitude_response::{AttitudeResponse, AttitudeResponseConfig};
-use consider::ThrusterConsider;
 use dyn_model::{
     euler_angular_acceleration, min_norm_offset, torque_residual, DirectFilter, DynModel,
 };
@@ -558,12 +557,8 @@ impl<T: RealField + Copy> Estimator<T> {
             .ok_or(EstimatorError::InvalidConfig("n_thrusters"))?;
         let sd = cfg.thruster_misalignment_known_rad;
         let ss = cfg.thruster_scale_known;
-        if sd > 0.0 || ss > 0.0 {
-            let c = m.consider_slot();
-            *c = ThrusterConsider::new(dirs, sd, ss, cfg.mass_kg);
-            if c.is_none() {
-                return Err(EstimatorError::InvalidConfig("thruster_dirs"));
-            }
+        if (sd > 0.0 || ss > 0.0) && !m.consider_thrusters(dirs, sd, ss, cfg.mass_kg) {
+            return Err(EstimatorError::InvalidConfig("thruster_dirs"));
         }
         Ok(())
     }
