@@ -28,8 +28,11 @@ pub mod valid {
     pub const TILT: u8 = 1 << 3;
     /// Star-tracker attitude is valid.
     pub const STAR: u8 = 1 << 4;
-    /// All of the above.
+    /// Every sensor a spacecraft with one telescope has.
     pub const ALL: u8 = GYRO | ANG_ACCEL | ACCEL | TILT | STAR;
+    /// The second telescope's tilt sensor sample is valid (set only on a
+    /// spacecraft with two telescopes, which has it beside [`ALL`]).
+    pub const TILT2: u8 = 1 << 5;
 }
 
 /// One control step of sensor data, simulator to flight software.
@@ -48,6 +51,13 @@ pub struct SensorFrame {
     pub accel_m_s2: [f64; 3],
     /// Beam tilt from the line of sight about body Y and Z, rad.
     pub tilt_rad: [f64; 2],
+    /// The second telescope's beam tilt from its line of sight, about its
+    /// own y and z axes (z the body Z, the constellation-plane normal; x
+    /// the telescope's line of sight; y = z x x), rad: a body rotation
+    /// `theta` gives `[theta . y, theta . z]`, as `tilt_rad` does for the
+    /// first. Zero, with [`valid::TILT2`] clear, on a spacecraft with one
+    /// telescope.
+    pub tilt2_rad: [f64; 2],
     /// Star-tracker attitude, body to inertial, scalar last.
     pub star_q_bn: [f64; 4],
     /// Validity bits, see [`valid`].
@@ -406,6 +416,11 @@ pub struct ConfigFrame {
     pub plane_normal_inertial: [f64; 3],
     /// Rotation rate of the line of sight about the plane normal, rad/s.
     pub orbit_rate_rad_s: f64,
+    /// The second telescope's line of sight, body-fixed in the
+    /// constellation plane: its angle from body +X about body +Z, rad
+    /// (about 60 degrees in a triangle); `None` for a spacecraft with one
+    /// telescope.
+    pub beam2_azimuth_rad: Option<f64>,
     /// Modelled constant disturbance torque (gravity gradient from the
     /// ephemeris), body axes, N m: fed forward so the attitude loop does not
     /// wait for its integral action to learn it.
@@ -498,7 +513,7 @@ const TAG: usize = 1;
 const LEN16: usize = 1;
 
 /// Largest postcard payload of a [`SensorFrame`], bytes.
-pub const SENSOR_MAX_PAYLOAD: usize = U32 + U64 + 15 * F64 + U8 + FLOWN_HISTORY * TAG;
+pub const SENSOR_MAX_PAYLOAD: usize = U32 + U64 + 17 * F64 + U8 + FLOWN_HISTORY * TAG;
 /// Largest postcard payload of a [`CommandFrame`], bytes.
 pub const COMMAND_MAX_PAYLOAD: usize =
     U32 + U64 + TAG + 2 * (LEN16 + MAX_THRUSTERS * F64) + F64 + U8;
@@ -537,6 +552,8 @@ pub const CONFIG_MAX_PAYLOAD: usize = TAG
     + LEN16
     + MAX_THRUSTERS * THRUSTER
     + 3 * F64
+    + F64
+    + TAG
     + F64
     + 3 * F64
     + 6 * F64

@@ -70,6 +70,7 @@ impl crate::frames::ConfigFrame {
             // sqrt(GM / r^3) with r = 1e8 m, written out so that no_std
             // needs no square root here.
             orbit_rate_rad_s: 1.996_498_038_566_53e-5,
+            beam2_azimuth_rad: None,
             disturbance_ff_nm: [0.0; 3],
             sigma_accel_m_s2: PAPER_SIGMA_ACCEL_M_S2,
             sigma_ang_accel_rad_s2: PAPER_SIGMA_ANG_ACCEL_RAD_S2,

@@ -71,9 +71,16 @@ pub fn sensor_frame_in_range(s: &SensorFrame) -> bool {
         && within(&s.ang_accel_rad_s2, MAX_SENSOR_ANG_ACCEL_RAD_S2)
         && within(&s.accel_m_s2, MAX_SENSOR_ACCEL_M_S2)
         && within(&s.tilt_rad, MAX_SENSOR_TILT_RAD)
+        && within(&s.tilt2_rad, MAX_SENSOR_TILT_RAD)
         && q2.is_finite()
         && abs(q2 - 1.0) <= MAX_STAR_NORM_ERROR
 }
+
+/// Smallest angle between the two telescopes' lines of sight (or between
+/// one and the other reversed), rad: asin(0.1). The roll is read from the
+/// second telescope's tilt divided by the sine of that angle, so nearly
+/// parallel telescopes would amplify the tilt noise without bound.
+pub const MIN_BEAM2_ANGLE_RAD: f64 = 0.100_167_421_161_559_8;
 
 /// Largest thruster misalignment the configuration may claim to know, rad
 /// (beyond it the small-angle error model of the estimator does not hold).
@@ -371,6 +378,17 @@ impl ConfigFrame {
         check(
             finite(&self.plane_normal_inertial) && abs(n2 - 1.0) <= UNIT_TOLERANCE,
             ConfigError::field("plane_normal_inertial", "a finite unit vector"),
+        )?;
+        check(
+            self.beam2_azimuth_rad.is_none_or(|a| {
+                a.is_finite()
+                    && abs(a) >= MIN_BEAM2_ANGLE_RAD
+                    && abs(a) <= core::f64::consts::PI - MIN_BEAM2_ANGLE_RAD
+            }),
+            ConfigError::field(
+                "beam2_azimuth_rad",
+                "finite, within [-pi, pi] rad, its sine at least 0.1 in size",
+            ),
         )?;
         check(
             self.orbit_rate_rad_s.is_finite() && abs(self.orbit_rate_rad_s) <= MAX_ORBIT_RATE_RAD_S,

@@ -16,6 +16,7 @@ fn sensor() -> SensorFrame {
         ang_accel_rad_s2: [1.9e-7, -3.4e-8, 6.1e-8],
         accel_m_s2: [3.0e-8, -4.0e-11, 1.0e-10],
         tilt_rad: [5.0e-9, -2.5e-9],
+        tilt2_rad: [-1.5e-9, 3.25e-9],
         star_q_bn: [0.0, 0.0, 0.5, 0.866_025_403_784_438_6],
         valid: valid::ALL,
         flown: [Flown::Next, Flown::Command, Flown::Nothing, Flown::Command],
@@ -87,6 +88,7 @@ fn config() -> ConfigFrame {
         thrusters,
         plane_normal_inertial: [0.0, -0.5, 0.866_025_403_784_438_6],
         orbit_rate_rad_s: 1.99e-5,
+        beam2_azimuth_rad: Some(1.047_197_551_196_597_6),
         disturbance_ff_nm: [0.0, 1.0e-9, 4.1e-7],
         sigma_accel_m_s2: 4.14e-10,
         sigma_ang_accel_rad_s2: 1.0e-6,
@@ -441,13 +443,14 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(2000))]
 
     #[test]
-    fn sensor_round_trip(seq in any::<u32>(), t in any::<u64>(), v in prop::array::uniform15(arb_f64()), valid in any::<u8>()) {
+    fn sensor_round_trip(seq in any::<u32>(), t in any::<u64>(), v in prop::array::uniform17(arb_f64()), valid in any::<u8>()) {
         let f = SensorFrame {
             seq, t_ns: t,
             gyro_rad_s: [v[0], v[1], v[2]],
             ang_accel_rad_s2: [v[3], v[4], v[5]],
             accel_m_s2: [v[6], v[7], v[8]],
             tilt_rad: [v[9], v[10]],
+            tilt2_rad: [v[15], v[16]],
             star_q_bn: [v[11], v[12], v[13], v[14]],
             valid,
             flown: [0u8, 1, 2, 3].map(|k| [Flown::Command, Flown::Next, Flown::Nothing][usize::from((valid >> k) % 3)]),
@@ -579,6 +582,31 @@ fn a_sensor_frame_out_of_range_is_not_in_range_though_finite() {
     let mut zero_q = ok;
     zero_q.star_q_bn = [0.0; 4];
     assert!(!sensor_frame_in_range(&zero_q));
+    let mut big_tilt2 = ok;
+    big_tilt2.tilt2_rad[1] = 0.2;
+    assert!(!sensor_frame_in_range(&big_tilt2));
+}
+
+#[test]
+fn a_second_telescope_nearly_along_the_first_is_refused() {
+    let mut c = config();
+    for (a, ok) in [
+        (None, true),
+        (Some(-1.047_197_551_196_597_6), true),
+        (Some(0.11), true),
+        (Some(3.0), true),
+        (Some(0.09), false),
+        (Some(-3.1), false),
+        (Some(4.0), false),
+        (Some(f64::NAN), false),
+    ] {
+        c.beam2_azimuth_rad = a;
+        let r = c.validate();
+        assert_eq!(r.is_ok(), ok, "{a:?}");
+        if !ok {
+            assert!(r.is_err_and(|e| e.field == "beam2_azimuth_rad"));
+        }
+    }
 }
 
 #[test]

@@ -604,6 +604,7 @@ impl Scenario {
             thrusters,
             plane_normal_inertial: [normal_n.x, normal_n.y, normal_n.z],
             orbit_rate_rad_s: rate,
+            beam2_azimuth_rad: None,
             disturbance_ff_nm: if self.truth.gravity_gradient_torque {
                 [gg.x, gg.y, gg.z]
             } else {

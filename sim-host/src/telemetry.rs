@@ -622,6 +622,7 @@ mod tests {
             ang_accel_rad_s2: [0.0; 3],
             accel_m_s2: [1e-10; 3],
             tilt_rad: [1e-9, -1e-9],
+            tilt2_rad: [0.0; 2],
             star_q_bn: [0.0, 0.0, 0.0, 1.0],
             valid: protocol::valid::ALL,
             flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],

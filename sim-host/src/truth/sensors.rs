@@ -132,6 +132,7 @@ impl Sensors {
             ang_accel_rad_s2: wd.into(),
             accel_m_s2: acc.into(),
             tilt_rad: [x.tilt.about_y_rad + tn.x, x.tilt.about_z_rad + tn.y],
+            tilt2_rad: [0.0; 2],
             star_q_bn,
             valid: protocol::valid::ALL,
             flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
