@@ -84,6 +84,10 @@ pub struct ErrorStats {
     pub bound_rms_um: f64,
     /// Worst beam tilt over the ok runs, nrad.
     pub max_tilt_nrad: TiltPair,
+    /// Every beam over the ok runs (named by its link, `A->B`; empty from
+    /// summaries that predate them).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub beams: Vec<BeamStats>,
     /// Ok runs whose fused error was within 3 reported sigma on every axis.
     pub runs_within_3_sigma: u64,
     /// Frames rejected over the ok runs.
@@ -98,6 +102,45 @@ pub struct ErrorStats {
     /// either).
     #[serde(default, skip_serializing_if = "FaultStats::is_empty")]
     pub faults: FaultStats,
+}
+
+/// One beam over the ok runs of a campaign.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct BeamStats {
+    /// The beam, `A->B`.
+    pub beam: String,
+    /// Largest tilt in any run, nrad.
+    pub max_tilt_nrad: f64,
+    /// Runs in which it went over theta_max.
+    pub runs_over_limit: u64,
+    /// Samples over theta_max, all runs.
+    pub samples_over_limit: u64,
+}
+
+impl BeamStats {
+    /// Every beam of `ok`, in the order of the first run's (the scenario's,
+    /// the same in every run).
+    fn over(ok: &[&RunSummary]) -> Vec<Self> {
+        let Some(first) = ok.first() else {
+            return Vec::new();
+        };
+        let mut v: Vec<Self> = first
+            .beams
+            .iter()
+            .map(|b| Self {
+                beam: b.beam.clone(),
+                ..Self::default()
+            })
+            .collect();
+        for s in ok {
+            for (st, b) in v.iter_mut().zip(&s.beams) {
+                st.max_tilt_nrad = st.max_tilt_nrad.max(b.max_tilt_nrad);
+                st.runs_over_limit += u64::from(b.samples_over_limit > 0);
+                st.samples_over_limit += b.samples_over_limit;
+            }
+        }
+        v
+    }
 }
 
 /// Faults over the ok runs of a campaign.
@@ -355,6 +398,7 @@ fn error_stats(ok: &[&RunSummary]) -> Option<ErrorStats> {
         mean_bound_um: bound,
         bound_rms_um: bound_ms.sqrt(),
         max_tilt_nrad: tilt,
+        beams: BeamStats::over(ok),
         runs_within_3_sigma: within,
         frames_rejected: rejected,
         accel_model: ModelStats::over(ok, |s| &s.accel_model),

@@ -8,13 +8,48 @@ use protocol::{command_flags, health, DecodeError, EstimateFrame, Frame, Mode};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
-/// Beam tilt of each spacecraft, nrad.
+/// Beam tilt of each spacecraft, nrad: the worst of its beams.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct TiltPair {
     /// Primary spacecraft.
     pub primary: f64,
-    /// Secondary spacecraft.
+    /// Secondary spacecraft (in a triangle: the worst of the secondary's
+    /// and the tertiary's, the two that only hold their pointing).
     pub secondary: f64,
+}
+
+/// One beam over a run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct BeamReport {
+    /// The beam, named by its link: `A->B` is A's telescope towards B (A
+    /// the primary, B the secondary, C the tertiary).
+    pub beam: String,
+    /// Largest tilt from its line of sight, nrad.
+    pub max_tilt_nrad: f64,
+    /// Samples with its tilt above theta_max.
+    pub samples_over_limit: u64,
+    /// First and last sample time over theta_max, s (none: never).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub over_limit_s: Option<[f64; 2]>,
+}
+
+impl BeamReport {
+    /// A beam not yet flown.
+    pub fn named(beam: &str) -> Self {
+        Self {
+            beam: beam.into(),
+            ..Self::default()
+        }
+    }
+}
+
+/// One link's relative measure over a run (eqs. 13-15).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct LinkRelative {
+    /// The link, `A-B`.
+    pub link: String,
+    /// Largest angle between one end's beam and the other's reversed, nrad.
+    pub max_relative_nrad: f64,
 }
 
 /// One model's estimate in the summary, um.
@@ -38,8 +73,14 @@ pub struct TruthFooter {
     /// Largest angle between the primary beam and the reversed secondary
     /// beam (the paper's x^T y' relative measure), nrad.
     pub max_relative_nrad: f64,
-    /// Samples with a beam tilt above theta_max, both spacecraft.
+    /// Samples with a beam tilt above theta_max, every beam.
     pub samples_over_limit: u64,
+    /// Every beam (empty in a log recorded before beams were reported).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub beams: Vec<BeamReport>,
+    /// Every link's relative measure (empty likewise).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub links_relative: Vec<LinkRelative>,
     /// Thrust commands clamped to [0, max] by the truth.
     pub clamped_commands: u64,
     /// Frames of the secondary's link refused, undecodable or unanswered.
@@ -299,6 +340,16 @@ pub struct RunSummary {
     /// When each beam was over theta_max (omitted: never).
     #[serde(default, skip_serializing_if = "OverLimitTimes::is_empty")]
     pub over_limit_s: OverLimitTimes,
+    /// Every beam, named by its link (`A->B`); empty from a log that
+    /// predates them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub beams: Vec<BeamReport>,
+    /// The beam with the largest tilt (empty: no beams reported).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub worst_beam: String,
+    /// Every link's largest relative measure.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub links_relative: Vec<LinkRelative>,
     /// Faults flown and reported (omitted: none).
     #[serde(default, skip_serializing_if = "FaultReport::is_empty")]
     pub faults: FaultReport,
@@ -345,6 +396,11 @@ pub struct RunSeries {
     pub t_s: Vec<f64>,
     /// Beam tilt, nrad.
     pub tilt_nrad: Vec<TiltPair>,
+    /// Every beam's name (`A->B`) and tilt, nrad (empty from a replayed
+    /// log, which holds only the primary's frames).
+    pub beam_names: Vec<String>,
+    /// See `beam_names`: per sample, the beams in that order.
+    pub beam_tilt_nrad: Vec<[f64; crate::truth::world::MAX_BEAMS]>,
     /// Estimate frames as received.
     pub estimates: Vec<EstimateFrame>,
 }
@@ -508,6 +564,14 @@ impl Tally {
             max_relative_nrad: truth.max_relative_nrad,
             samples_over_limit: truth.samples_over_limit,
             over_limit_s: truth.over_limit_s,
+            beams: truth.beams.clone(),
+            worst_beam: truth
+                .beams
+                .iter()
+                .max_by(|a, b| a.max_tilt_nrad.total_cmp(&b.max_tilt_nrad))
+                .map(|b| b.beam.clone())
+                .unwrap_or_default(),
+            links_relative: truth.links_relative.clone(),
             faults: FaultReport {
                 injected: truth.faults.injected.clone(),
                 detected: self

@@ -229,6 +229,11 @@ pub fn builtins() -> Vec<Scenario> {
                 s.truth.noise.accel_glitch_m_s2 = 300.0 * s.truth.noise.accel_m_s2;
             },
         ),
+        variant(
+            "paper-triangle",
+            "The paper's maneuver flown in the three-spacecraft triangle: every spacecraft keeps two links, and the primary's roll cosine tilts its second beam (the MPC must cut it)",
+            |s| s.truth.constellation = crate::truth::Constellation::Triangle,
+        ),
         table1(Waveform::Cosine, "table1-cosine"),
         table1(Waveform::Sine, "table1-sine"),
         table1(Waveform::Square, "table1-square"),
@@ -560,14 +565,28 @@ impl Scenario {
     /// (body +Z and the body rate about it), which is what an onboard
     /// ephemeris would give.
     pub fn config_frame(&self, role: Role, world: &World) -> Result<ConfigFrame, ScenarioError> {
-        let (which, sc) = match role {
-            Role::Primary => (0, &self.truth.primary),
-            Role::Secondary => (1, &self.truth.secondary),
+        self.config_frame_for(usize::from(role != Role::Primary), world)
+    }
+
+    /// [`Scenario::config_frame`] for spacecraft `which` (0 the primary, 1
+    /// the secondary, 2 the tertiary of a triangle, which holds as the
+    /// secondary does).
+    pub fn config_frame_for(
+        &self,
+        which: usize,
+        world: &World,
+    ) -> Result<ConfigFrame, ScenarioError> {
+        let role = if which == 0 {
+            Role::Primary
+        } else {
+            Role::Secondary
         };
-        let plant = world.plant(which).ok_or_else(|| ScenarioError::Invalid {
+        let missing = || ScenarioError::Invalid {
             path: "truth".into(),
-            allowed: "two spacecraft".into(),
-        })?;
+            allowed: format!("a spacecraft {which} in the constellation"),
+        };
+        let sc = self.truth.spacecraft(which).ok_or_else(missing)?;
+        let plant = world.plant(which).ok_or_else(missing)?;
         let q = plant.attitude.q_bn;
         let z_b = nalgebra::Vector3::z();
         let normal_n = q * z_b;
@@ -587,7 +606,7 @@ impl Scenario {
             heapless::Vec::from_slice(&sc.thrusters).map_err(|_| ScenarioError::Invalid {
                 path: format!(
                     "truth.{}.thrusters",
-                    if which == 0 { "primary" } else { "secondary" }
+                    ["primary", "secondary", "tertiary"][which.min(2)]
                 ),
                 allowed: "at most 16 thrusters".into(),
             })?;
@@ -604,7 +623,7 @@ impl Scenario {
             thrusters,
             plane_normal_inertial: [normal_n.x, normal_n.y, normal_n.z],
             orbit_rate_rad_s: rate,
-            beam2_azimuth_rad: None,
+            beam2_azimuth_rad: world.beam2_azimuth_rad(which),
             disturbance_ff_nm: if self.truth.gravity_gradient_torque {
                 [gg.x, gg.y, gg.z]
             } else {

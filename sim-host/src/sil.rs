@@ -1,22 +1,24 @@
 //! Software-in-the-loop: the truth drives the flight software only through
 //! encoded protocol frames, the same bytes a UART would carry.
 //!
-//! Each control step: sample both spacecraft's sensors, send each its sensor
-//! frame, read back its command (and estimate) frames, apply the commands
-//! over the step. Every frame of the primary's link is recorded to the
-//! telemetry log; the secondary only holds its pointing, so its frames are
-//! counted but not logged (they carry no estimate).
+//! Each control step: sample every spacecraft's sensors, send each its
+//! sensor frame, read back its command (and estimate) frames, apply the
+//! commands over the step. Every frame of the primary's link is recorded to
+//! the telemetry log; the others (the secondary, and the tertiary of a
+//! triangle) only hold their pointing, so their frames are counted but not
+//! logged (they carry no estimate).
 
 use crate::bound::{BoundModel, CrBound, ExecutedStep};
 use crate::link::Wire;
 use crate::link_faults::LinkChannel;
 use crate::output::{check_distinct, AtomicFile, OutputError};
+use crate::report::{BeamReport, LinkRelative};
 use crate::scenario::Scenario;
 use crate::status::RunStatus;
 use crate::telemetry::LogWriter;
 use crate::truth::faults::{restart_times_s, Spacecraft};
 use crate::truth::{write_truth_csv_header, PointingTruth, SensorSample, World};
-use protocol::{command_flags, Flown, Frame, Mode, Role, SensorFrame, StreamDecoder};
+use protocol::{command_flags, Flown, Frame, Mode, SensorFrame, StreamDecoder};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -47,19 +49,19 @@ pub struct RunOptions {
 
 /// Run a scenario with the in-process flight software.
 pub fn run(s: &Scenario, opts: &RunOptions) -> Result<RunResult, SimError> {
-    let mut links = [
-        InProcess::new(s.onboard.float),
-        InProcess::new(s.onboard.float),
-    ];
+    let mut links: Vec<InProcess> = (0..s.truth.constellation.craft_count())
+        .map(|_| InProcess::new(s.onboard.float))
+        .collect();
     run_with(s, opts, &mut links)
 }
 
-/// Run a scenario against two flight-software links (primary, secondary),
-/// after validating it.
+/// Run a scenario against one flight-software link per spacecraft
+/// (primary, secondary, and the tertiary of a triangle), after validating
+/// it.
 pub fn run_with<L: FswLink>(
     s: &Scenario,
     opts: &RunOptions,
-    links: &mut [L; 2],
+    links: &mut [L],
 ) -> Result<RunResult, SimError> {
     s.validate()?;
     simulate(s, opts, links)
@@ -68,14 +70,14 @@ pub fn run_with<L: FswLink>(
 /// The telemetry log of a run, written as it goes.
 type Log = LogWriter<AtomicFile>;
 
-/// The secondary's link: it only holds its pointing, so its frames are
-/// counted, not logged.
+/// The links of the spacecraft that only hold their pointing: their frames
+/// are counted, not logged.
 #[derive(Debug, Default)]
 struct SecondaryCount {
     /// Frames refused, undecodable or unanswered.
     rejected: u64,
-    /// Commands in mode `Idle`.
-    idle: u64,
+    /// Commands in mode `Idle`, per spacecraft (index 0 unused).
+    idle: [u64; 3],
 }
 
 /// One spacecraft's side of its link, as the simulator keeps it: the link
@@ -96,13 +98,21 @@ struct Side {
 }
 
 impl Side {
-    fn new(s: &Scenario, which: Spacecraft, config_bytes: Vec<u8>) -> Self {
+    /// The side of spacecraft `which`; `None` for the tertiary, which no
+    /// fault names.
+    fn new(s: &Scenario, which: Option<Spacecraft>, config_bytes: Vec<u8>) -> Self {
+        let faults = if which.is_some() {
+            s.truth.faults.as_slice()
+        } else {
+            &[]
+        };
+        let which = which.unwrap_or(Spacecraft::Secondary);
         Self {
-            channel: LinkChannel::new(&s.truth.faults, which, |i| {
+            channel: LinkChannel::new(faults, which, |i| {
                 crate::rng::stream(s.seed, &format!("fault.{i}"))
             }),
             config_bytes,
-            restarts_s: restart_times_s(&s.truth.faults, which),
+            restarts_s: restart_times_s(faults, which),
             config_due: false,
             config_sent_s: None,
             last_command_seq: None,
@@ -119,9 +129,9 @@ impl Side {
 struct RunState {
     wire: Wire,
     reply: Vec<u8>,
-    /// Each spacecraft's side of its link (primary, secondary), and the
-    /// bytes a noisy one delivered and was answered with.
-    sides: [Side; 2],
+    /// Each spacecraft's side of its link (primary, secondary, tertiary),
+    /// and the bytes a noisy one delivered and was answered with.
+    sides: Vec<Side>,
     delivered: Vec<u8>,
     raw_reply: Vec<u8>,
     dec: StreamDecoder,
@@ -129,7 +139,9 @@ struct RunState {
     log: Option<Log>,
     csv: Option<AtomicFile>,
     sec: SecondaryCount,
-    thrust: [Vec<f64>; 2],
+    thrust: Vec<Vec<f64>>,
+    /// Which spacecraft sends each beam (0 the primary).
+    beam_owner: Vec<usize>,
     truth: TruthFooter,
     series: Option<RunSeries>,
     non_finite: Option<String>,
@@ -142,10 +154,20 @@ struct RunState {
 pub fn simulate<L: FswLink>(
     s: &Scenario,
     opts: &RunOptions,
-    links: &mut [L; 2],
+    links: &mut [L],
 ) -> Result<RunResult, SimError> {
     let started = Instant::now();
     let mut world = World::new(&s.truth, s.seed)?;
+    let craft = world.craft_count();
+    if links.len() != craft {
+        return Err(SimError::Link(
+            format!(
+                "the scenario flies {craft} spacecraft and {} flight-software links were given",
+                links.len()
+            )
+            .into(),
+        ));
+    }
     let (mut log, csv) = open_outputs(s, opts)?;
     let dt_ns = (s.truth.dt_s * 1e9).round() as u64;
     let steps = (s.duration_s / s.truth.dt_s).round() as u64;
@@ -153,9 +175,9 @@ pub fn simulate<L: FswLink>(
     let mut reply = Vec::with_capacity(2 * protocol::MAX_ENCODED);
 
     let mut wire = Wire::new();
-    let mut config_bytes: [Vec<u8>; 2] = Default::default();
-    for (i, role) in [Role::Primary, Role::Secondary].into_iter().enumerate() {
-        let bytes = wire.encode(&Frame::Config(s.config_frame(role, &world)?))?;
+    let mut config_bytes: Vec<Vec<u8>> = vec![Vec::new(); craft];
+    for i in 0..craft {
+        let bytes = wire.encode(&Frame::Config(s.config_frame_for(i, &world)?))?;
         if let Some(c) = config_bytes.get_mut(i) {
             c.extend_from_slice(bytes);
         }
@@ -173,14 +195,23 @@ pub fn simulate<L: FswLink>(
         }
     }
 
-    let [primary_config, secondary_config] = config_bytes;
+    let which = [Some(Spacecraft::Primary), Some(Spacecraft::Secondary), None];
+    let sides = config_bytes
+        .into_iter()
+        .zip(which)
+        .map(|(bytes, w)| Side::new(s, w, bytes))
+        .collect();
+    let thrust = (0..craft)
+        .map(|i| vec![0.0; s.truth.spacecraft(i).map_or(0, |c| c.thrusters.len())])
+        .collect();
+    let names = world.beam_names();
+    let beam_owner: Vec<usize> = (0..names.len())
+        .map(|k| world.beam_owner(k).unwrap_or(0))
+        .collect();
     let mut st = RunState {
         wire,
         reply,
-        sides: [
-            Side::new(s, Spacecraft::Primary, primary_config),
-            Side::new(s, Spacecraft::Secondary, secondary_config),
-        ],
+        sides,
         delivered: Vec::with_capacity(2 * protocol::MAX_ENCODED),
         raw_reply: Vec::with_capacity(2 * protocol::MAX_ENCODED),
         dec: StreamDecoder::new(),
@@ -188,12 +219,19 @@ pub fn simulate<L: FswLink>(
         log,
         csv,
         sec: SecondaryCount::default(),
-        thrust: [
-            vec![0.0; s.truth.primary.thrusters.len()],
-            vec![0.0; s.truth.secondary.thrusters.len()],
-        ],
+        thrust,
+        beam_owner,
         truth: TruthFooter {
             truth_um: s.truth.primary.com_offset_m.map(|x| x * 1e6),
+            beams: names.iter().map(|n| BeamReport::named(n)).collect(),
+            links_relative: world
+                .link_names()
+                .iter()
+                .map(|n| LinkRelative {
+                    link: (*n).into(),
+                    max_relative_nrad: 0.0,
+                })
+                .collect(),
             faults: crate::report::FaultReport {
                 injected: s.truth.faults.iter().map(InjectedFault::of).collect(),
                 detected: Vec::new(),
@@ -208,13 +246,14 @@ pub fn simulate<L: FswLink>(
     // The pointing now: computed once per step, after it, for the footer
     // and for the next step's sensors.
     let mut pointing = world.pointing();
+    let mut samples = Vec::with_capacity(craft);
     for k in 0..steps {
-        let samples = world.sense_with(&pointing);
+        world.sense_into(&pointing, &mut samples);
         for (i, smp) in samples.iter().enumerate() {
             st.sensor_exchange(links, i, k, k * dt_ns, smp)?;
         }
         let omega_start = primary_rate_rad_s(&world);
-        let step = world.step(&st.thrust[0], &st.thrust[1])?;
+        let step = world.step_all(&st.thrust)?;
         st.truth.clamped_commands += u64::from(step.clamped);
         let Some(p) = st.record_truth(&world, s.onboard.theta_max_rad)? else {
             break;
@@ -279,7 +318,13 @@ impl RunState {
             self.non_finite = Some(format!("{what} at t = {:.1} s", world.t_s()));
             return Ok(None);
         }
-        let tilts = record_pointing(&mut self.truth, &p, theta_max, world.t_s());
+        let tilts = record_pointing(
+            &mut self.truth,
+            &self.beam_owner,
+            &p,
+            theta_max,
+            world.t_s(),
+        );
         if let Some(w) = self.csv.as_mut() {
             world
                 .truth_row()
@@ -292,6 +337,10 @@ impl RunState {
         if let Some(sr) = self.series.as_mut() {
             sr.t_s.push(world.t_s());
             sr.tilt_nrad.push(tilts);
+            if sr.beam_names.is_empty() {
+                sr.beam_names = world.beam_names().iter().map(|n| (*n).into()).collect();
+            }
+            sr.beam_tilt_nrad.push(p.beam.map(|b| b.total_rad * 1e9));
         }
         Ok(Some(p))
     }
@@ -335,10 +384,14 @@ impl RunState {
         let mut summary = self.tally.summary(s, &self.truth, sim_s, wall_s);
         if let Some(why) = self.non_finite.take() {
             summary.status = RunStatus::TruthNonFinite(why);
-        } else if summary.status.is_ok() && steps > 0 && self.sec.idle >= steps {
-            summary.status = RunStatus::ConfigRefused(
-                "the secondary's flight software answered every frame idle: it did not take its configuration".into(),
-            );
+        } else if summary.status.is_ok() && steps > 0 {
+            let idle = self.sec.idle.iter().skip(1).take(self.sides.len() - 1);
+            if let Some(i) = idle.clone().position(|n| *n >= steps) {
+                summary.status = RunStatus::ConfigRefused(format!(
+                    "the {}'s flight software answered every frame idle: it did not take its configuration",
+                    craft_name(i + 1)
+                ));
+            }
         }
         let mut series = self.series.take();
         if let Some(sr) = series.as_mut() {
@@ -353,7 +406,7 @@ impl RunState {
     /// nothing: see [`Flown`]), count and log.
     fn sensor_exchange<L: FswLink>(
         &mut self,
-        links: &mut [L; 2],
+        links: &mut [L],
         i: usize,
         k: u64,
         t_ns: u64,
@@ -544,15 +597,19 @@ impl RunState {
                         self.truth
                             .faults
                             .detected
-                            .push(DetectedFault::of("secondary", fault));
+                            .push(DetectedFault::of(craft_name(i), fault));
                     }
                     Ok(Frame::Command(c)) => {
                         got_command = true;
-                        self.sec.idle += u64::from(c.mode == Mode::Idle);
+                        if let Some(n) = self.sec.idle.get_mut(i) {
+                            *n += u64::from(c.mode == Mode::Idle);
+                        }
                         if c.flags & command_flags::INPUT_REJECTED != 0 {
                             self.sec.rejected += 1;
                         }
-                        apply(&mut self.thrust[1], &c.thrust_n);
+                        if let Some(t) = self.thrust.get_mut(i) {
+                            apply(t, &c.thrust_n);
+                        }
                     }
                     Ok(_) => {}
                     Err(_) => self.sec.rejected += 1,
@@ -563,30 +620,48 @@ impl RunState {
     }
 }
 
-/// Fold the pointing of one step into the footer's maxima; the beam tilts
-/// in nrad.
+/// Spacecraft `i`'s name in reports.
+fn craft_name(i: usize) -> &'static str {
+    match i {
+        0 => "primary",
+        1 => "secondary",
+        _ => "tertiary",
+    }
+}
+
+/// Fold the pointing of one step into the footer's maxima, per beam
+/// (`beam_owner[k]` the spacecraft of beam `k`) and per spacecraft class:
+/// the primary's beams, and those of the spacecraft that only hold. The
+/// worst tilt of each class, nrad.
 fn record_pointing(
     truth: &mut TruthFooter,
+    beam_owner: &[usize],
     p: &PointingTruth,
     theta_max: f64,
     t_s: f64,
 ) -> TiltPair {
-    let tilts = TiltPair {
-        primary: p.primary.total_rad * 1e9,
-        secondary: p.secondary.total_rad * 1e9,
-    };
+    let mut tilts = TiltPair::default();
+    for ((b, report), owner) in p.beams().iter().zip(&mut truth.beams).zip(beam_owner) {
+        let nrad = b.total_rad * 1e9;
+        let class = if *owner == 0 {
+            &mut tilts.primary
+        } else {
+            &mut tilts.secondary
+        };
+        *class = class.max(nrad);
+        report.max_tilt_nrad = report.max_tilt_nrad.max(nrad);
+        if b.total_rad > theta_max {
+            report.samples_over_limit += 1;
+            report.over_limit_s = Some(report.over_limit_s.map_or([t_s, t_s], |[f, _]| [f, t_s]));
+            truth.samples_over_limit += 1;
+            truth.over_limit_s.note(usize::from(*owner != 0), t_s);
+        }
+    }
     truth.max_tilt_nrad.primary = truth.max_tilt_nrad.primary.max(tilts.primary);
     truth.max_tilt_nrad.secondary = truth.max_tilt_nrad.secondary.max(tilts.secondary);
     truth.max_relative_nrad = truth.max_relative_nrad.max(p.relative_rad * 1e9);
-    truth.samples_over_limit +=
-        u64::from(p.primary.total_rad > theta_max) + u64::from(p.secondary.total_rad > theta_max);
-    for (which, tilt) in [p.primary.total_rad, p.secondary.total_rad]
-        .into_iter()
-        .enumerate()
-    {
-        if tilt > theta_max {
-            truth.over_limit_s.note(which, t_s);
-        }
+    for (r, link) in p.links_relative_rad().iter().zip(&mut truth.links_relative) {
+        link.max_relative_nrad = link.max_relative_nrad.max(r * 1e9);
     }
     tilts
 }
@@ -601,29 +676,27 @@ fn primary_rate_rad_s(world: &World) -> [f64; 3] {
 
 /// What part of the truth went non-finite, if any.
 fn non_finite_truth(world: &World, p: &PointingTruth) -> Option<&'static str> {
-    if !(p.primary.total_rad.is_finite() && p.secondary.total_rad.is_finite()) {
+    if !p.beams().iter().all(|b| b.total_rad.is_finite()) {
         return Some("beam tilt");
     }
-    for which in 0..2 {
+    for which in 0..world.craft_count() {
         let plant = world.plant(which)?;
         let a = &plant.attitude;
         if !(a.q_bn.coords.iter().all(|x| x.is_finite())
             && a.omega_rad_s.iter().all(|x| x.is_finite()))
         {
-            return Some(if which == 0 {
-                "primary attitude"
-            } else {
-                "secondary attitude"
-            });
+            return Some(
+                [
+                    "primary attitude",
+                    "secondary attitude",
+                    "tertiary attitude",
+                ][which.min(2)],
+            );
         }
         if !(plant.orbit.r_m.iter().all(|x| x.is_finite())
             && plant.orbit.v_m_s.iter().all(|x| x.is_finite()))
         {
-            return Some(if which == 0 {
-                "primary orbit"
-            } else {
-                "secondary orbit"
-            });
+            return Some(["primary orbit", "secondary orbit", "tertiary orbit"][which.min(2)]);
         }
     }
     None

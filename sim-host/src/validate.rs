@@ -59,14 +59,38 @@ pub fn validate(s: &Scenario) -> Result<(), ScenarioError> {
     validate_run(s)?;
     validate_spacecraft("truth.primary", &s.truth.primary)?;
     validate_spacecraft("truth.secondary", &s.truth.secondary)?;
+    match (&s.truth.tertiary, s.truth.constellation.is_pair()) {
+        (Some(_), true) => {
+            return Err(bad(
+                "truth.tertiary",
+                "only in a triangle (truth.constellation = \"triangle\")",
+            ))
+        }
+        (Some(t), false) => validate_spacecraft("truth.tertiary", t)?,
+        (None, _) => {}
+    }
     validate_environment(s)?;
     validate_faults(s)?;
     let world = World::new(&s.truth, s.seed).map_err(|e| ScenarioError::Truth(Box::new(e)))?;
-    for role in [Role::Primary, Role::Secondary] {
-        let frame = s.config_frame(role, &world)?;
-        frame
-            .validate()
-            .map_err(|e| bad(scenario_path(role, &e), e.allowed))?;
+    for which in 0..world.craft_count() {
+        let frame = s.config_frame_for(which, &world)?;
+        let role = frame.role;
+        frame.validate().map_err(|e| {
+            let path = scenario_path(role, &e);
+            // The tertiary is configured as the secondary is, from its own
+            // truth table.
+            let path = if which == 2 {
+                path.replace("truth.secondary", "truth.tertiary")
+            } else {
+                path
+            };
+            let path = if e.field == "beam2_azimuth_rad" {
+                "truth.orbit.separation_rad (the second telescope's angle derived from it)".into()
+            } else {
+                path
+            };
+            bad(path, e.allowed)
+        })?;
         dry_configure(s.onboard.float, role, frame)?;
     }
     Ok(())

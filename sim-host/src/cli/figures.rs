@@ -141,11 +141,34 @@ fn fig11(s: &Scenario, series: &RunSeries) -> Panel {
         ),
         x_label: "time (s)".into(),
         y_label: "beam tilt (nrad)".into(),
-        series: vec![
-            Series::new("primary", tilt(|p| p.primary)),
-            Series::new("secondary", tilt(|p| p.secondary)),
-            Series::thin("limit 10 nrad", vec![(0.0, limit), (t_end, limit)]),
-        ],
+        series: if series.beam_names.len() > 2 {
+            // Every beam of the triangle, by its link.
+            let mut v: Vec<Series> = series
+                .beam_names
+                .iter()
+                .enumerate()
+                .map(|(k, name)| {
+                    let pts: Vec<(f64, f64)> = series
+                        .t_s
+                        .iter()
+                        .zip(&series.beam_tilt_nrad)
+                        .map(|(t, b)| (*t, b.get(k).copied().unwrap_or(0.0)))
+                        .collect();
+                    Series::new(name, decimate(&pts, MAX_POINTS))
+                })
+                .collect();
+            v.push(Series::thin(
+                "limit 10 nrad",
+                vec![(0.0, limit), (t_end, limit)],
+            ));
+            v
+        } else {
+            vec![
+                Series::new("primary", tilt(|p| p.primary)),
+                Series::new("secondary", tilt(|p| p.secondary)),
+                Series::thin("limit 10 nrad", vec![(0.0, limit), (t_end, limit)]),
+            ]
+        },
         y_range: Some((0.0, limit * 1.2)),
     }
 }

@@ -60,10 +60,30 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
             println!("  {name} beam over the limit first at {first:.1} s, last at {last:.1} s");
         }
     }
-    println!(
-        "  max relative beam angle (x^T y') {:.2} nrad",
-        r.max_relative_nrad
-    );
+    if r.beams.len() > 2 {
+        for b in &r.beams {
+            let mark = if b.beam == r.worst_beam {
+                "  (worst)"
+            } else {
+                ""
+            };
+            println!(
+                "  beam {:<5} max tilt {:8.2} nrad, samples over limit {}{mark}",
+                b.beam, b.max_tilt_nrad, b.samples_over_limit
+            );
+        }
+        for l in &r.links_relative {
+            println!(
+                "  link {:<5} max relative beam angle {:.2} nrad",
+                l.link, l.max_relative_nrad
+            );
+        }
+    } else {
+        println!(
+            "  max relative beam angle (x^T y') {:.2} nrad",
+            r.max_relative_nrad
+        );
+    }
     println!(
         "  smallest predicted margin {:.2} nrad, mean excitation scale {:.3}",
         r.min_margin_nrad, r.mean_excitation_scale
@@ -230,6 +250,14 @@ pub(crate) fn print_stats(st: &McStats) -> Result<(), StdoutError> {
         "  worst beam tilt    primary {:.2} nrad, secondary {:.2} nrad",
         e.max_tilt_nrad.primary, e.max_tilt_nrad.secondary
     );
+    if e.beams.len() > 2 {
+        for b in &e.beams {
+            println!(
+                "  beam {:<5} worst tilt {:8.2} nrad, over the limit in {} runs ({} samples)",
+                b.beam, b.max_tilt_nrad, b.runs_over_limit, b.samples_over_limit
+            );
+        }
+    }
     println!("  frames rejected    {}", e.frames_rejected);
     let f = &e.faults;
     if !f.is_empty() {

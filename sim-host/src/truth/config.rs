@@ -205,17 +205,82 @@ impl Default for SrpConfig {
     }
 }
 
+/// Which spacecraft fly and which laser links they keep.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Constellation {
+    /// The paper's reduction: the primary (A) and the secondary (B), one
+    /// link, one telescope each.
+    #[default]
+    Pair,
+    /// The whole detector: A, B and the tertiary (C) on the orbit, C as far
+    /// ahead of B as B of A (`orbit.separation_rad`; 120 degrees makes the
+    /// triangle equilateral), three links, and on each spacecraft two
+    /// body-fixed telescopes in the constellation plane, the first (+X)
+    /// towards A (A's towards B), the second towards the other one.
+    Triangle,
+}
+
+impl Constellation {
+    /// The paper's pair (the default, not written out).
+    pub fn is_pair(&self) -> bool {
+        *self == Self::Pair
+    }
+
+    /// Spacecraft flown.
+    pub fn craft_count(&self) -> usize {
+        match self {
+            Self::Pair => 2,
+            Self::Triangle => 3,
+        }
+    }
+}
+
+/// How a second telescope is held in the body.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SecondTelescope {
+    /// Its in-plane angle from the first follows the angle between the two
+    /// lines of sight (the "breathing" mechanism a triangle detector
+    /// carries; modelled as exact), its out-of-plane direction body-fixed.
+    /// The triangle's angles change by 6.9 nrad in the first 3600 s of
+    /// this orbit under the harmonics and SRP, so without it the two beams
+    /// of one spacecraft could not both stay in a 10 nrad cone for an hour
+    /// whatever the attitude.
+    #[default]
+    Tracking,
+    /// Fixed in the body along its initial line of sight.
+    BodyFixed,
+}
+
+impl SecondTelescope {
+    /// The default, not written out.
+    pub fn is_tracking(&self) -> bool {
+        *self == Self::Tracking
+    }
+}
+
 /// Everything the truth needs. `Default` is the paper scenario.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TruthConfig {
+    /// Two spacecraft or three (see [`Constellation`]).
+    #[serde(default, skip_serializing_if = "Constellation::is_pair")]
+    pub constellation: Constellation,
+    /// How the second telescopes of a triangle are held.
+    #[serde(default, skip_serializing_if = "SecondTelescope::is_tracking")]
+    pub second_telescope: SecondTelescope,
     /// Control step, s.
     pub dt_s: f64,
     /// Primary spacecraft.
     pub primary: SpacecraftConfig,
     /// Secondary spacecraft.
     pub secondary: SpacecraftConfig,
-    /// Sensor noise (both spacecraft).
+    /// The third spacecraft of a triangle (C); when not given it is built
+    /// as the secondary is. Refused in a pair.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tertiary: Option<SpacecraftConfig>,
+    /// Sensor noise (every spacecraft).
     pub noise: SensorNoise,
     /// Orbit.
     pub orbit: OrbitConfig,
@@ -231,9 +296,12 @@ pub struct TruthConfig {
 impl Default for TruthConfig {
     fn default() -> Self {
         Self {
+            constellation: Constellation::Pair,
+            second_telescope: SecondTelescope::Tracking,
             dt_s: 0.1,
             primary: SpacecraftConfig::default(),
             secondary: SpacecraftConfig::default(),
+            tertiary: None,
             noise: SensorNoise::default(),
             orbit: OrbitConfig::default(),
             srp: SrpConfig::default(),
@@ -310,6 +378,21 @@ impl SensorNoise {
             return Err(TruthError::BadNoise);
         }
         Ok(())
+    }
+}
+
+impl TruthConfig {
+    /// Spacecraft `which` (0 A, 1 B, 2 C of a triangle), `None` beyond the
+    /// constellation.
+    pub fn spacecraft(&self, which: usize) -> Option<&SpacecraftConfig> {
+        match which {
+            0 => Some(&self.primary),
+            1 => Some(&self.secondary),
+            2 if !self.constellation.is_pair() => {
+                Some(self.tertiary.as_ref().unwrap_or(&self.secondary))
+            }
+            _ => None,
+        }
     }
 }
 

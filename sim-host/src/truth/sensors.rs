@@ -63,6 +63,9 @@ pub(super) struct Sensors {
     /// Accelerometer bias: constant part, drift rate and the walk so far.
     accel_bias: AccelBias,
     rng_tilt: Pcg64,
+    /// The second telescope's tilt sensor (drawn only on a spacecraft
+    /// that has one, so a pair's streams are as they were).
+    rng_tilt2: Pcg64,
     rng_star: Pcg64,
 }
 
@@ -83,6 +86,8 @@ pub(super) struct SensorInput {
     pub q_bn: UnitQuaternion<f64>,
     /// True beam tilt.
     pub tilt: BeamTilt,
+    /// True tilt of the second telescope's beam, if it has one.
+    pub tilt2: Option<BeamTilt>,
 }
 
 impl Sensors {
@@ -96,6 +101,7 @@ impl Sensors {
             rng_glitch: rng("accel_glitch"),
             accel_bias: AccelBias::draw(noise, rng("accel_bias"), rng("accel_bias_walk")),
             rng_tilt: rng("tilt"),
+            rng_tilt2: rng("tilt2"),
             rng_star: rng("star"),
         }
     }
@@ -117,6 +123,16 @@ impl Sensors {
             .accel_bias
             .sample(x.t_s, x.dt_s, n.accel_bias_walk_m_s2_rt_s);
         let tn = g(&mut self.rng_tilt, n.tilt_rad);
+        let (tilt2_rad, valid) = match x.tilt2 {
+            Some(t2) => {
+                let tn2 = g(&mut self.rng_tilt2, n.tilt_rad);
+                (
+                    [t2.about_y_rad + tn2.x, t2.about_z_rad + tn2.y],
+                    protocol::valid::ALL | protocol::valid::TILT2,
+                )
+            }
+            None => ([0.0; 2], protocol::valid::ALL),
+        };
         let dth = g(&mut self.rng_star, n.star_rad);
         let q_star = x.q_bn * UnitQuaternion::from_scaled_axis(dth);
         let q = q_star.quaternion();
@@ -132,9 +148,9 @@ impl Sensors {
             ang_accel_rad_s2: wd.into(),
             accel_m_s2: acc.into(),
             tilt_rad: [x.tilt.about_y_rad + tn.x, x.tilt.about_z_rad + tn.y],
-            tilt2_rad: [0.0; 2],
+            tilt2_rad,
             star_q_bn,
-            valid: protocol::valid::ALL,
+            valid,
             flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
         }
     }

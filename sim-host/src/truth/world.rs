@@ -1,4 +1,5 @@
-//! The two-spacecraft world the software-in-the-loop driver steps.
+//! The world the software-in-the-loop driver steps: two spacecraft (the
+//! paper's pair) or three (the triangle; see [`Constellation`]).
 //!
 //! Order inside one control step `[t, t + dt]` for each spacecraft:
 //! 1. thruster commands clamped, scaled by each thruster's drawn scale
@@ -20,12 +21,14 @@
 //! in [`super::sensors`], the truth CSV in [`super::csv`].
 
 use super::attitude::{self, AttitudeState, RigidBody};
-use super::config::{finite_pos, SensorNoise, SpacecraftConfig, TruthConfig};
+use super::config::{
+    finite_pos, Constellation, SecondTelescope, SensorNoise, SpacecraftConfig, TruthConfig,
+};
 use super::csv::{TruthRow, TruthRowSc};
 use super::faults::{FaultKind, FaultSpec, Spacecraft, ThrusterFaults};
 use super::gravity::{self, GravityModel};
 use super::orbit::{self, OrbitState};
-use super::pointing::{self, BeamTilt};
+use super::pointing::{self, BeamTilt, Telescope};
 use super::sensors::{SensorInput, SensorSample, Sensors};
 use super::srp::{self, Facet, Optics};
 use super::thrusters::{self, FlownThruster, ThrusterSpec};
@@ -58,9 +61,19 @@ pub struct StepTruth {
     pub primary: AppliedLoads,
     /// Secondary loads.
     pub secondary: AppliedLoads,
-    /// Clamped commands over both spacecraft.
+    /// Clamped commands over every spacecraft.
     pub clamped: u32,
 }
+
+/// Most beams a constellation has: a triangle's two per spacecraft.
+pub const MAX_BEAMS: usize = 6;
+/// Most links: a triangle's three.
+pub const MAX_LINKS: usize = 3;
+
+const BEAM_NAMES_PAIR: [&str; 2] = ["A->B", "B->A"];
+const BEAM_NAMES_TRIANGLE: [&str; MAX_BEAMS] = ["A->B", "B->A", "A->C", "B->C", "C->A", "C->B"];
+const LINK_NAMES_PAIR: [&str; 1] = ["A-B"];
+const LINK_NAMES_TRIANGLE: [&str; MAX_LINKS] = ["A-B", "A-C", "B-C"];
 
 /// Pointing truth at the current time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -72,6 +85,42 @@ pub struct PointingTruth {
     /// Angle between the primary beam and the reversed secondary beam, rad
     /// (the paper's x^T y' = cos of it).
     pub relative_rad: f64,
+    /// Every beam's tilt, in the order of [`World::beam_names`]: `primary`
+    /// and `secondary` first; [`PointingTruth::beams`] gives those there are.
+    pub beam: [BeamTilt; MAX_BEAMS],
+    /// Every link's relative measure, rad, in the order of
+    /// [`World::link_names`] (`relative_rad` first).
+    pub link_relative: [f64; MAX_LINKS],
+    n_beams: usize,
+    n_links: usize,
+}
+
+impl PointingTruth {
+    /// The beams there are.
+    pub fn beams(&self) -> &[BeamTilt] {
+        self.beam.get(..self.n_beams).unwrap_or(&[])
+    }
+
+    /// The links' relative measures there are, rad.
+    pub fn links_relative_rad(&self) -> &[f64] {
+        self.link_relative.get(..self.n_links).unwrap_or(&[])
+    }
+}
+
+/// One beam of the constellation: the spacecraft whose telescope sends it,
+/// the one it points at, and the telescope (`None`: the first, body +X).
+#[derive(Debug, Clone, Copy)]
+struct BeamSpec {
+    owner: usize,
+    target: usize,
+    telescope: Option<Telescope>,
+}
+
+impl BeamSpec {
+    /// The telescope's line of sight in body axes.
+    fn los_b(&self) -> Vector3<f64> {
+        self.telescope.map_or_else(Vector3::x, |t| t.los_b())
+    }
 }
 
 /// One spacecraft's true state.
@@ -190,7 +239,11 @@ impl Craft {
             match sensor {
                 super::faults::Sensor::Gyro => s.gyro_rad_s = last.gyro_rad_s,
                 super::faults::Sensor::Accel => s.accel_m_s2 = last.accel_m_s2,
-                super::faults::Sensor::Tilt => s.tilt_rad = last.tilt_rad,
+                super::faults::Sensor::Tilt => {
+                    s.tilt_rad = last.tilt_rad;
+                    s.tilt2_rad = last.tilt2_rad;
+                    s.valid &= !protocol::valid::TILT2;
+                }
                 super::faults::Sensor::Star => s.star_q_bn = last.star_q_bn,
             }
         }
@@ -217,9 +270,14 @@ fn faults_of(
     (thr, dropouts)
 }
 
-/// The truth of both spacecraft.
+/// The truth of every spacecraft.
 #[derive(Debug, Clone)]
 pub struct World {
+    constellation: Constellation,
+    second_telescope: SecondTelescope,
+    /// The orbit normal, inertial: what a tracking second telescope turns
+    /// about.
+    normal_i: Vector3<f64>,
     t_s: f64,
     dt_s: f64,
     gravity: GravityModel,
@@ -230,7 +288,14 @@ pub struct World {
     sun_i: Vector3<f64>,
     gg_on: bool,
     noise: SensorNoise,
-    sc: [Craft; 2],
+    sc: Vec<Craft>,
+    /// Every beam, in the order of [`World::beam_names`].
+    beams: Vec<BeamSpec>,
+    /// Per spacecraft: its first beam and its second (indices into
+    /// `beams`), what its two tilt sensors see.
+    sensed_beams: Vec<(usize, Option<usize>)>,
+    /// Per link: the beams of its two ends.
+    links: Vec<(usize, usize)>,
 }
 
 /// Body-to-inertial attitude with +X along `x_dir` and +Z along `z_dir`.
@@ -242,42 +307,97 @@ fn frame_quaternion(x_dir: &Vector3<f64>, z_dir: &Vector3<f64>) -> UnitQuaternio
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m))
 }
 
-/// Both spacecraft's initial states: on the circular orbit, Z along the
-/// orbit normal, X along the line of sight (the secondary's reversed), and
-/// turning with the line of sight.
-fn initial_states(cfg: &TruthConfig, gm: f64) -> [PlantState; 2] {
+/// Every spacecraft's initial state: on the circular orbit, each the
+/// separation ahead of the one before, Z along the orbit normal, X along
+/// the line of sight of its first telescope (A towards B, B and C towards
+/// A), and turning with the lines of sight.
+fn initial_states(cfg: &TruthConfig, gm: f64) -> Vec<PlantState> {
     let o = &cfg.orbit;
-    let orbits = [
-        orbit::circular_state(
-            gm,
-            o.radius_m,
-            o.inclination_rad,
-            o.raan_rad,
-            o.arg_lat_primary_rad,
-        ),
-        orbit::circular_state(
-            gm,
-            o.radius_m,
-            o.inclination_rad,
-            o.raan_rad,
-            o.arg_lat_primary_rad + o.separation_rad,
-        ),
-    ];
+    let n = cfg.constellation.craft_count();
+    let orbits: Vec<OrbitState> = (0..n)
+        .map(|i| {
+            orbit::circular_state(
+                gm,
+                o.radius_m,
+                o.inclination_rad,
+                o.raan_rad,
+                o.arg_lat_primary_rad + o.separation_rad * i as f64,
+            )
+        })
+        .collect();
     let normal = orbit::orbit_normal(o.inclination_rad, o.raan_rad);
     let mean_motion = (gm / o.radius_m.powi(3)).sqrt();
     let los = orbits[1].r_m - orbits[0].r_m;
-    let q0 = [
-        frame_quaternion(&los, &normal),
-        frame_quaternion(&-los, &normal),
-    ];
-    [0, 1].map(|i| PlantState {
-        // Z is along the orbit normal for both, so the LOS rate n is +Z.
-        attitude: AttitudeState {
-            q_bn: q0[i],
-            omega_rad_s: Vector3::new(0.0, 0.0, mean_motion),
-        },
-        orbit: orbits[i],
-    })
+    orbits
+        .iter()
+        .enumerate()
+        .map(|(i, orb)| {
+            let x = match i {
+                0 => los,
+                1 => -los,
+                _ => orbits[0].r_m - orb.r_m,
+            };
+            PlantState {
+                // Z is along the orbit normal for all, so the LOS rate n is +Z.
+                attitude: AttitudeState {
+                    q_bn: frame_quaternion(&x, &normal),
+                    omega_rad_s: Vector3::new(0.0, 0.0, mean_motion),
+                },
+                orbit: *orb,
+            }
+        })
+        .collect()
+}
+
+/// The beams, which spacecraft senses which, and the links of a
+/// constellation flown from `states`. A second telescope is fixed in the
+/// body along its initial line of sight (projected into the plane, which
+/// it lies in but for rounding).
+#[allow(clippy::type_complexity)]
+fn beam_geometry(
+    constellation: Constellation,
+    states: &[PlantState],
+) -> (
+    Vec<BeamSpec>,
+    Vec<(usize, Option<usize>)>,
+    Vec<(usize, usize)>,
+) {
+    let first = |owner, target| BeamSpec {
+        owner,
+        target,
+        telescope: None,
+    };
+    let second = |owner: usize, target: usize| {
+        let (a, b) = (&states[owner], &states[target]);
+        let los_b = a
+            .attitude
+            .q_bn
+            .inverse_transform_vector(&(b.orbit.r_m - a.orbit.r_m));
+        BeamSpec {
+            owner,
+            target,
+            telescope: Telescope::in_plane(&los_b),
+        }
+    };
+    match constellation {
+        Constellation::Pair => (
+            vec![first(0, 1), first(1, 0)],
+            vec![(0, None), (1, None)],
+            vec![(0, 1)],
+        ),
+        Constellation::Triangle => (
+            vec![
+                first(0, 1),
+                first(1, 0),
+                second(0, 2),
+                second(1, 2),
+                first(2, 0),
+                second(2, 1),
+            ],
+            vec![(0, Some(2)), (1, Some(3)), (4, Some(5))],
+            vec![(0, 1), (2, 4), (3, 5)],
+        ),
+    }
 }
 
 impl World {
@@ -291,21 +411,41 @@ impl World {
         cfg.orbit.check()?;
         let s = &cfg.srp;
         s.check()?;
-        let bodies = [
-            cfg.primary.rigid_body("primary")?,
-            cfg.secondary.rigid_body("secondary")?,
-        ];
+        if cfg.constellation.is_pair() && cfg.tertiary.is_some() {
+            return Err(TruthError::BadGeometry("tertiary"));
+        }
         let gm = gravity.gm_m3_s2();
         let states = initial_states(cfg, gm);
-        let cfgs = [&cfg.primary, &cfg.secondary];
-        let which = [Spacecraft::Primary, Spacecraft::Secondary];
-        let sc = [0usize, 1].map(|i| {
-            let name = which[i].name();
+        let mut sc = Vec::with_capacity(states.len());
+        for (i, state) in states.iter().enumerate() {
+            let (name, c) = match (i, cfg.spacecraft(i)) {
+                (0, Some(c)) => ("primary", c),
+                (1, Some(c)) => ("secondary", c),
+                (_, Some(c)) => ("tertiary", c),
+                (_, None) => return Err(TruthError::BadGeometry("tertiary")),
+            };
+            let body = c.rigid_body(name)?;
             let rng = |what: &str| crate::rng::stream(master_seed, &format!("{what}.{name}"));
-            let faults = faults_of(&cfg.faults, which[i], master_seed);
-            Craft::new(cfgs[i], bodies[i], states[i], &cfg.noise, rng, faults)
-        });
+            // Faults name the primary or the secondary; the tertiary flies
+            // none.
+            let faults = match i {
+                0 => faults_of(&cfg.faults, Spacecraft::Primary, master_seed),
+                1 => faults_of(&cfg.faults, Spacecraft::Secondary, master_seed),
+                _ => faults_of(&[], Spacecraft::Secondary, master_seed),
+            };
+            sc.push(Craft::new(c, body, *state, &cfg.noise, rng, faults));
+        }
+        let (beams, sensed_beams, links) = beam_geometry(cfg.constellation, &states);
+        if beams
+            .iter()
+            .any(|b| b.owner != b.target && b.los_b().norm() == 0.0)
+        {
+            return Err(TruthError::BadOrbit);
+        }
         let mut w = World {
+            constellation: cfg.constellation,
+            second_telescope: cfg.second_telescope,
+            normal_i: orbit::orbit_normal(cfg.orbit.inclination_rad, cfg.orbit.raan_rad),
             t_s: 0.0,
             dt_s: cfg.dt_s,
             gravity,
@@ -317,6 +457,9 @@ impl World {
             gg_on: cfg.gravity_gradient_torque,
             noise: cfg.noise,
             sc,
+            beams,
+            sensed_beams,
+            links,
         };
         w.prime_sensors();
         Ok(w)
@@ -326,7 +469,7 @@ impl World {
     /// with the thrusters off.
     fn prime_sensors(&mut self) {
         let w = self;
-        for i in 0..2 {
+        for i in 0..w.sc.len() {
             let st = w.sc[i].state;
             let (tau, f_srp) = w.disturbance(i, &st.attitude.q_bn, &st.orbit.r_m);
             let wd = attitude::euler_omega_dot(&w.sc[i].body, &st.attitude.omega_rad_s, &tau);
@@ -345,7 +488,49 @@ impl World {
         self.dt_s
     }
 
-    /// True state of the primary (0) or secondary (1); `None` otherwise.
+    /// Two spacecraft or three.
+    pub fn constellation(&self) -> Constellation {
+        self.constellation
+    }
+
+    /// Spacecraft flown.
+    pub fn craft_count(&self) -> usize {
+        self.sc.len()
+    }
+
+    /// Every beam's name (`A->B`: A's telescope towards B), in the order of
+    /// [`PointingTruth::beams`].
+    pub fn beam_names(&self) -> &'static [&'static str] {
+        match self.constellation {
+            Constellation::Pair => &BEAM_NAMES_PAIR,
+            Constellation::Triangle => &BEAM_NAMES_TRIANGLE,
+        }
+    }
+
+    /// The spacecraft (0 A, 1 B, 2 C) whose telescope sends beam `k`.
+    pub fn beam_owner(&self, k: usize) -> Option<usize> {
+        self.beams.get(k).map(|b| b.owner)
+    }
+
+    /// Every link's name (`A-B`), in the order of
+    /// [`PointingTruth::links_relative_rad`].
+    pub fn link_names(&self) -> &'static [&'static str] {
+        match self.constellation {
+            Constellation::Pair => &LINK_NAMES_PAIR,
+            Constellation::Triangle => &LINK_NAMES_TRIANGLE,
+        }
+    }
+
+    /// The second telescope of spacecraft `which`: its line of sight's
+    /// angle from body +X about body +Z, rad (`None`: it has one).
+    pub fn beam2_azimuth_rad(&self, which: usize) -> Option<f64> {
+        let (_, second) = self.sensed_beams.get(which)?;
+        let t = self.beams.get((*second)?)?.telescope?;
+        Some(t.azimuth_rad())
+    }
+
+    /// True state of spacecraft `which` (0 primary, 1 secondary, 2 the
+    /// tertiary of a triangle); `None` otherwise.
     pub fn plant(&self, which: usize) -> Option<&PlantState> {
         self.sc.get(which).map(|c| &c.state)
     }
@@ -400,15 +585,27 @@ impl World {
         omega_dot.cross(&l) + w.cross(&w.cross(&l)) + a_gg
     }
 
-    /// Advance one control step with the commands held (N, one per thruster
-    /// of each spacecraft, in layout order).
+    /// Advance one control step of a pair with the commands held (N, one
+    /// per thruster of each spacecraft, in layout order); see
+    /// [`World::step_all`].
     pub fn step(
         &mut self,
         thrust_primary_n: &[f64],
         thrust_secondary_n: &[f64],
     ) -> Result<StepTruth, TruthError> {
-        let cmds = [thrust_primary_n, thrust_secondary_n];
-        for (i, c) in cmds.iter().enumerate() {
+        self.step_all(&[thrust_primary_n, thrust_secondary_n])
+    }
+
+    /// Advance one control step with the commands held, one list per
+    /// spacecraft (N, one per thruster, in layout order).
+    pub fn step_all<C: AsRef<[f64]>>(&mut self, cmds: &[C]) -> Result<StepTruth, TruthError> {
+        if cmds.len() != self.sc.len() {
+            return Err(TruthError::ThrustLength {
+                expected: self.sc.len(),
+                got: cmds.len(),
+            });
+        }
+        for (i, c) in cmds.iter().map(AsRef::as_ref).enumerate() {
             if c.len() != self.sc[i].layout.len() {
                 return Err(TruthError::ThrustLength {
                     expected: self.sc[i].layout.len(),
@@ -421,7 +618,7 @@ impl World {
         }
         let t0 = self.t_s;
         let dt = self.dt_s;
-        for (i, cmd) in cmds.iter().enumerate() {
+        for (i, cmd) in cmds.iter().map(AsRef::as_ref).enumerate() {
             let thrust = {
                 let c = &mut self.sc[i];
                 if c.faults.is_empty() {
@@ -480,7 +677,7 @@ impl World {
             t_s: self.t_s,
             primary: p,
             secondary: s,
-            clamped: p.clamped + s.clamped,
+            clamped: self.sc.iter().map(|c| c.loads.clamped).sum(),
         })
     }
 
@@ -488,29 +685,88 @@ impl World {
     pub fn pointing(&self) -> PointingTruth {
         let (a, b) = (&self.sc[0].state, &self.sc[1].state);
         let los = b.orbit.r_m - a.orbit.r_m;
+        let primary = pointing::beam_tilt(&a.attitude.q_bn, &los);
+        let secondary = pointing::beam_tilt(&b.attitude.q_bn, &-los);
+        let relative_rad =
+            pointing::relative_pointing_angle_rad(&a.attitude.q_bn, &b.attitude.q_bn);
+        let mut beam = [BeamTilt::ZERO; MAX_BEAMS];
+        let mut link_relative = [0.0; MAX_LINKS];
+        beam[0] = primary;
+        beam[1] = secondary;
+        link_relative[0] = relative_rad;
+        // The pair's own beams and link are the ones above; the rest only
+        // in a triangle.
+        for (slot, spec) in beam.iter_mut().zip(&self.beams).skip(2) {
+            let (from, to) = (&self.sc[spec.owner].state, &self.sc[spec.target].state);
+            let los = to.orbit.r_m - from.orbit.r_m;
+            *slot = match (&spec.telescope, self.second_telescope) {
+                (None, _) => pointing::beam_tilt(&from.attitude.q_bn, &los),
+                (Some(t), SecondTelescope::BodyFixed) => t.tilt(&from.attitude.q_bn, &los),
+                (Some(_), SecondTelescope::Tracking) => self
+                    .tracking_telescope(spec)
+                    .tilt(&from.attitude.q_bn, &los),
+            };
+        }
+        for (slot, &(x, y)) in link_relative.iter_mut().zip(&self.links).skip(1) {
+            let (bx, by) = (&self.beams[x], &self.beams[y]);
+            *slot = pointing::relative_angle_of_beams_rad(
+                &self.sc[bx.owner].state.attitude.q_bn,
+                &self.telescope_los_b(bx),
+                &self.sc[by.owner].state.attitude.q_bn,
+                &self.telescope_los_b(by),
+            );
+        }
         PointingTruth {
-            primary: pointing::beam_tilt(&a.attitude.q_bn, &los),
-            secondary: pointing::beam_tilt(&b.attitude.q_bn, &-los),
-            relative_rad: pointing::relative_pointing_angle_rad(&a.attitude.q_bn, &b.attitude.q_bn),
+            primary,
+            secondary,
+            relative_rad,
+            beam,
+            link_relative,
+            n_beams: self.beams.len().min(MAX_BEAMS),
+            n_links: self.links.len().min(MAX_LINKS),
         }
     }
 
-    /// Sensor samples of both spacecraft at the current time (draws noise).
-    pub fn sense(&mut self) -> [SensorSample; 2] {
-        let pt = self.pointing();
-        self.sense_with(&pt)
+    /// A tracking second telescope now: at the angle, about the orbit
+    /// normal, from its spacecraft's first line of sight to its own.
+    fn tracking_telescope(&self, spec: &BeamSpec) -> Telescope {
+        let from = &self.sc[spec.owner].state.orbit.r_m;
+        let first = self
+            .sensed_beams
+            .get(spec.owner)
+            .and_then(|(k, _)| self.beams.get(*k))
+            .map_or(spec.target, |b| b.target);
+        let l1 = self.sc[first].state.orbit.r_m - from;
+        let l2 = self.sc[spec.target].state.orbit.r_m - from;
+        Telescope::at_azimuth(pointing::signed_angle_about_rad(&l1, &l2, &self.normal_i))
     }
 
-    /// [`World::sense`] with the pointing of the current time given (what
-    /// [`World::pointing`] returns now): the driver has it from recording
-    /// the step that just ended, and computing it twice per step was a few
-    /// percent of a run.
-    pub fn sense_with(&mut self, pt: &PointingTruth) -> [SensorSample; 2] {
-        let tilts = [pt.primary, pt.secondary];
+    /// The line of sight of beam `spec`'s telescope now, body axes.
+    fn telescope_los_b(&self, spec: &BeamSpec) -> Vector3<f64> {
+        match (&spec.telescope, self.second_telescope) {
+            (Some(_), SecondTelescope::Tracking) => self.tracking_telescope(spec).los_b(),
+            _ => spec.los_b(),
+        }
+    }
+
+    /// Sensor samples of every spacecraft at the current time (draws
+    /// noise).
+    pub fn sense(&mut self) -> Vec<SensorSample> {
+        let pt = self.pointing();
+        let mut out = Vec::with_capacity(self.sc.len());
+        self.sense_into(&pt, &mut out);
+        out
+    }
+
+    /// [`World::sense`] into `out` (cleared first) with the pointing of the
+    /// current time given (what [`World::pointing`] returns now): the
+    /// driver has it from recording the step that just ended, and
+    /// computing it twice per step was a few percent of a run.
+    pub fn sense_into(&mut self, pt: &PointingTruth, out: &mut Vec<SensorSample>) {
+        out.clear();
         let n = self.noise;
         let (t_s, dt_s) = (self.t_s, self.dt_s);
-        [0usize, 1].map(|i| {
-            let c = &mut self.sc[i];
+        for (c, &(first, second)) in self.sc.iter_mut().zip(&self.sensed_beams) {
             let input = SensorInput {
                 t_s,
                 dt_s,
@@ -518,15 +774,16 @@ impl World {
                 avg_omega_dot: c.avg_omega_dot,
                 avg_accel: c.avg_accel,
                 q_bn: c.state.attitude.q_bn,
-                tilt: tilts[i],
+                tilt: pt.beam.get(first).copied().unwrap_or(BeamTilt::ZERO),
+                tilt2: second.and_then(|k| pt.beam.get(k).copied()),
             };
             let smp = c.sensors.sample(&n, &input);
-            if c.dropouts.is_empty() {
+            out.push(if c.dropouts.is_empty() {
                 smp
             } else {
                 c.with_dropouts(t_s, smp)
-            }
-        })
+            });
+        }
     }
 
     /// The truth CSV row now (loads of the step that ended now).
