@@ -106,6 +106,9 @@ pub struct DesignRequest {
     pub seed: u64,
     /// Name of the scenario written.
     pub name: String,
+    /// The constellation flown: a triangle's maneuver must keep the
+    /// primary's second beam in the cone too.
+    pub constellation: crate::truth::Constellation,
 }
 
 impl DesignRequest {
@@ -118,6 +121,7 @@ impl DesignRequest {
             tilt_limit_rad: 8e-9,
             seed: 2026,
             name: "designed".into(),
+            constellation: crate::truth::Constellation::Pair,
         }
     }
 }
@@ -128,9 +132,15 @@ pub const START_S: f64 = 20.0;
 /// Period of the square couples on pitch and yaw (the cone's axes), s:
 /// candidates, each a whole number of 0.1 s steps per half period.
 const CONE_PERIODS_S: [f64; 2] = [0.4, 0.6];
-/// Period of the roll couple, s: roll turns the beam about itself, so only
-/// the thrusters bound it, and a slow square keeps its rate small.
+/// Period of the roll couple in a pair, s: roll turns the beam about
+/// itself, so only the thrusters bound it, and a slow square keeps its rate
+/// small.
 const ROLL_PERIOD_S: f64 = 4.0;
+/// Periods of the roll couple in a triangle, s: there roll tilts the second
+/// beam by sin 60 deg of itself, so it is bounded by the cone as pitch and
+/// yaw are (`a T^2 / 32` of tilt for the square: 4.4 nrad at 0.6 s for the
+/// full 1.9e-7 rad/s^2 about X, 99 nrad at 4 s).
+const TRIANGLE_ROLL_PERIODS_S: [f64; 2] = [0.4, 0.6];
 /// Shares of a group's capability a couple may take; the rest is the
 /// attitude loop's.
 const SHARES: [f64; 4] = [0.90, 0.95, 0.98, 0.99];
@@ -155,6 +165,8 @@ pub struct Phase {
     pub amplitude_nm: [f64; 3],
     /// Period of the pitch and yaw couples, s.
     pub cone_period_s: f64,
+    /// Period of the roll couple, s.
+    pub roll_period_s: f64,
     /// Allocation noise weights (see [`ExcitationWindow::noise_weights`]).
     pub noise_weights: [f64; 3],
     /// Share of the group's capability taken.
@@ -293,6 +305,7 @@ pub fn base_scenario(req: &DesignRequest) -> Scenario {
     s.duration_s = req.duration_s;
     s.truth.primary.thrust_noise_n = req.thrust_noise_n;
     s.truth.secondary.thrust_noise_n = req.thrust_noise_n;
+    s.truth.constellation = req.constellation;
     let k = (req.thrust_noise_n / protocol::presets::PAPER_SIGMA_THRUST_N).sqrt();
     s.onboard.control_bandwidth_rad_s *= k.max(1.0);
     s.onboard.mpc_margin_rad *= k.max(1.0);
@@ -415,8 +428,16 @@ fn axis_shares(
     v
 }
 
-/// Every candidate phase for this layout.
-pub fn candidate_phases(layout: &[ThrusterSpec]) -> Result<Vec<Phase>, DesignError> {
+/// Every candidate phase for this layout, in the constellation `c`.
+pub fn candidate_phases(
+    layout: &[ThrusterSpec],
+    c: crate::truth::Constellation,
+) -> Result<Vec<Phase>, DesignError> {
+    let roll_periods: &[f64] = if c.is_pair() {
+        &[ROLL_PERIOD_S]
+    } else {
+        &TRIANGLE_ROLL_PERIODS_S
+    };
     let mut alloc = Allocator::<f64>::new(layout).map_err(DesignError::Layout)?;
     // Far beyond any layout; the boxes are scaled down to what is cheap.
     const PROBE_NM: f64 = 1.0;
@@ -449,15 +470,23 @@ pub fn candidate_phases(layout: &[ThrusterSpec]) -> Result<Vec<Phase>, DesignErr
             } else {
                 &CONE_PERIODS_S[..1]
             };
+            let rolls = if on(0) {
+                roll_periods
+            } else {
+                &roll_periods[..1]
+            };
             for amp in axis_shares(&alloc, layout, &w, &tau) {
                 for &share in SHARES.iter() {
                     for &cone_period_s in periods {
-                        out.push(Phase {
-                            amplitude_nm: amp.map(|t| t * share),
-                            cone_period_s,
-                            noise_weights: w,
-                            share,
-                        });
+                        for &roll_period_s in rolls {
+                            out.push(Phase {
+                                amplitude_nm: amp.map(|t| t * share),
+                                cone_period_s,
+                                roll_period_s,
+                                noise_weights: w,
+                                share,
+                            });
+                        }
                     }
                 }
             }
@@ -482,10 +511,13 @@ pub fn phase_windows(phase: &Phase, start_s: f64, stop_s: f64, dt_s: f64) -> Vec
             continue;
         }
         let period_s = if k == 0 {
-            ROLL_PERIOD_S
+            phase.roll_period_s
         } else {
             phase.cone_period_s
         };
+        // The slow roll of a pair ramps over one period; a fast one, as
+        // the cone's axes do.
+        let slow_roll = k == 0 && period_s >= ROLL_PERIOD_S;
         // sign(cos) centred on the start, shifted by half a step when a
         // quarter period is not a whole number of steps plus a half.
         let quarter_steps = period_s / 4.0 / dt_s;
@@ -502,7 +534,7 @@ pub fn phase_windows(phase: &Phase, start_s: f64, stop_s: f64, dt_s: f64) -> Vec
             phase_rad: PI / 2.0 - shift,
             start_s,
             stop_s,
-            ramp_periods: if k == 0 { 1 } else { RAMP_PERIODS },
+            ramp_periods: if slow_roll { 1 } else { RAMP_PERIODS },
             noise_weights: if v.is_empty() {
                 phase.noise_weights
             } else {
@@ -731,7 +763,7 @@ mod tests {
         // the X-pushing pair alone (Y costly) is 2 x 100 uN x 1 m; by both
         // the X and the Y pairs (no weights) twice that; a roll couple by
         // the Z-pushing pair (Y costly) 2 x 100 uN x 1 m.
-        let phases = candidate_phases(&layout())?;
+        let phases = candidate_phases(&layout(), crate::truth::Constellation::Pair)?;
         // The allocator zeroes commands below MIN_COMMAND_N, so a couple may
         // pass as cheap while a few nanonewtons of it go unmade (6 thrusters
         // on arms under 1.5 m).
@@ -767,7 +799,7 @@ mod tests {
     fn a_schedule_sharing_time_with_the_net_force_is_written_as_such() -> Result<(), DesignError> {
         let req = DesignRequest::new(3e-7);
         let base = base_scenario(&req);
-        let phases = candidate_phases(&base.truth.primary.thrusters)?;
+        let phases = candidate_phases(&base.truth.primary.thrusters, base.truth.constellation)?;
         let phase = phases.first().copied();
         assert!(phase.is_some());
         let Some(phase) = phase else { return Ok(()) };
@@ -824,10 +856,15 @@ mod tests {
         // multiple of 1/2; the midpoint samples must keep clear of it, or
         // rounding would pick the sign.
         let dt = 0.1;
-        for cone_period_s in CONE_PERIODS_S {
+        let rolls = TRIANGLE_ROLL_PERIODS_S.into_iter().chain([ROLL_PERIOD_S]);
+        let pairs = CONE_PERIODS_S
+            .into_iter()
+            .flat_map(|c| rolls.clone().map(move |r| (c, r)));
+        for (cone_period_s, roll_period_s) in pairs {
             let p = Phase {
                 amplitude_nm: [1e-4, 1e-4, 1e-4],
                 cone_period_s,
+                roll_period_s,
                 noise_weights: [0.0; 3],
                 share: 0.9,
             };

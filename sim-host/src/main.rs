@@ -247,6 +247,12 @@ struct DesignCmdArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Design for the three-spacecraft triangle: the primary keeps two
+    /// links, so roll (which tilts the second beam) is bounded by the cone
+    /// too and flies at the short periods pitch and yaw do; every beam of
+    /// every spacecraft must stay in the cone.
+    #[arg(long)]
+    triangle: bool,
 }
 
 impl ScenarioArgs {
@@ -308,6 +314,7 @@ fn main() -> ExitCode {
             out: a.out,
             json: a.json,
             quiet: a.quiet,
+            triangle: a.triangle,
         }),
     };
     match result {

@@ -29,6 +29,8 @@ pub struct DesignArgs {
     pub json: bool,
     /// No progress bar.
     pub quiet: bool,
+    /// Design for the triangle (both of the primary's beams).
+    pub triangle: bool,
 }
 
 fn check(a: &DesignArgs) -> Result<DesignRequest, CliError> {
@@ -64,6 +66,11 @@ fn check(a: &DesignArgs) -> Result<DesignRequest, CliError> {
         tilt_limit_rad: a.tilt_limit_nrad * 1e-9,
         seed: a.seed,
         name: a.name.clone(),
+        constellation: if a.triangle {
+            crate::truth::Constellation::Triangle
+        } else {
+            crate::truth::Constellation::Pair
+        },
     })
 }
 
@@ -148,7 +155,7 @@ pub fn run_design(a: &DesignArgs) -> Result<ExitCode, CliError> {
     // Opened first: an unwritable output fails before a minute of work.
     let file = a.out.as_deref().map(AtomicFile::create).transpose()?;
     let base = design::base_scenario(&req);
-    let phases = design::candidate_phases(&base.truth.primary.thrusters)?;
+    let phases = design::candidate_phases(&base.truth.primary.thrusters, base.truth.constellation)?;
     let n = phases.len();
     eprintln!(
         "comcal design: {:.1} uN thrust noise, {:.0} s, {n} phases probed for {:.0} s each, seed {}",
