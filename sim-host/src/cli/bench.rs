@@ -34,6 +34,38 @@ pub fn bench(scenario: &str, duration_s: f64, runs: u64) -> Result<ExitCode, Cli
         let _ = std::fs::remove_dir_all(&dir);
         return Ok(ExitCode::SUCCESS);
     }
+    // The same maneuver and seed with the constellation switched: what the
+    // third spacecraft, its flight software and the second telescopes
+    // cost. Best of three of each, as one run's wall time on a shared
+    // machine is noisy.
+    let best_ratio = |sc: &crate::scenario::Scenario| -> Result<f64, CliError> {
+        let mut best = 0.0_f64;
+        for _ in 0..3 {
+            best = best.max(sil::run(sc, &RunOptions::default())?.summary.sim_wall_ratio);
+        }
+        Ok(best)
+    };
+    let mut twin = s.clone();
+    twin.truth.constellation = if s.truth.constellation.is_pair() {
+        crate::truth::Constellation::Triangle
+    } else {
+        crate::truth::Constellation::Pair
+    };
+    twin.truth.tertiary = None;
+    let (own, other) = (best_ratio(&s)?, best_ratio(&twin)?);
+    let (pair, triangle) = if s.truth.constellation.is_pair() {
+        (own, other)
+    } else {
+        (other, own)
+    };
+    println!(
+        "pair against triangle ({name}, {duration_s:.0} s, no log, best of 3): simulated/wall ratio {pair:.0} and {triangle:.0}, the pair {:.2}x the triangle",
+        pair / triangle.max(1e-9)
+    );
+    if stdout_closed() {
+        let _ = std::fs::remove_dir_all(&dir);
+        return Ok(ExitCode::SUCCESS);
+    }
     let r = sil::run(
         &s,
         &RunOptions {
