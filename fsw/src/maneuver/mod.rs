@@ -1211,6 +1211,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         let mut decision = mpc::MpcDecision {
             scale: full,
             axis_scale: [full; 2],
+            roll_scale: full,
             predicted_margin_rad: T::zero(),
             stopped: false,
         };

@@ -21,7 +21,7 @@
 //! step admits an interval of `s` (a line through a disc) and the largest
 //! admissible `s` in `[0, 1]` is their intersection's top, in closed form.
 
-use nalgebra::{RealField, Vector2};
+use nalgebra::{RealField, Vector2, Vector3};
 
 use crate::math::lit;
 
@@ -67,6 +67,11 @@ pub struct MpcDecision<T> {
     /// then each axis raised as far as the cone allows with the other held
     /// (so an axis that does not threaten the cone keeps its excitation).
     pub axis_scale: [T; 2],
+    /// The scale of the roll excitation: 1 with one telescope (roll does
+    /// not tilt its beam, so it is not guarded), and with a second one
+    /// found like the others, since roll tilts the second beam by `sin a`
+    /// times itself ([`guard_iter_two_beams`]).
+    pub roll_scale: T,
     /// `theta_max` minus the largest predicted tilt at the chosen scale, rad.
     pub predicted_margin_rad: T,
     /// No admissible scale existed: excitation stops and the reference is
@@ -362,6 +367,7 @@ pub fn guard_iter<T: RealField + Copy, I: IntoIterator<Item = Vector2<T>>>(
         return MpcDecision {
             scale: axis_scale[0].min(axis_scale[1]),
             axis_scale,
+            roll_scale: one,
             predicted_margin_rad: theta_max - theta0.max(rho * worst2.max(T::zero()).sqrt()),
             stopped: false,
         };
@@ -377,6 +383,7 @@ pub fn guard_iter<T: RealField + Copy, I: IntoIterator<Item = Vector2<T>>>(
     MpcDecision {
         scale: T::zero(),
         axis_scale: [T::zero(); 2],
+        roll_scale: one,
         predicted_margin_rad: theta_max - worst,
         stopped: true,
     }
@@ -406,6 +413,294 @@ fn refine_axes<T: RealField + Copy>(quads: &[Quad<T>], s: &mut [T; 2], worst2: &
     raise_axis(quads, s, first);
     raise_axis(quads, s, 1 - first);
     *worst2 = quads.iter().fold(T::zero(), |w, q| w.max(q.at_axes(s)));
+}
+
+/// The second telescope's line of sight in the body X-Y plane, at `a`
+/// from +X about +Z: a small rotation `theta` tilts it by `(-sin a
+/// theta_x + cos a theta_y, theta_z)` about its own y and z axes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Beam2<T> {
+    /// `cos a`.
+    pub cos_a: T,
+    /// `sin a`.
+    pub sin_a: T,
+}
+
+/// One predicted step for two beams, radius-normalised: the free response
+/// `p` and the excitation response `q` of pitch and yaw (the first beam's
+/// tilt, as in [`Quad`]), the second beam's free tilt about its y axis
+/// `p2 = -sin a p_x + cos a p_y` and roll's share of its excitation
+/// response `rx = -sin a q_x` (its pitch share, `cos a q_y`, is recomputed):
+/// six numbers a step, not eight, as one beam's four-number buffer was
+/// already the deepest stack frame of a control step on the target.
+#[derive(Debug, Clone, Copy)]
+struct Quad3<T> {
+    p: [T; 2],
+    q: [T; 2],
+    p2: T,
+    rx: T,
+}
+
+impl<T: RealField + Copy> Quad3<T> {
+    /// Both beams' squared normalised tilt at the per-axis scales `s`
+    /// (roll, pitch, yaw).
+    fn at_axes(&self, s: &[T; 3], cos_a: T) -> (T, T) {
+        let [sx, sy, sz] = *s;
+        let qy = sy * self.q[0];
+        let y = self.p[0] + qy;
+        let z = self.p[1] + sz * self.q[1];
+        let y2 = self.p2 + cos_a * qy + sx * self.rx;
+        (y * y + z * z, y2 * y2 + z * z)
+    }
+
+    /// The larger of [`Quad3::at_axes`].
+    fn worst_at(&self, s: &[T; 3], cos_a: T) -> T {
+        let (v1, v2) = self.at_axes(s, cos_a);
+        v1.max(v2)
+    }
+
+    /// Both beams' tilt as lines in the scale of axis `k` (0 roll, 1
+    /// pitch, 2 yaw) with the other two held at `s`: per beam `(y0, dy,
+    /// z0, dz)` with the tilt `(y0 + s_k dy, z0 + s_k dz)`.
+    fn lines(&self, s: &[T; 3], k: usize, cos_a: T) -> [[T; 4]; 2] {
+        let z = T::zero();
+        let [sx, sy, sz] = *s;
+        let (sx, sy, sz) = (
+            if k == 0 { z } else { sx },
+            if k == 1 { z } else { sy },
+            if k == 2 { z } else { sz },
+        );
+        let (qy, qz) = (self.q[0], self.q[1]);
+        let dy = if k == 1 { qy } else { z };
+        let dz = if k == 2 { qz } else { z };
+        let dy2 = match k {
+            0 => self.rx,
+            1 => cos_a * qy,
+            _ => z,
+        };
+        let y0 = self.p[0] + sy * qy;
+        let z0 = self.p[1] + sz * qz;
+        let y20 = self.p2 + cos_a * sy * qy + sx * self.rx;
+        [[y0, dy, z0, dz], [y20, dy2, z0, dz]]
+    }
+}
+
+/// [`raise_axis`] for three axes and both beams: raise the scale of axis
+/// `k` with the other two held, every step's two discs each admitting an
+/// interval of it. `s` stays admissible; the answer is never below it.
+fn raise_axis3<T: RealField + Copy>(quads: &[Quad3<T>], s: &mut [T; 3], k: usize, cos_a: T) {
+    let one = T::one();
+    let (mut lo, mut hi) = (T::zero(), one);
+    for q in quads.iter() {
+        for [y0, dy, z0, dz] in q.lines(s, k, cos_a) {
+            // Inside at s_k = 1: the interval holds [s_k, 1] already.
+            let (y1, z1) = (y0 + dy, z0 + dz);
+            if y1 * y1 + z1 * z1 - one <= T::zero() {
+                continue;
+            }
+            let (l, u) = disc_interval_quad(
+                dy * dy + dz * dz,
+                y0 * dy + z0 * dz,
+                y0 * y0 + z0 * z0 - one,
+            );
+            lo = lo.max(l);
+            hi = hi.min(u);
+        }
+    }
+    if let Some(sk) = s.get_mut(k) {
+        if lo <= hi && hi > *sk {
+            *sk = hi;
+        }
+    }
+}
+
+/// [`guard_iter`] for a spacecraft with a second telescope
+/// ([`Beam2`]): roll now tilts the second beam, so roll is predicted too
+/// (`axes` and `capture_rad_s` are roll, pitch, yaw; the plan's items
+/// roll, pitch, yaw) and every predicted step must be inside both discs,
+/// beam 1 `(theta_y, theta_z)` and beam 2 `(-sin a theta_x + cos a
+/// theta_y, theta_z)`, each of radius `rho`. Each component is linear in
+/// `s`, so each disc admits an interval, and the joint scale is found as in
+/// [`guard_iter`] (test at `s = 1`, solve the violated discs, check the rest
+/// at the answer). Below 1 the excited axes are raised one at a time with
+/// the others held, the least excited first, so a roll couple that would
+/// tilt the second beam is cut, not the pitch and yaw excitation. Kept apart
+/// from [`guard_iter`] so that one telescope computes exactly what it did,
+/// at its cost, and with its smaller buffer.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+pub fn guard_iter_two_beams<T: RealField + Copy, I: IntoIterator<Item = Vector3<T>>>(
+    axes: &[AxisModel<T>; 3],
+    alpha_exc: I,
+    tail_steps: usize,
+    dt: T,
+    capture_rad_s: [T; 3],
+    beam2: Beam2<T>,
+    rho: T,
+    theta_max: T,
+) -> MpcDecision<T> {
+    let Beam2 { cos_a, sin_a } = beam2;
+    let inv_rho = T::one() / rho;
+    let h = dt * dt * lit::<T>(0.5);
+    let new_predictions = || {
+        let mut k = 0;
+        axes.each_ref().map(|a| {
+            let ws = capture_rad_s.get(k).copied().unwrap_or(T::zero());
+            k += 1;
+            AxisPrediction::new(a, dt, ws)
+        })
+    };
+    let mut pred = new_predictions();
+    let mut quads: heapless::Vec<Quad3<T>, MAX_STEPS> = heapless::Vec::new();
+    let one = T::one();
+    let (mut lo, mut hi) = (T::zero(), one);
+    let (mut violated, mut worst_at_one) = (false, T::zero());
+    let mut push = |[(px, qx), (py, qy), (pz, qz)]: [(T, T); 3]| {
+        let (px, py, pz) = (px * inv_rho, py * inv_rho, pz * inv_rho);
+        let (qx, qy, qz) = (qx * inv_rho, qy * inv_rho, qz * inv_rho);
+        let q = Quad3 {
+            p: [py, pz],
+            q: [qy, qz],
+            p2: cos_a * py - sin_a * px,
+            rx: -(sin_a * qx),
+        };
+        let q2y = cos_a * qy + q.rx;
+        for (p, qq) in [([py, pz], [qy, qz]), ([q.p2, pz], [q2y, qz])] {
+            let (y, z) = (p[0] + qq[0], p[1] + qq[1]);
+            let v = y * y + z * z;
+            if v > worst_at_one {
+                worst_at_one = v;
+            }
+            if v > one {
+                violated = true;
+                let (l, u) = disc_interval_quad(
+                    qq[0] * qq[0] + qq[1] * qq[1],
+                    p[0] * qq[0] + p[1] * qq[1],
+                    p[0] * p[0] + p[1] * p[1] - one,
+                );
+                lo = lo.max(l);
+                hi = hi.min(u);
+            }
+        }
+        // Capacity is MAX_HORIZON + MAX_TAIL and both loops are capped.
+        let _ = quads.push(q);
+    };
+    for a in alpha_exc.into_iter().take(MAX_HORIZON) {
+        let [rx, ry, rz] = &mut pred;
+        push([
+            rx.plan_step(a.x, dt, h),
+            ry.plan_step(a.y, dt, h),
+            rz.plan_step(a.z, dt, h),
+        ]);
+    }
+    for _ in 0..tail_steps.min(MAX_TAIL) {
+        let [rx, ry, rz] = &mut pred;
+        push([rx.tail_step(), ry.tail_step(), rz.tail_step()]);
+    }
+    let [ax, ay, az] = axes;
+    let beam_tilts = |x: T, y: T, z: T| {
+        Vector2::new(y, z)
+            .norm()
+            .max(Vector2::new(cos_a * y - sin_a * x, z).norm())
+    };
+    let theta0 = beam_tilts(ax.theta, ay.theta, az.theta);
+    let mut feasible = lo <= hi;
+    let s = hi;
+    let mut worst2 = T::zero();
+    if !violated {
+        worst2 = worst_at_one;
+    } else if feasible {
+        // A disc inside at 1 and outside at s* has its interval above s*.
+        let (at1, ats) = ([one; 3], [s; 3]);
+        for q in quads.iter() {
+            let (o1, o2) = q.at_axes(&at1, cos_a);
+            let (v1, v2) = q.at_axes(&ats, cos_a);
+            if (o1 <= one && v1 > one) || (o2 <= one && v2 > one) {
+                feasible = false;
+                break;
+            }
+            worst2 = worst2.max(v1.max(v2));
+        }
+    }
+    if feasible {
+        let mut axis_scale = [s; 3];
+        if s < one {
+            refine_axes3(&quads, &mut axis_scale, &mut worst2, cos_a);
+        }
+        let [sx, sy, sz] = axis_scale;
+        return MpcDecision {
+            scale: sx.min(sy).min(sz),
+            axis_scale: [sy, sz],
+            roll_scale: sx,
+            predicted_margin_rad: theta_max - theta0.max(rho * worst2.max(T::zero()).sqrt()),
+            stopped: false,
+        };
+    }
+    // Stopped: the margin is that of capturing from the present state.
+    let mut pred = new_predictions();
+    let mut worst = theta0;
+    for _ in 0..tail_steps.min(MAX_TAIL) {
+        let [rx, ry, rz] = &mut pred;
+        let ((x, _), (y, _), (z, _)) = (rx.tail_step(), ry.tail_step(), rz.tail_step());
+        worst = worst.max(beam_tilts(x, y, z));
+    }
+    MpcDecision {
+        scale: T::zero(),
+        axis_scale: [T::zero(); 2],
+        roll_scale: T::zero(),
+        predicted_margin_rad: theta_max - worst,
+        stopped: true,
+    }
+}
+
+/// [`refine_axes`] for three axes and both beams: the axes with no planned
+/// excitation take scale 1 at once; the excited ones, when more than one,
+/// are raised in turn, the least excited (by its largest normalised tilt
+/// response on either beam) first.
+fn refine_axes3<T: RealField + Copy>(quads: &[Quad3<T>], s: &mut [T; 3], worst2: &mut T, cos_a: T) {
+    let mut peak = [T::zero(); 3];
+    for q in quads.iter() {
+        let [px, py, pz] = &mut peak;
+        *px = px.max(q.rx.abs());
+        *py = py.max(q.q[0].abs());
+        *pz = pz.max(q.q[1].abs());
+    }
+    let mut order = [0usize, 1, 2];
+    let key = |k: usize| peak.get(k).copied().unwrap_or(T::zero());
+    // Three elements: a fixed insertion sort, no allocation, no panic.
+    for i in 1..3 {
+        let mut j = i;
+        while j > 0 {
+            let (a, b) = (
+                order.get(j - 1).copied().unwrap_or(0),
+                order.get(j).copied().unwrap_or(0),
+            );
+            if key(b) < key(a) {
+                order.swap(j - 1, j);
+                j -= 1;
+            } else {
+                break;
+            }
+        }
+    }
+    let mut excited = 0usize;
+    for (sk, pk) in s.iter_mut().zip(peak.iter()) {
+        if *pk == T::zero() {
+            *sk = T::one();
+        } else {
+            excited += 1;
+        }
+    }
+    if excited >= 2 {
+        for k in order {
+            if key(k) != T::zero() {
+                raise_axis3(quads, s, k, cos_a);
+            }
+        }
+    }
+    *worst2 = quads
+        .iter()
+        .fold(T::zero(), |w, q| w.max(q.worst_at(s, cos_a)));
 }
 
 /// The interval of `s` with `|p + s q| <= 1` (`p`, `q` already divided by
@@ -590,6 +885,188 @@ mod tests {
             scaled > 10 && stops > 10 && raised > 5,
             "{scaled} {stops} {raised}"
         );
+    }
+
+    /// [`simulated_worst`] for three axes (roll, pitch, yaw): the worst
+    /// tilt of either beam over the horizon and the tail at the per-axis
+    /// scales `s`, the second beam at `(cos a, sin a, 0)`.
+    fn simulated_worst3(
+        axes: &[AxisModel<f64>; 3],
+        plan: &[Vector3<f64>],
+        tail: usize,
+        s: [f64; 3],
+        ws: [f64; 3],
+        b: Beam2<f64>,
+    ) -> f64 {
+        let dt = 0.1;
+        let h = 0.5 * dt * dt;
+        let mut st = axes.map(|a| [a.theta, a.omega, a.theta_ref, a.omega_ref]);
+        let mut worst = 0.0_f64;
+        let mut step = |st: &mut [[f64; 4]; 3], acc: [Option<f64>; 3]| {
+            for (((x, ax), a_plan), w) in st.iter_mut().zip(axes.iter()).zip(acc).zip(ws) {
+                let [th, om, thr, wr] = *x;
+                let a = a_plan.unwrap_or(-(w * w * thr) - 2.0 * w * wr);
+                let u = a - ax.kp * (th - thr) - ax.kd * (om - wr);
+                *x = [
+                    th + om * dt + u * h,
+                    om + u * dt,
+                    thr + wr * dt + a * h,
+                    wr + a * dt,
+                ];
+            }
+            let (tx, ty, tz) = (st[0][0], st[1][0], st[2][0]);
+            let beam1 = Vector2::new(ty, tz).norm();
+            let beam2 = Vector2::new(-b.sin_a * tx + b.cos_a * ty, tz).norm();
+            worst = worst.max(beam1).max(beam2);
+        };
+        for a in plan {
+            step(
+                &mut st,
+                [Some(a.x * s[0]), Some(a.y * s[1]), Some(a.z * s[2])],
+            );
+        }
+        for _ in 0..tail {
+            step(&mut st, [None, None, None]);
+        }
+        worst
+    }
+
+    #[test]
+    fn two_beam_guard_is_the_largest_admissible_by_direct_simulation() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(7);
+        let rho = 8e-9;
+        let ws = [2.0, 3.0, 3.0];
+        let (mut scaled, mut stops, mut raised, mut roll_cut) = (0, 0, 0, 0);
+        for trial in 0..300 {
+            let mut u = |scale: f64| scale * (2.0 * rng.random::<f64>() - 1.0);
+            let a = if trial % 2 == 0 { 1.0 } else { -1.0 } * (0.3 + 0.7 * u(1.0).abs()) * 2.0;
+            let b = Beam2 {
+                cos_a: a.cos(),
+                sin_a: a.sin(),
+            };
+            let mut axis = || AxisModel {
+                theta: u(3e-9),
+                omega: u(2e-9),
+                theta_ref: u(3e-9),
+                omega_ref: u(5e-9),
+                kp: 0.16,
+                kd: 0.56,
+            };
+            let axes = [axis(), axis(), axis()];
+            let (amp_x, amp_y, amp_z) = (u(4e-7), u(4e-7), u(4e-7));
+            let (wx, wy, wz) = (2.0 + u(1.0), 3.7 + u(1.0), 4.9 + u(1.0));
+            let plan: [Vector3<f64>; 30] = core::array::from_fn(|j| {
+                let t = (j as f64 + 0.5) * 0.1;
+                Vector3::new(
+                    amp_x * (wx * t).sin(),
+                    amp_y * (wy * t).cos(),
+                    amp_z * (wz * t).sin(),
+                )
+            });
+            let d = guard_iter_two_beams(&axes, plan, 100, 0.1, ws, b, rho, 10e-9);
+            let sim = |s: [f64; 3]| simulated_worst3(&axes, &plan, 100, s, ws, b);
+            if d.stopped {
+                stops += 1;
+                for i in 0..=200 {
+                    let s = f64::from(i) / 200.0;
+                    assert!(sim([s; 3]) > rho * (1.0 - 1e-9));
+                }
+                continue;
+            }
+            let s = [d.roll_scale, d.axis_scale[0], d.axis_scale[1]];
+            scaled += usize::from(d.scale < 1.0);
+            assert_eq!(d.scale, s[0].min(s[1]).min(s[2]));
+            let worst = sim(s);
+            assert!(worst <= rho * (1.0 + 1e-9), "{worst} at {s:?}");
+            let w0 = Vector2::new(axes[1].theta, axes[2].theta).norm().max(
+                Vector2::new(
+                    -b.sin_a * axes[0].theta + b.cos_a * axes[1].theta,
+                    axes[2].theta,
+                )
+                .norm(),
+            );
+            assert!(
+                (d.predicted_margin_rad - (10e-9 - worst.max(w0))).abs() < 1e-15,
+                "{} vs {}",
+                d.predicted_margin_rad,
+                10e-9 - worst.max(w0)
+            );
+            // The axis raised last is as high as both discs let it go.
+            let maximal = (0..3).any(|k| {
+                let mut up = s;
+                up[k] = (s[k] + 1e-6).min(1.0);
+                s[k] < 1.0 && sim(up) > rho
+            });
+            assert!(d.scale == 1.0 || maximal, "{s:?}");
+            let joint = (0..=2000)
+                .map(|i| f64::from(i) / 2000.0)
+                .filter(|x| sim([*x; 3]) <= rho)
+                .fold(0.0, f64::max);
+            assert!(
+                s.iter().all(|v| *v >= joint - 1e-3),
+                "{s:?} vs joint {joint}"
+            );
+            raised += usize::from(s[0] != s[1] || s[1] != s[2]);
+            roll_cut += usize::from(s[0] < 1.0 && s[0] < s[1].min(s[2]));
+        }
+        assert!(
+            scaled > 50 && stops > 30 && raised > 30 && roll_cut > 10,
+            "{scaled} {stops} {raised} {roll_cut}"
+        );
+    }
+
+    #[test]
+    fn two_beam_guard_without_roll_is_the_one_beam_guard() {
+        // With roll at rest and unexcited, beam 2 reads (cos a theta_y,
+        // theta_z), never more than beam 1: both guards must agree.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        let rest = AxisModel {
+            theta: 0.0,
+            omega: 0.0,
+            theta_ref: 0.0,
+            omega_ref: 0.0,
+            kp: 0.16,
+            kd: 0.56,
+        };
+        let b = Beam2 {
+            cos_a: 0.5,
+            sin_a: 0.75_f64.sqrt(),
+        };
+        for _ in 0..100 {
+            let mut u = |scale: f64| scale * (2.0 * rng.random::<f64>() - 1.0);
+            let mut axis = || AxisModel {
+                theta: u(5e-9),
+                omega: u(3e-9),
+                theta_ref: u(5e-9),
+                omega_ref: u(1e-8),
+                ..rest
+            };
+            let (ay, az) = (axis(), axis());
+            let (amp_y, amp_z) = (u(4e-7), u(4e-7));
+            let plan: [Vector2<f64>; 30] = core::array::from_fn(|j| {
+                let t = (j as f64 + 0.5) * 0.1;
+                Vector2::new(amp_y * (3.7 * t).cos(), amp_z * (4.9 * t).sin())
+            });
+            let one = guard_iter(&[ay, az], plan, 100, 0.1, [3.0; 2], 8e-9, 10e-9);
+            let two = guard_iter_two_beams(
+                &[rest, ay, az],
+                plan.map(|p| Vector3::new(0.0, p.x, p.y)),
+                100,
+                0.1,
+                [3.0; 3],
+                b,
+                8e-9,
+                10e-9,
+            );
+            assert_eq!(one.stopped, two.stopped);
+            assert_eq!(two.roll_scale, if one.stopped { 0.0 } else { 1.0 });
+            for (x, y) in one.axis_scale.iter().zip(two.axis_scale.iter()) {
+                assert!((x - y).abs() < 1e-9, "{one:?} vs {two:?}");
+            }
+            assert!((one.predicted_margin_rad - two.predicted_margin_rad).abs() < 1e-17);
+        }
     }
 
     #[test]
