@@ -58,6 +58,8 @@ fn input_at(t: f64, th: [f64; 3], w_orb: f64) -> ManeuverInput {
         star_q_bn: [qv.i, qv.j, qv.k, qv.w],
         valid: true,
         star_valid: true,
+        tilt2_rad: [0.0; 2],
+        tilt2_valid: false,
         accel_m_s2: [0.0; 3],
         accel_valid: false,
         flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],

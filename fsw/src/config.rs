@@ -115,8 +115,14 @@ pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
         theta_max_rad: t.theta_max_rad,
         plane_normal_inertial: c.plane_normal_inertial,
         orbit_rate_rad_s: c.orbit_rate_rad_s,
+        // With a second telescope roll tilts a beam and is measured at the
+        // tilts' nrad noise, so it closes like pitch and yaw.
         natural_freq_rad_s: [
-            t.roll_bandwidth_rad_s,
+            if c.beam2_azimuth_rad.is_some() {
+                t.control_bandwidth_rad_s
+            } else {
+                t.roll_bandwidth_rad_s
+            },
             t.control_bandwidth_rad_s,
             t.control_bandwidth_rad_s,
         ],
@@ -143,6 +149,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
             misalignment_rad: t.thruster_misalignment_known_rad,
             tilt_noise_rad: c.sigma_tilt_rad,
         },
+        beam2_azimuth_rad: c.beam2_azimuth_rad,
     }
 }
 

@@ -5,7 +5,8 @@
 //! error from the line-of-sight frame, its rate, and a constant disturbance
 //! acceleration such as the gravity-gradient torque over J) is propagated with
 //! the known applied torque and corrected by the angle sensor: the beam tilt
-//! sensors for pitch (Y) and yaw (Z), the star tracker for roll (X). The
+//! sensors for pitch (Y) and yaw (Z), the star tracker for roll (X), or with
+//! a second telescope the two beams' tilts ([`roll_from_tilts_rad`]). The
 //! observer gain is the steady-state Kalman gain for the thrust-noise torque
 //! and the sensor noise. The law is
 //! `alpha = s alpha_exc - kp (theta - theta_ref) - kd (omega - omega_ref) - b`
@@ -36,7 +37,9 @@
 //! 0.4 rad/s is far below the excitation frequencies (2 pi / 1.27..1.70 s =
 //! 3.7..4.9 rad/s), whose motion is fed forward anyway. Roll sees the 5 urad
 //! star tracker and has no pointing limit: it gets a low bandwidth (0.05
-//! rad/s) so its sensor noise does not become torque noise.
+//! rad/s) so its sensor noise does not become torque noise. With a second
+//! telescope roll tilts that beam and is measured by the tilts (0.65 nrad at
+//! 60 deg), so it closes at the control bandwidth like pitch and yaw.
 
 use nalgebra::{Quaternion, RealField, Vector3};
 
@@ -192,6 +195,17 @@ pub fn roll_error_rad<T: RealField + Copy>(
     Some(n_b.y.atan2(n_b.z))
 }
 
+/// Roll about body X from the two telescopes' tilts about their own y
+/// axes: the first reads `theta_y`, the second (line of sight at `a` from
+/// +X about +Z) `-sin a theta_x + cos a theta_y`, so `theta_x = (cos a
+/// tilt_y - tilt2_y) / sin a`, positive for a positive rotation about +X
+/// like [`roll_error_rad`]. Its noise is `sigma_tilt sqrt(1 + cos^2 a) /
+/// |sin a|`, rad; computed in f64 at the boundary, before the difference of
+/// two nrad tilts meets an f32.
+pub fn roll_from_tilts_rad(tilt_y_rad: f64, tilt2_y_rad: f64, cos_a: f64, sin_a: f64) -> f64 {
+    (cos_a * tilt_y_rad - tilt2_y_rad) / sin_a
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -211,6 +225,42 @@ mod tests {
             .iter()
             .fold(0.0_f64, |m, c| m.max((c.re * c.re + c.im * c.im).sqrt()));
         assert!(radius < 0.999, "{radius}");
+    }
+
+    /// The roll the tilts measure agrees in sign and size with the star
+    /// tracker's [`roll_error_rad`] for the same body rotation, the tilts
+    /// taken from the rotated lines of sight themselves (not the small-angle
+    /// formula the measurement inverts).
+    #[test]
+    fn roll_from_tilts_matches_the_star_tracker_roll() {
+        use nalgebra::UnitQuaternion;
+        for a_deg in [60.0_f64, -60.0, 120.0, 30.0, -150.0] {
+            let a = a_deg.to_radians();
+            let (c, s) = (a.cos(), a.sin());
+            let x2 = Vector3::new(c, s, 0.0);
+            let (z2, y2) = (Vector3::z(), Vector3::new(-s, c, 0.0));
+            for rot in [
+                Vector3::new(3e-9, 0.0, 0.0),
+                Vector3::new(-2e-9, 1e-9, 0.5e-9),
+                Vector3::new(7e-9, -4e-9, 2e-9),
+            ] {
+                let q = UnitQuaternion::from_scaled_axis(rot);
+                // A rotation about y tips the line of sight towards -z, one
+                // about z towards +y (tilt = [about y, about z]).
+                let b1 = q.transform_vector(&Vector3::x());
+                let b2 = q.transform_vector(&x2);
+                let tilt_y = -b1.z;
+                let tilt2_y = -b2.dot(&z2);
+                assert!((b2.dot(&y2) - rot.z).abs() < 1e-15);
+                let roll = roll_from_tilts_rad(tilt_y, tilt2_y, c, s);
+                let star = roll_error_rad(q.quaternion(), &Vector3::z()).unwrap_or(f64::NAN);
+                assert!(
+                    (roll - star).abs() < 1e-6 * rot.x.abs() + 1e-16,
+                    "a {a_deg}: {roll} vs star {star}"
+                );
+                assert!((roll - rot.x).abs() < 1e-6 * rot.x.abs() + 1e-16);
+            }
+        }
     }
 
     #[test]

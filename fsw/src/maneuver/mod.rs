@@ -106,6 +106,14 @@ pub struct ManeuverConfig {
     pub hold_only: bool,
     /// The thruster fault monitor's configuration ([`fdir`]).
     pub monitor: fdir::MonitorConfig,
+    /// A second telescope: its line of sight in the body X-Y plane at this
+    /// angle from +X about +Z, rad (`|sin a| >= 0.1`); `None` for one. With
+    /// it roll tilts a beam, so roll is measured by the two tilts instead of
+    /// the star tracker (its observer designed for their noise, its
+    /// bandwidth `natural_freq_rad_s[0]`, which the configuration frame sets
+    /// to the control bandwidth then) and guarded by the MPC like pitch and
+    /// yaw.
+    pub beam2_azimuth_rad: Option<f64>,
 }
 
 impl ManeuverConfig {
@@ -134,8 +142,16 @@ pub struct ManeuverInput {
     /// The tilt sample is valid (false: pitch and yaw propagate only, and
     /// the excitation pauses until [`RESUME_SETTLE_S`] after it is back).
     pub valid: bool,
-    /// The star-tracker sample is valid (false: roll propagates only).
+    /// The star-tracker sample is valid (false: roll propagates only, with
+    /// one telescope; with two it is not the roll sensor).
     pub star_valid: bool,
+    /// The second telescope's tilt about its own y and z axes, rad (zero
+    /// with one telescope).
+    pub tilt2_rad: [f64; 2],
+    /// The second telescope's tilt sample is valid (with two telescopes,
+    /// false: roll propagates only, and the excitation pauses as for the
+    /// first; ignored with one).
+    pub tilt2_valid: bool,
     /// Accelerometer, body, m/s^2 (mean over the step that just ended):
     /// the thruster fault monitor's input.
     pub accel_m_s2: [f64; 3],
@@ -174,8 +190,12 @@ pub struct ManeuverOutput {
     pub force_cmd_n: [f64; 3],
     /// Thrusters commanded above zero.
     pub n_firing: u8,
-    /// Scale applied to the pitch/yaw excitation, in [0, 1].
+    /// Scale applied to the pitch/yaw excitation, in [0, 1] (with a second
+    /// telescope, the smallest of roll, pitch and yaw).
     pub excitation_scale: f64,
+    /// The scale of each axis' excitation (roll, pitch, yaw); roll's is 1
+    /// with one telescope unless holding or paused (it is not guarded).
+    pub axis_scale: [f64; 3],
     /// Predicted distance to the cone edge over the MPC horizon and its stop
     /// tail, rad (NaN when no guard ran: the MPC is off, or the maneuver
     /// only holds).
@@ -244,6 +264,12 @@ pub struct Maneuver<T: RealField + Copy> {
     /// Capture bandwidth of pitch and yaw, rad/s: the configured one, or
     /// less where the thrusters cannot give it ([`Maneuver::capture_rates`]).
     capture: [T; 2],
+    /// The same for roll, used with a second telescope only.
+    capture_roll: T,
+    /// The second telescope (`None`: one), and `cos a`, `sin a` in f64
+    /// for the roll measurement made at the boundary.
+    beam2: Option<mpc::Beam2<T>>,
+    beam2_f64: Option<(f64, f64)>,
     horizon: usize,
     tail: usize,
     mpc_enabled: bool,
@@ -295,6 +321,7 @@ pub(crate) struct Prepared<T: RealField + Copy> {
     monitor: fdir::ThrusterMonitor<T>,
     axes: [AxisLoop<T>; 3],
     capture: [f64; 2],
+    capture_roll: f64,
 }
 
 /// What a step commanded, or planned for the step after it.
@@ -381,6 +408,9 @@ impl<T: RealField + Copy> ObserverStep<T> {
 struct PlanCache<T: RealField + Copy> {
     /// Sample `j` (at `t_s + j dt`) lives at `ring[(head + j) % horizon]`.
     ring: [Vector2<T>; MAX_HORIZON],
+    /// The roll samples alike, kept with a second telescope only (roll is
+    /// not guarded with one).
+    roll_ring: [T; MAX_HORIZON],
     head: usize,
     /// Step time the ring was built for.
     t_s: Option<f64>,
@@ -411,6 +441,10 @@ impl<T: RealField + Copy> Maneuver<T> {
             fdir::ThrusterMonitor::new(&cfg.monitor, &alloc).ok_or(ManeuverError::BadConfig)?;
         let axes = Self::axis_loops(cfg, &jf, &jf_inv)?;
         let capture = Self::capture_rates(cfg, &jf)?;
+        let capture_roll = match Self::beam2_trig(cfg) {
+            Some((_, sin_a)) => Self::capture_rate(cfg, &jf, 0, Self::roll_cone_rad(cfg, sin_a))?,
+            None => cfg.mpc_capture_rad_s,
+        };
         Ok(Prepared {
             h,
             tl,
@@ -421,6 +455,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             monitor,
             axes,
             capture,
+            capture_roll,
         })
     }
 
@@ -438,6 +473,12 @@ impl<T: RealField + Copy> Maneuver<T> {
             theta_max: lit(cfg.theta_max_rad),
             rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
             capture: p.capture.map(lit),
+            capture_roll: lit(p.capture_roll),
+            beam2: Self::beam2_trig(cfg).map(|(c, s)| mpc::Beam2 {
+                cos_a: lit(c),
+                sin_a: lit(s),
+            }),
+            beam2_f64: Self::beam2_trig(cfg),
             horizon: p.h,
             tail: p.tl,
             mpc_enabled: cfg.mpc_enabled,
@@ -446,6 +487,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             paused_until_s: None,
             plan_cache: PlanCache {
                 ring: [Vector2::zeros(); MAX_HORIZON],
+                roll_ring: [T::zero(); MAX_HORIZON],
                 head: 0,
                 t_s: None,
             },
@@ -477,21 +519,46 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// <= share * authority` caps `ws`. A stop check that assumed more
     /// capture than the thrusters make would accept plans it cannot stop.
     fn capture_rates(cfg: &ManeuverConfig, jf: &Matrix3<f64>) -> Result<[f64; 2], ManeuverError> {
-        let alloc = Allocator::<f64>::new(&cfg.thrusters)?;
         let rho = cfg.theta_max_rad - cfg.mpc_margin_rad;
-        let mut out = [cfg.mpc_capture_rad_s; 2];
-        for (slot, axis) in out.iter_mut().zip([1usize, 2]) {
-            let jkk = jf.get((axis, axis)).copied().unwrap_or(f64::NAN);
-            let omega_max = Self::peak_reference_rate(&cfg.plan, axis, jkk, rho);
-            let authority = Self::couple_authority_nm(&alloc, axis)? / jkk;
-            let a = Self::CAPTURE_AUTHORITY_SHARE * authority;
-            let ws = (libm::sqrt(omega_max * omega_max + rho * a) - omega_max) / rho;
-            if !(ws.is_finite() && ws > 0.0) {
-                return Err(ManeuverError::BadConfig);
-            }
-            *slot = slot.min(ws);
+        Ok([
+            Self::capture_rate(cfg, jf, 1, rho)?,
+            Self::capture_rate(cfg, jf, 2, rho)?,
+        ])
+    }
+
+    /// [`Maneuver::capture_rates`] for one body `axis`, whose reference
+    /// the plan can leave at most `cone_rad` off the LOS.
+    fn capture_rate(
+        cfg: &ManeuverConfig,
+        jf: &Matrix3<f64>,
+        axis: usize,
+        cone_rad: f64,
+    ) -> Result<f64, ManeuverError> {
+        let alloc = Allocator::<f64>::new(&cfg.thrusters)?;
+        let rho = cone_rad;
+        let jkk = jf.get((axis, axis)).copied().unwrap_or(f64::NAN);
+        let omega_max = Self::peak_reference_rate(&cfg.plan, axis, jkk, rho);
+        let authority = Self::couple_authority_nm(&alloc, axis)? / jkk;
+        let a = Self::CAPTURE_AUTHORITY_SHARE * authority;
+        let ws = (libm::sqrt(omega_max * omega_max + rho * a) - omega_max) / rho;
+        if !(ws.is_finite() && ws > 0.0) {
+            return Err(ManeuverError::BadConfig);
         }
-        Ok(out)
+        Ok(cfg.mpc_capture_rad_s.min(ws))
+    }
+
+    /// `cos a`, `sin a` of the second telescope, if there is one.
+    fn beam2_trig(cfg: &ManeuverConfig) -> Option<(f64, f64)> {
+        cfg.beam2_azimuth_rad.map(|a| (libm::cos(a), libm::sin(a)))
+    }
+
+    /// How far roll can be off the LOS with both beams inside `rho`: beam
+    /// 2 is tilted by `-sin a theta_x + cos a theta_y` with `|theta_y| <=
+    /// rho`, so `|theta_x| <= rho (1 + |cos a|) / |sin a|`, rad.
+    fn roll_cone_rad(cfg: &ManeuverConfig, sin_a: f64) -> f64 {
+        let rho = cfg.theta_max_rad - cfg.mpc_margin_rad;
+        let cos_a = libm::sqrt((1.0 - sin_a * sin_a).max(0.0));
+        rho * (1.0 + cos_a) / libm::fabs(sin_a)
     }
 
     /// The largest sum of the shapes' reference-rate bounds on `axis` over
@@ -578,6 +645,9 @@ impl<T: RealField + Copy> Maneuver<T> {
             || cfg.mpc_margin_rad >= cfg.theta_max_rad
             || cfg.torque_noise_nm <= 0.0
             || cfg.bias_walk_rad_s2 < 0.0
+            || cfg
+                .beam2_azimuth_rad
+                .is_some_and(|a| !(a.is_finite() && libm::fabs(libm::sin(a)) >= 0.1))
         {
             return Err(ManeuverError::BadConfig);
         }
@@ -611,13 +681,22 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// One loop per axis (roll, pitch, yaw): each observer is designed for its
     /// own sensor (star tracker on roll, tilt on pitch and yaw) and its own
     /// inertia, and the integral action starts from the modelled disturbance
-    /// so that it does not have to converge to it in flight.
+    /// so that it does not have to converge to it in flight. With a second
+    /// telescope roll's sensor is the two tilts ([`control::roll_from_tilts_rad`]),
+    /// whose noise is `sigma_tilt sqrt(1 + cos^2 a) / |sin a|` (0.65 nrad at
+    /// 60 deg for 0.5 nrad tilts, against the star tracker's 5 urad).
     fn axis_loops(
         cfg: &ManeuverConfig,
         jf: &Matrix3<f64>,
         jf_inv: &Matrix3<f64>,
     ) -> Result<[AxisLoop<T>; 3], ManeuverError> {
-        let meas = [cfg.star_noise_rad, cfg.tilt_noise_rad, cfg.tilt_noise_rad];
+        let roll_noise_rad = match Self::beam2_trig(cfg) {
+            Some((cos_a, sin_a)) => {
+                cfg.tilt_noise_rad * libm::sqrt(1.0 + cos_a * cos_a) / libm::fabs(sin_a)
+            }
+            None => cfg.star_noise_rad,
+        };
+        let meas = [roll_noise_rad, cfg.tilt_noise_rad, cfg.tilt_noise_rad];
         let mut axes = [AxisLoop::new([0.0; 3], 1.0, 1.0, cfg.dt_s); 3];
         for (k, ax) in axes.iter_mut().enumerate() {
             let jkk = jf.get((k, k)).copied().unwrap_or(f64::NAN);
@@ -678,6 +757,16 @@ impl<T: RealField + Copy> Maneuver<T> {
             .take(horizon)
     }
 
+    /// [`Maneuver::cached_plan`] for roll (kept with a second telescope
+    /// only).
+    fn cached_roll_plan(&self, first: T, horizon: usize) -> impl Iterator<Item = T> + '_ {
+        let ring = self.plan_cache.roll_ring.get(..horizon).unwrap_or(&[]);
+        let (older, newer) = ring.split_at(self.plan_cache.head.min(ring.len()));
+        core::iter::once(first)
+            .chain(newer.iter().chain(older.iter()).skip(1).copied())
+            .take(horizon)
+    }
+
     /// Bring the plan cache to the step at `t_s`: shift by one sample when
     /// `t_s` is the previous step plus `dt` (to 1e-6 dt), else rebuild.
     fn refresh_plan(&mut self, t_s: f64) {
@@ -697,12 +786,20 @@ impl<T: RealField + Copy> Maneuver<T> {
             if let Some(r) = self.plan_cache.ring.get_mut(slot) {
                 *r = Vector2::new(a.y, a.z);
             }
+            if self.beam2.is_some() {
+                if let Some(r) = self.plan_cache.roll_ring.get_mut(slot) {
+                    *r = a.x;
+                }
+            }
             self.plan_cache.head = if slot + 1 >= h { 0 } else { slot + 1 };
         } else {
             for j in 0..h {
                 let a = self.excitation_alpha(t_s + dt * j as f64);
                 if let Some(r) = self.plan_cache.ring.get_mut(j) {
                     *r = Vector2::new(a.y, a.z);
+                }
+                if let Some(r) = self.plan_cache.roll_ring.get_mut(j) {
+                    *r = a.x;
                 }
             }
             self.plan_cache.head = 0;
@@ -762,8 +859,9 @@ impl<T: RealField + Copy> Maneuver<T> {
             Some(p) => (p.force_n, p.thrust_n),
             None => (self.expected_force_n, self.last_thrust_n),
         };
-        let innovation = Self::update_observers(&mut next, roll, input);
-        let paused_until_s = if input.valid {
+        let (roll, roll_valid) = self.roll_measurement(roll, input);
+        let innovation = Self::update_observers(&mut next, roll, roll_valid, input);
+        let paused_until_s = if self.tilts_valid(input) {
             self.paused_until_s
         } else {
             Some(input.t_s + RESUME_SETTLE_S)
@@ -789,7 +887,13 @@ impl<T: RealField + Copy> Maneuver<T> {
         };
         let meas_rad = Vector3::new(roll, lit(input.tilt_rad[0]), lit(input.tilt_rad[1]));
         if let Some(d) = new_fault {
-            self.replay_observers(&mut next, &d, &meas_rad, input, &monitor.last_departure_n());
+            self.replay_observers(
+                &mut next,
+                &d,
+                &meas_rad,
+                [roll_valid, input.valid],
+                &monitor.last_departure_n(),
+            );
         }
         let fault_hold = monitor.detected_t_s().is_some();
         // Excitation pauses without the attitude sensors and stops for good
@@ -805,6 +909,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             decision.stopped = true;
             decision.scale = T::zero();
             decision.axis_scale = [T::zero(); 2];
+            decision.roll_scale = T::zero();
         }
         let exc = self.guarded_excitation(&next, &alpha_exc, &decision, pause);
         self.recover_until_s = recover_until_s;
@@ -844,7 +949,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         let history_step = ObserverStep {
             t_s: input.t_s,
             meas_rad,
-            valid: [input.star_valid, input.valid],
+            valid: [roll_valid, input.valid],
             departure_n: monitor.last_departure_n(),
             state: next.map(|a| [a.theta, a.omega, a.bias]),
             applied_rad_s2: applied,
@@ -1051,7 +1156,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         next: &mut [AxisLoop<T>; 3],
         d: &fdir::Detection,
         meas_rad: &Vector3<T>,
-        input: &ManeuverInput,
+        valid: [bool; 2],
         departure_n: &Vector3<T>,
     ) {
         let Some((u, tau)) = d
@@ -1084,7 +1189,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             // The samples after the start, then this one.
             let (meas, valid, departure) = match entry(i).filter(|_| i < HISTORY) {
                 Some(h) => (h.meas_rad, h.valid, h.departure_n),
-                None => (*meas_rad, [input.star_valid, input.valid], *departure_n),
+                None => (*meas_rad, valid, *departure_n),
             };
             let alpha = prev.applied_rad_s2 + fault_alpha(&departure);
             for (k, ax) in axes.iter_mut().enumerate() {
@@ -1156,6 +1261,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             || !all_finite(&input.gyro_rad_s)
             || !all_finite(&input.tilt_rad)
             || !all_finite(&input.star_q_bn)
+            || !all_finite(&input.tilt2_rad)
         {
             return Err(ManeuverError::BadInput);
         }
@@ -1176,15 +1282,21 @@ impl<T: RealField + Copy> Maneuver<T> {
         Ok((uq, roll))
     }
 
-    /// Roll is observed by the star tracker, pitch and yaw by the beam
-    /// tilt (far finer, and what the cone is about).
+    /// Roll is observed by its sensor (the star tracker, or with a second
+    /// telescope the two tilts: [`Maneuver::roll_measurement`]), pitch and
+    /// yaw by the beam tilt (far finer, and what the cone is about).
     /// Each only with its sensor valid. Returns the pitch and yaw
     /// innovations (the fault monitor's torque evidence; zero without a
     /// tilt sample).
-    fn update_observers(next: &mut [AxisLoop<T>; 3], roll: T, input: &ManeuverInput) -> Vector2<T> {
+    fn update_observers(
+        next: &mut [AxisLoop<T>; 3],
+        roll: T,
+        roll_valid: bool,
+        input: &ManeuverInput,
+    ) -> Vector2<T> {
         let [ax, ay, az] = next;
         let [tilt_y, tilt_z] = input.tilt_rad;
-        if input.star_valid {
+        if roll_valid {
             ax.update(roll);
         }
         if input.valid {
@@ -1192,6 +1304,33 @@ impl<T: RealField + Copy> Maneuver<T> {
         } else {
             Vector2::zeros()
         }
+    }
+
+    /// Roll and whether it was measured this sample: the star tracker's
+    /// (`star_roll`) with one telescope; with two, from the tilts
+    /// ([`control::roll_from_tilts_rad`]), valid only when both are: a tilt dropout
+    /// propagates roll open loop as it does pitch and yaw, rather than fall
+    /// back to a sensor ten thousand times noisier at a bandwidth designed
+    /// for nrad.
+    fn roll_measurement(&self, star_roll: T, input: &ManeuverInput) -> (T, bool) {
+        match self.beam2_f64 {
+            None => (star_roll, input.star_valid),
+            Some((cos_a, sin_a)) => (
+                lit(control::roll_from_tilts_rad(
+                    input.tilt_rad[0],
+                    input.tilt2_rad[0],
+                    cos_a,
+                    sin_a,
+                )),
+                input.valid && input.tilt2_valid,
+            ),
+        }
+    }
+
+    /// Both beams' tilt samples valid (the second only counts when there
+    /// is one): without them the excitation pauses.
+    fn tilts_valid(&self, input: &ManeuverInput) -> bool {
+        input.valid && (self.beam2.is_none() || input.tilt2_valid)
     }
 
     /// The MPC's excitation scale for pitch and yaw. Holding pointing has
@@ -1215,6 +1354,25 @@ impl<T: RealField + Copy> Maneuver<T> {
             predicted_margin_rad: T::zero(),
             stopped: false,
         };
+        if let (Some(beam2), true) = (self.beam2, self.guarded()) {
+            self.refresh_plan(t_s);
+            let model = Self::axis_models(next);
+            let plan = self
+                .cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.horizon)
+                .zip(self.cached_roll_plan(alpha_exc.x, self.horizon))
+                .map(|(pyz, px)| Vector3::new(px, pyz.x, pyz.y));
+            let [cy, cz] = self.capture;
+            return mpc::guard_iter_two_beams(
+                &model,
+                plan,
+                self.tail,
+                lit(self.dt_s),
+                [self.capture_roll, cy, cz],
+                beam2,
+                self.rho,
+                self.theta_max,
+            );
+        }
         if self.mpc_enabled && !self.hold_only {
             self.refresh_plan(t_s);
             let model = Self::pitch_yaw_models(next);
@@ -1239,6 +1397,18 @@ impl<T: RealField + Copy> Maneuver<T> {
         self.mpc_enabled && !self.hold_only
     }
 
+    /// [`Maneuver::pitch_yaw_models`] with roll first, for two telescopes.
+    fn axis_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 3] {
+        next.each_ref().map(|a| AxisModel {
+            theta: a.theta,
+            omega: a.omega,
+            theta_ref: a.theta_ref,
+            omega_ref: a.omega_ref,
+            kp: a.kp,
+            kd: a.kd,
+        })
+    }
+
     /// The MPC predicts from the loops as they stand after this step's
     /// measurement update, so that its prediction starts where the
     /// controller does.
@@ -1258,8 +1428,9 @@ impl<T: RealField + Copy> Maneuver<T> {
 
     /// The excitation fed forward and driving the references: pitch and
     /// yaw at the MPC's scale, or the capture back to the LOS once it found
-    /// no admissible scale; roll is outside the cone and keeps its full
-    /// excitation (none when holding).
+    /// no admissible scale; with one telescope roll is outside the cone and
+    /// keeps its full excitation (none when holding), with two it tilts the
+    /// second beam and is scaled and captured like the others.
     fn guarded_excitation(
         &self,
         next: &[AxisLoop<T>; 3],
@@ -1281,7 +1452,13 @@ impl<T: RealField + Copy> Maneuver<T> {
         } else {
             (alpha_exc.y * sy, alpha_exc.z * sz)
         };
-        Vector3::new(alpha_exc.x * roll_scale, ey, ez)
+        let ex = match self.beam2 {
+            None => alpha_exc.x * roll_scale,
+            Some(_) if self.hold_only => T::zero(),
+            Some(_) if decision.stopped => next[0].capture_accel(self.capture_roll),
+            Some(_) => alpha_exc.x * decision.roll_scale,
+        };
+        Vector3::new(ex, ey, ez)
     }
 
     /// Each axis' loop closes on its own estimate around the excitation it
@@ -1303,8 +1480,14 @@ impl<T: RealField + Copy> Maneuver<T> {
             let wn = lit::<T>(RECOVERY_BANDWIDTH_RAD_S);
             let kp = wn * wn;
             let kd = lit::<T>(2.0 * self.damping) * wn;
+            // With a second telescope roll tilts a beam, and recovers too.
+            let roll = if self.beam2.is_some() {
+                next[0].command_with(exc.x, kp, kd)
+            } else {
+                next[0].command(exc.x)
+            };
             Vector3::new(
-                next[0].command(exc.x),
+                roll,
                 next[1].command_with(exc.y, kp, kd),
                 next[2].command_with(exc.z, kp, kd),
             )
@@ -1364,6 +1547,11 @@ impl<T: RealField + Copy> Maneuver<T> {
             force_cmd_n: vec3_to_f64(&al.force_n),
             n_firing: al.n_firing,
             excitation_scale: to_f64(decision.scale),
+            axis_scale: [
+                to_f64(decision.roll_scale),
+                to_f64(decision.axis_scale[0]),
+                to_f64(decision.axis_scale[1]),
+            ],
             predicted_margin_rad: margin,
             saturated: al.saturated,
             excitation_stopped: decision.stopped,
