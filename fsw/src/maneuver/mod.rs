@@ -5,8 +5,12 @@
 //! Sign conventions at this boundary: `tilt_rad = [about body +Y, about body
 //! +Z]` is the body attitude relative to the line-of-sight frame (the frame
 //! with +X on the true LOS and +Z on the plane normal), small angles, so a
-//! positive body rotation about +Y increases `tilt_rad[0]`. The star-tracker
-//! quaternion is scalar last, body to inertial.
+//! positive body rotation about +Y increases `tilt_rad[0]`. A second
+//! telescope's `tilt2_rad` is the same about its own y and z axes (line of
+//! sight at `beam2_azimuth_rad` from +X about +Z), `[-sin a theta_x + cos a
+//! theta_y, theta_z]`: it is what makes roll both observable at nrad and a
+//! pointing constraint. The star-tracker quaternion is scalar last, body to
+//! inertial.
 
 pub mod allocation;
 pub mod control;

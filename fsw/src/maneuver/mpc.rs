@@ -20,6 +20,10 @@
 //! of the present state, Q: the response to the planned excitation), so each
 //! step admits an interval of `s` (a line through a disc) and the largest
 //! admissible `s` in `[0, 1]` is their intersection's top, in closed form.
+//!
+//! With a second telescope roll tilts its beam, and [`guard_iter_two_beams`]
+//! predicts roll as well and asks every step to be inside both beams' discs;
+//! one telescope keeps [`guard_iter`], untouched.
 
 use nalgebra::{RealField, Vector2, Vector3};
 
