@@ -622,6 +622,9 @@ impl<T: RealField + Copy> Link<T> {
 
     /// Feed a run of bytes; replies of every frame completed are written to
     /// `out` one after another. Returns the bytes written.
+    // Out of line: inlined into the firmware's main loop, its 4.8 KB frame
+    // sat there for the whole run.
+    #[inline(never)]
     pub fn push(&mut self, mut bytes: &[u8], out: &mut [u8]) -> usize {
         let mut n = 0;
         loop {

@@ -444,11 +444,8 @@ impl<T: RealField + Copy> Maneuver<T> {
         let monitor =
             fdir::ThrusterMonitor::new(&cfg.monitor, &alloc).ok_or(ManeuverError::BadConfig)?;
         let axes = Self::axis_loops(cfg, &jf, &jf_inv)?;
-        let capture = Self::capture_rates(cfg, &jf)?;
-        let capture_roll = match Self::beam2_trig(cfg) {
-            Some((_, sin_a)) => Self::capture_rate(cfg, &jf, 0, Self::roll_cone_rad(cfg, sin_a))?,
-            None => cfg.mpc_capture_rad_s,
-        };
+        let [capture_roll, capture_y, capture_z] = Self::capture_rates(cfg, &jf)?;
+        let capture = [capture_y, capture_z];
         Ok(Prepared {
             h,
             tl,
@@ -464,6 +461,12 @@ impl<T: RealField + Copy> Maneuver<T> {
     }
 
     /// The maneuver from what [`Maneuver::prepare`] found for `cfg`.
+    // Always inlined: built where the caller puts it (the configuration's
+    // slot). Out of line, its 8 KB result was a temporary of the
+    // configuration's frame on the target (`.ci/fsw-cost`, f32, with
+    // `Link::push` also put back out of line: the configuring stack 60.0 KB
+    // before, 52.7 KB after).
+    #[inline(always)]
     pub(crate) fn from_prepared(cfg: &ManeuverConfig, p: Prepared<T>) -> Self {
         Self {
             cfg_plan: cfg.plan,
@@ -522,27 +525,35 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// must stay within the axis' authority, so `ws^2 rho + 2 ws omega_max
     /// <= share * authority` caps `ws`. A stop check that assumed more
     /// capture than the thrusters make would accept plans it cannot stop.
-    fn capture_rates(cfg: &ManeuverConfig, jf: &Matrix3<f64>) -> Result<[f64; 2], ManeuverError> {
+    // One allocator for the three axes: one per axis cost 0.5 KB more of
+    // the configuring stack on the target (f32).
+    fn capture_rates(cfg: &ManeuverConfig, jf: &Matrix3<f64>) -> Result<[f64; 3], ManeuverError> {
+        let alloc = Allocator::<f64>::new(&cfg.thrusters)?;
         let rho = cfg.theta_max_rad - cfg.mpc_margin_rad;
+        let roll = match Self::beam2_trig(cfg) {
+            Some((_, sin_a)) => {
+                Self::capture_rate(cfg, jf, &alloc, 0, Self::roll_cone_rad(cfg, sin_a))?
+            }
+            None => cfg.mpc_capture_rad_s,
+        };
         Ok([
-            Self::capture_rate(cfg, jf, 1, rho)?,
-            Self::capture_rate(cfg, jf, 2, rho)?,
+            roll,
+            Self::capture_rate(cfg, jf, &alloc, 1, rho)?,
+            Self::capture_rate(cfg, jf, &alloc, 2, rho)?,
         ])
     }
 
-    /// [`Maneuver::capture_rates`] for one body `axis`, whose reference
-    /// the plan can leave at most `cone_rad` off the LOS.
     fn capture_rate(
         cfg: &ManeuverConfig,
         jf: &Matrix3<f64>,
+        alloc: &Allocator<f64>,
         axis: usize,
         cone_rad: f64,
     ) -> Result<f64, ManeuverError> {
-        let alloc = Allocator::<f64>::new(&cfg.thrusters)?;
         let rho = cone_rad;
         let jkk = jf.get((axis, axis)).copied().unwrap_or(f64::NAN);
         let omega_max = Self::peak_reference_rate(&cfg.plan, axis, jkk, rho);
-        let authority = Self::couple_authority_nm(&alloc, axis)? / jkk;
+        let authority = Self::couple_authority_nm(alloc, axis)? / jkk;
         let a = Self::CAPTURE_AUTHORITY_SHARE * authority;
         let ws = (libm::sqrt(omega_max * omega_max + rho * a) - omega_max) / rho;
         if !(ws.is_finite() && ws > 0.0) {
