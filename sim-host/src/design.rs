@@ -703,9 +703,14 @@ pub fn design(
     let best_shared = ranked.iter().find(|s| s.force_fraction > 0.0).cloned();
     for sched in ranked.into_iter().take(MAX_VERIFY) {
         let description = format!(
-            "Designed by `comcal design` for {:.1} uN thrust noise, {:.0} s: predicted bound {:.1} um RMS",
+            "Designed by `comcal design` for {:.1} uN thrust noise, {:.0} s{}: predicted bound {:.1} um RMS",
             req.thrust_noise_n * 1e6,
             req.duration_s,
+            if req.constellation.is_pair() {
+                ""
+            } else {
+                ", in the triangle (every beam of the three spacecraft in the cone)"
+            },
             sched.predicted_rms_um
         );
         let s = schedule_scenario(&base, &sched, description);

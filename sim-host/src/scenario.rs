@@ -451,11 +451,14 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
 
 /// The designed maneuvers, as `comcal design` wrote them (CI regenerates
 /// them and fails on any difference): `comcal design --thrust-noise-un X
-/// --name NAME --out sim-host/scenarios/NAME.toml`.
-const DESIGNED: [&str; 3] = [
+/// --name NAME --out sim-host/scenarios/NAME.toml`, and for the triangle
+/// `comcal design --triangle --thrust-noise-un 0.3 --name
+/// optimal-triangle`.
+const DESIGNED: [&str; 4] = [
     include_str!("../scenarios/optimal.toml"),
     include_str!("../scenarios/optimal-0.8un.toml"),
     include_str!("../scenarios/optimal-1.5un.toml"),
+    include_str!("../scenarios/optimal-triangle.toml"),
 ];
 
 /// The designed built-ins (a unit test checks every one parses and
@@ -656,7 +659,15 @@ mod tests {
             assert!(!s.onboard.windows.is_empty(), "{}", s.name);
         }
         let names: Vec<&str> = d.iter().map(|s| s.name.as_str()).collect();
-        assert_eq!(names, ["optimal", "optimal-0.8un", "optimal-1.5un"]);
+        assert_eq!(
+            names,
+            [
+                "optimal",
+                "optimal-0.8un",
+                "optimal-1.5un",
+                "optimal-triangle"
+            ]
+        );
     }
 
     #[test]

@@ -80,8 +80,16 @@ fn phase_line(p: &Phase, fraction: f64) -> String {
         .amplitude_nm
         .iter()
         .zip(axis)
-        .filter(|(a, _)| **a > 0.0)
-        .map(|(a, n)| format!("{n} {:.1} uN m", a * 1e6))
+        .enumerate()
+        .filter(|(_, (a, _))| **a > 0.0)
+        .map(|(k, (a, n))| {
+            let period_s = if k == 0 {
+                p.roll_period_s
+            } else {
+                p.cone_period_s
+            };
+            format!("{n} {:.1} uN m at {period_s:.1} s", a * 1e6)
+        })
         .collect();
     let costly = match p.noise_weights.iter().position(|w| *w > 0.0) {
         Some(0) => "noise on accel X costly",
@@ -90,10 +98,9 @@ fn phase_line(p: &Phase, fraction: f64) -> String {
         _ => "minimum thrust",
     };
     format!(
-        "  {:>4.0}% of the time: square couples {}, pitch/yaw period {:.1} s, {:.0}% of the group, {costly}",
+        "  {:>4.0}% of the time: square couples {}, {:.0}% of the group, {costly}",
         fraction * 100.0,
         parts.join(", "),
-        p.cone_period_s,
         p.share * 100.0
     )
 }

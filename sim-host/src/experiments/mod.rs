@@ -321,6 +321,10 @@ pub mod labels {
     pub const PAPER_DESIGN: &str = "paper design";
     /// Table 3, the designed maneuver.
     pub const DESIGNED: &str = "designed (comcal design)";
+    /// Table 3, the paper's design flown in the triangle.
+    pub const PAPER_TRIANGLE: &str = "paper design, triangle";
+    /// Table 3, the maneuver designed for the triangle.
+    pub const DESIGNED_TRIANGLE: &str = "designed (comcal design --triangle), triangle";
     /// Table 5, comcal's fusion on the base telemetry.
     pub const FUSION: &str = "comcal: fusion of both models";
     /// Table 5, the paper's algorithm as written.
@@ -392,6 +396,26 @@ pub fn cells(plan: &Plan) -> Result<Vec<Cell>, ExperimentsError> {
             Table::Table3,
             builtin(designed)?,
             vec![row(labels::DESIGNED, Fused)],
+        ));
+    }
+    // The whole constellation: every beam of three spacecraft in the cone.
+    for (key, name, label) in [
+        (
+            "t3-paper-triangle",
+            "paper-triangle",
+            labels::PAPER_TRIANGLE,
+        ),
+        (
+            "t3-optimal-triangle",
+            "optimal-triangle",
+            labels::DESIGNED_TRIANGLE,
+        ),
+    ] {
+        v.push(cell(
+            key,
+            Table::Table3,
+            builtin(name)?,
+            vec![row(label, Fused)],
         ));
     }
     for name in ["table4-neg150", "table4-250", "table4-mixed"] {

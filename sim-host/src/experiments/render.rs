@@ -167,6 +167,20 @@ fn headline(out: &mut String, res: &Results) {
             "25 um",
         ),
         (
+            "the triangle: designed for both links, every beam of the three spacecraft in the cone",
+            res.rows
+                .iter()
+                .find(|r| r.table == Table::Table3 && r.label == labels::DESIGNED_TRIANGLE),
+            "(two spacecraft only)",
+        ),
+        (
+            "the triangle: the paper's maneuver, cut by the MPC to keep the second link",
+            res.rows
+                .iter()
+                .find(|r| r.table == Table::Table3 && r.label == labels::PAPER_TRIANGLE),
+            "(two spacecraft only)",
+        ),
+        (
             "the paper's maneuver and algorithm as written (outliers present)",
             res.row(Table::Table5, labels::PAPER_LITERAL),
             "15 um (its Table 5)",
@@ -238,7 +252,12 @@ fn table3(out: &mut String, res: &Results) {
     let mut rows: Vec<&RowStats> = res.table(Table::Table3).collect();
     rows.sort_by(|a, b| a.thrust_noise_un.total_cmp(&b.thrust_noise_un));
     for r in rows {
-        let paper = paper_table3_um(r.thrust_noise_un).map_or("-".into(), g);
+        // The paper flew two spacecraft: its figure is no reference for the triangle.
+        let two_spacecraft =
+            r.label != labels::PAPER_TRIANGLE && r.label != labels::DESIGNED_TRIANGLE;
+        let paper = paper_table3_um(r.thrust_noise_un)
+            .filter(|_| two_spacecraft)
+            .map_or("-".into(), g);
         let mut line = String::new();
         stats_row(&mut line, r);
         let _ = write!(out, "| {} | {paper} {line}", g(r.thrust_noise_un));
