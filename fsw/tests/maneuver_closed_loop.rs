@@ -13,9 +13,8 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
 
-const J: [f64; 3] = [1020.0, 1823.0, 1018.0];
-const D_M: [f64; 3] = [200e-6, 200e-6, 200e-6];
-const GG_TORQUE_NM: [f64; 3] = [0.0, 0.0, 4e-7];
+mod common;
+use common::{attitude_sensors, plant_step, J};
 
 #[derive(Debug, Default)]
 struct Stats {
@@ -64,9 +63,6 @@ fn run<T: RealField + Copy>(
     let mut m = Maneuver::<T>::new(cfg)?;
     let mut rng = Pcg64::seed_from_u64(seed);
     let n01 = Normal::new(0.0, 1.0).unwrap_or_else(|_| unreachable!());
-    let jm = Vector3::from(J);
-    let d = Vector3::from(D_M);
-    let w_orb = cfg.orbit_rate_rad_s;
     let (mut th, mut w) = (Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
     let steps = (duration_s / cfg.dt_s).round() as usize;
     let mut st = Stats::default();
@@ -81,17 +77,12 @@ fn run<T: RealField + Copy>(
         // Sensors.
         let mut noise = || n01.sample(&mut rng);
         let tilt_rad = [th.y + 0.5e-9 * noise(), th.z + 0.5e-9 * noise()];
-        let st_err = Vector3::new(noise(), noise(), noise()) * 5e-6;
-        let q_los = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), w_orb * t);
-        let q_bn = q_los * UnitQuaternion::from_scaled_axis(th + st_err);
-        let gyro =
-            w + Vector3::new(0.0, 0.0, w_orb) + Vector3::new(noise(), noise(), noise()) * 1e-8;
-        let qv = q_bn.quaternion();
+        let (star_q_bn, gyro_rad_s) = attitude_sensors(cfg, t, &th, &w, &mut noise);
         let input = ManeuverInput {
             t_s: t,
-            gyro_rad_s: [gyro.x, gyro.y, gyro.z],
+            gyro_rad_s,
             tilt_rad,
-            star_q_bn: [qv.i, qv.j, qv.k, qv.w],
+            star_q_bn,
             valid: true,
             star_valid: true,
             tilt2_rad: [0.0; 2],
@@ -108,19 +99,7 @@ fn run<T: RealField + Copy>(
         st.stopped_steps += usize::from(out.excitation_stopped);
         st.saturated_steps += usize::from(out.saturated);
         // Truth thrusters: noise on every firing one; torque about the true COM.
-        let mut tau = Vector3::from(GG_TORQUE_NM);
-        for (spec, f) in cfg.thrusters.iter().zip(out.thrust_n.iter()) {
-            if *f > 0.0 {
-                let fk = *f + 0.3e-6 * noise();
-                let fv = Vector3::from(spec.dir) * fk;
-                tau += (Vector3::from(spec.r_m) - d).cross(&fv);
-            }
-        }
-        let w_in = w + Vector3::new(0.0, 0.0, w_orb);
-        let jw = w_in.component_mul(&jm);
-        let acc = (tau - w_in.cross(&jw)).component_div(&jm);
-        th += w * cfg.dt_s + acc * (0.5 * cfg.dt_s * cfg.dt_s);
-        w += acc * cfg.dt_s;
+        plant_step(cfg, &out.thrust_n, 0.3e-6, &mut noise, &mut th, &mut w);
     }
     st.mean_scale /= steps as f64;
     st.mean_firing /= steps as f64;

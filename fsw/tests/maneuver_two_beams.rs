@@ -1,6 +1,6 @@
 //! Closed-loop runs of `Maneuver` on a spacecraft with a second telescope
 //! at 60 deg from the first about body +Z (the triangle constellation),
-//! against the small rigid-body harness of `maneuver_closed_loop.rs` (exact
+//! against the small rigid-body harness of `common` (exact
 //! ZOH integration, thrust noise per firing thruster, the COM offset in the
 //! torque, a gravity-gradient torque about Z) with both beams' tilt sensors.
 //! Each beam's true tilt is the angle its rotated line of sight makes with
@@ -15,9 +15,9 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
 
-const J: [f64; 3] = [1020.0, 1823.0, 1018.0];
-const D_M: [f64; 3] = [200e-6, 200e-6, 200e-6];
-const GG_TORQUE_NM: [f64; 3] = [0.0, 0.0, 4e-7];
+mod common;
+use common::{attitude_sensors, plant_step, J};
+
 const AZIMUTH_RAD: f64 = core::f64::consts::FRAC_PI_3;
 const SIGMA_TILT_RAD: f64 = 0.5e-9;
 const SIGMA_THRUST_N: f64 = 0.3e-6;
@@ -76,9 +76,6 @@ fn run<T: RealField + Copy>(
     let mut m = Maneuver::<T>::new(cfg)?;
     let mut rng = Pcg64::seed_from_u64(seed);
     let n01 = Normal::new(0.0, 1.0).unwrap_or_else(|_| unreachable!());
-    let jm = Vector3::from(J);
-    let d = Vector3::from(D_M);
-    let w_orb = cfg.orbit_rate_rad_s;
     let (ca, sa) = (AZIMUTH_RAD.cos(), AZIMUTH_RAD.sin());
     let x2 = Vector3::new(ca, sa, 0.0);
     let (mut th, mut w) = (Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
@@ -111,18 +108,13 @@ fn run<T: RealField + Copy>(
             -sa * th.x + ca * th.y + SIGMA_TILT_RAD * noise(),
             th.z + SIGMA_TILT_RAD * noise(),
         ];
-        let st_err = Vector3::new(noise(), noise(), noise()) * 5e-6;
-        let q_los = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), w_orb * t);
-        let q_bn = q_los * UnitQuaternion::from_scaled_axis(th + st_err);
-        let gyro =
-            w + Vector3::new(0.0, 0.0, w_orb) + Vector3::new(noise(), noise(), noise()) * 1e-8;
-        let qv = q_bn.quaternion();
+        let (star_q_bn, gyro_rad_s) = attitude_sensors(cfg, t, &th, &w, &mut noise);
         let dropout = t >= tilt2_dropout_s.0 && t < tilt2_dropout_s.1;
         let input = ManeuverInput {
             t_s: t,
-            gyro_rad_s: [gyro.x, gyro.y, gyro.z],
+            gyro_rad_s,
             tilt_rad,
-            star_q_bn: [qv.i, qv.j, qv.k, qv.w],
+            star_q_bn,
             valid: true,
             star_valid: true,
             tilt2_rad,
@@ -143,19 +135,14 @@ fn run<T: RealField + Copy>(
             st.stopped_steps += usize::from(out.excitation_stopped);
             n_stats += 1;
         }
-        let mut tau = Vector3::from(GG_TORQUE_NM);
-        for (spec, f) in cfg.thrusters.iter().zip(out.thrust_n.iter()) {
-            if *f > 0.0 {
-                let fk = *f + SIGMA_THRUST_N * noise();
-                let fv = Vector3::from(spec.dir) * fk;
-                tau += (Vector3::from(spec.r_m) - d).cross(&fv);
-            }
-        }
-        let w_in = w + Vector3::new(0.0, 0.0, w_orb);
-        let jw = w_in.component_mul(&jm);
-        let acc = (tau - w_in.cross(&jw)).component_div(&jm);
-        th += w * cfg.dt_s + acc * (0.5 * cfg.dt_s * cfg.dt_s);
-        w += acc * cfg.dt_s;
+        plant_step(
+            cfg,
+            &out.thrust_n,
+            SIGMA_THRUST_N,
+            &mut noise,
+            &mut th,
+            &mut w,
+        );
     }
     let n = n_stats.max(1) as f64;
     st.rms_tilt1_rad = (st.rms_tilt1_rad / n).sqrt();

@@ -1412,33 +1412,29 @@ impl<T: RealField + Copy> Maneuver<T> {
         self.mpc_enabled && !self.hold_only
     }
 
-    /// [`Maneuver::pitch_yaw_models`] with roll first, for two telescopes.
-    fn axis_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 3] {
-        next.each_ref().map(|a| AxisModel {
+    /// The MPC predicts from a loop as it stands after this step's
+    /// measurement update, so that its prediction starts where the
+    /// controller does.
+    fn axis_model(a: &AxisLoop<T>) -> AxisModel<T> {
+        AxisModel {
             theta: a.theta,
             omega: a.omega,
             theta_ref: a.theta_ref,
             omega_ref: a.omega_ref,
             kp: a.kp,
             kd: a.kd,
-        })
+        }
     }
 
-    /// The MPC predicts from the loops as they stand after this step's
-    /// measurement update, so that its prediction starts where the
-    /// controller does.
+    /// [`Maneuver::pitch_yaw_models`] with roll first, for two telescopes.
+    fn axis_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 3] {
+        next.each_ref().map(Self::axis_model)
+    }
+
+    /// Pitch and yaw's models, for one telescope.
     fn pitch_yaw_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 2] {
-        [1usize, 2].map(|k| {
-            let a = next.get(k).copied().unwrap_or(next[1]);
-            AxisModel {
-                theta: a.theta,
-                omega: a.omega,
-                theta_ref: a.theta_ref,
-                omega_ref: a.omega_ref,
-                kp: a.kp,
-                kd: a.kd,
-            }
-        })
+        let [_, pitch, yaw] = next;
+        [Self::axis_model(pitch), Self::axis_model(yaw)]
     }
 
     /// The excitation fed forward and driving the references: pitch and

@@ -788,9 +788,46 @@ mod tests {
     }
 
     /// Direct simulation of the full closed-loop state (angle, rate,
-    /// reference angle, reference rate per axis) at one scale `s`, the way
-    /// the controller runs it: the worst predicted tilt over the horizon
-    /// and the tail (the present sample excluded).
+    /// reference angle, reference rate per axis) under the planned
+    /// accelerations (already scaled), the way the controller runs it, then
+    /// `tail` steps of capture at `ws` per axis: the worst of `tilt` over
+    /// the horizon and the tail (the present sample excluded).
+    fn simulated_worst_of<const N: usize>(
+        axes: &[AxisModel<f64>; N],
+        plan: impl Iterator<Item = [f64; N]>,
+        tail: usize,
+        ws: [f64; N],
+        tilt: impl Fn(&[[f64; 4]; N]) -> f64,
+    ) -> f64 {
+        let dt = 0.1;
+        let h = 0.5 * dt * dt;
+        let mut st = axes.map(|a| [a.theta, a.omega, a.theta_ref, a.omega_ref]);
+        let mut worst = 0.0_f64;
+        let mut step = |st: &mut [[f64; 4]; N], acc: [Option<f64>; N]| {
+            for (((x, ax), a_plan), w) in st.iter_mut().zip(axes.iter()).zip(acc).zip(ws) {
+                let [th, om, thr, wr] = *x;
+                let a = a_plan.unwrap_or(-(w * w * thr) - 2.0 * w * wr);
+                let u = a - ax.kp * (th - thr) - ax.kd * (om - wr);
+                *x = [
+                    th + om * dt + u * h,
+                    om + u * dt,
+                    thr + wr * dt + a * h,
+                    wr + a * dt,
+                ];
+            }
+            worst = worst.max(tilt(st));
+        };
+        for a in plan {
+            step(&mut st, a.map(Some));
+        }
+        for _ in 0..tail {
+            step(&mut st, [None; N]);
+        }
+        worst
+    }
+
+    /// [`simulated_worst_of`] for pitch and yaw at the per-axis scales `s`:
+    /// the one beam's tilt.
     fn simulated_worst(
         axes: &[AxisModel<f64>; 2],
         plan: &[Vector2<f64>],
@@ -798,31 +835,10 @@ mod tests {
         s: [f64; 2],
         ws: f64,
     ) -> f64 {
-        let dt = 0.1;
-        let h = 0.5 * dt * dt;
-        let mut st = axes.map(|a| [a.theta, a.omega, a.theta_ref, a.omega_ref]);
-        let mut worst = 0.0_f64;
-        let mut step = |st: &mut [[f64; 4]; 2], acc: [Option<f64>; 2]| {
-            for ((x, ax), a_plan) in st.iter_mut().zip(axes.iter()).zip(acc) {
-                let [th, w, thr, wr] = *x;
-                let a = a_plan.unwrap_or(-(ws * ws * thr) - 2.0 * ws * wr);
-                let u = a - ax.kp * (th - thr) - ax.kd * (w - wr);
-                *x = [
-                    th + w * dt + u * h,
-                    w + u * dt,
-                    thr + wr * dt + a * h,
-                    wr + a * dt,
-                ];
-            }
-            worst = worst.max(Vector2::new(st[0][0], st[1][0]).norm());
-        };
-        for a in plan {
-            step(&mut st, [Some(a.x * s[0]), Some(a.y * s[1])]);
-        }
-        for _ in 0..tail {
-            step(&mut st, [None, None]);
-        }
-        worst
+        let plan = plan.iter().map(|a| [a.x * s[0], a.y * s[1]]);
+        simulated_worst_of(axes, plan, tail, [ws; 2], |st| {
+            Vector2::new(st[0][0], st[1][0]).norm()
+        })
     }
 
     #[test]
@@ -891,7 +907,7 @@ mod tests {
         );
     }
 
-    /// [`simulated_worst`] for three axes (roll, pitch, yaw): the worst
+    /// [`simulated_worst_of`] for three axes (roll, pitch, yaw): the worst
     /// tilt of either beam over the horizon and the tail at the per-axis
     /// scales `s`, the second beam at `(cos a, sin a, 0)`.
     fn simulated_worst3(
@@ -902,37 +918,13 @@ mod tests {
         ws: [f64; 3],
         b: Beam2<f64>,
     ) -> f64 {
-        let dt = 0.1;
-        let h = 0.5 * dt * dt;
-        let mut st = axes.map(|a| [a.theta, a.omega, a.theta_ref, a.omega_ref]);
-        let mut worst = 0.0_f64;
-        let mut step = |st: &mut [[f64; 4]; 3], acc: [Option<f64>; 3]| {
-            for (((x, ax), a_plan), w) in st.iter_mut().zip(axes.iter()).zip(acc).zip(ws) {
-                let [th, om, thr, wr] = *x;
-                let a = a_plan.unwrap_or(-(w * w * thr) - 2.0 * w * wr);
-                let u = a - ax.kp * (th - thr) - ax.kd * (om - wr);
-                *x = [
-                    th + om * dt + u * h,
-                    om + u * dt,
-                    thr + wr * dt + a * h,
-                    wr + a * dt,
-                ];
-            }
+        let plan = plan.iter().map(|a| [a.x * s[0], a.y * s[1], a.z * s[2]]);
+        simulated_worst_of(axes, plan, tail, ws, |st| {
             let (tx, ty, tz) = (st[0][0], st[1][0], st[2][0]);
             let beam1 = Vector2::new(ty, tz).norm();
             let beam2 = Vector2::new(-b.sin_a * tx + b.cos_a * ty, tz).norm();
-            worst = worst.max(beam1).max(beam2);
-        };
-        for a in plan {
-            step(
-                &mut st,
-                [Some(a.x * s[0]), Some(a.y * s[1]), Some(a.z * s[2])],
-            );
-        }
-        for _ in 0..tail {
-            step(&mut st, [None, None, None]);
-        }
-        worst
+            beam1.max(beam2)
+        })
     }
 
     #[test]
