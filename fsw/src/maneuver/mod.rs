@@ -270,9 +270,9 @@ pub struct Maneuver<T: RealField + Copy> {
     capture: [T; 2],
     /// The same for roll, used with a second telescope only.
     capture_roll: T,
-    /// The second telescope (`None`: one), and `cos a`, `sin a` in f64
-    /// for the roll measurement made at the boundary.
-    beam2: Option<mpc::Beam2<T>>,
+    /// The second telescope's `cos a`, `sin a` (`None`: one telescope),
+    /// in f64 for the roll measurement made at the boundary
+    /// ([`Maneuver::beam2`] gives them in `T` for the guard).
     beam2_f64: Option<(f64, f64)>,
     horizon: usize,
     tail: usize,
@@ -481,10 +481,6 @@ impl<T: RealField + Copy> Maneuver<T> {
             rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
             capture: p.capture.map(lit),
             capture_roll: lit(p.capture_roll),
-            beam2: Self::beam2_trig(cfg).map(|(c, s)| mpc::Beam2 {
-                cos_a: lit(c),
-                sin_a: lit(s),
-            }),
             beam2_f64: Self::beam2_trig(cfg),
             horizon: p.h,
             tail: p.tl,
@@ -531,9 +527,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         let alloc = Allocator::<f64>::new(&cfg.thrusters)?;
         let rho = cfg.theta_max_rad - cfg.mpc_margin_rad;
         let roll = match Self::beam2_trig(cfg) {
-            Some((_, sin_a)) => {
-                Self::capture_rate(cfg, jf, &alloc, 0, Self::roll_cone_rad(cfg, sin_a))?
-            }
+            Some(trig) => Self::capture_rate(cfg, jf, &alloc, 0, Self::roll_cone_rad(rho, trig))?,
             None => cfg.mpc_capture_rad_s,
         };
         Ok([
@@ -548,9 +542,8 @@ impl<T: RealField + Copy> Maneuver<T> {
         jf: &Matrix3<f64>,
         alloc: &Allocator<f64>,
         axis: usize,
-        cone_rad: f64,
+        rho: f64,
     ) -> Result<f64, ManeuverError> {
-        let rho = cone_rad;
         let jkk = jf.get((axis, axis)).copied().unwrap_or(f64::NAN);
         let omega_max = Self::peak_reference_rate(&cfg.plan, axis, jkk, rho);
         let authority = Self::couple_authority_nm(alloc, axis)? / jkk;
@@ -570,10 +563,8 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// How far roll can be off the LOS with both beams inside `rho`: beam
     /// 2 is tilted by `-sin a theta_x + cos a theta_y` with `|theta_y| <=
     /// rho`, so `|theta_x| <= rho (1 + |cos a|) / |sin a|`, rad.
-    fn roll_cone_rad(cfg: &ManeuverConfig, sin_a: f64) -> f64 {
-        let rho = cfg.theta_max_rad - cfg.mpc_margin_rad;
-        let cos_a = libm::sqrt((1.0 - sin_a * sin_a).max(0.0));
-        rho * (1.0 + cos_a) / libm::fabs(sin_a)
+    fn roll_cone_rad(rho: f64, (cos_a, sin_a): (f64, f64)) -> f64 {
+        rho * (1.0 + libm::fabs(cos_a)) / libm::fabs(sin_a)
     }
 
     /// The largest sum of the shapes' reference-rate bounds on `axis` over
@@ -801,7 +792,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             if let Some(r) = self.plan_cache.ring.get_mut(slot) {
                 *r = Vector2::new(a.y, a.z);
             }
-            if self.beam2.is_some() {
+            if self.beam2_f64.is_some() {
                 if let Some(r) = self.plan_cache.roll_ring.get_mut(slot) {
                     *r = a.x;
                 }
@@ -1342,10 +1333,18 @@ impl<T: RealField + Copy> Maneuver<T> {
         }
     }
 
+    /// The second telescope for the guard, in `T`.
+    fn beam2(&self) -> Option<mpc::Beam2<T>> {
+        self.beam2_f64.map(|(c, s)| mpc::Beam2 {
+            cos_a: lit(c),
+            sin_a: lit(s),
+        })
+    }
+
     /// Both beams' tilt samples valid (the second only counts when there
     /// is one): without them the excitation pauses.
     fn tilts_valid(&self, input: &ManeuverInput) -> bool {
-        input.valid && (self.beam2.is_none() || input.tilt2_valid)
+        input.valid && (self.beam2_f64.is_none() || input.tilt2_valid)
     }
 
     /// The MPC's excitation scale for pitch and yaw. Holding pointing has
@@ -1369,7 +1368,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             predicted_margin_rad: T::zero(),
             stopped: false,
         };
-        if let (Some(beam2), true) = (self.beam2, self.guarded()) {
+        if let (Some(beam2), true) = (self.beam2(), self.guarded()) {
             self.refresh_plan(t_s);
             let model = Self::axis_models(next);
             let plan = self
@@ -1463,7 +1462,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         } else {
             (alpha_exc.y * sy, alpha_exc.z * sz)
         };
-        let ex = match self.beam2 {
+        let ex = match self.beam2_f64 {
             None => alpha_exc.x * roll_scale,
             Some(_) if self.hold_only => T::zero(),
             Some(_) if decision.stopped => next[0].capture_accel(self.capture_roll),
@@ -1492,7 +1491,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             let kp = wn * wn;
             let kd = lit::<T>(2.0 * self.damping) * wn;
             // With a second telescope roll tilts a beam, and recovers too.
-            let roll = if self.beam2.is_some() {
+            let roll = if self.beam2_f64.is_some() {
                 next[0].command_with(exc.x, kp, kd)
             } else {
                 next[0].command(exc.x)
