@@ -607,10 +607,7 @@ impl Scenario {
         // The truth's layout is the wire's type: the onboard knows it exactly.
         let thrusters =
             heapless::Vec::from_slice(&sc.thrusters).map_err(|_| ScenarioError::Invalid {
-                path: format!(
-                    "truth.{}.thrusters",
-                    ["primary", "secondary", "tertiary"][which.min(2)]
-                ),
+                path: format!("truth.{}.thrusters", crate::truth::craft_name(which)),
                 allowed: "at most 16 thrusters".into(),
             })?;
         let tuning = match role {

@@ -17,7 +17,7 @@ use crate::scenario::Scenario;
 use crate::status::RunStatus;
 use crate::telemetry::LogWriter;
 use crate::truth::faults::{restart_times_s, Spacecraft};
-use crate::truth::{write_truth_csv_header, PointingTruth, SensorSample, World};
+use crate::truth::{craft_name, write_truth_csv_header, PointingTruth, SensorSample, World};
 use protocol::{command_flags, Flown, Frame, Mode, SensorFrame, StreamDecoder};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -238,7 +238,10 @@ pub fn simulate<L: FswLink>(
             },
             ..TruthFooter::default()
         },
-        series: opts.record_series.then(RunSeries::default),
+        series: opts.record_series.then(|| RunSeries {
+            beam_names: names.iter().map(|n| (*n).into()).collect(),
+            ..RunSeries::default()
+        }),
         non_finite: None,
         bound: CrBound::new(BoundModel::primary(&s.truth))?,
     };
@@ -337,9 +340,6 @@ impl RunState {
         if let Some(sr) = self.series.as_mut() {
             sr.t_s.push(world.t_s());
             sr.tilt_nrad.push(tilts);
-            if sr.beam_names.is_empty() {
-                sr.beam_names = world.beam_names().iter().map(|n| (*n).into()).collect();
-            }
             sr.beam_tilt_nrad.push(p.beam.map(|b| b.total_rad * 1e9));
         }
         Ok(Some(p))
@@ -385,8 +385,8 @@ impl RunState {
         if let Some(why) = self.non_finite.take() {
             summary.status = RunStatus::TruthNonFinite(why);
         } else if summary.status.is_ok() && steps > 0 {
-            let idle = self.sec.idle.iter().skip(1).take(self.sides.len() - 1);
-            if let Some(i) = idle.clone().position(|n| *n >= steps) {
+            let mut idle = self.sec.idle.iter().skip(1).take(self.sides.len() - 1);
+            if let Some(i) = idle.position(|n| *n >= steps) {
                 summary.status = RunStatus::ConfigRefused(format!(
                     "the {}'s flight software answered every frame idle: it did not take its configuration",
                     craft_name(i + 1)
@@ -620,15 +620,6 @@ impl RunState {
     }
 }
 
-/// Spacecraft `i`'s name in reports.
-fn craft_name(i: usize) -> &'static str {
-    match i {
-        0 => "primary",
-        1 => "secondary",
-        _ => "tertiary",
-    }
-}
-
 /// Fold the pointing of one step into the footer's maxima, per beam
 /// (`beam_owner[k]` the spacecraft of beam `k`) and per spacecraft class:
 /// the primary's beams, and those of the spacecraft that only hold. The
@@ -675,9 +666,9 @@ fn primary_rate_rad_s(world: &World) -> [f64; 3] {
 }
 
 /// What part of the truth went non-finite, if any.
-fn non_finite_truth(world: &World, p: &PointingTruth) -> Option<&'static str> {
+fn non_finite_truth(world: &World, p: &PointingTruth) -> Option<String> {
     if !p.beams().iter().all(|b| b.total_rad.is_finite()) {
-        return Some("beam tilt");
+        return Some("beam tilt".into());
     }
     for which in 0..world.craft_count() {
         let plant = world.plant(which)?;
@@ -685,18 +676,12 @@ fn non_finite_truth(world: &World, p: &PointingTruth) -> Option<&'static str> {
         if !(a.q_bn.coords.iter().all(|x| x.is_finite())
             && a.omega_rad_s.iter().all(|x| x.is_finite()))
         {
-            return Some(
-                [
-                    "primary attitude",
-                    "secondary attitude",
-                    "tertiary attitude",
-                ][which.min(2)],
-            );
+            return Some(format!("{} attitude", craft_name(which)));
         }
         if !(plant.orbit.r_m.iter().all(|x| x.is_finite())
             && plant.orbit.v_m_s.iter().all(|x| x.is_finite()))
         {
-            return Some(["primary orbit", "secondary orbit", "tertiary orbit"][which.min(2)]);
+            return Some(format!("{} orbit", craft_name(which)));
         }
     }
     None

@@ -134,6 +134,35 @@ fn fig11(s: &Scenario, series: &RunSeries) -> Panel {
             MAX_POINTS,
         )
     };
+    let beam = |k: usize| {
+        decimate(
+            &series
+                .t_s
+                .iter()
+                .zip(&series.beam_tilt_nrad)
+                .map(|(t, b)| (*t, b.get(k).copied().unwrap_or(0.0)))
+                .collect::<Vec<_>>(),
+            MAX_POINTS,
+        )
+    };
+    let mut lines: Vec<Series> = if series.beam_names.len() > 2 {
+        // Every beam of the triangle, by its link.
+        series
+            .beam_names
+            .iter()
+            .enumerate()
+            .map(|(k, name)| Series::new(name, beam(k)))
+            .collect()
+    } else {
+        vec![
+            Series::new("primary", tilt(|p| p.primary)),
+            Series::new("secondary", tilt(|p| p.secondary)),
+        ]
+    };
+    lines.push(Series::thin(
+        "limit 10 nrad",
+        vec![(0.0, limit), (t_end, limit)],
+    ));
     Panel {
         title: format!(
             "Figure 11: beam tilt from the line of sight ({}, seed {})",
@@ -141,34 +170,7 @@ fn fig11(s: &Scenario, series: &RunSeries) -> Panel {
         ),
         x_label: "time (s)".into(),
         y_label: "beam tilt (nrad)".into(),
-        series: if series.beam_names.len() > 2 {
-            // Every beam of the triangle, by its link.
-            let mut v: Vec<Series> = series
-                .beam_names
-                .iter()
-                .enumerate()
-                .map(|(k, name)| {
-                    let pts: Vec<(f64, f64)> = series
-                        .t_s
-                        .iter()
-                        .zip(&series.beam_tilt_nrad)
-                        .map(|(t, b)| (*t, b.get(k).copied().unwrap_or(0.0)))
-                        .collect();
-                    Series::new(name, decimate(&pts, MAX_POINTS))
-                })
-                .collect();
-            v.push(Series::thin(
-                "limit 10 nrad",
-                vec![(0.0, limit), (t_end, limit)],
-            ));
-            v
-        } else {
-            vec![
-                Series::new("primary", tilt(|p| p.primary)),
-                Series::new("secondary", tilt(|p| p.secondary)),
-                Series::thin("limit 10 nrad", vec![(0.0, limit), (t_end, limit)]),
-            ]
-        },
+        series: lines,
         y_range: Some((0.0, limit * 1.2)),
     }
 }

@@ -216,8 +216,9 @@ pub enum Constellation {
     /// The whole detector: A, B and the tertiary (C) on the orbit, C as far
     /// ahead of B as B of A (`orbit.separation_rad`; 120 degrees makes the
     /// triangle equilateral), three links, and on each spacecraft two
-    /// body-fixed telescopes in the constellation plane, the first (+X)
-    /// towards A (A's towards B), the second towards the other one.
+    /// telescopes in the constellation plane, the first (+X, body-fixed)
+    /// towards A (A's towards B), the second towards the other one (held as
+    /// [`SecondTelescope`] says).
     Triangle,
 }
 
@@ -378,6 +379,16 @@ impl SensorNoise {
             return Err(TruthError::BadNoise);
         }
         Ok(())
+    }
+}
+
+/// Spacecraft `which`'s name in scenario paths and reports (0 the
+/// primary, 1 the secondary, 2 the tertiary of a triangle).
+pub fn craft_name(which: usize) -> &'static str {
+    match which {
+        0 => "primary",
+        1 => "secondary",
+        _ => "tertiary",
     }
 }
 

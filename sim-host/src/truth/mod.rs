@@ -27,8 +27,8 @@ pub mod thrusters;
 pub mod world;
 
 pub use config::{
-    Constellation, OrbitConfig, SecondTelescope, SensorNoise, SpacecraftConfig, SrpConfig,
-    TruthConfig, DEFAULT_ACCEL_BIAS_DRIFT_M_S3, DEFAULT_ACCEL_BIAS_M_S2,
+    craft_name, Constellation, OrbitConfig, SecondTelescope, SensorNoise, SpacecraftConfig,
+    SrpConfig, TruthConfig, DEFAULT_ACCEL_BIAS_DRIFT_M_S3, DEFAULT_ACCEL_BIAS_M_S2,
     DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S, MAX_THRUSTER_MISALIGNMENT_RAD, MAX_THRUSTER_SCALE_SIGMA,
 };
 pub use csv::{write_truth_csv_header, TruthRow, TruthRowSc};

@@ -32,7 +32,13 @@ impl BeamTilt {
 /// `los_inertial` (need not be unit).
 #[inline]
 pub fn beam_tilt(q_bn: &UnitQuaternion<f64>, los_inertial: &Vector3<f64>) -> BeamTilt {
-    let l = q_bn.inverse_transform_vector(los_inertial);
+    tilt_of_los(&q_bn.inverse_transform_vector(los_inertial))
+}
+
+/// Tilt of a telescope whose line of sight is its frame's +x from the
+/// direction `l` given in that frame (need not be unit): about its y and z.
+#[inline]
+fn tilt_of_los(l: &Vector3<f64>) -> BeamTilt {
     BeamTilt {
         about_y_rad: l.z.atan2(l.x),
         about_z_rad: (-l.y).atan2(l.x),
@@ -84,12 +90,7 @@ impl Telescope {
     /// [`beam_tilt`] gives for the first telescope, in this one's frame.
     #[inline]
     pub fn tilt(&self, q_bn: &UnitQuaternion<f64>, los_inertial: &Vector3<f64>) -> BeamTilt {
-        let l = self.axes * q_bn.inverse_transform_vector(los_inertial);
-        BeamTilt {
-            about_y_rad: l.z.atan2(l.x),
-            about_z_rad: (-l.y).atan2(l.x),
-            total_rad: l.y.hypot(l.z).atan2(l.x),
-        }
+        tilt_of_los(&(self.axes * q_bn.inverse_transform_vector(los_inertial)))
     }
 }
 

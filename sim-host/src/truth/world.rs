@@ -116,13 +116,6 @@ struct BeamSpec {
     telescope: Option<Telescope>,
 }
 
-impl BeamSpec {
-    /// The telescope's line of sight in body axes.
-    fn los_b(&self) -> Vector3<f64> {
-        self.telescope.map_or_else(Vector3::x, |t| t.los_b())
-    }
-}
-
 /// One spacecraft's true state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantState {
@@ -418,11 +411,9 @@ impl World {
         let states = initial_states(cfg, gm);
         let mut sc = Vec::with_capacity(states.len());
         for (i, state) in states.iter().enumerate() {
-            let (name, c) = match (i, cfg.spacecraft(i)) {
-                (0, Some(c)) => ("primary", c),
-                (1, Some(c)) => ("secondary", c),
-                (_, Some(c)) => ("tertiary", c),
-                (_, None) => return Err(TruthError::BadGeometry("tertiary")),
+            let name = super::config::craft_name(i);
+            let Some(c) = cfg.spacecraft(i) else {
+                return Err(TruthError::BadGeometry("tertiary"));
             };
             let body = c.rigid_body(name)?;
             let rng = |what: &str| crate::rng::stream(master_seed, &format!("{what}.{name}"));
@@ -436,10 +427,14 @@ impl World {
             sc.push(Craft::new(c, body, *state, &cfg.noise, rng, faults));
         }
         let (beams, sensed_beams, links) = beam_geometry(cfg.constellation, &states);
-        if beams
+        // A second telescope whose line of sight has no part in the plane
+        // could not be built (`Telescope::in_plane`), and its beam would be
+        // read as the first's.
+        let second_missing = sensed_beams
             .iter()
-            .any(|b| b.owner != b.target && b.los_b().norm() == 0.0)
-        {
+            .filter_map(|(_, second)| *second)
+            .any(|k| beams.get(k).is_none_or(|b| b.telescope.is_none()));
+        if second_missing {
             return Err(TruthError::BadOrbit);
         }
         let mut w = World {
@@ -695,25 +690,32 @@ impl World {
         beam[1] = secondary;
         link_relative[0] = relative_rad;
         // The pair's own beams and link are the ones above; the rest only
-        // in a triangle.
-        for (slot, spec) in beam.iter_mut().zip(&self.beams).skip(2) {
+        // in a triangle. Each beam's telescope now, once: its tilt and its
+        // links' relative measures both need it.
+        let mut los_b = [Vector3::x(); MAX_BEAMS];
+        for ((slot, los_slot), spec) in beam.iter_mut().zip(&mut los_b).zip(&self.beams).skip(2) {
             let (from, to) = (&self.sc[spec.owner].state, &self.sc[spec.target].state);
             let los = to.orbit.r_m - from.orbit.r_m;
-            *slot = match (&spec.telescope, self.second_telescope) {
-                (None, _) => pointing::beam_tilt(&from.attitude.q_bn, &los),
-                (Some(t), SecondTelescope::BodyFixed) => t.tilt(&from.attitude.q_bn, &los),
-                (Some(_), SecondTelescope::Tracking) => self
-                    .tracking_telescope(spec)
-                    .tilt(&from.attitude.q_bn, &los),
+            let telescope = match (spec.telescope, self.second_telescope) {
+                (None, _) => None,
+                (Some(t), SecondTelescope::BodyFixed) => Some(t),
+                (Some(_), SecondTelescope::Tracking) => Some(self.tracking_telescope(spec)),
             };
+            *slot = match &telescope {
+                None => pointing::beam_tilt(&from.attitude.q_bn, &los),
+                Some(t) => t.tilt(&from.attitude.q_bn, &los),
+            };
+            if let Some(t) = &telescope {
+                *los_slot = t.los_b();
+            }
         }
         for (slot, &(x, y)) in link_relative.iter_mut().zip(&self.links).skip(1) {
             let (bx, by) = (&self.beams[x], &self.beams[y]);
             *slot = pointing::relative_angle_of_beams_rad(
                 &self.sc[bx.owner].state.attitude.q_bn,
-                &self.telescope_los_b(bx),
+                &los_b[x],
                 &self.sc[by.owner].state.attitude.q_bn,
-                &self.telescope_los_b(by),
+                &los_b[y],
             );
         }
         PointingTruth {
@@ -739,14 +741,6 @@ impl World {
         let l1 = self.sc[first].state.orbit.r_m - from;
         let l2 = self.sc[spec.target].state.orbit.r_m - from;
         Telescope::at_azimuth(pointing::signed_angle_about_rad(&l1, &l2, &self.normal_i))
-    }
-
-    /// The line of sight of beam `spec`'s telescope now, body axes.
-    fn telescope_los_b(&self, spec: &BeamSpec) -> Vector3<f64> {
-        match (&spec.telescope, self.second_telescope) {
-            (Some(_), SecondTelescope::Tracking) => self.tracking_telescope(spec).los_b(),
-            _ => spec.los_b(),
-        }
     }
 
     /// Sensor samples of every spacecraft at the current time (draws
