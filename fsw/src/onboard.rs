@@ -570,6 +570,14 @@ pub struct LinkCounters {
 #[derive(Debug, Default)]
 pub struct Link<T: RealField + Copy> {
     decoder: StreamDecoder,
+    responder: Responder<T>,
+}
+
+/// What answers the decoded frames: apart from the decoder, so that the
+/// decoder can hand each frame over by reference while the responder
+/// answers it ([`StreamDecoder::push_each`]).
+#[derive(Debug, Default)]
+struct Responder<T: RealField + Copy> {
     onboard: Onboard<T>,
     counters: LinkCounters,
     last_error: Option<OnboardError>,
@@ -580,30 +588,32 @@ impl<T: RealField + Copy> Link<T> {
     pub const fn new() -> Self {
         Self {
             decoder: StreamDecoder::new(),
-            onboard: Onboard::new(),
-            counters: LinkCounters {
-                frames_in: 0,
-                decode_errors: 0,
-                refused: 0,
-                frames_out: 0,
+            responder: Responder {
+                onboard: Onboard::new(),
+                counters: LinkCounters {
+                    frames_in: 0,
+                    decode_errors: 0,
+                    refused: 0,
+                    frames_out: 0,
+                },
+                last_error: None,
             },
-            last_error: None,
         }
     }
 
     /// Counters since start.
     pub fn counters(&self) -> LinkCounters {
-        self.counters
+        self.responder.counters
     }
 
     /// The last refusal, if any.
     pub fn last_error(&self) -> Option<OnboardError> {
-        self.last_error
+        self.responder.last_error
     }
 
     /// The onboard loop.
     pub fn onboard(&self) -> &Onboard<T> {
-        &self.onboard
+        &self.responder.onboard
     }
 
     /// Feed one received byte; when it completes a frame, the replies are
@@ -615,7 +625,7 @@ impl<T: RealField + Copy> Link<T> {
     /// answered, since its number was answered already.
     pub fn push_byte(&mut self, byte: u8, out: &mut [u8]) -> usize {
         match self.decoder.push_byte(byte) {
-            Some(decoded) => self.answer(&decoded, out),
+            Some(decoded) => self.responder.answer(&decoded, out),
             None => 0,
         }
     }
@@ -625,19 +635,18 @@ impl<T: RealField + Copy> Link<T> {
     // Out of line: inlined into the firmware's main loop, its 4.8 KB frame
     // sat there for the whole run.
     #[inline(never)]
-    pub fn push(&mut self, mut bytes: &[u8], out: &mut [u8]) -> usize {
+    pub fn push(&mut self, bytes: &[u8], out: &mut [u8]) -> usize {
         let mut n = 0;
-        loop {
-            let (decoded, rest) = self.decoder.push(bytes);
-            bytes = rest;
-            let Some(decoded) = decoded.as_ref() else {
-                return n;
-            };
+        let responder = &mut self.responder;
+        self.decoder.push_each(bytes, |decoded| {
             let dst = out.get_mut(n..).unwrap_or(&mut []);
-            n += self.answer(decoded, dst);
-        }
+            n += responder.answer(decoded, dst);
+        });
+        n
     }
+}
 
+impl<T: RealField + Copy> Responder<T> {
     // By reference: a `Frame` is as large as its largest kind (a config
     // frame, about 2 KiB), and every move of one copied all of it, sensor
     // frames included.
@@ -681,24 +690,24 @@ impl<T: RealField + Copy> Link<T> {
                 }
             }
         };
-        // One frame at a time, each built where it is encoded: an array of
-        // two `Option<Frame>` was two config-frame-sized copies per step.
+        // One body at a time, encoded from where it is: a reply built into a
+        // `Frame` put a config-frame-sized temporary on the stack.
         let mut n = 0;
-        if let Some(c) = replies.command {
-            n += self.encode_reply(&Frame::Command(c), out.get_mut(n..));
+        if let Some(c) = &replies.command {
+            n += self.encode_reply(c, out.get_mut(n..));
         }
-        if let Some(e) = replies.estimate {
-            n += self.encode_reply(&Frame::Estimate(e), out.get_mut(n..));
+        if let Some(e) = &replies.estimate {
+            n += self.encode_reply(e, out.get_mut(n..));
         }
-        if let Some(f) = replies.fault {
-            n += self.encode_reply(&Frame::Fault(f), out.get_mut(n..));
+        if let Some(f) = &replies.fault {
+            n += self.encode_reply(f, out.get_mut(n..));
         }
         n
     }
 
     /// Encode one reply into `out`; its length (0 when it does not fit).
-    fn encode_reply(&mut self, f: &Frame, out: Option<&mut [u8]>) -> usize {
-        match out.map(|dst| protocol::encode(f, dst)) {
+    fn encode_reply<B: protocol::Body>(&mut self, body: &B, out: Option<&mut [u8]>) -> usize {
+        match out.map(|dst| protocol::encode_body(body, dst)) {
             Some(Ok(k)) => {
                 self.counters.frames_out = self.counters.frames_out.saturating_add(1);
                 k

@@ -62,20 +62,53 @@ pub const MAX_ENCODED: usize = max_encoded_len(MAX_PAYLOAD);
 /// Encode `frame` into `out`; returns the number of bytes written, the
 /// trailing `0x00` delimiter included.
 pub fn encode(frame: &Frame, out: &mut [u8]) -> Result<usize, EncodeError> {
-    // Scratch sized per kind: zeroing a config-sized buffer for every
-    // sensor frame would cost more than the encoding itself.
-    const fn raw(payload: usize) -> usize {
-        HEADER + payload + CRC_LEN
-    }
-    let kind = frame.kind() as u8;
     match frame {
-        Frame::Sensor(f) => encode_payload::<{ raw(SENSOR_MAX_PAYLOAD) }, _>(kind, f, out),
-        Frame::Command(f) => encode_payload::<{ raw(COMMAND_MAX_PAYLOAD) }, _>(kind, f, out),
-        Frame::Estimate(f) => encode_payload::<{ raw(ESTIMATE_MAX_PAYLOAD) }, _>(kind, f, out),
-        Frame::Config(f) => encode_payload::<{ raw(CONFIG_MAX_PAYLOAD) }, _>(kind, f, out),
-        Frame::Fault(f) => encode_payload::<{ raw(FAULT_MAX_PAYLOAD) }, _>(kind, f, out),
+        Frame::Sensor(f) => encode_body(f, out),
+        Frame::Command(f) => encode_body(f, out),
+        Frame::Estimate(f) => encode_body(f, out),
+        Frame::Config(f) => encode_body(f, out),
+        Frame::Fault(f) => encode_body(f, out),
     }
 }
+
+/// A frame's body, which encodes as the frame of its kind.
+pub trait Body: Serialize {
+    /// Its kind on the wire.
+    const KIND: FrameKind;
+    /// [`encode_body`] of it.
+    fn encode_into(&self, out: &mut [u8]) -> Result<usize, EncodeError>;
+}
+
+/// Encode a frame from its body alone: the bytes [`encode`] gives for the
+/// frame of that kind, without building the [`Frame`] around it (a
+/// `Frame` is as large as its largest kind, a config frame of about
+/// 2 KiB, whatever it holds, and the flight software's replies are
+/// encoded on its stack).
+pub fn encode_body<B: Body>(body: &B, out: &mut [u8]) -> Result<usize, EncodeError> {
+    body.encode_into(out)
+}
+
+// Scratch sized per kind: zeroing a config-sized buffer for every sensor
+// frame would cost more than the encoding itself.
+const fn raw(payload: usize) -> usize {
+    HEADER + payload + CRC_LEN
+}
+
+macro_rules! body {
+    ($t:ty, $kind:ident, $max:ident) => {
+        impl Body for $t {
+            const KIND: FrameKind = FrameKind::$kind;
+            fn encode_into(&self, out: &mut [u8]) -> Result<usize, EncodeError> {
+                encode_payload::<{ raw($max) }, _>(Self::KIND as u8, self, out)
+            }
+        }
+    };
+}
+body!(SensorFrame, Sensor, SENSOR_MAX_PAYLOAD);
+body!(CommandFrame, Command, COMMAND_MAX_PAYLOAD);
+body!(EstimateFrame, Estimate, ESTIMATE_MAX_PAYLOAD);
+body!(ConfigFrame, Config, CONFIG_MAX_PAYLOAD);
+body!(FaultFrame, Fault, FAULT_MAX_PAYLOAD);
 
 fn encode_payload<const RAW: usize, T: Serialize>(
     kind: u8,

@@ -16,7 +16,9 @@ pub mod presets;
 pub mod stream;
 pub mod validate;
 
-pub use codec::{decode, encode, encode_to_array, MAX_ENCODED, PROTOCOL_VERSION};
+pub use codec::{
+    decode, encode, encode_body, encode_to_array, Body, MAX_ENCODED, PROTOCOL_VERSION,
+};
 pub use config::{DynOmegaDotSource, FloatType, OnboardTuning, AXIS_OFF};
 pub use error::{DecodeError, EncodeError};
 pub use frames::*;

@@ -82,6 +82,45 @@ impl StreamDecoder {
         }
     }
 
+    /// Feed bytes and hand every frame they complete (or its error) to
+    /// `each`, in order; bytes after the last delimiter wait for the next
+    /// call. The same frames as calling [`StreamDecoder::push`] until its
+    /// rest is empty, but each is decoded where `each` reads it: a `Frame`
+    /// is as large as its largest kind (a config frame, about 2 KiB), and
+    /// returning one through `push` moved all of it at every level, for a
+    /// sensor frame of 160 bytes too.
+    pub fn push_each(
+        &mut self,
+        mut bytes: &[u8],
+        mut each: impl FnMut(&Result<Frame, DecodeError>),
+    ) {
+        while let Some(at) = bytes.iter().position(|&b| b == 0) {
+            let (run, rest) = bytes.split_at(at);
+            bytes = rest.get(1..).unwrap_or(&[]);
+            // One frame's room for both paths (a second on the target's
+            // stack was 2 KiB more RAM): a whole frame in the input with
+            // nothing buffered before it is decoded straight from the
+            // input, else the buffered bytes and this run are, in place.
+            let decoded = if self.len == 0 && !self.overflowed && !run.is_empty() {
+                decode_into(run, &mut self.buf)
+            } else {
+                self.extend(run);
+                let (len, overflowed) = (self.len, self.overflowed);
+                self.len = 0;
+                self.overflowed = false;
+                if overflowed {
+                    Err(DecodeError::Oversize)
+                } else if len == 0 {
+                    continue;
+                } else {
+                    decode_in_place(self.buf.get_mut(..len).unwrap_or(&mut []))
+                }
+            };
+            each(&decoded);
+        }
+        self.extend(bytes);
+    }
+
     fn extend(&mut self, run: &[u8]) {
         match self.buf.get_mut(self.len..self.len + run.len()) {
             Some(dst) => {

@@ -430,6 +430,36 @@ fn stream_decoder_resynchronises_after_garbage() {
     }
     assert_eq!(whole, out);
     assert_eq!(dec.pending(), 0);
+    // push_each hands over the same frames and errors, in pieces and all
+    // at once.
+    for size in [7, 1, 300, bytes.len()] {
+        let mut each = Vec::new();
+        for chunk in bytes.chunks(size) {
+            dec.push_each(chunk, |f| each.push(f.clone()));
+        }
+        assert_eq!(each, out, "pieces of {size} bytes");
+        assert_eq!(dec.pending(), 0);
+    }
+}
+
+#[test]
+fn a_body_encodes_as_its_frame() {
+    for (name, f) in samples() {
+        let mut a = [0u8; MAX_ENCODED];
+        let mut b = [0u8; MAX_ENCODED];
+        let n = encode(&f, &mut a);
+        let m = match &f {
+            Frame::Sensor(x) => encode_body(x, &mut b),
+            Frame::Command(x) => encode_body(x, &mut b),
+            Frame::Estimate(x) => encode_body(x, &mut b),
+            Frame::Config(x) => encode_body(x, &mut b),
+            Frame::Fault(x) => encode_body(x, &mut b),
+        };
+        assert_eq!(n, m, "{name}");
+        let n = n.unwrap_or(0);
+        assert!(n > 0, "{name}");
+        assert_eq!(a[..n], b[..n], "{name}");
+    }
 }
 
 fn arb_f64() -> impl Strategy<Value = f64> {

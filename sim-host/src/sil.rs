@@ -562,22 +562,26 @@ impl RunState {
         // The estimate and fault frames that follow an ignored command are
         // its, and are ignored with it.
         let mut ignoring = false;
-        let mut rest: &[u8] = &self.reply;
-        while let (Some(f), r) = self.dec.push(rest) {
-            rest = r;
+        if self.sides.get(i).is_none() {
+            return false;
+        }
+        // Each frame by reference where it was decoded
+        // (`StreamDecoder::push_each`): a `Frame` returned by value moved
+        // its 2 KiB twice per reply.
+        self.dec.push_each(&self.reply, |f| {
             let Some(side) = self.sides.get_mut(i) else {
-                return false;
+                return;
             };
-            if let Ok(Frame::Command(c)) = &f {
+            if let Ok(Frame::Command(c)) = f {
                 ignoring = c.seq != seq || side.last_command_seq == Some(seq);
             }
             if ignoring && f.is_ok() {
                 if matches!(f, Ok(Frame::Command(_))) {
                     self.truth.link.side_mut(i).commands_ignored += 1;
                 }
-                continue;
+                return;
             }
-            if let Ok(Frame::Command(c)) = &f {
+            if let Ok(Frame::Command(c)) = f {
                 side.last_command_seq = Some(c.seq);
                 side.next_thrust_n.clear();
                 side.next_thrust_n.extend_from_slice(&c.next_thrust_n);
@@ -587,12 +591,12 @@ impl RunState {
                 self.truth.link.side_mut(i).replies_undecodable += 1;
             }
             if i == 0 {
-                if let Some(t) = self.tally.received(&f) {
+                if let Some(t) = self.tally.received(f) {
                     got_command = true;
                     apply(&mut self.thrust[0], t);
                 }
             } else {
-                match &f {
+                match f {
                     Ok(Frame::Fault(fault)) => {
                         self.truth
                             .faults
@@ -615,7 +619,7 @@ impl RunState {
                     Err(_) => self.sec.rejected += 1,
                 }
             }
-        }
+        });
         got_command
     }
 }
