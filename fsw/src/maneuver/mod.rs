@@ -19,6 +19,7 @@ pub mod fdir;
 pub mod mpc;
 pub mod pointing;
 
+use core::cell::RefCell;
 use heapless::Vec;
 use nalgebra::{Matrix3, RealField, Vector2, Vector3};
 
@@ -300,8 +301,12 @@ pub struct Maneuver<T: RealField + Copy> {
     /// The last step taken, for the steps a lost frame changed.
     last_step: Option<LastStep<T>>,
     /// Warm start of the allocation of the next step's command (the
-    /// excitation alternates from step to step, so it has its own).
-    warm_next: WarmStart<T>,
+    /// excitation alternates from step to step, so it has its own). In a
+    /// cell so that `next_command` (`&self`) updates it where it is: a
+    /// working copy in and out was 6.4 KB moved per step in f64. It is a
+    /// memo like `warm`, so a step that fails after updating it changes
+    /// no answer.
+    warm_next: RefCell<WarmStart<T>>,
     /// Pitch and yaw close at the recovery bandwidth until then, s:
     /// configured mid-plan, or a step flown with nothing.
     recover_until_s: Option<f64>,
@@ -503,7 +508,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             history: [ObserverStep::empty(); HISTORY],
             history_head: 0,
             last_step: None,
-            warm_next: WarmStart::default(),
+            warm_next: RefCell::new(WarmStart::default()),
             recover_until_s: None,
             plan_delay_s: 0.0,
         }
@@ -947,7 +952,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         // memo: resetting it changes no answer).
         if new_fault.is_some() {
             self.warm = WarmStart::default();
-            self.warm_next = WarmStart::default();
+            *self.warm_next.get_mut() = WarmStart::default();
         }
         let al =
             allocate_around_stuck(alloc, stuck, &wanted_force, &wanted_torque, &mut self.warm)?;
@@ -963,10 +968,8 @@ impl<T: RealField + Copy> Maneuver<T> {
         for ((ax, a_app), a_exc) in next.iter_mut().zip(applied.iter()).zip(exc.iter()) {
             ax.propagate(*a_app, *a_exc);
         }
-        let mut warm_next = self.warm_next;
         let (planned_next, al_next) = self.next_command(
             &next,
-            &mut warm_next,
             &NextInputs {
                 decision: &decision,
                 pause,
@@ -977,7 +980,6 @@ impl<T: RealField + Copy> Maneuver<T> {
                 stuck,
             },
         )?;
-        self.warm_next = warm_next;
         self.record_history(history_step);
         self.axes = next;
         self.monitor = monitor;
@@ -1116,7 +1118,6 @@ impl<T: RealField + Copy> Maneuver<T> {
     fn next_command(
         &self,
         predicted: &[AxisLoop<T>; 3],
-        warm: &mut WarmStart<T>,
         n: &NextInputs<'_, T>,
     ) -> Result<(Planned<T>, allocation::Allocation<T>), ManeuverError> {
         let alpha_exc = if self.hold_only || n.pause {
@@ -1131,6 +1132,15 @@ impl<T: RealField + Copy> Maneuver<T> {
             Vector3::zeros()
         } else {
             self.planned_force(n.t_s)
+        };
+        // Never borrowed elsewhere (the flight software has one thread and
+        // this is not re-entered); were it, a fresh memo gives the same
+        // answer, cold.
+        let mut cold = None;
+        let mut borrowed = self.warm_next.try_borrow_mut();
+        let warm = match borrowed.as_deref_mut() {
+            Ok(w) => w,
+            Err(_) => cold.insert(WarmStart::default()),
         };
         let al = allocate_around_stuck(n.alloc, n.stuck, &wanted_force, &wanted_torque, warm)?;
         let planned = Planned {
@@ -1255,7 +1265,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             self.alloc.set_noise_weights(&w);
             // A kept basis holds for the costs it was found with only.
             self.warm = WarmStart::default();
-            self.warm_next = WarmStart::default();
+            *self.warm_next.get_mut() = WarmStart::default();
             self.weights = w;
         }
     }
