@@ -90,6 +90,50 @@ fn saturation_scales_the_wrench_and_is_reported() -> Result<(), AllocationError>
     Ok(())
 }
 
+/// Beyond capability, the scale found is the largest feasible fraction to
+/// the bisection's resolution (twelve halvings of what the scaled
+/// unbounded solution leaves, at most 2^-12): the wrench fits just below
+/// it and no longer a little above it; the wrench produced is that
+/// fraction of the one wanted, in its direction, within the bounds.
+/// (Just below: the bisection judges `lambda w` with the feasibility
+/// tolerance of `w`, which `fits` of the scaled wrench scales down too.)
+#[test]
+fn saturated_scale_is_the_largest_feasible_fraction() -> Result<(), AllocationError> {
+    let a = Allocator::<f64>::new(&default_layout())?;
+    let mut rng = Pcg64::seed_from_u64(0x5a7);
+    let mut saturated = 0;
+    for _ in 0..200 {
+        let f = rand_vec(&mut rng, 600e-6);
+        let t = rand_vec(&mut rng, 600e-6);
+        let r = a.allocate(&f, &t)?;
+        if !r.saturated {
+            continue;
+        }
+        saturated += 1;
+        let s = r.scale;
+        assert!(s > 0.0 && s < 1.0, "{s}");
+        let below = s * (1.0 - 1e-4);
+        assert!(
+            a.fits(&(f * below), &(t * below))?,
+            "does not fit below {s}"
+        );
+        assert!(r
+            .forces_n
+            .iter()
+            .all(|x| *x >= 0.0 && *x <= 100e-6 * (1.0 + 1e-12)));
+        let above = (s + 2.0_f64.powi(-11)).min(1.0);
+        assert!(!a.fits(&(f * above), &(t * above))?, "fits above {s}");
+        let bend =
+            ((r.force_n - f * s).norm() + (r.torque_nm - t * s).norm()) / (f.norm() + t.norm());
+        // At the edge of capability the simplex's thrusts may pass their
+        // bounds by its tolerance and are clamped back, which bends the
+        // wrench by about that much (1.4e-8 at worst here).
+        assert!(bend <= 1e-7, "bent by {bend:e} at {s}");
+    }
+    assert!(saturated > 100, "{saturated} of 200 saturated");
+    Ok(())
+}
+
 #[test]
 fn infeasible_direction_is_an_error_and_f32_works() -> Result<(), AllocationError> {
     let one = [ThrusterSpec {

@@ -468,6 +468,15 @@ impl<T: RealField + Copy> Allocator<T> {
     /// so the wrench is scaled down, never bent: the scaled unbounded
     /// solution is a feasible lower bound, refined by bisection towards 1.
     /// Returns the thrusts and the scale reached.
+    ///
+    /// A probe only asks whether its fraction is feasible, which phase 1
+    /// of the simplex decides alone; the thrusts are solved once, at the
+    /// fraction reached. They are those of the last feasible probe, as
+    /// when every probe was solved whole (phase 1 is the same
+    /// computation either way), with one difference: a probe whose phase
+    /// 2 would have run out of its iteration budget no longer fails the
+    /// allocation, only the final solve can. In `optimal` the bisection
+    /// is 90% of the simplex solves flown.
     fn largest_feasible_fraction(
         &self,
         rhs: &[T; WR],
@@ -480,20 +489,22 @@ impl<T: RealField + Copy> Allocator<T> {
                 lo = lo.min(u / *xv);
             }
         }
-        let mut best = xu.map(|v| v * lo);
         let mut hi = T::one();
+        let mut any_feasible = false;
         for _ in 0..BISECTIONS {
             let mid = (lo + hi) * lit::<T>(0.5);
-            match self.min_thrust(rhs, mid, true) {
-                Ok((x, _)) => {
-                    lo = mid;
-                    best = x;
-                }
-                Err(AllocationError::Infeasible) => hi = mid,
-                Err(e) => return Err(e),
+            if self.feasible(rhs, mid)? {
+                lo = mid;
+                any_feasible = true;
+            } else {
+                hi = mid;
             }
         }
-        Ok((best, lo))
+        if !any_feasible {
+            return Ok((xu.map(|v| v * lo), lo));
+        }
+        let (x, _) = self.min_thrust(rhs, lo, true)?;
+        Ok((x, lo))
     }
 
     /// The simplex solution is clamped into `[0, max]` (it may overshoot by
@@ -587,7 +598,7 @@ impl<T: RealField + Copy> Allocator<T> {
     /// The basic solution of `basis` for the scaled wrench `rhs`, if it is
     /// within the bounds (to the simplex tolerance).
     fn solve_basis(&self, basis: &WarmBasis<T>, rhs: &[T; WR]) -> Option<[T; MAX_THRUSTERS]> {
-        let eps = T::default_epsilon().sqrt() * lit::<T>(0.01);
+        let eps = simplex_eps::<T>();
         let w = nalgebra::Vector6::from_column_slice(rhs) - basis.fixed;
         let mut x = [T::zero(); MAX_THRUSTERS];
         for ((xv, up), mx) in x
@@ -628,14 +639,45 @@ impl<T: RealField + Copy> Allocator<T> {
         bounded: bool,
     ) -> Result<([T; MAX_THRUSTERS], [usize; ROWS]), AllocationError> {
         let n = self.count;
-        let eps = T::default_epsilon().sqrt() * lit::<T>(0.01);
+        let eps = simplex_eps::<T>();
         let mut tab = [[T::zero(); COLS]; ROWS + 1];
         let mut basis = [0usize; ROWS];
-        self.fill_wrench_rows(&mut tab, &mut basis, rhs, lambda);
-        self.fill_bound_rows(&mut tab, &mut basis, bounded);
-        // Phase 1: minimise the sum of artificials.
-        set_phase1_objective(&mut tab);
+        self.phase1(&mut tab, &mut basis, rhs, lambda, bounded)?;
+        drive_out_artificials(&mut tab, &mut basis, bounded, eps, n);
+        // Phase 2: minimise the cost.
+        set_phase2_objective(&mut tab, &basis, &self.cost, n);
         run_simplex(&mut tab, &mut basis, bounded, eps, n)?;
+        Ok((basic_solution(&tab, &basis), basis))
+    }
+
+    /// Whether `B x = lambda rhs` has a solution within the bounds: phase 1
+    /// of [`Allocator::min_thrust`] alone, which decides it there.
+    fn feasible(&self, rhs: &[T; WR], lambda: T) -> Result<bool, AllocationError> {
+        let mut tab = [[T::zero(); COLS]; ROWS + 1];
+        let mut basis = [0usize; ROWS];
+        match self.phase1(&mut tab, &mut basis, rhs, lambda, true) {
+            Ok(()) => Ok(true),
+            Err(AllocationError::Infeasible) => Ok(false),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// Phase 1 into the zeroed `tab`: the sum of the artificials
+    /// minimised from the initial basis; [`AllocationError::Infeasible`]
+    /// when it stays above the tolerance.
+    fn phase1(
+        &self,
+        tab: &mut Tableau<T>,
+        basis: &mut [usize; ROWS],
+        rhs: &[T; WR],
+        lambda: T,
+        bounded: bool,
+    ) -> Result<(), AllocationError> {
+        let eps = simplex_eps::<T>();
+        self.fill_wrench_rows(tab, basis, rhs, lambda);
+        self.fill_bound_rows(tab, basis, bounded);
+        set_phase1_objective(tab);
+        run_simplex(tab, basis, bounded, eps, self.count)?;
         let resid = -tab
             .get(ROWS)
             .and_then(|r| r.get(RHS))
@@ -645,11 +687,7 @@ impl<T: RealField + Copy> Allocator<T> {
         if resid > eps * lit::<T>(100.0) * scale_b {
             return Err(AllocationError::Infeasible);
         }
-        drive_out_artificials(&mut tab, &mut basis, bounded, eps, n);
-        // Phase 2: minimise the cost.
-        set_phase2_objective(&mut tab, &basis, &self.cost, n);
-        run_simplex(&mut tab, &mut basis, bounded, eps, n)?;
-        Ok((basic_solution(&tab, &basis), basis))
+        Ok(())
     }
 
     /// The wrench rows `B x + a = lambda rhs`, each negated where its
@@ -709,6 +747,11 @@ impl<T: RealField + Copy> Allocator<T> {
 }
 
 type Tableau<T> = [[T; COLS]; ROWS + 1];
+
+/// The simplex's pivot and feasibility tolerance.
+fn simplex_eps<T: RealField + Copy>() -> T {
+    T::default_epsilon().sqrt() * lit::<T>(0.01)
+}
 
 /// Phase 1's reduced costs: the sum of the artificials, expressed in the
 /// non-basic columns by subtracting the wrench rows (where the artificials
