@@ -652,6 +652,10 @@ impl<T: RealField + Copy> Allocator<T> {
 
     /// Whether `B x = lambda rhs` has a solution within the bounds: phase 1
     /// of [`Allocator::min_thrust`] alone, which decides it there.
+    // Out of line: inlined into the bisection, its tableau sat in the
+    // frame that then calls `min_thrust` with its own (measured: 7 KB
+    // more stack on the target).
+    #[inline(never)]
     fn feasible(&self, rhs: &[T; WR], lambda: T) -> Result<bool, AllocationError> {
         let mut tab = [[T::zero(); COLS]; ROWS + 1];
         let mut basis = [0usize; ROWS];
