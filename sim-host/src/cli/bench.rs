@@ -25,10 +25,20 @@ pub fn bench(scenario: &str, duration_s: f64, runs: u64) -> Result<ExitCode, Cli
     let dir = std::env::temp_dir().join(format!("comcal-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let log = dir.join("bench.tlm");
-    let r = sil::run(&s, &RunOptions::default())?;
+    // Three runs, best and median: one run's wall time on a shared machine
+    // moves by tens of percent from call to call.
+    let mut ratios = Vec::with_capacity(3);
+    let mut walls_s = Vec::with_capacity(3);
+    for _ in 0..3 {
+        let r = sil::run(&s, &RunOptions::default())?;
+        ratios.push(r.summary.sim_wall_ratio);
+        walls_s.push(r.summary.wall_s);
+    }
+    let (best, median) = best_and_median(&mut ratios);
+    let fastest_s = walls_s.iter().copied().fold(f64::INFINITY, f64::min);
     println!(
-        "run ({name}, {duration_s:.0} s, no log): {:.2} s wall, simulated/wall ratio {:.0}",
-        r.summary.wall_s, r.summary.sim_wall_ratio
+        "run ({name}, {duration_s:.0} s, no log, 3 runs): {fastest_s:.2} s wall at best, simulated/wall ratio {best:.0} best, {median:.0} median (goal {RATIO_GOAL:.0}: {})",
+        met(best >= RATIO_GOAL)
     );
     if stdout_closed() {
         let _ = std::fs::remove_dir_all(&dir);
@@ -84,12 +94,13 @@ pub fn bench(scenario: &str, duration_s: f64, runs: u64) -> Result<ExitCode, Cli
     let t = Instant::now();
     let rep = replay_file(&log)?;
     let wall = t.elapsed().as_secs_f64();
+    let frames_per_s = rep.frames_read as f64 / wall.max(1e-9);
     println!(
-        "replay: {} frames ({} replayed) in {:.2} s: {:.0} frames/s ({} replies compared, {} differ, verified: {})",
+        "replay: {} frames ({} replayed) in {:.2} s: {frames_per_s:.0} frames/s (goal {REPLAY_GOAL_FRAMES_PER_S:.0}: {}; {} replies compared, {} differ, verified: {})",
         rep.frames_read,
         rep.frames_replayed,
         wall,
-        rep.frames_read as f64 / wall.max(1e-9),
+        met(frames_per_s >= REPLAY_GOAL_FRAMES_PER_S),
         rep.compared,
         rep.mismatches,
         rep.verified()
@@ -101,14 +112,41 @@ pub fn bench(scenario: &str, duration_s: f64, runs: u64) -> Result<ExitCode, Cli
     let t = Instant::now();
     let shard = montecarlo::campaign(&s, 1, (0, runs), &|| {})?;
     let wall = t.elapsed().as_secs_f64();
+    let runs_per_s = shard.runs.len() as f64 / wall.max(1e-9);
+    // The goal is for runs of 3600 s; a shorter run scales it.
+    let goal_s = MC_GOAL_S * duration_s / 3600.0;
+    let thousand_s = 1000.0 / runs_per_s.max(1e-9);
     println!(
-        "montecarlo ({name}): {} runs of {:.0} s on {} threads in {:.2} s: {:.2} runs/s",
+        "montecarlo ({name}): {} runs of {:.0} s on {} threads in {:.2} s: {runs_per_s:.2} runs/s, 1,000 runs in about {thousand_s:.0} s at this rate (goal {goal_s:.1} s: {})",
         shard.runs.len(),
         duration_s,
         rayon::current_num_threads(),
         wall,
-        shard.runs.len() as f64 / wall.max(1e-9)
+        met(thousand_s <= goal_s)
     );
     let _ = std::fs::remove_dir_all(&dir);
     Ok(ExitCode::SUCCESS)
+}
+
+/// Simulated/wall ratio the default scenario's run is to reach.
+const RATIO_GOAL: f64 = 20_000.0;
+/// Frames per second replay is to reach.
+const REPLAY_GOAL_FRAMES_PER_S: f64 = 200_000.0;
+/// Wall time 1,000 Monte Carlo runs of 3600 s are to take on 2 cores, s.
+const MC_GOAL_S: f64 = 90.0;
+
+fn met(ok: bool) -> &'static str {
+    if ok {
+        "met"
+    } else {
+        "not met"
+    }
+}
+
+/// The largest and the median of `v` (sorted in place, largest first).
+fn best_and_median(v: &mut [f64]) -> (f64, f64) {
+    v.sort_by(|a, b| b.total_cmp(a));
+    let best = v.first().copied().unwrap_or(f64::NAN);
+    let median = v.get(v.len() / 2).copied().unwrap_or(f64::NAN);
+    (best, median)
 }
