@@ -40,55 +40,18 @@ impl StreamDecoder {
             self.extend(&[byte]);
             return None;
         }
-        let out = if self.overflowed {
-            Some(Err(DecodeError::Oversize))
-        } else if self.len == 0 {
-            None
-        } else {
-            let frame = self.buf.get_mut(..self.len).unwrap_or(&mut []);
-            Some(decode_in_place(frame))
-        };
-        self.len = 0;
-        self.overflowed = false;
-        out
-    }
-
-    /// Feed bytes until a frame (or error) completes; returns it with the
-    /// bytes not yet consumed, or `None` with an empty rest when all bytes
-    /// went into a partial frame. Runs up to each delimiter are copied in
-    /// one piece, not byte by byte.
-    pub fn push<'a>(
-        &mut self,
-        mut bytes: &'a [u8],
-    ) -> (Option<Result<Frame, DecodeError>>, &'a [u8]) {
-        loop {
-            let Some(at) = bytes.iter().position(|&b| b == 0) else {
-                self.extend(bytes);
-                return (None, &[]);
-            };
-            let (run, rest) = bytes.split_at(at);
-            let rest = rest.get(1..).unwrap_or(&[]);
-            // A whole frame in the input with nothing buffered before it
-            // (the usual case: one frame per call) is decoded straight
-            // from the input into the buffer, one copy instead of two.
-            if self.len == 0 && !self.overflowed && !run.is_empty() {
-                return (Some(decode_into(run, &mut self.buf)), rest);
-            }
-            self.extend(run);
-            if let Some(out) = self.push_byte(0) {
-                return (Some(out), rest);
-            }
-            bytes = rest;
-        }
+        self.take_buffered().map(|buffered| {
+            buffered.and_then(|len| decode_in_place(self.buf.get_mut(..len).unwrap_or(&mut [])))
+        })
     }
 
     /// Feed bytes and hand every frame they complete (or its error) to
     /// `each`, in order; bytes after the last delimiter wait for the next
-    /// call. The same frames as calling [`StreamDecoder::push`] until its
-    /// rest is empty, but each is decoded where `each` reads it: a `Frame`
-    /// is as large as its largest kind (a config frame, about 2 KiB), and
-    /// returning one through `push` moved all of it at every level, for a
-    /// sensor frame of 160 bytes too.
+    /// call. Each frame is decoded where `each` reads it: a `Frame` is as
+    /// large as its largest kind (a config frame, about 2 KiB), and
+    /// returning one by value moved all of it at every level, for a sensor
+    /// frame of 160 bytes too. Runs up to each delimiter are copied in one
+    /// piece, not byte by byte.
     pub fn push_each(
         &mut self,
         mut bytes: &[u8],
@@ -99,26 +62,39 @@ impl StreamDecoder {
             bytes = rest.get(1..).unwrap_or(&[]);
             // One frame's room for both paths (a second on the target's
             // stack was 2 KiB more RAM): a whole frame in the input with
-            // nothing buffered before it is decoded straight from the
-            // input, else the buffered bytes and this run are, in place.
+            // nothing buffered before it (the usual case: one frame per
+            // call) is decoded straight from the input into the buffer, one
+            // copy instead of two; else the buffered bytes and this run
+            // are, in place.
             let decoded = if self.len == 0 && !self.overflowed && !run.is_empty() {
                 decode_into(run, &mut self.buf)
             } else {
                 self.extend(run);
-                let (len, overflowed) = (self.len, self.overflowed);
-                self.len = 0;
-                self.overflowed = false;
-                if overflowed {
-                    Err(DecodeError::Oversize)
-                } else if len == 0 {
-                    continue;
-                } else {
-                    decode_in_place(self.buf.get_mut(..len).unwrap_or(&mut []))
+                match self.take_buffered() {
+                    None => continue,
+                    Some(Err(e)) => Err(e),
+                    Some(Ok(len)) => decode_in_place(self.buf.get_mut(..len).unwrap_or(&mut [])),
                 }
             };
             each(&decoded);
         }
         self.extend(bytes);
+    }
+
+    /// At a delimiter, what was buffered before it: the length of a frame
+    /// to decode, [`DecodeError::Oversize`] for one that overran, nothing
+    /// for an idle line. The buffer starts the next frame empty.
+    fn take_buffered(&mut self) -> Option<Result<usize, DecodeError>> {
+        let (len, overflowed) = (self.len, self.overflowed);
+        self.len = 0;
+        self.overflowed = false;
+        if overflowed {
+            Some(Err(DecodeError::Oversize))
+        } else if len == 0 {
+            None
+        } else {
+            Some(Ok(len))
+        }
     }
 
     fn extend(&mut self, run: &[u8]) {

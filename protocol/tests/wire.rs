@@ -394,19 +394,8 @@ fn stream_decoder_resynchronises_after_garbage() {
     bytes.push(0);
     bytes.extend(enc(&Frame::Sensor(sensor())));
     let mut dec = StreamDecoder::new();
-    let mut out = Vec::new();
-    // Feed in odd-sized pieces, as a UART delivers them.
-    for chunk in bytes.chunks(7) {
-        let mut rest = chunk;
-        loop {
-            let (got, r) = dec.push(rest);
-            rest = r;
-            match got {
-                Some(x) => out.push(x),
-                None => break,
-            }
-        }
-    }
+    // Byte by byte, as a UART delivers them.
+    let out: Vec<_> = bytes.iter().filter_map(|b| dec.push_byte(*b)).collect();
     let n = samples().len();
     assert_eq!(out.len(), n + 3);
     assert!(out[0].is_err());
@@ -416,22 +405,9 @@ fn stream_decoder_resynchronises_after_garbage() {
     assert_eq!(out[n + 1], Err(DecodeError::Oversize));
     assert_eq!(out[n + 2], Ok(Frame::Sensor(sensor())));
     assert_eq!(dec.pending(), 0);
-    // All at once, whole frames are decoded straight from the input (no
-    // partial frame buffered): the same frames and errors.
-    let mut whole = Vec::new();
-    let mut rest: &[u8] = &bytes;
-    loop {
-        let (got, r) = dec.push(rest);
-        rest = r;
-        match got {
-            Some(x) => whole.push(x),
-            None => break,
-        }
-    }
-    assert_eq!(whole, out);
-    assert_eq!(dec.pending(), 0);
-    // push_each hands over the same frames and errors, in pieces and all
-    // at once.
+    // push_each hands over the same frames and errors, in odd-sized
+    // pieces and all at once (whole frames then decoded straight from the
+    // input, no partial frame buffered).
     for size in [7, 1, 300, bytes.len()] {
         let mut each = Vec::new();
         for chunk in bytes.chunks(size) {
