@@ -14,6 +14,7 @@ pub mod error;
 pub mod frames;
 pub mod presets;
 pub mod stream;
+pub mod units;
 pub mod validate;
 
 pub use codec::{
