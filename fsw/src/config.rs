@@ -105,7 +105,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
     }
     ManeuverConfig {
         dt_s,
-        inertia_kgm2: c.inertia_kg_m2,
+        inertia_kg_m2: c.inertia_kg_m2,
         thrusters: c.thrusters.clone(),
         plan: ExcitationPlan {
             torque: [channel(ex, stop), channel(ey, stop), channel(ez, stop)],

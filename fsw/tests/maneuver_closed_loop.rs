@@ -9,6 +9,7 @@ use fsw::maneuver::{
     Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, ManeuverInput, Waveform,
 };
 use nalgebra::{RealField, UnitQuaternion, Vector3};
+use protocol::units::NRAD_PER_RAD;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
@@ -114,7 +115,7 @@ fn paper_scenario_4000_s_stays_in_the_cone_f64() -> Result<(), ManeuverError> {
     assert!(
         st.max_tilt_rad <= 10e-9,
         "max tilt {} nrad",
-        st.max_tilt_rad * 1e9
+        st.max_tilt_rad * NRAD_PER_RAD
     );
     // The pitch/yaw excitation is kept (not silently cut to nothing).
     assert!(st.mean_scale > 0.5, "{st:?}");
@@ -129,7 +130,7 @@ fn paper_scenario_4000_s_stays_in_the_cone_f32() -> Result<(), ManeuverError> {
     assert!(
         st.max_tilt_rad <= 10e-9,
         "max tilt {} nrad",
-        st.max_tilt_rad * 1e9
+        st.max_tilt_rad * NRAD_PER_RAD
     );
     Ok(())
 }
@@ -157,7 +158,7 @@ fn hold_only_secondary_stays_near_the_los() -> Result<(), ManeuverError> {
     assert!(
         sum / 12.0 <= 5e-9,
         "mean max tilt {} nrad",
-        sum / 12.0 * 1e9
+        sum / 12.0 * NRAD_PER_RAD
     );
     Ok(())
 }
@@ -186,7 +187,7 @@ fn table1_waveforms_with_mpc_stay_in_the_cone() -> Result<(), ManeuverError> {
         *slot = (wf, st.mean_scale, st.max_tilt_rad, st.stopped_steps);
     }
     for (wf, s, tilt, stopped) in report {
-        println!("table1 {wf:?}: mean excitation scale {s:.5}, max tilt {:.2} nrad, stopped steps {stopped}", tilt * 1e9);
+        println!("table1 {wf:?}: mean excitation scale {s:.5}, max tilt {:.2} nrad, stopped steps {stopped}", tilt * NRAD_PER_RAD);
     }
     Ok(())
 }

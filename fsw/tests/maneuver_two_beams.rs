@@ -11,6 +11,7 @@ use fsw::maneuver::{
     Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, ManeuverInput, Waveform,
 };
 use nalgebra::{RealField, UnitQuaternion, Vector3};
+use protocol::units::NRAD_PER_RAD;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 use rand_pcg::Pcg64;
@@ -271,8 +272,8 @@ fn holding_with_two_telescopes_observes_roll_at_nrad() -> Result<(), ManeuverErr
     }
     println!(
         "hold, two telescopes: worst RMS tilt of beam 2 {:.3} nrad, of the roll estimate error {:.3} nrad",
-        worst_tilt * 1e9,
-        worst_roll * 1e9
+        worst_tilt * NRAD_PER_RAD,
+        worst_roll * NRAD_PER_RAD
     );
     let f32_run = run::<f32>(&hold, 1000.0, 45, (0.0, 0.0), 20.0)?;
     println!("hold, two telescopes, f32: {f32_run:?}");

@@ -55,17 +55,17 @@ impl Channel {
     }
 
     /// Bound on the rate the channel's reference motion can reach on an
-    /// axis of inertia `j_kgm2` while its angle stays within `rho_rad`,
+    /// axis of inertia `j_kg_m2` while its angle stays within `rho_rad`,
     /// rad/s: `|a| T / 4` bounds the square (whose rate is a triangle of
     /// that peak) and the sine and cosine (`|a| T / (2 pi)`) alike, and an
     /// oscillation of period `T` inside `rho` moves at most `8 rho / T` (the
     /// square's triangle rate against its parabolic angle; `2 pi rho / T`
     /// for a sinusoid).
-    pub fn peak_rate_bound_rad_s(&self, j_kgm2: f64, rho_rad: f64) -> f64 {
+    pub fn peak_rate_bound_rad_s(&self, j_kg_m2: f64, rho_rad: f64) -> f64 {
         if self.waveform == Waveform::Off {
             0.0
         } else {
-            let free = libm::fabs(self.amplitude) / j_kgm2 * self.period_s * 0.25;
+            let free = libm::fabs(self.amplitude) / j_kg_m2 * self.period_s * 0.25;
             free.min(8.0 * rho_rad / self.period_s)
         }
     }
@@ -268,7 +268,7 @@ impl ExcitationPlan {
 /// `a s/Omega - a/Omega^2 sin(Omega s)`.
 pub fn cosine_reference_rad(
     tau_nm: f64,
-    j_kgm2: f64,
+    j_kg_m2: f64,
     period_s: f64,
     phase_rad: f64,
     s: f64,
@@ -276,7 +276,7 @@ pub fn cosine_reference_rad(
     if s <= 0.0 {
         return 0.0;
     }
-    let a = tau_nm / j_kgm2;
+    let a = tau_nm / j_kg_m2;
     let w = 2.0 * PI / period_s;
     a / (w * w) * (libm::cos(phase_rad) - libm::cos(w * s + phase_rad))
         - a * s * libm::sin(phase_rad) / w
@@ -286,11 +286,11 @@ pub fn cosine_reference_rad(
 /// `T/2` then `-tau` for `T/2` (phase 0): a piecewise parabola whose rate
 /// returns to zero each period, so the angle climbs by `a T^2 / 4` per
 /// period (it drifts, the worst of the three in table 1).
-pub fn square_reference_rad(tau_nm: f64, j_kgm2: f64, period_s: f64, s: f64) -> f64 {
+pub fn square_reference_rad(tau_nm: f64, j_kg_m2: f64, period_s: f64, s: f64) -> f64 {
     if s <= 0.0 {
         return 0.0;
     }
-    let a = tau_nm / j_kgm2;
+    let a = tau_nm / j_kg_m2;
     let h = 0.5 * period_s;
     let n = libm::floor(s / period_s);
     let r = s - n * period_s;

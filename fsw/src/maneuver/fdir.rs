@@ -13,7 +13,7 @@
 //! thrust, along its own direction, from one sample to the next. The
 //! monitor keeps a slow baseline of the residual (100 s, frozen while a
 //! step is pending) for the constant part, and declares a step when
-//! [`CONFIRM_SAMPLES`] samples in a row depart from it by more than
+//! [`CONFIRM_S`] of samples in a row depart from it by more than
 //! [`STEP_SHARE`] of the smallest maximum thrust (20 uN in the benchmark
 //! layout), each within [`SAME_DIRECTION_COS`] of the first. One sample is
 //! not enough: a 300-sigma accelerometer glitch is 74 uN. Nor are two: at
@@ -33,7 +33,7 @@
 //! those the one whose torque best explains the attitude loop's tilt
 //! innovations since the onset is chosen, once it leads the next by
 //! [`ISOLATE_SIGMAS`] standard deviations of the tilt noise, or after
-//! [`ISOLATE_MAX_SAMPLES`] samples whatever the lead. In the benchmark
+//! [`ISOLATE_MAX_S`] whatever the lead. In the benchmark
 //! layout a stuck-on thruster and the stuck-off thruster opposite it push
 //! the same way with the same yaw torque and opposite pitch torques, half
 //! the yaw's: two samples cannot tell them apart, five can. No candidate:
@@ -43,7 +43,7 @@
 //! The residual's departure from the baseline, squared and divided by the
 //! variance predicted from the firing thrusters, the accelerometer and the
 //! thrusters' knowledge errors, is averaged over about 10 s, from 12 s
-//! after the start ([`NOISE_WARMUP_SAMPLES`]). A sample above
+//! after the start ([`INIT_S`] and [`NOISE_WARMUP_S`]). A sample above
 //! [`NOISE_SKIP`] is left out: an accelerometer glitch is tens to
 //! hundreds of sigmas, a noisy thruster's samples a few (capping them at
 //! 25 instead let 1% of 50-sigma glitches raise the average past the
@@ -71,14 +71,21 @@ pub const SLOW_GAIN: f64 = 0.1;
 /// sample enters the average clipped to the step threshold, so that a
 /// glitch moves it by at most 2 uN.
 pub const SLOW_LIMIT_N: f64 = 8e-6;
-/// Samples in a row over the threshold that make a step.
-pub const CONFIRM_SAMPLES: u8 = 3;
+/// How long samples in a row over the threshold make a step, s (three
+/// samples at 10 Hz).
+pub const CONFIRM_S: f64 = 0.3;
 /// Lead of the best candidate over the next, in standard deviations of
 /// its score, that isolates it.
 pub const ISOLATE_SIGMAS: f64 = 3.0;
-/// Samples since the onset after which the best candidate is taken
-/// whatever its lead.
-pub const ISOLATE_MAX_SAMPLES: u8 = 10;
+/// Time since the onset after which the best candidate is taken whatever
+/// its lead, s, or [`MAX_ISOLATE_SAMPLES`] samples if fewer.
+pub const ISOLATE_MAX_S: f64 = 1.0;
+/// Most samples an isolation waits: the maneuver keeps this many (and
+/// two more) of its observers' history to replay from the onset, a
+/// buffer sized at compile time (ten samples is [`ISOLATE_MAX_S`] at 10
+/// Hz; a shorter step waits ten samples, as it did when the window was
+/// counted in samples).
+pub const MAX_ISOLATE_SAMPLES: u8 = 10;
 /// Least cosine between a pending step's samples and its first.
 pub const SAME_DIRECTION_COS: f64 = 0.9;
 /// Least cosine between a step and a candidate thruster's direction.
@@ -88,14 +95,16 @@ pub const ISOLATE_COS: f64 = 0.9;
 pub const ISOLATE_FIT: f64 = 0.5;
 /// Time constant of the residual's baseline, s.
 pub const BASELINE_TIME_S: f64 = 100.0;
-/// Samples averaged into the first baseline before any test.
-pub const INIT_SAMPLES: u32 = 20;
-/// Samples of baseline before the noise test starts. The baseline is a
+/// How long samples are averaged into the first baseline before any
+/// test, s.
+pub const INIT_S: f64 = 2.0;
+/// How long the baseline runs before the noise test starts, s. The
+/// baseline is a
 /// running mean until it has [`BASELINE_TIME_S`] of samples (an EWMA
 /// after), so that a glitch among its first samples fades as `1/n`: a
 /// 50-sigma glitch among the first 20 biased it by 1 uN, which alone
 /// raised the noise statistic to 2.8 and stopped a nominal run.
-pub const NOISE_WARMUP_SAMPLES: u32 = 100;
+pub const NOISE_WARMUP_S: f64 = 10.0;
 /// Averaging time of the noise statistic, s.
 pub const NOISE_TIME_S: f64 = 10.0;
 /// A sample whose normalised square is above this is a glitch, left out
@@ -112,6 +121,43 @@ pub const KNOWLEDGE_SIGMAS: f64 = 3.0;
 /// Noise statistic above which the thrust noise is out of family (a
 /// consistent residual averages 1).
 pub const NOISE_LIMIT: f64 = 2.0;
+
+/// The monitor's time windows in samples of the configured control step,
+/// each the nearest whole number of samples (at least one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Windows {
+    /// [`CONFIRM_S`].
+    confirm: u8,
+    /// [`ISOLATE_MAX_S`], at most [`MAX_ISOLATE_SAMPLES`].
+    isolate_max: u8,
+    /// [`INIT_S`].
+    init: u32,
+    /// [`NOISE_WARMUP_S`].
+    noise_warmup: u32,
+}
+
+impl Windows {
+    /// `None` for a step so short that a window overflows its count.
+    fn new(dt_s: f64) -> Option<Self> {
+        let samples = |s: f64| libm::round(s / dt_s).max(1.0);
+        let confirm = samples(CONFIRM_S);
+        let (init, noise_warmup) = (samples(INIT_S), samples(NOISE_WARMUP_S));
+        let fits = |n: f64, max: f64| n.is_finite() && n <= max;
+        if !(fits(confirm, f64::from(u8::MAX))
+            && fits(init, f64::from(u32::MAX / 2))
+            && fits(noise_warmup, f64::from(u32::MAX / 2)))
+        {
+            return None;
+        }
+        let isolate_max = samples(ISOLATE_MAX_S).min(f64::from(MAX_ISOLATE_SAMPLES));
+        Some(Self {
+            confirm: confirm as u8,
+            isolate_max: isolate_max as u8,
+            init: init as u32,
+            noise_warmup: noise_warmup as u32,
+        })
+    }
+}
 
 /// What the monitor concluded, once.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -193,6 +239,8 @@ pub struct ThrusterMonitor<T: RealField + Copy> {
     tilt_noise_rad: T,
     /// The residual's departure from its baseline at the last sample, N.
     last_departure_n: Vector3<T>,
+    /// The time windows in samples of this control step.
+    windows: Windows,
     /// Its slow average, each sample clipped to the step threshold, N.
     slow_n: Vector3<T>,
     /// A step found and not yet isolated: when it was detected.
@@ -226,6 +274,7 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
         if !(min_max_n.is_finite() && min_max_n > 0.0) {
             return None;
         }
+        let windows = Windows::new(cfg.dt_s)?;
         let accel_n = cfg.accel_noise_m_s2 * cfg.mass_kg;
         Some(Self {
             mass_kg: lit(cfg.mass_kg),
@@ -250,6 +299,7 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             noise_rise_t_s: 0.0,
             tilt_noise_rad: lit(cfg.tilt_noise_rad),
             last_departure_n: Vector3::zeros(),
+            windows,
             slow_n: Vector3::zeros(),
             detected_t_s: None,
             detected: None,
@@ -286,7 +336,7 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             return None;
         }
         let resid_n = input.accel_m_s2 * self.mass_kg - input.expected_force_n;
-        if self.seen < INIT_SAMPLES {
+        if self.seen < self.windows.init {
             self.seen += 1;
             self.baseline_n += (resid_n - self.baseline_n) / lit::<T>(f64::from(self.seen));
             return None;
@@ -312,14 +362,14 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
         self.seen = self.seen.saturating_add(1);
         let running = T::one() / lit::<T>(f64::from(self.seen));
         self.baseline_n += (resid_n - self.baseline_n) * running.max(self.baseline_gain);
-        if self.seen < INIT_SAMPLES + NOISE_WARMUP_SAMPLES {
+        if self.seen < self.windows.init + self.windows.noise_warmup {
             return None;
         }
         self.noise_test(input, e_norm)
     }
 
     /// A sample of a step found or pending: accumulate its evidence; detect
-    /// after [`CONFIRM_SAMPLES`], isolate when the evidence is decisive.
+    /// after [`CONFIRM_S`], isolate when the evidence is decisive.
     fn pending_step(
         &mut self,
         input: &MonitorInput<'_, T>,
@@ -346,14 +396,14 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
         for (s, c) in self.cmd_sum_n.iter_mut().zip(input.thrust_n.iter()) {
             *s += *c;
         }
-        if self.run < CONFIRM_SAMPLES {
+        if self.run < self.windows.confirm {
             return None;
         }
         let detected_t_s = *self.detected_t_s.get_or_insert(input.t_s);
         let n = lit::<T>(f64::from(self.run));
         let step_n = self.sum_n / n;
         let (kind, thruster, decisive) = self.isolate(&step_n, n, alloc, j_inv);
-        if !(decisive || self.run >= ISOLATE_MAX_SAMPLES) {
+        if !(decisive || self.run >= self.windows.isolate_max) {
             return None;
         }
         let d = Detection {

@@ -1,0 +1,126 @@
+//! Fault response: the thruster fault monitor ([`fdir`]) fed with what
+//! the thrusters were expected to give, and what a fault it finds changes:
+//! the allocation without the failed thruster, the wrench a stuck-on one
+//! keeps giving, and the recovery bandwidth after it.
+
+use nalgebra::{RealField, Vector2, Vector3};
+
+use super::allocation::{self, AllocationError, Allocator, WarmStart, MAX_THRUSTERS};
+use super::link::Planned;
+use super::{fdir, Maneuver, ManeuverError, ManeuverInput};
+use crate::math::vec3_from_f64;
+
+/// How long pitch and yaw close at the recovery bandwidth after a
+/// thruster fault, s.
+pub const RECOVERY_S: f64 = 20.0;
+
+/// Their bandwidth meanwhile, rad/s.
+pub const RECOVERY_BANDWIDTH_RAD_S: f64 = 3.0;
+
+/// The fault response's state.
+#[derive(Debug, Clone)]
+pub(super) struct FaultResponse<T: RealField + Copy> {
+    pub(super) monitor: fdir::ThrusterMonitor<T>,
+    /// The wrench a stuck-on thruster gives whatever it is told (force,
+    /// torque about the nominal COM), once it is isolated.
+    pub(super) stuck_wrench: (Vector3<T>, Vector3<T>),
+    /// What the thrusters were expected to give over the step the next
+    /// sample closes: net force, N, and the commands, N.
+    pub(super) expected_force_n: Vector3<T>,
+    pub(super) last_thrust_n: [T; MAX_THRUSTERS],
+}
+
+impl<T: RealField + Copy> Maneuver<T> {
+    /// Fly without an isolated failed thruster: a stuck-on one keeps giving
+    /// its maximum, which the rest must now counter (`stuck`); a stuck-off
+    /// one is simply left out. A fault with no thruster changes nothing
+    /// here (the excitation stops all the same).
+    pub(super) fn reallocate(
+        alloc: &mut Allocator<T>,
+        stuck: &mut (Vector3<T>, Vector3<T>),
+        d: &fdir::Detection,
+    ) -> Result<(), ManeuverError> {
+        let Some(k) = d.thruster.map(usize::from) else {
+            return Ok(());
+        };
+        if d.kind == fdir::FaultKind::ThrusterStuckOn {
+            let (u, tau) = alloc
+                .unit_wrench(k)
+                .ok_or(ManeuverError::Allocation(AllocationError::BadLayout))?;
+            let max_n = alloc
+                .max_n(k)
+                .ok_or(ManeuverError::Allocation(AllocationError::BadLayout))?;
+            *stuck = (stuck.0 + u * max_n, stuck.1 + tau * max_n);
+        }
+        alloc.disable(k)?;
+        Ok(())
+    }
+}
+
+/// The thrusts for a wanted wrench when a stuck-on thruster gives
+/// `stuck` (force, torque) whatever it is told: the rest is allocated
+/// (warm-started from `warm`), and the result is the whole wrench flown.
+pub(super) fn allocate_around_stuck<T: RealField + Copy>(
+    alloc: &Allocator<T>,
+    stuck: (Vector3<T>, Vector3<T>),
+    force_n: &Vector3<T>,
+    torque_nm: &Vector3<T>,
+    warm: &mut WarmStart<T>,
+) -> Result<allocation::Allocation<T>, AllocationError> {
+    let mut al = alloc.allocate_warm(&(force_n - stuck.0), &(torque_nm - stuck.1), warm)?;
+    al.force_n += stuck.0;
+    al.torque_nm += stuck.1;
+    Ok(al)
+}
+
+impl<T: RealField + Copy> Maneuver<T> {
+    /// One sample of the fault monitor, on a copy (the caller keeps it
+    /// once the step cannot fail any more), fed with what the thrusters
+    /// flew over the interval the sample closes: `flew` when it was not
+    /// the command, else the command. Returns the copy and the fault it
+    /// completed, if any.
+    pub(super) fn monitor_step(
+        &self,
+        input: &ManeuverInput,
+        flew: Option<&Planned<T>>,
+        innovation_rad: Vector2<T>,
+    ) -> (fdir::ThrusterMonitor<T>, Option<fdir::Detection>) {
+        let (expected_force_n, flew_thrust_n) = match flew {
+            Some(p) => (p.force_n, p.thrust_n),
+            None => (self.fault.expected_force_n, self.fault.last_thrust_n),
+        };
+        let mut monitor = self.fault.monitor;
+        let new_fault = if input.accel_valid {
+            monitor.step(
+                &fdir::MonitorInput {
+                    t_s: input.t_s,
+                    accel_m_s2: vec3_from_f64(input.accel_m_s2),
+                    expected_force_n,
+                    thrust_n: &flew_thrust_n,
+                    innovation_rad,
+                },
+                &self.alloc,
+                &self.j_inv,
+            )
+        } else {
+            None
+        };
+        (monitor, new_fault)
+    }
+
+    /// The allocator and stuck wrench a new fault leaves, built aside
+    /// ([`Maneuver::reallocate`]); `None` without one.
+    #[allow(clippy::type_complexity)]
+    pub(super) fn fault_allocator(
+        &self,
+        new_fault: Option<&fdir::Detection>,
+    ) -> Result<Option<(Allocator<T>, (Vector3<T>, Vector3<T>))>, ManeuverError> {
+        let Some(d) = new_fault else {
+            return Ok(None);
+        };
+        let mut a = self.alloc.clone();
+        let mut st = self.fault.stuck_wrench;
+        Self::reallocate(&mut a, &mut st, d)?;
+        Ok(Some((a, st)))
+    }
+}

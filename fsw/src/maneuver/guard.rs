@@ -1,0 +1,325 @@
+//! Driving the MPC guard ([`mpc`]): the plan over the horizon kept from
+//! step to step, the loops' models, the decision, and the excitation it
+//! lets through.
+
+use nalgebra::{RealField, Vector2, Vector3};
+
+use super::control::AxisLoop;
+use super::mpc::{self, AxisModel, MAX_HORIZON};
+use super::Maneuver;
+use crate::math::lit;
+
+/// The guard's state.
+#[derive(Debug, Clone)]
+pub(super) struct Guard<T: RealField + Copy> {
+    pub(super) theta_max: T,
+    pub(super) rho: T,
+    /// Capture bandwidth of pitch and yaw, rad/s: the configured one, or
+    /// less where the thrusters cannot give it ([`Maneuver::capture_rates`]).
+    pub(super) capture: [T; 2],
+    /// The same for roll, used with a second telescope only.
+    pub(super) capture_roll: T,
+    pub(super) horizon: usize,
+    pub(super) tail: usize,
+    pub(super) mpc_enabled: bool,
+    pub(super) plan_cache: PlanCache<T>,
+}
+
+/// The planned pitch/yaw excitation over the horizon, kept from step to
+/// step: the plan is a pure function of time, and consecutive steps share
+/// all but one of its samples, so a step evaluates one new sample (three
+/// waveforms) instead of `horizon` of them. A memo, not state: whatever it
+/// holds, the plan it yields is the one recomputed from scratch (up to the
+/// rounding of `t + j dt` against `t_prev + (j + 1) dt`).
+#[derive(Debug, Clone)]
+pub(super) struct PlanCache<T: RealField + Copy> {
+    /// Sample `j` (at `t_s + j dt`) lives at `ring[(head + j) % horizon]`.
+    pub(super) ring: [Vector2<T>; MAX_HORIZON],
+    /// The roll samples alike, kept with a second telescope only (roll is
+    /// not guarded with one).
+    pub(super) roll_ring: [T; MAX_HORIZON],
+    pub(super) head: usize,
+    /// Step time the ring was built for.
+    pub(super) t_s: Option<f64>,
+}
+
+impl<T: RealField + Copy> Maneuver<T> {
+    /// The planned pitch/yaw excitation of the step the cache was last
+    /// brought to, in time order: `first` (the sample applied this step),
+    /// then the ring from sample 1 on.
+    pub(super) fn cached_plan(
+        &self,
+        first: Vector2<T>,
+        horizon: usize,
+    ) -> impl Iterator<Item = Vector2<T>> + '_ {
+        let ring = self.guard.plan_cache.ring.get(..horizon).unwrap_or(&[]);
+        let (older, newer) = ring.split_at(self.guard.plan_cache.head.min(ring.len()));
+        core::iter::once(first)
+            .chain(newer.iter().chain(older.iter()).skip(1).copied())
+            .take(horizon)
+    }
+
+    /// [`Maneuver::cached_plan`] for roll (kept with a second telescope
+    /// only).
+    pub(super) fn cached_roll_plan(
+        &self,
+        first: T,
+        horizon: usize,
+    ) -> impl Iterator<Item = T> + '_ {
+        let ring = self
+            .guard
+            .plan_cache
+            .roll_ring
+            .get(..horizon)
+            .unwrap_or(&[]);
+        let (older, newer) = ring.split_at(self.guard.plan_cache.head.min(ring.len()));
+        core::iter::once(first)
+            .chain(newer.iter().chain(older.iter()).skip(1).copied())
+            .take(horizon)
+    }
+
+    /// Bring the plan cache to the step at `t_s`: shift by one sample when
+    /// `t_s` is the previous step plus `dt` (to 1e-6 dt), else rebuild.
+    pub(super) fn refresh_plan(&mut self, t_s: f64) {
+        let h = self.guard.horizon.min(MAX_HORIZON);
+        if h == 0 {
+            return;
+        }
+        let dt = self.dt_s;
+        let next = self
+            .guard
+            .plan_cache
+            .t_s
+            .is_some_and(|tp| libm::fabs(t_s - (tp + dt)) <= 1e-6 * dt);
+        if next {
+            // The slot of the old sample 0 takes the new last sample.
+            let slot = self.guard.plan_cache.head;
+            let a = self.excitation_alpha(t_s + dt * (h - 1) as f64);
+            if let Some(r) = self.guard.plan_cache.ring.get_mut(slot) {
+                *r = Vector2::new(a.y, a.z);
+            }
+            if self.beam2_f64.is_some() {
+                if let Some(r) = self.guard.plan_cache.roll_ring.get_mut(slot) {
+                    *r = a.x;
+                }
+            }
+            self.guard.plan_cache.head = if slot + 1 >= h { 0 } else { slot + 1 };
+        } else {
+            for j in 0..h {
+                let a = self.excitation_alpha(t_s + dt * j as f64);
+                if let Some(r) = self.guard.plan_cache.ring.get_mut(j) {
+                    *r = Vector2::new(a.y, a.z);
+                }
+                if let Some(r) = self.guard.plan_cache.roll_ring.get_mut(j) {
+                    *r = a.x;
+                }
+            }
+            self.guard.plan_cache.head = 0;
+        }
+        self.guard.plan_cache.t_s = Some(t_s);
+    }
+
+    /// The second telescope for the guard, in `T`.
+    pub(super) fn beam2(&self) -> Option<mpc::Beam2<T>> {
+        self.beam2_f64.map(|(c, s)| mpc::Beam2 {
+            cos_a: lit(c),
+            sin_a: lit(s),
+        })
+    }
+
+    /// The MPC's excitation scale for pitch and yaw. Holding pointing has
+    /// nothing to guard: the scale is zero, and the guard is not run. What
+    /// it would add is a predicted margin (no command depends on it: the
+    /// only one it could change is the capture after a stop, which from the
+    /// references a hold never moves off zero is zero too) that only an
+    /// estimate frame carries, and a hold sends none; it cost the holding
+    /// spacecraft as much as the calibrating one every step.
+    pub(super) fn guard_decision(
+        &mut self,
+        next: &[AxisLoop<T>; 3],
+        alpha_exc: &Vector3<T>,
+        t_s: f64,
+    ) -> mpc::MpcDecision<T> {
+        let full = if self.hold_only { T::zero() } else { T::one() };
+        let mut decision = mpc::MpcDecision {
+            scale: full,
+            axis_scale: [full; 2],
+            roll_scale: full,
+            predicted_margin_rad: T::zero(),
+            stopped: false,
+        };
+        if let (Some(beam2), true) = (self.beam2(), self.guarded()) {
+            self.refresh_plan(t_s);
+            let model = Self::axis_models(next);
+            let plan = self
+                .cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.guard.horizon)
+                .zip(self.cached_roll_plan(alpha_exc.x, self.guard.horizon))
+                .map(|(pyz, px)| Vector3::new(px, pyz.x, pyz.y));
+            let [cy, cz] = self.guard.capture;
+            return mpc::guard_iter_two_beams(
+                &model,
+                plan,
+                self.guard.tail,
+                lit(self.dt_s),
+                [self.guard.capture_roll, cy, cz],
+                beam2,
+                self.guard.rho,
+                self.guard.theta_max,
+            );
+        }
+        if self.guard.mpc_enabled && !self.hold_only {
+            self.refresh_plan(t_s);
+            let model = Self::pitch_yaw_models(next);
+            // Sample 0 is the excitation applied this step; the rest come
+            // from the ring in time order.
+            let plan = self.cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.guard.horizon);
+            decision = mpc::guard_iter(
+                &model,
+                plan,
+                self.guard.tail,
+                lit(self.dt_s),
+                self.guard.capture,
+                self.guard.rho,
+                self.guard.theta_max,
+            );
+        }
+        decision
+    }
+
+    /// Whether a guard ran this step (see [`Maneuver::guard_decision`]).
+    pub(super) fn guarded(&self) -> bool {
+        self.guard.mpc_enabled && !self.hold_only
+    }
+
+    /// The MPC predicts from a loop as it stands after this step's
+    /// measurement update, so that its prediction starts where the
+    /// controller does.
+    pub(super) fn axis_model(a: &AxisLoop<T>) -> AxisModel<T> {
+        AxisModel {
+            theta: a.theta,
+            omega: a.omega,
+            theta_ref: a.theta_ref,
+            omega_ref: a.omega_ref,
+            kp: a.kp,
+            kd: a.kd,
+        }
+    }
+
+    /// [`Maneuver::pitch_yaw_models`] with roll first, for two telescopes.
+    pub(super) fn axis_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 3] {
+        next.each_ref().map(Self::axis_model)
+    }
+
+    /// Pitch and yaw's models, for one telescope.
+    pub(super) fn pitch_yaw_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 2] {
+        let [_, pitch, yaw] = next;
+        [Self::axis_model(pitch), Self::axis_model(yaw)]
+    }
+
+    /// The excitation fed forward and driving the references: pitch and
+    /// yaw at the MPC's scale, or the capture back to the LOS once it found
+    /// no admissible scale; with one telescope roll is outside the cone and
+    /// keeps its full excitation (none when holding), with two it tilts the
+    /// second beam and is scaled and captured like the others.
+    pub(super) fn guarded_excitation(
+        &self,
+        next: &[AxisLoop<T>; 3],
+        alpha_exc: &Vector3<T>,
+        decision: &mpc::MpcDecision<T>,
+        pause: bool,
+    ) -> Vector3<T> {
+        let [sy, sz] = decision.axis_scale;
+        let roll_scale = if self.hold_only || pause {
+            T::zero()
+        } else {
+            T::one()
+        };
+        let (ey, ez) = if decision.stopped {
+            (
+                next[1].capture_accel(self.guard.capture[0]),
+                next[2].capture_accel(self.guard.capture[1]),
+            )
+        } else {
+            (alpha_exc.y * sy, alpha_exc.z * sz)
+        };
+        let ex = match self.beam2_f64 {
+            None => alpha_exc.x * roll_scale,
+            Some(_) if self.hold_only => T::zero(),
+            Some(_) if decision.stopped => next[0].capture_accel(self.guard.capture_roll),
+            Some(_) => alpha_exc.x * decision.roll_scale,
+        };
+        Vector3::new(ex, ey, ez)
+    }
+
+    /// The MPC decision of the step at `t_s` and the excitation it lets
+    /// through; a pause (not holding) stops the excitation whatever the
+    /// guard found.
+    pub(super) fn guarded_step(
+        &mut self,
+        next: &[AxisLoop<T>; 3],
+        pause: bool,
+        t_s: f64,
+    ) -> (mpc::MpcDecision<T>, Vector3<T>) {
+        let alpha_exc = if self.hold_only || pause {
+            Vector3::zeros()
+        } else {
+            self.excitation_alpha(t_s)
+        };
+        let mut decision = self.guard_decision(next, &alpha_exc, t_s);
+        if pause && !self.hold_only {
+            decision.stopped = true;
+            decision.scale = T::zero();
+            decision.axis_scale = [T::zero(); 2];
+            decision.roll_scale = T::zero();
+        }
+        let exc = self.guarded_excitation(next, &alpha_exc, &decision, pause);
+        (decision, exc)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maneuver::{Channel, ExcitationPlan, ManeuverConfig, ManeuverError, Waveform};
+
+    #[test]
+    fn cached_plan_is_the_plan_recomputed_from_scratch() -> Result<(), ManeuverError> {
+        // Three cosines with incommensurate periods, switched on at
+        // different times; steps in sequence, then a time jump (rebuild).
+        let cos = |amplitude: f64, period_s: f64, start_s: f64| Channel {
+            waveform: Waveform::Cosine,
+            amplitude,
+            period_s,
+            start_s,
+            ..Channel::OFF
+        };
+        let mut plan = ExcitationPlan::NONE;
+        plan.torque = [
+            cos(2e-4, 16.0, 0.0),
+            cos(1e-4, 1.7, 0.35),
+            cos(8e-5, 1.27, 2.0),
+        ];
+        let mut m = Maneuver::<f64>::new(&ManeuverConfig::paper(plan))?;
+        let h = m.guard.horizon;
+        assert!(h > 2);
+        let times = (0..200)
+            .map(|k| f64::from(k) * 0.1)
+            .chain([50.0, 50.1, 50.2]);
+        for t in times {
+            m.refresh_plan(t);
+            let a0 = m.excitation_alpha(t);
+            let got: heapless::Vec<Vector2<f64>, MAX_HORIZON> =
+                m.cached_plan(Vector2::new(a0.y, a0.z), h).collect();
+            assert_eq!(got.len(), h);
+            for (j, g) in got.iter().enumerate() {
+                let a = m.excitation_alpha(t + 0.1 * j as f64);
+                let want = Vector2::new(a.y, a.z);
+                assert!(
+                    (g - want).norm() <= 1e-9 * want.norm() + 1e-30,
+                    "t {t} j {j}: {g} vs {want}"
+                );
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,237 @@
+//! Link recovery: what the thrusters flew when frames were lost on the
+//! link ([`protocol::Flown`]), the steps no sensor frame closed, the plan
+//! delay a step flown with nothing leaves, and a configuration that
+//! arrives while its plan already runs.
+
+use nalgebra::{RealField, Vector3};
+
+use super::control::AxisLoop;
+use super::{Maneuver, ManeuverInput, Waveform, MAX_THRUSTERS};
+use crate::math::lit;
+
+/// How long a maneuver configured mid-plan (after a restart, its state
+/// lost) only holds before the plan's channels open again, s: the
+/// observers start from nothing and need a few time constants (about
+/// 2.5 s each at 0.4 rad/s) before the MPC can trust their prediction.
+pub const RESTART_SETTLE_S: f64 = 20.0;
+
+/// Most time the observers are carried over when sensor frames were lost
+/// on the link, s: past that the model of what the thrusters did is a
+/// guess, and the measurements take over.
+pub const MAX_CATCH_UP_S: f64 = 60.0;
+
+/// How long pitch and yaw close at [`RECOVERY_BANDWIDTH_RAD_S`] after a
+/// step the thrusters flew with nothing (its command lost on the link), s.
+pub const LINK_RECOVERY_S: f64 = 5.0;
+
+/// The link recovery's state.
+#[derive(Debug, Clone)]
+pub(super) struct LinkRecovery<T: RealField + Copy> {
+    /// The last step taken, for the steps a lost frame changed.
+    pub(super) last_step: Option<LastStep<T>>,
+    /// Pitch and yaw close at the recovery bandwidth until then, s:
+    /// configured mid-plan, or a step flown with nothing.
+    pub(super) recover_until_s: Option<f64>,
+    /// How far the plan runs behind the clock, s: a step the thrusters
+    /// flew with nothing (its command and the plan for it lost on the
+    /// link) skipped that step's excitation, and the plan resumes where it
+    /// stopped (see [`Maneuver::catch_up`]).
+    pub(super) plan_delay_s: f64,
+}
+
+/// What a step commanded, or planned for the step after it.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Planned<T: RealField + Copy> {
+    /// Acceleration applied and fed forward, rad/s^2.
+    pub(super) applied_rad_s2: Vector3<T>,
+    pub(super) exc_rad_s2: Vector3<T>,
+    /// Net force, N, and the thrusts, N.
+    pub(super) force_n: Vector3<T>,
+    pub(super) thrust_n: [T; MAX_THRUSTERS],
+}
+
+/// What the last step commanded, kept so that the observers and the fault
+/// monitor follow what the thrusters really flew when a frame was lost on
+/// the link (see [`protocol::Flown`]): its own command, the one planned
+/// for its interval by the step before (`alt`), the one it planned for
+/// the interval after (`next`), or nothing (the gyroscopic term alone).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct LastStep<T: RealField + Copy> {
+    pub(super) t_s: f64,
+    pub(super) commanded: Planned<T>,
+    pub(super) alt: Option<Planned<T>>,
+    pub(super) next: Option<Planned<T>>,
+    /// With no thrust, rad/s^2.
+    pub(super) free_rad_s2: Vector3<T>,
+}
+
+/// Control steps between two samples that no sensor frame closed (lost on
+/// the link), at most [`MAX_CATCH_UP_S`] of them (the nearest whole number
+/// of steps: 600 at 10 Hz).
+pub fn missed_steps(t_last_s: f64, t_s: f64, dt_s: f64) -> u32 {
+    let steps = libm::round((t_s - t_last_s) / dt_s);
+    if steps > 1.0 {
+        (steps - 1.0).min(libm::round(MAX_CATCH_UP_S / dt_s)) as u32
+    } else {
+        0
+    }
+}
+
+impl<T: RealField + Copy> Maneuver<T> {
+    /// A configuration that arrives while its plan already runs (the
+    /// first sensor frame is later than a channel's start: a restart lost
+    /// the state) holds first: every channel opens again at a whole period
+    /// [`RESTART_SETTLE_S`] or more later ([`ExcitationPlan::start_no_earlier_than`]),
+    /// and meanwhile pitch and yaw close at [`RECOVERY_BANDWIDTH_RAD_S`]:
+    /// the observers start from rest while the body still moves with the
+    /// excitation it was flying, and at the nominal bandwidth that rate
+    /// carried the beam to 24 nrad.
+    /// A function of the first sample's time only, so that a first step
+    /// that fails and the one after it open the plan alike.
+    pub(super) fn open_plan_late(&mut self, t0_s: f64) {
+        let running = self
+            .cfg_plan
+            .shapes()
+            .any(|(_, c)| c.waveform != Waveform::Off && c.start_s < t0_s);
+        if running {
+            self.cfg_plan.start_no_earlier_than(t0_s + RESTART_SETTLE_S);
+            self.guard.plan_cache.t_s = None;
+            self.link.recover_until_s = Some(t0_s + RESTART_SETTLE_S);
+        }
+    }
+
+    /// Make the observers follow what the thrusters flew since the last
+    /// sample ([`protocol::Flown`], newest first in `flown`) when it was
+    /// not what that sample commanded: its interval flew the step before's
+    /// plan for it, or nothing; a step no sensor frame closed (lost on the
+    /// link) flew the last command's plan for it, or nothing. Steps further
+    /// back than the frame tells are taken to have flown what the thrusters
+    /// fly when nothing is lost. Counts the steps flown with nothing in
+    /// `skipped`; returns what flew over the interval this sample closes,
+    /// when it was not the command (for the fault monitor).
+    pub(super) fn catch_up(
+        &self,
+        next: &mut [AxisLoop<T>; 3],
+        t_s: f64,
+        flown: &[protocol::Flown; protocol::FLOWN_HISTORY],
+        skipped: &mut u32,
+    ) -> Option<Planned<T>> {
+        use protocol::Flown;
+        let last = self.link.last_step?;
+        let nothing = Planned {
+            applied_rad_s2: last.free_rad_s2,
+            exc_rad_s2: Vector3::zeros(),
+            force_n: Vector3::zeros(),
+            thrust_n: [T::zero(); MAX_THRUSTERS],
+        };
+        let missed = missed_steps(last.t_s, t_s, self.dt_s);
+        // What the frame says flew over interval `j` after the last sample
+        // (0: the one its command was for).
+        let said = |j: u32| flown.get((missed - j) as usize).copied();
+        let mut closing = match said(0).unwrap_or(Flown::Command) {
+            Flown::Command => None,
+            Flown::Next => Some(last.alt.unwrap_or(nothing)),
+            Flown::Nothing => {
+                *skipped += 1;
+                Some(nothing)
+            }
+        };
+        if let Some(flew) = closing {
+            // The interval was propagated with the command: move the
+            // observers and the references by the difference.
+            let dt = lit::<T>(self.dt_s);
+            let half_dt2 = dt * dt * lit::<T>(0.5);
+            let da = flew.applied_rad_s2 - last.commanded.applied_rad_s2;
+            let de = flew.exc_rad_s2 - last.commanded.exc_rad_s2;
+            for ((ax, a), e) in next.iter_mut().zip(da.iter()).zip(de.iter()) {
+                ax.theta += *a * half_dt2;
+                ax.omega += *a * dt;
+                ax.theta_ref += *e * half_dt2;
+                ax.omega_ref += *e * dt;
+            }
+        }
+        for j in 1..=missed {
+            let planned = if j == 1 {
+                last.next
+                    .filter(|_| said(1).unwrap_or(Flown::Next) != Flown::Nothing)
+            } else {
+                None
+            };
+            let flew = planned.unwrap_or_else(|| {
+                *skipped += 1;
+                nothing
+            });
+            for ((ax, a_app), a_exc) in next
+                .iter_mut()
+                .zip(flew.applied_rad_s2.iter())
+                .zip(flew.exc_rad_s2.iter())
+            {
+                ax.propagate(*a_app, *a_exc);
+            }
+            closing = Some(flew);
+        }
+        closing
+    }
+
+    /// The link's part of a step: carry the observers over what the
+    /// thrusters flew since the last sample ([`Maneuver::catch_up`]), and
+    /// put the plan behind by the steps flown with nothing. Returns what
+    /// flew over the interval this sample closes when it was not the
+    /// command, and until when pitch and yaw are to close at the recovery
+    /// bandwidth (set by the caller once the guard has run).
+    pub(super) fn catch_up_link(
+        &mut self,
+        next: &mut [AxisLoop<T>; 3],
+        input: &ManeuverInput,
+    ) -> (Option<Planned<T>>, Option<f64>) {
+        let mut skipped = 0u32;
+        let flew = self.catch_up(next, input.t_s, &input.flown, &mut skipped);
+        // Steps flown with nothing put the plan behind by as much: the
+        // references stopped with the thrusters, and the excitation takes
+        // up where it stopped, so no half of a couple goes missing (at the
+        // loop's bandwidth alone that half, 2e-8 rad/s, carried the beam
+        // 85 nrad out).
+        let plan_delay_s = self.link.plan_delay_s + f64::from(skipped) * self.dt_s;
+        let recover_until_s = if skipped > 0 {
+            self.link.plan_delay_s = plan_delay_s;
+            self.guard.plan_cache.t_s = None;
+            // A half of a couple the thrusters did not fly leaves the body
+            // a rate off the plan (2e-8 rad/s), and when more than one
+            // frame went missing in a row the flight software can only
+            // guess which steps flew what: at the recovery bandwidth the
+            // loop takes out what it got wrong before it carries the beam
+            // out (at 0.4 rad/s, 86 nrad after five bad steps in 0.7 s).
+            let until = input.t_s + LINK_RECOVERY_S;
+            Some(self.link.recover_until_s.map_or(until, |t| t.max(until)))
+        } else {
+            self.link.recover_until_s
+        };
+        (flew, recover_until_s)
+    }
+
+    /// Keep what the step at `t_s` commanded and planned for the step
+    /// after, for the next sample to follow what really flew.
+    pub(super) fn remember_step(
+        &mut self,
+        t_s: f64,
+        commanded: Planned<T>,
+        next: Planned<T>,
+        gyro_torque: Vector3<T>,
+    ) {
+        let alt = self.link.last_step.and_then(|l| {
+            let consecutive = missed_steps(l.t_s, t_s, self.dt_s) == 0 && t_s > l.t_s;
+            if consecutive {
+                l.next
+            } else {
+                None
+            }
+        });
+        self.link.last_step = Some(LastStep {
+            t_s,
+            commanded,
+            alt,
+            next: Some(next),
+            free_rad_s2: -(self.j_inv * gyro_torque),
+        });
+    }
+}
