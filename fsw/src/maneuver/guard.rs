@@ -156,13 +156,13 @@ impl<T: RealField + Copy> Maneuver<T> {
                 .zip(self.cached_roll_plan(alpha_exc.x, self.guard.horizon))
                 .map(|(pyz, px)| Vector3::new(px, pyz.x, pyz.y));
             let [cy, cz] = self.guard.capture;
-            return mpc::guard_iter_two_beams(
+            return guard_two_beams(
+                beam2,
                 &model,
                 plan,
                 self.guard.tail,
                 lit(self.dt_s),
                 [self.guard.capture_roll, cy, cz],
-                beam2,
                 self.guard.rho,
                 self.guard.theta_max,
             );
@@ -174,6 +174,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             // from the ring in time order.
             let plan = self.cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.guard.horizon);
             decision = mpc::guard_iter(
+                mpc::OneBeam,
                 &model,
                 plan,
                 self.guard.tail,
@@ -275,6 +276,33 @@ impl<T: RealField + Copy> Maneuver<T> {
         let exc = self.guarded_excitation(next, &alpha_exc, &decision, pause);
         (decision, exc)
     }
+}
+
+/// The guard over two beams, out of line (as it was before the guard was
+/// one for both): its prediction buffer then stays out of the frame of a
+/// one-telescope step, which does not run it.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn guard_two_beams<T: RealField + Copy, I: IntoIterator<Item = Vector3<T>>>(
+    beam2: mpc::Beam2<T>,
+    axes: &[AxisModel<T>; 3],
+    plan: I,
+    tail_steps: usize,
+    dt: T,
+    capture_rad_s: [T; 3],
+    rho: T,
+    theta_max: T,
+) -> mpc::MpcDecision<T> {
+    mpc::guard_iter(
+        beam2,
+        axes,
+        plan,
+        tail_steps,
+        dt,
+        capture_rad_s,
+        rho,
+        theta_max,
+    )
 }
 
 #[cfg(test)]

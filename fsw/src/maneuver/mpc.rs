@@ -21,11 +21,12 @@
 //! step admits an interval of `s` (a line through a disc) and the largest
 //! admissible `s` in `[0, 1]` is their intersection's top, in closed form.
 //!
-//! With a second telescope roll tilts its beam, and [`guard_iter_two_beams`]
-//! predicts roll as well and asks every step to be inside both beams' discs;
-//! one telescope keeps [`guard_iter`], untouched.
+//! With a second telescope roll tilts its beam, and the guard ([`guard_iter`]
+//! over [`Beam2`]) predicts roll as well and asks every step to be inside
+//! both beams' discs; one telescope ([`OneBeam`]) computes what it always
+//! did.
 
-use nalgebra::{RealField, Vector2, Vector3};
+use nalgebra::{RealField, SVector, Vector2};
 
 use crate::math::lit;
 
@@ -74,7 +75,7 @@ pub struct MpcDecision<T> {
     /// The scale of the roll excitation: 1 with one telescope (roll does
     /// not tilt its beam, so it is not guarded), and with a second one
     /// found like the others, since roll tilts the second beam by `sin a`
-    /// times itself ([`guard_iter_two_beams`]).
+    /// times itself ([`Beam2`]).
     pub roll_scale: T,
     /// `theta_max` minus the largest predicted tilt at the chosen scale, rad.
     pub predicted_margin_rad: T,
@@ -176,7 +177,7 @@ impl<T: RealField + Copy> AxisPrediction<T> {
 /// the guard keeps one per predicted step, up to 224 of them, and on the
 /// target that buffer was the deepest stack frame of a control step.
 #[derive(Debug, Clone, Copy)]
-struct Quad<T> {
+pub struct Quad<T> {
     p: [T; 2],
     q: [T; 2],
 }
@@ -220,35 +221,162 @@ impl<T: RealField + Copy> Quad<T> {
     }
 }
 
-/// Raise the scale of axis `k` (0 pitch, 1 yaw) from `s[k]` as far as every
-/// step allows with the other axis held: for each step a line through the
+/// The beams the guard keeps inside the cone: one telescope
+/// ([`OneBeam`]: pitch and yaw guarded, `N = 2`) or two ([`Beam2`]: roll,
+/// pitch and yaw, `N = 3`). The guard's search is written once
+/// ([`guard_iter`], [`raise_axis`], [`refine_axes`]); what a predicted step
+/// keeps and how its tilts are evaluated is the beams' own, so that one
+/// telescope computes exactly what it did, at its cost, with its smaller
+/// buffer.
+pub trait Beams<T: RealField + Copy, const N: usize>: Copy {
+    /// One predicted step, radius-normalised.
+    type Step: Copy;
+    /// One beam's tilt at a step as a line in the scale of one axis, the
+    /// others held.
+    type Line: Copy;
+    /// The lines of a step, one per beam.
+    type Lines: IntoIterator<Item = Self::Line>;
+    /// Each beam's disc of a step with the value of its squared tilt at
+    /// `s = 1`.
+    type Discs: IntoIterator<Item = (T, Quad<T>)>;
+    /// The scale of roll when the guard stops.
+    const STOPPED_ROLL_SCALE_ONE: bool;
+    /// Whether the refinement recomputes the worst tilt when fewer than
+    /// two axes are excited (nothing was raised): one telescope keeps the
+    /// joint scale's, which an axis that moves nothing does not change.
+    const RESCORE_UNRAISED: bool;
+
+    /// The step from each axis' predicted `(P, Q)` angle.
+    fn step(&self, pq: [(T, T); N], inv_rho: T) -> Self::Step;
+    /// Its discs at `s = 1` ([`Beams::Discs`]).
+    fn discs_at_one(&self, step: &Self::Step) -> Self::Discs;
+    /// Whether a step inside every disc at `s = 1` is outside one at the
+    /// joint scale `s` (then the intersection is empty), and its largest
+    /// squared tilt at `s`.
+    fn check(&self, step: &Self::Step, s: T) -> (bool, T);
+    /// The largest squared tilt at the per-axis scales `s`.
+    fn worst_at(&self, step: &Self::Step, s: &[T; N]) -> T;
+    /// Each axis' excitation response (its largest absolute value over the
+    /// steps ranks the axes).
+    fn responses(step: &Self::Step) -> [T; N];
+    /// The lines in the scale of axis `k` with the others held at `s`
+    /// (`None`: no such axis).
+    fn lines(&self, step: &Self::Step, s: &[T; N], k: usize) -> Option<Self::Lines>;
+    /// The line at `s_k = 1` is inside the disc (a NaN is not).
+    fn inside_at_one(line: &Self::Line) -> bool;
+    /// The interval of `s_k` the line admits.
+    fn line_interval(line: &Self::Line) -> (T, T);
+    /// The largest tilt of the beams at the angles `theta` (no scale), rad.
+    fn tilt(&self, theta: [T; N]) -> T;
+    /// The decision's scales from the per-axis ones: the smallest, pitch
+    /// and yaw's, and roll's.
+    fn scales(s: [T; N]) -> (T, [T; 2], T);
+}
+
+/// One telescope: pitch and yaw tilt its beam; roll does not.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OneBeam;
+
+/// One telescope's line in the scale of axis `k`: `p_k + s_k q_k` with
+/// the other axis' tilt `other` held.
+#[derive(Debug, Clone, Copy)]
+pub struct Line1<T> {
+    pk: T,
+    qk: T,
+    other: T,
+}
+
+impl<T: RealField + Copy> Beams<T, 2> for OneBeam {
+    type Step = Quad<T>;
+    type Line = Line1<T>;
+    type Lines = [Line1<T>; 1];
+    type Discs = [(T, Quad<T>); 1];
+    const STOPPED_ROLL_SCALE_ONE: bool = true;
+    const RESCORE_UNRAISED: bool = false;
+
+    fn step(&self, [(p1, q1), (p2, q2)]: [(T, T); 2], inv_rho: T) -> Quad<T> {
+        Quad::new(p1 * inv_rho, p2 * inv_rho, q1 * inv_rho, q2 * inv_rho)
+    }
+
+    fn discs_at_one(&self, q: &Quad<T>) -> [(T, Quad<T>); 1] {
+        [(q.at(T::one()), *q)]
+    }
+
+    fn check(&self, q: &Quad<T>, s: T) -> (bool, T) {
+        let one = T::one();
+        let v = q.at(s);
+        (q.at(one) <= one && v > one, v)
+    }
+
+    fn worst_at(&self, q: &Quad<T>, s: &[T; 2]) -> T {
+        q.at_axes(s)
+    }
+
+    fn responses(q: &Quad<T>) -> [T; 2] {
+        q.q
+    }
+
+    fn lines(&self, q: &Quad<T>, s: &[T; 2], k: usize) -> Option<[Line1<T>; 1]> {
+        let ([p0, p1], [q0, q1], [s0, s1]) = (q.p, q.q, *s);
+        let ((pk, qk), (po, qo, so)) = match k {
+            0 => ((p0, q0), (p1, q1, s1)),
+            1 => ((p1, q1), (p0, q0, s0)),
+            _ => return None,
+        };
+        Some([Line1 {
+            pk,
+            qk,
+            other: po + so * qo,
+        }])
+    }
+
+    // A step inside the disc at s_k = 1 holds every scale from the
+    // present one (admissible for all steps) to 1, as its admissible set
+    // is an interval: it cannot lower `hi`, so only the steps outside at
+    // 1 are solved (a root and two divisions each), as in the joint
+    // scale's first pass.
+    fn inside_at_one(l: &Line1<T>) -> bool {
+        let at_one = l.pk + l.qk;
+        at_one * at_one + l.other * l.other - T::one() <= T::zero()
+    }
+
+    fn line_interval(l: &Line1<T>) -> (T, T) {
+        let c = l.pk * l.pk + l.other * l.other - T::one();
+        disc_interval_quad(l.qk * l.qk, l.pk * l.qk, c)
+    }
+
+    fn tilt(&self, [y, z]: [T; 2]) -> T {
+        Vector2::new(y, z).norm()
+    }
+
+    fn scales([sy, sz]: [T; 2]) -> (T, [T; 2], T) {
+        (sy.min(sz), [sy, sz], T::one())
+    }
+}
+
+/// Raise the scale of axis `k` from `s[k]` as far as every step allows
+/// with the other axes held: for each step and beam a line through the
 /// disc in that axis' scale alone. `s` stays admissible (it is a point of
 /// every interval); the answer is never below it.
-fn raise_axis<T: RealField + Copy>(quads: &[Quad<T>], s: &mut [T; 2], k: usize) {
-    let o = 1 - k.min(1);
+fn raise_axis<T: RealField + Copy, const N: usize, B: Beams<T, N>>(
+    beams: &B,
+    steps: &[B::Step],
+    s: &mut [T; N],
+    k: usize,
+) {
     let (mut lo, mut hi) = (T::zero(), T::one());
-    for q in quads.iter() {
-        let (pk, qk) = (q.p.get(k).copied(), q.q.get(k).copied());
-        let (po, qo) = (q.p.get(o).copied(), q.q.get(o).copied());
-        let (Some(pk), Some(qk), Some(po), Some(qo), Some(so)) =
-            (pk, qk, po, qo, s.get(o).copied())
-        else {
+    for st in steps.iter() {
+        let Some(lines) = beams.lines(st, s, k) else {
             return;
         };
-        let other = po + so * qo;
-        let c = pk * pk + other * other - T::one();
-        // A step inside the disc at s_k = 1 holds every scale from the
-        // present one (admissible for all steps) to 1, as its admissible
-        // set is an interval: it cannot lower `hi`, so only the steps
-        // outside at 1 are solved (a root and two divisions each), as in
-        // the joint scale's first pass.
-        let at_one = pk + qk;
-        if at_one * at_one + other * other - T::one() <= T::zero() {
-            continue;
+        for line in lines {
+            if B::inside_at_one(&line) {
+                continue;
+            }
+            let (l, u) = B::line_interval(&line);
+            lo = lo.max(l);
+            hi = hi.min(u);
         }
-        let (l, u) = disc_interval_quad(qk * qk, pk * qk, c);
-        lo = lo.max(l);
-        hi = hi.min(u);
     }
     if let Some(sk) = s.get_mut(k) {
         if lo <= hi && hi > *sk {
@@ -257,9 +385,10 @@ fn raise_axis<T: RealField + Copy>(quads: &[Quad<T>], s: &mut [T; 2], k: usize) 
     }
 }
 
-/// Evaluate the guard. `alpha_exc[j]` = planned unscaled excitation
-/// accelerations `(pitch, yaw)` for the next `horizon` steps (rad/s^2),
-/// `rho` = admissible radius (`theta_max` minus the noise margin).
+/// Evaluate the guard for one telescope. `alpha_exc[j]` = planned
+/// unscaled excitation accelerations `(pitch, yaw)` for the next `horizon`
+/// steps (rad/s^2), `rho` = admissible radius (`theta_max` minus the noise
+/// margin).
 pub fn guard<T: RealField + Copy>(
     axes: &[AxisModel<T>; 2],
     alpha_exc: &[Vector2<T>],
@@ -270,6 +399,7 @@ pub fn guard<T: RealField + Copy>(
     theta_max: T,
 ) -> MpcDecision<T> {
     guard_iter(
+        OneBeam,
         axes,
         alpha_exc.iter().copied(),
         tail_steps,
@@ -280,11 +410,13 @@ pub fn guard<T: RealField + Copy>(
     )
 }
 
-/// [`guard`] with the plan as an iterator (at most [`MAX_HORIZON`] items
-/// are used), so that a caller can feed it from a ring buffer.
+/// The guard with the plan as an iterator (at most [`MAX_HORIZON`] items
+/// are used), so that a caller can feed it from a ring buffer; `axes`,
+/// `capture_rad_s` and the plan's items are per guarded axis (pitch and
+/// yaw with one telescope; roll, pitch and yaw with two, [`Beam2`]).
 ///
-/// Every predicted step `j` admits the interval of `s` where `|P_j + s
-/// Q_j| <= rho` (convex in `s`); the answer is the top of their
+/// Every predicted step `j` admits, per beam, the interval of `s` where
+/// `|P_j + s Q_j| <= rho` (convex in `s`); the answer is the top of their
 /// intersection with `[0, 1]`, or a stop when it is empty. Instead of
 /// solving all of them (a square root and two divisions each), the steps
 /// are first tested at `s = 1` (a few multiply-adds each) and only the
@@ -297,26 +429,40 @@ pub fn guard<T: RealField + Copy>(
 /// gives, so the guarantee (every predicted step inside the disc of radius
 /// `rho`) is unchanged.
 ///
-/// When the joint scale is below 1 and both axes are excited, each axis is
-/// then raised on its own ([`raise_axis`], the less excited first), so that
-/// the cut falls on the axis that threatens the cone. `capture_rad_s` is
-/// per axis (pitch, yaw): the capture the thrusters can actually give.
-pub fn guard_iter<T: RealField + Copy, I: IntoIterator<Item = Vector2<T>>>(
-    axes: &[AxisModel<T>; 2],
+/// When the joint scale is below 1 and more than one axis is excited,
+/// each excited axis is then raised on its own ([`raise_axis`], the less
+/// excited first), so that the cut falls on the axis that threatens the
+/// cone (with two telescopes, a roll couple that would tilt the second
+/// beam is cut, not the pitch and yaw excitation). `capture_rad_s` is the
+/// capture the thrusters can actually give.
+#[allow(clippy::too_many_arguments)]
+pub fn guard_iter<T, const N: usize, B, I>(
+    beams: B,
+    axes: &[AxisModel<T>; N],
     alpha_exc: I,
     tail_steps: usize,
     dt: T,
-    capture_rad_s: [T; 2],
+    capture_rad_s: [T; N],
     rho: T,
     theta_max: T,
-) -> MpcDecision<T> {
-    let [ay, az] = axes;
-    let [cy, cz] = capture_rad_s;
+) -> MpcDecision<T>
+where
+    T: RealField + Copy,
+    B: Beams<T, N>,
+    I: IntoIterator<Item = SVector<T, N>>,
+{
     let inv_rho = T::one() / rho;
     let h = dt * dt * lit::<T>(0.5);
-    let mut py = AxisPrediction::new(ay, dt, cy);
-    let mut pz = AxisPrediction::new(az, dt, cz);
-    let mut quads: heapless::Vec<Quad<T>, MAX_STEPS> = heapless::Vec::new();
+    let new_predictions = || {
+        let mut k = 0;
+        axes.each_ref().map(|a| {
+            let ws = capture_rad_s.get(k).copied().unwrap_or(T::zero());
+            k += 1;
+            AxisPrediction::new(a, dt, ws)
+        })
+    };
+    let mut pred = new_predictions();
+    let mut steps: heapless::Vec<B::Step, MAX_STEPS> = heapless::Vec::new();
     let one = T::one();
     let (mut lo, mut hi) = (T::zero(), one);
     // Each step is tested at s = 1 as it is predicted (the test's own
@@ -326,37 +472,48 @@ pub fn guard_iter<T: RealField + Copy, I: IntoIterator<Item = Vector2<T>>>(
     // is kept with `>`, which is `max` here: it starts at zero and `v` is
     // never -0.0 (a sum of squares), and a NaN `v` is skipped by both.
     let (mut violated, mut worst_at_one) = (false, T::zero());
-    let mut push = |(p1, q1): (T, T), (p2, q2): (T, T)| {
-        let q = Quad::new(p1 * inv_rho, p2 * inv_rho, q1 * inv_rho, q2 * inv_rho);
-        let v = q.at(one);
-        if v > worst_at_one {
-            worst_at_one = v;
-        }
-        if v > one {
-            violated = true;
-            let (l, u) = disc_interval_quad(q.a(), q.b(), q.pp() - one);
-            lo = lo.max(l);
-            hi = hi.min(u);
+    let mut push = |pq: [(T, T); N]| {
+        let st = beams.step(pq, inv_rho);
+        for (v, d) in beams.discs_at_one(&st) {
+            if v > worst_at_one {
+                worst_at_one = v;
+            }
+            if v > one {
+                violated = true;
+                let (l, u) = disc_interval_quad(d.a(), d.b(), d.pp() - one);
+                lo = lo.max(l);
+                hi = hi.min(u);
+            }
         }
         // Capacity is MAX_HORIZON + MAX_TAIL and both loops are capped.
-        let _ = quads.push(q);
+        let _ = steps.push(st);
     };
+    let zero_pq = [(T::zero(), T::zero()); N];
     for a in alpha_exc.into_iter().take(MAX_HORIZON) {
-        push(py.plan_step(a.x, dt, h), pz.plan_step(a.y, dt, h));
+        let mut pq = zero_pq;
+        for ((o, p), ak) in pq.iter_mut().zip(pred.iter_mut()).zip(a.iter()) {
+            *o = p.plan_step(*ak, dt, h);
+        }
+        push(pq);
     }
     for _ in 0..tail_steps.min(MAX_TAIL) {
-        push(py.tail_step(), pz.tail_step());
+        let mut pq = zero_pq;
+        for (o, p) in pq.iter_mut().zip(pred.iter_mut()) {
+            *o = p.tail_step();
+        }
+        push(pq);
     }
-    let theta0 = Vector2::new(ay.theta, az.theta).norm();
+    let theta0 = beams.tilt(axes.map(|a| a.theta));
     let mut feasible = lo <= hi;
     let s = hi;
     let mut worst2 = T::zero();
     if !violated {
         worst2 = worst_at_one;
     } else if feasible {
-        for q in quads.iter() {
-            let v = q.at(s);
-            if q.at(one) <= one && v > one {
+        // A disc inside at 1 and outside at s* has its interval above s*.
+        for st in steps.iter() {
+            let (crosses, v) = beams.check(st, s);
+            if crosses {
                 feasible = false;
                 break;
             }
@@ -364,64 +521,114 @@ pub fn guard_iter<T: RealField + Copy, I: IntoIterator<Item = Vector2<T>>>(
         }
     }
     if feasible {
-        let mut axis_scale = [s, s];
+        let mut axis_scale = [s; N];
         if s < one {
-            refine_axes(&quads, &mut axis_scale, &mut worst2);
+            refine_axes(&beams, &steps, &mut axis_scale, &mut worst2);
         }
+        let (scale, axis_scale, roll_scale) = B::scales(axis_scale);
         return MpcDecision {
-            scale: axis_scale[0].min(axis_scale[1]),
+            scale,
             axis_scale,
-            roll_scale: one,
+            roll_scale,
             predicted_margin_rad: theta_max - theta0.max(rho * worst2.max(T::zero()).sqrt()),
             stopped: false,
         };
     }
     // Stopped: the margin is that of capturing from the present state.
-    let mut py = AxisPrediction::new(ay, dt, cy);
-    let mut pz = AxisPrediction::new(az, dt, cz);
+    let mut pred = new_predictions();
     let mut worst = theta0;
     for _ in 0..tail_steps.min(MAX_TAIL) {
-        let ((p1, _), (p2, _)) = (py.tail_step(), pz.tail_step());
-        worst = worst.max(Vector2::new(p1, p2).norm());
+        let mut p = [T::zero(); N];
+        for (o, ap) in p.iter_mut().zip(pred.iter_mut()) {
+            (*o, _) = ap.tail_step();
+        }
+        worst = worst.max(beams.tilt(p));
     }
     MpcDecision {
         scale: T::zero(),
         axis_scale: [T::zero(); 2],
-        roll_scale: one,
+        roll_scale: if B::STOPPED_ROLL_SCALE_ONE {
+            one
+        } else {
+            T::zero()
+        },
         predicted_margin_rad: theta_max - worst,
         stopped: true,
     }
 }
 
 /// The per-axis refinement of an admissible joint scale (see
-/// [`guard_iter`]); `worst2` becomes the largest normalised `|p + s q|^2`
-/// at the refined scales. An axis with no planned excitation takes scale 1
-/// at once (it moves nothing).
-fn refine_axes<T: RealField + Copy>(quads: &[Quad<T>], s: &mut [T; 2], worst2: &mut T) {
-    let mut peak = [T::zero(); 2];
-    for q in quads.iter() {
-        for (pk, qk) in peak.iter_mut().zip(q.q.iter()) {
-            *pk = pk.max(qk.abs());
+/// [`guard_iter`]): the axes with no planned excitation take scale 1 at
+/// once (they move nothing); the excited ones, when more than one, are
+/// raised in turn, the least excited (by its largest normalised
+/// excitation response) first. `worst2` becomes the largest normalised
+/// squared tilt at the refined scales.
+fn refine_axes<T: RealField + Copy, const N: usize, B: Beams<T, N>>(
+    beams: &B,
+    steps: &[B::Step],
+    s: &mut [T; N],
+    worst2: &mut T,
+) {
+    let mut peak = [T::zero(); N];
+    for st in steps.iter() {
+        for (pk, r) in peak.iter_mut().zip(B::responses(st).iter()) {
+            *pk = pk.max(r.abs());
         }
     }
-    let [py, pz] = peak;
-    if py == T::zero() || pz == T::zero() {
-        for (sk, pk) in s.iter_mut().zip(peak.iter()) {
-            if *pk == T::zero() {
-                *sk = T::one();
+    let mut excited = 0usize;
+    for (sk, pk) in s.iter_mut().zip(peak.iter()) {
+        if *pk == T::zero() {
+            *sk = T::one();
+        } else {
+            excited += 1;
+        }
+    }
+    if excited >= 2 {
+        for k in ascending(&peak) {
+            if peak.get(k).is_some_and(|p| *p != T::zero()) {
+                raise_axis(beams, steps, s, k);
             }
         }
+    } else if !B::RESCORE_UNRAISED {
         return;
     }
-    let first = usize::from(pz < py);
-    raise_axis(quads, s, first);
-    raise_axis(quads, s, 1 - first);
-    *worst2 = quads.iter().fold(T::zero(), |w, q| w.max(q.at_axes(s)));
+    *worst2 = steps
+        .iter()
+        .fold(T::zero(), |w, st| w.max(beams.worst_at(st, s)));
+}
+
+/// The indices of `key` in ascending order of their values, ties in index
+/// order (an insertion sort: a few elements, no allocation, no panic).
+fn ascending<T: RealField + Copy, const N: usize>(key: &[T; N]) -> [usize; N] {
+    let mut order = [0usize; N];
+    for (i, o) in order.iter_mut().enumerate() {
+        *o = i;
+    }
+    let value = |k: usize| key.get(k).copied().unwrap_or(T::zero());
+    for i in 1..N {
+        let mut j = i;
+        while j > 0 {
+            let (a, b) = (
+                order.get(j - 1).copied().unwrap_or(0),
+                order.get(j).copied().unwrap_or(0),
+            );
+            if value(b) < value(a) {
+                order.swap(j - 1, j);
+                j -= 1;
+            } else {
+                break;
+            }
+        }
+    }
+    order
 }
 
 /// The second telescope's line of sight in the body X-Y plane, at `a`
 /// from +X about +Z: a small rotation `theta` tilts it by `(-sin a
-/// theta_x + cos a theta_y, theta_z)` about its own y and z axes.
+/// theta_x + cos a theta_y, theta_z)` about its own y and z axes. As the
+/// guard's [`Beams`], every predicted step must be inside both discs,
+/// beam 1 `(theta_y, theta_z)` and beam 2, each of radius `rho`; each
+/// component is linear in `s`, so each disc admits an interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Beam2<T> {
     /// `cos a`.
@@ -438,7 +645,7 @@ pub struct Beam2<T> {
 /// six numbers a step, not eight, as one beam's four-number buffer was
 /// already the deepest stack frame of a control step on the target.
 #[derive(Debug, Clone, Copy)]
-struct Quad3<T> {
+pub struct Quad3<T> {
     p: [T; 2],
     q: [T; 2],
     p2: T,
@@ -455,12 +662,6 @@ impl<T: RealField + Copy> Quad3<T> {
         let z = self.p[1] + sz * self.q[1];
         let y2 = self.p2 + cos_a * qy + sx * self.rx;
         (y * y + z * z, y2 * y2 + z * z)
-    }
-
-    /// The larger of [`Quad3::at_axes`].
-    fn worst_at(&self, s: &[T; 3], cos_a: T) -> T {
-        let (v1, v2) = self.at_axes(s, cos_a);
-        v1.max(v2)
     }
 
     /// Both beams' tilt as lines in the scale of axis `k` (0 roll, 1
@@ -489,229 +690,82 @@ impl<T: RealField + Copy> Quad3<T> {
     }
 }
 
-/// [`raise_axis`] for three axes and both beams: raise the scale of axis
-/// `k` with the other two held, every step's two discs each admitting an
-/// interval of it. `s` stays admissible; the answer is never below it.
-fn raise_axis3<T: RealField + Copy>(quads: &[Quad3<T>], s: &mut [T; 3], k: usize, cos_a: T) {
-    let one = T::one();
-    let (mut lo, mut hi) = (T::zero(), one);
-    for q in quads.iter() {
-        for [y0, dy, z0, dz] in q.lines(s, k, cos_a) {
-            // Inside at s_k = 1: the interval holds [s_k, 1] already.
-            let (y1, z1) = (y0 + dy, z0 + dz);
-            if y1 * y1 + z1 * z1 - one <= T::zero() {
-                continue;
-            }
-            let (l, u) = disc_interval_quad(
-                dy * dy + dz * dz,
-                y0 * dy + z0 * dz,
-                y0 * y0 + z0 * z0 - one,
-            );
-            lo = lo.max(l);
-            hi = hi.min(u);
-        }
-    }
-    if let Some(sk) = s.get_mut(k) {
-        if lo <= hi && hi > *sk {
-            *sk = hi;
-        }
-    }
-}
+impl<T: RealField + Copy> Beams<T, 3> for Beam2<T> {
+    type Step = Quad3<T>;
+    type Line = [T; 4];
+    type Lines = [[T; 4]; 2];
+    type Discs = [(T, Quad<T>); 2];
+    const STOPPED_ROLL_SCALE_ONE: bool = false;
+    const RESCORE_UNRAISED: bool = true;
 
-/// [`guard_iter`] for a spacecraft with a second telescope
-/// ([`Beam2`]): roll now tilts the second beam, so roll is predicted too
-/// (`axes` and `capture_rad_s` are roll, pitch, yaw; the plan's items
-/// roll, pitch, yaw) and every predicted step must be inside both discs,
-/// beam 1 `(theta_y, theta_z)` and beam 2 `(-sin a theta_x + cos a
-/// theta_y, theta_z)`, each of radius `rho`. Each component is linear in
-/// `s`, so each disc admits an interval, and the joint scale is found as in
-/// [`guard_iter`] (test at `s = 1`, solve the violated discs, check the rest
-/// at the answer). Below 1 the excited axes are raised one at a time with
-/// the others held, the least excited first, so a roll couple that would
-/// tilt the second beam is cut, not the pitch and yaw excitation. Kept apart
-/// from [`guard_iter`] so that one telescope computes exactly what it did,
-/// at its cost, and with its smaller buffer.
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-pub fn guard_iter_two_beams<T: RealField + Copy, I: IntoIterator<Item = Vector3<T>>>(
-    axes: &[AxisModel<T>; 3],
-    alpha_exc: I,
-    tail_steps: usize,
-    dt: T,
-    capture_rad_s: [T; 3],
-    beam2: Beam2<T>,
-    rho: T,
-    theta_max: T,
-) -> MpcDecision<T> {
-    let Beam2 { cos_a, sin_a } = beam2;
-    let inv_rho = T::one() / rho;
-    let h = dt * dt * lit::<T>(0.5);
-    let new_predictions = || {
-        let mut k = 0;
-        axes.each_ref().map(|a| {
-            let ws = capture_rad_s.get(k).copied().unwrap_or(T::zero());
-            k += 1;
-            AxisPrediction::new(a, dt, ws)
-        })
-    };
-    let mut pred = new_predictions();
-    let mut quads: heapless::Vec<Quad3<T>, MAX_STEPS> = heapless::Vec::new();
-    let one = T::one();
-    let (mut lo, mut hi) = (T::zero(), one);
-    let (mut violated, mut worst_at_one) = (false, T::zero());
-    let mut push = |[(px, qx), (py, qy), (pz, qz)]: [(T, T); 3]| {
+    fn step(&self, [(px, qx), (py, qy), (pz, qz)]: [(T, T); 3], inv_rho: T) -> Quad3<T> {
+        let Beam2 { cos_a, sin_a } = *self;
         let (px, py, pz) = (px * inv_rho, py * inv_rho, pz * inv_rho);
         let (qx, qy, qz) = (qx * inv_rho, qy * inv_rho, qz * inv_rho);
-        let q = Quad3 {
+        Quad3 {
             p: [py, pz],
             q: [qy, qz],
             p2: cos_a * py - sin_a * px,
             rx: -(sin_a * qx),
-        };
-        let q2y = cos_a * qy + q.rx;
-        for (p, qq) in [([py, pz], [qy, qz]), ([q.p2, pz], [q2y, qz])] {
-            let (y, z) = (p[0] + qq[0], p[1] + qq[1]);
-            let v = y * y + z * z;
-            if v > worst_at_one {
-                worst_at_one = v;
-            }
-            if v > one {
-                violated = true;
-                let (l, u) = disc_interval_quad(
-                    qq[0] * qq[0] + qq[1] * qq[1],
-                    p[0] * qq[0] + p[1] * qq[1],
-                    p[0] * p[0] + p[1] * p[1] - one,
-                );
-                lo = lo.max(l);
-                hi = hi.min(u);
-            }
         }
-        // Capacity is MAX_HORIZON + MAX_TAIL and both loops are capped.
-        let _ = quads.push(q);
-    };
-    for a in alpha_exc.into_iter().take(MAX_HORIZON) {
-        let [rx, ry, rz] = &mut pred;
-        push([
-            rx.plan_step(a.x, dt, h),
-            ry.plan_step(a.y, dt, h),
-            rz.plan_step(a.z, dt, h),
-        ]);
     }
-    for _ in 0..tail_steps.min(MAX_TAIL) {
-        let [rx, ry, rz] = &mut pred;
-        push([rx.tail_step(), ry.tail_step(), rz.tail_step()]);
+
+    fn discs_at_one(&self, q: &Quad3<T>) -> [(T, Quad<T>); 2] {
+        let ([py, pz], [qy, qz]) = (q.p, q.q);
+        let q2y = self.cos_a * qy + q.rx;
+        [([py, pz], [qy, qz]), ([q.p2, pz], [q2y, qz])].map(|(p, qq)| {
+            let (y, z) = (p[0] + qq[0], p[1] + qq[1]);
+            (y * y + z * z, Quad { p, q: qq })
+        })
     }
-    let [ax, ay, az] = axes;
-    let beam_tilts = |x: T, y: T, z: T| {
+
+    fn check(&self, q: &Quad3<T>, s: T) -> (bool, T) {
+        let one = T::one();
+        let (o1, o2) = q.at_axes(&[one; 3], self.cos_a);
+        let (v1, v2) = q.at_axes(&[s; 3], self.cos_a);
+        (
+            (o1 <= one && v1 > one) || (o2 <= one && v2 > one),
+            v1.max(v2),
+        )
+    }
+
+    fn worst_at(&self, q: &Quad3<T>, s: &[T; 3]) -> T {
+        let (v1, v2) = q.at_axes(s, self.cos_a);
+        v1.max(v2)
+    }
+
+    fn responses(q: &Quad3<T>) -> [T; 3] {
+        [q.rx, q.q[0], q.q[1]]
+    }
+
+    fn lines(&self, q: &Quad3<T>, s: &[T; 3], k: usize) -> Option<[[T; 4]; 2]> {
+        Some(q.lines(s, k, self.cos_a))
+    }
+
+    // Inside at s_k = 1: the interval holds [s_k, 1] already.
+    fn inside_at_one(&[y0, dy, z0, dz]: &[T; 4]) -> bool {
+        let (y1, z1) = (y0 + dy, z0 + dz);
+        y1 * y1 + z1 * z1 - T::one() <= T::zero()
+    }
+
+    fn line_interval(&[y0, dy, z0, dz]: &[T; 4]) -> (T, T) {
+        disc_interval_quad(
+            dy * dy + dz * dz,
+            y0 * dy + z0 * dz,
+            y0 * y0 + z0 * z0 - T::one(),
+        )
+    }
+
+    fn tilt(&self, [x, y, z]: [T; 3]) -> T {
+        let Beam2 { cos_a, sin_a } = *self;
         Vector2::new(y, z)
             .norm()
             .max(Vector2::new(cos_a * y - sin_a * x, z).norm())
-    };
-    let theta0 = beam_tilts(ax.theta, ay.theta, az.theta);
-    let mut feasible = lo <= hi;
-    let s = hi;
-    let mut worst2 = T::zero();
-    if !violated {
-        worst2 = worst_at_one;
-    } else if feasible {
-        // A disc inside at 1 and outside at s* has its interval above s*.
-        let (at1, ats) = ([one; 3], [s; 3]);
-        for q in quads.iter() {
-            let (o1, o2) = q.at_axes(&at1, cos_a);
-            let (v1, v2) = q.at_axes(&ats, cos_a);
-            if (o1 <= one && v1 > one) || (o2 <= one && v2 > one) {
-                feasible = false;
-                break;
-            }
-            worst2 = worst2.max(v1.max(v2));
-        }
     }
-    if feasible {
-        let mut axis_scale = [s; 3];
-        if s < one {
-            refine_axes3(&quads, &mut axis_scale, &mut worst2, cos_a);
-        }
-        let [sx, sy, sz] = axis_scale;
-        return MpcDecision {
-            scale: sx.min(sy).min(sz),
-            axis_scale: [sy, sz],
-            roll_scale: sx,
-            predicted_margin_rad: theta_max - theta0.max(rho * worst2.max(T::zero()).sqrt()),
-            stopped: false,
-        };
-    }
-    // Stopped: the margin is that of capturing from the present state.
-    let mut pred = new_predictions();
-    let mut worst = theta0;
-    for _ in 0..tail_steps.min(MAX_TAIL) {
-        let [rx, ry, rz] = &mut pred;
-        let ((x, _), (y, _), (z, _)) = (rx.tail_step(), ry.tail_step(), rz.tail_step());
-        worst = worst.max(beam_tilts(x, y, z));
-    }
-    MpcDecision {
-        scale: T::zero(),
-        axis_scale: [T::zero(); 2],
-        roll_scale: T::zero(),
-        predicted_margin_rad: theta_max - worst,
-        stopped: true,
-    }
-}
 
-/// [`refine_axes`] for three axes and both beams: the axes with no planned
-/// excitation take scale 1 at once; the excited ones, when more than one,
-/// are raised in turn, the least excited (by its largest normalised tilt
-/// response on either beam) first.
-fn refine_axes3<T: RealField + Copy>(quads: &[Quad3<T>], s: &mut [T; 3], worst2: &mut T, cos_a: T) {
-    let mut peak = [T::zero(); 3];
-    for q in quads.iter() {
-        let [px, py, pz] = &mut peak;
-        *px = px.max(q.rx.abs());
-        *py = py.max(q.q[0].abs());
-        *pz = pz.max(q.q[1].abs());
+    fn scales([sx, sy, sz]: [T; 3]) -> (T, [T; 2], T) {
+        (sx.min(sy).min(sz), [sy, sz], sx)
     }
-    let mut order = [0usize, 1, 2];
-    let key = |k: usize| peak.get(k).copied().unwrap_or(T::zero());
-    // Three elements: a fixed insertion sort, no allocation, no panic.
-    for i in 1..3 {
-        let mut j = i;
-        while j > 0 {
-            let (a, b) = (
-                order.get(j - 1).copied().unwrap_or(0),
-                order.get(j).copied().unwrap_or(0),
-            );
-            if key(b) < key(a) {
-                order.swap(j - 1, j);
-                j -= 1;
-            } else {
-                break;
-            }
-        }
-    }
-    let mut excited = 0usize;
-    for (sk, pk) in s.iter_mut().zip(peak.iter()) {
-        if *pk == T::zero() {
-            *sk = T::one();
-        } else {
-            excited += 1;
-        }
-    }
-    if excited >= 2 {
-        for k in order {
-            if key(k) != T::zero() {
-                raise_axis3(quads, s, k, cos_a);
-            }
-        }
-    }
-    *worst2 = quads
-        .iter()
-        .fold(T::zero(), |w, q| w.max(q.worst_at(s, cos_a)));
-}
-
-/// The interval of `s` with `|p + s q| <= 1` (`p`, `q` already divided by
-/// the radius); an empty set is returned with `lo > hi`.
-#[cfg(test)]
-fn disc_interval<T: RealField + Copy>(p: &Vector2<T>, q: &Vector2<T>) -> (T, T) {
-    disc_interval_quad(q.norm_squared(), p.dot(q), p.norm_squared() - T::one())
 }
 
 /// The interval of `s` with `a s^2 + 2 b s + c <= 0` (`a = |q|^2`, `b =
@@ -744,6 +798,13 @@ fn disc_interval_quad<T: RealField + Copy>(a: T, b: T, c: T) -> (T, T) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
+
+    /// The interval of `s` with `|p + s q| <= 1` (`p`, `q` already divided by
+    /// the radius); an empty set is returned with `lo > hi`.
+    fn disc_interval<T: RealField + Copy>(p: &Vector2<T>, q: &Vector2<T>) -> (T, T) {
+        disc_interval_quad(q.norm_squared(), p.dot(q), p.norm_squared() - T::one())
+    }
 
     #[test]
     fn scale_from_rest_is_radius_over_free_peak() {
@@ -886,8 +947,11 @@ mod tests {
             // have room again), and the pair is never below the joint scale.
             let maximal = (0..2).any(|k| {
                 let mut up = s;
-                up[k] = (s[k] + 1e-6).min(1.0);
-                s[k] < 1.0 && simulated_worst(&axes, &plan, 100, up, 3.0) > rho
+                let (Some(u), Some(sk)) = (up.get_mut(k), s.get(k)) else {
+                    return false;
+                };
+                *u = (sk + 1e-6).min(1.0);
+                *sk < 1.0 && simulated_worst(&axes, &plan, 100, up, 3.0) > rho
             });
             assert!(d.scale == 1.0 || maximal, "{s:?}");
             let joint = (0..=2000)
@@ -960,7 +1024,7 @@ mod tests {
                     amp_z * (wz * t).sin(),
                 )
             });
-            let d = guard_iter_two_beams(&axes, plan, 100, 0.1, ws, b, rho, 10e-9);
+            let d = guard_iter(b, &axes, plan, 100, 0.1, ws, rho, 10e-9);
             let sim = |s: [f64; 3]| simulated_worst3(&axes, &plan, 100, s, ws, b);
             if d.stopped {
                 stops += 1;
@@ -991,8 +1055,11 @@ mod tests {
             // The axis raised last is as high as both discs let it go.
             let maximal = (0..3).any(|k| {
                 let mut up = s;
-                up[k] = (s[k] + 1e-6).min(1.0);
-                s[k] < 1.0 && sim(up) > rho
+                let (Some(u), Some(sk)) = (up.get_mut(k), s.get(k)) else {
+                    return false;
+                };
+                *u = (sk + 1e-6).min(1.0);
+                *sk < 1.0 && sim(up) > rho
             });
             assert!(d.scale == 1.0 || maximal, "{s:?}");
             let joint = (0..=2000)
@@ -1045,14 +1112,14 @@ mod tests {
                 let t = (j as f64 + 0.5) * 0.1;
                 Vector2::new(amp_y * (3.7 * t).cos(), amp_z * (4.9 * t).sin())
             });
-            let one = guard_iter(&[ay, az], plan, 100, 0.1, [3.0; 2], 8e-9, 10e-9);
-            let two = guard_iter_two_beams(
+            let one = guard_iter(OneBeam, &[ay, az], plan, 100, 0.1, [3.0; 2], 8e-9, 10e-9);
+            let two = guard_iter(
+                b,
                 &[rest, ay, az],
                 plan.map(|p| Vector3::new(0.0, p.x, p.y)),
                 100,
                 0.1,
                 [3.0; 3],
-                b,
                 8e-9,
                 10e-9,
             );
