@@ -68,7 +68,7 @@ pub fn steady_kalman_gain(
     let mut k_prev = Vector3::zeros();
     for it in 0..200_000 {
         let pp = f * p * f.transpose() + q;
-        let s = (h * pp * h.transpose())[(0, 0)] + r;
+        let s = (h * pp * h.transpose()).x + r;
         if !(s.is_finite() && s > 0.0) {
             return None;
         }

@@ -20,7 +20,7 @@ pub const RESTART_SETTLE_S: f64 = 20.0;
 /// guess, and the measurements take over.
 pub const MAX_CATCH_UP_S: f64 = 60.0;
 
-/// How long pitch and yaw close at [`RECOVERY_BANDWIDTH_RAD_S`] after a
+/// How long pitch and yaw close at [`super::RECOVERY_BANDWIDTH_RAD_S`] after a
 /// step the thrusters flew with nothing (its command lost on the link), s.
 pub const LINK_RECOVERY_S: f64 = 5.0;
 

@@ -1,3 +1,4 @@
+#![deny(clippy::indexing_slicing)]
 //! Calibration maneuver (paper section 2.2): excitation, thruster
 //! allocation, the closed attitude loop, the pointing cone and the MPC guard,
 //! behind one entry point, [`Maneuver`].

@@ -224,7 +224,7 @@ impl<T: RealField + Copy> Quad<T> {
 /// The beams the guard keeps inside the cone: one telescope
 /// ([`OneBeam`]: pitch and yaw guarded, `N = 2`) or two ([`Beam2`]: roll,
 /// pitch and yaw, `N = 3`). The guard's search is written once
-/// ([`guard_iter`], [`raise_axis`], [`refine_axes`]); what a predicted step
+/// ([`guard_iter`], `raise_axis`, `refine_axes`); what a predicted step
 /// keeps and how its tilts are evaluated is the beams' own, so that one
 /// telescope computes exactly what it did, at its cost, with its smaller
 /// buffer.

@@ -205,11 +205,16 @@ impl<T: RealField + Copy> Maneuver<T> {
                 None => (*meas_rad, valid, *departure_n),
             };
             let alpha = prev.applied_rad_s2 + fault_alpha(&departure);
-            for (k, ax) in axes.iter_mut().enumerate() {
-                ax.propagate(alpha[k], T::zero());
-                let used = if k == 0 { valid[0] } else { valid[1] };
+            let [roll_valid, tilt_valid] = valid;
+            for ((k, ax), (a, m)) in axes
+                .iter_mut()
+                .enumerate()
+                .zip(alpha.iter().zip(meas.iter()))
+            {
+                ax.propagate(*a, T::zero());
+                let used = if k == 0 { roll_valid } else { tilt_valid };
                 if used {
-                    ax.update(meas[k]);
+                    ax.update(*m);
                 }
             }
             match entry(i).filter(|_| i < HISTORY) {

@@ -65,7 +65,7 @@ pub fn pointing_matrix_eq15<T: RealField + Copy>(
     m.fixed_view_mut::<3, 3>(0, 0).copy_from(&a);
     m.fixed_view_mut::<3, 1>(0, 3).copy_from(&b);
     m.fixed_view_mut::<1, 3>(3, 0).copy_from(&b.transpose());
-    m[(3, 3)] = d2;
+    m.m44 = d2;
     m
 }
 
@@ -154,7 +154,7 @@ mod tests {
         let q = Quaternion::new(0.9_f64, 0.1, -0.3, 0.2);
         let m = pointing_matrix_eq15(&x, &y, 0.3);
         let qs = nalgebra::Vector4::new(q.i, q.j, q.k, q.w);
-        let direct = (qs.transpose() * m * qs)[(0, 0)];
+        let direct = (qs.transpose() * m * qs).x;
         let sound = quadratic_form_eq15(&q, &x, &y, 0.3).unwrap_or(f64::NAN);
         assert!((direct - sound).abs() < 1e-12, "{direct} vs {sound}");
     }
