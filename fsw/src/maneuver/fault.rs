@@ -110,11 +110,10 @@ impl<T: RealField + Copy> Maneuver<T> {
 
     /// The allocator and stuck wrench a new fault leaves, built aside
     /// ([`Maneuver::reallocate`]); `None` without one.
-    #[allow(clippy::type_complexity)]
     pub(super) fn fault_allocator(
         &self,
         new_fault: Option<&fdir::Detection>,
-    ) -> Result<Option<(Allocator<T>, (Vector3<T>, Vector3<T>))>, ManeuverError> {
+    ) -> Result<Option<Realloc<T>>, ManeuverError> {
         let Some(d) = new_fault else {
             return Ok(None);
         };
@@ -122,5 +121,37 @@ impl<T: RealField + Copy> Maneuver<T> {
         let mut st = self.fault.stuck_wrench;
         Self::reallocate(&mut a, &mut st, d)?;
         Ok(Some((a, st)))
+    }
+
+    /// Keep what the step found once it cannot fail any more: the
+    /// allocator a new fault left, and what the thrusters are expected to
+    /// give over the step the next sample closes.
+    pub(super) fn keep_fault_response(
+        &mut self,
+        realloc: Option<Realloc<T>>,
+        al: &allocation::Allocation<T>,
+    ) {
+        if let Some((a, st)) = realloc {
+            self.alloc = a;
+            self.fault.stuck_wrench = st;
+        }
+        self.fault.expected_force_n = al.force_n;
+        self.fault.last_thrust_n = al.forces_n;
+    }
+}
+
+/// An allocator rebuilt for a new fault, and the stuck wrench with it.
+pub(super) type Realloc<T> = (Allocator<T>, (Vector3<T>, Vector3<T>));
+
+/// The allocator and stuck wrench in force: the ones a new fault left
+/// (`realloc`), else the present ones.
+pub(super) fn in_force<'a, T: RealField + Copy>(
+    alloc: &'a Allocator<T>,
+    stuck: (Vector3<T>, Vector3<T>),
+    realloc: &'a Option<Realloc<T>>,
+) -> (&'a Allocator<T>, (Vector3<T>, Vector3<T>)) {
+    match realloc {
+        Some((a, st)) => (a, *st),
+        None => (alloc, stuck),
     }
 }

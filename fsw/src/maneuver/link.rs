@@ -5,6 +5,7 @@
 
 use nalgebra::{RealField, Vector3};
 
+use super::allocation::Allocation;
 use super::control::AxisLoop;
 use super::{Maneuver, ManeuverInput, Waveform, MAX_THRUSTERS};
 use crate::math::lit;
@@ -48,6 +49,23 @@ pub(super) struct Planned<T: RealField + Copy> {
     /// Net force, N, and the thrusts, N.
     pub(super) force_n: Vector3<T>,
     pub(super) thrust_n: [T; MAX_THRUSTERS],
+}
+
+impl<T: RealField + Copy> Planned<T> {
+    /// What the allocation `al` flies with the acceleration `applied`
+    /// and the excitation `exc`.
+    pub(super) fn of(
+        applied_rad_s2: Vector3<T>,
+        exc_rad_s2: Vector3<T>,
+        al: &Allocation<T>,
+    ) -> Self {
+        Self {
+            applied_rad_s2,
+            exc_rad_s2,
+            force_n: al.force_n,
+            thrust_n: al.forces_n,
+        }
+    }
 }
 
 /// What the last step commanded, kept so that the observers and the fault

@@ -42,7 +42,7 @@ pub use allocation::{
 };
 use control::{roll_error_rad, AxisLoop};
 pub use excitation::{Channel, ExcitationPlan, Waveform};
-use fault::allocate_around_stuck;
+use fault::{allocate_around_stuck, in_force};
 pub use fault::{RECOVERY_BANDWIDTH_RAD_S, RECOVERY_S};
 use heapless::Vec;
 use link::Planned;
@@ -334,28 +334,14 @@ impl<T: RealField + Copy> Maneuver<T> {
         let (decision, exc) = self.guarded_step(&next, pause, input.t_s);
         self.link.recover_until_s = recover_until_s;
         let gyro_torque = self.gyroscopic_torque(&next, &uq);
-        let (wanted_force, wanted_torque) =
-            self.wanted_wrench(&next, &exc, pause, fault_t_s, input.t_s, gyro_torque);
-        self.set_weights(input.t_s);
-        // Only a new fault changes the allocator; it is built aside so that
-        // an error leaves the old one in place.
-        let realloc = self.fault_allocator(new_fault.as_ref())?;
-        // A kept basis may fire the failed thruster (the warm start is a
-        // memo: resetting it changes no answer).
-        if new_fault.is_some() {
-            self.forget_warm_starts();
-        }
-        let (alloc, stuck) = match &realloc {
-            Some((a, st)) => (a, *st),
-            None => (&self.alloc, self.fault.stuck_wrench),
-        };
-        let al =
-            allocate_around_stuck(alloc, stuck, &wanted_force, &wanted_torque, &mut self.warm)?;
+        let wanted = self.wanted_wrench(&next, &exc, pause, fault_t_s, input.t_s, gyro_torque);
+        let (realloc, al) = self.allocate_step(new_fault.as_ref(), input.t_s, &wanted)?;
         let applied = self.j_inv * (al.torque_nm - gyro_torque);
         let history_step = ObserverStep::new(input.t_s, &sensed, &monitor, &next, applied);
         for ((ax, a_app), a_exc) in next.iter_mut().zip(applied.iter()).zip(exc.iter()) {
             ax.propagate(*a_app, *a_exc);
         }
+        let (alloc, stuck) = in_force(&self.alloc, self.fault.stuck_wrench, &realloc);
         let (planned_next, al_next) = self.next_command(
             &next,
             &NextInputs {
@@ -372,24 +358,38 @@ impl<T: RealField + Copy> Maneuver<T> {
         self.axes = next;
         self.fault.monitor = monitor;
         self.obs.paused_until_s = sensed.paused_until_s;
-        let commanded = Planned {
-            applied_rad_s2: applied,
-            exc_rad_s2: exc,
-            force_n: al.force_n,
-            thrust_n: al.forces_n,
-        };
+        let commanded = Planned::of(applied, exc, &al);
         self.remember_step(input.t_s, commanded, planned_next, gyro_torque);
-        if let Some((a, st)) = realloc {
-            self.alloc = a;
-            self.fault.stuck_wrench = st;
-        }
-        self.fault.expected_force_n = al.force_n;
-        self.fault.last_thrust_n = al.forces_n;
+        self.keep_fault_response(realloc, &al);
         let mut out = self.output(&al, &decision);
         out.next = Some(next_output(&al_next));
         out.new_fault = new_fault;
         out.fault_hold = fault_t_s.is_some();
         Ok(out)
+    }
+
+    /// This step's thrusts for the wanted wrench `(force, torque)`, with
+    /// the noise weights of its windows and the allocator a new fault
+    /// leaves, built aside ([`Maneuver::fault_allocator`]) and returned
+    /// for the caller to keep once the step cannot fail any more.
+    fn allocate_step(
+        &mut self,
+        new_fault: Option<&fdir::Detection>,
+        t_s: f64,
+        (wanted_force, wanted_torque): &(Vector3<T>, Vector3<T>),
+    ) -> Result<(Option<fault::Realloc<T>>, allocation::Allocation<T>), ManeuverError> {
+        self.set_weights(t_s);
+        // Only a new fault changes the allocator; it is built aside so that
+        // an error leaves the old one in place.
+        let realloc = self.fault_allocator(new_fault)?;
+        // A kept basis may fire the failed thruster (the warm start is a
+        // memo: resetting it changes no answer).
+        if new_fault.is_some() {
+            self.forget_warm_starts();
+        }
+        let (alloc, stuck) = in_force(&self.alloc, self.fault.stuck_wrench, &realloc);
+        let al = allocate_around_stuck(alloc, stuck, wanted_force, wanted_torque, &mut self.warm)?;
+        Ok((realloc, al))
     }
 
     /// Forget both allocations' warm starts: a kept basis holds for the

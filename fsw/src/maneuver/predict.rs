@@ -77,12 +77,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             Err(_) => cold.insert(WarmStart::default()),
         };
         let al = allocate_around_stuck(n.alloc, n.stuck, &wanted_force, &wanted_torque, warm)?;
-        let planned = Planned {
-            applied_rad_s2: self.j_inv * (al.torque_nm - n.gyro_torque),
-            exc_rad_s2: exc,
-            force_n: al.force_n,
-            thrust_n: al.forces_n,
-        };
+        let planned = Planned::of(self.j_inv * (al.torque_nm - n.gyro_torque), exc, &al);
         Ok((planned, al))
     }
 }
