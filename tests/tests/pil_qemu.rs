@@ -9,8 +9,10 @@
 //!
 //! Needs `qemu-system-arm` and a firmware ELF built beforehand (`.ci/pil`
 //! does both): `COMCAL_FIRMWARE_ELF` for the f32 build, optionally
-//! `COMCAL_FIRMWARE_ELF_F64` for the f64 build. Without them the test is
-//! skipped with a note, unless `CI` is set, where it fails.
+//! `COMCAL_FIRMWARE_ELF_F64` for the f64 build. Without them the tests are
+//! compiled as ignored (`build.rs`), so `cargo test` reports them as not
+//! run; with them, or with `CI` set, they run and fail if QEMU or the ELF
+//! is missing.
 
 use sim_host::qemu::{self, AnyLink, QemuLink};
 use sim_host::scenario::{self, FswFloat, Scenario};
@@ -29,36 +31,24 @@ fn duration_s() -> f64 {
         .unwrap_or(DURATION_S)
 }
 
-fn in_ci() -> bool {
-    std::env::var_os("CI").is_some_and(|v| !v.is_empty())
+/// The firmware ELF named by `var`. The tests that ask for it run only
+/// where it was given (or under CI), so a missing QEMU or ELF fails them.
+fn firmware(var: &str) -> Option<PathBuf> {
+    require_qemu();
+    let elf = std::env::var_os(var).map(PathBuf::from);
+    assert!(
+        elf.as_ref().is_some_and(|e| e.is_file()),
+        "{var}={elf:?} is not a file: build the firmware first and point {var} at the ELF (see .ci/pil)"
+    );
+    elf
 }
 
-/// The firmware ELF named by `var`, or `None` (after a note) when the test
-/// cannot run here. In CI a missing tool or ELF fails the test.
-fn firmware(var: &str, required_in_ci: bool) -> Option<PathBuf> {
-    let ci = in_ci() && required_in_ci;
-    if !qemu::qemu_available(Path::new(qemu::QEMU_PROGRAM)) {
-        assert!(
-            !ci,
-            "{} not found on PATH: CI must install it (apt-get install -y qemu-system-arm, see .ci/pil)",
-            qemu::QEMU_PROGRAM
-        );
-        eprintln!(
-            "note: {} not on PATH, processor-in-the-loop test skipped",
-            qemu::QEMU_PROGRAM
-        );
-        return None;
-    }
-    let Some(elf) = std::env::var_os(var).map(PathBuf::from) else {
-        assert!(
-            !ci,
-            "{var} is not set: CI must build the firmware first and point {var} at the ELF (see .ci/pil)"
-        );
-        eprintln!("note: {var} not set, processor-in-the-loop test skipped (run .ci/pil)");
-        return None;
-    };
-    assert!(elf.is_file(), "{var}={} is not a file", elf.display());
-    Some(elf)
+fn require_qemu() {
+    assert!(
+        qemu::qemu_available(Path::new(qemu::QEMU_PROGRAM)),
+        "{} not found on PATH: install it (apt-get install -y qemu-system-arm, see .ci/pil)",
+        qemu::QEMU_PROGRAM
+    );
 }
 
 fn short_paper(float: FswFloat) -> Scenario {
@@ -192,15 +182,23 @@ fn logs_identical(elf: &Path, float: FswFloat, s: &Scenario) {
 }
 
 #[test]
+#[cfg_attr(
+    not(pil),
+    ignore = "needs the firmware ELF and QEMU: set COMCAL_FIRMWARE_ELF (see .ci/pil)"
+)]
 fn paper_f32_in_process_and_qemu_logs_are_byte_identical() {
-    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF", true) {
+    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF") {
         in_process_and_qemu_logs_identical(&elf, FswFloat::F32);
     }
 }
 
 #[test]
+#[cfg_attr(
+    not(pil_f64),
+    ignore = "needs the f64 firmware ELF and QEMU: set COMCAL_FIRMWARE_ELF_F64 (see .ci/pil)"
+)]
 fn paper_f64_in_process_and_qemu_logs_are_byte_identical() {
-    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF_F64", false) {
+    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF_F64") {
         in_process_and_qemu_logs_identical(&elf, FswFloat::F64);
     }
 }
@@ -210,8 +208,12 @@ fn paper_f64_in_process_and_qemu_logs_are_byte_identical() {
 /// process (the f32 firmware; 300 steps, the fault at 22 s of the designed
 /// maneuver).
 #[test]
+#[cfg_attr(
+    not(pil),
+    ignore = "needs the firmware ELF and QEMU: set COMCAL_FIRMWARE_ELF (see .ci/pil)"
+)]
 fn a_thruster_fault_in_process_and_under_qemu_gives_the_same_log() {
-    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF", true) {
+    if let Some(elf) = firmware("COMCAL_FIRMWARE_ELF") {
         let s = Scenario::load("fault-thruster-stuck-on");
         assert!(s.is_ok(), "{:?}", s.as_ref().err());
         let Ok(mut s) = s else { return };
@@ -266,7 +268,9 @@ fn cost_duration_s(var: &str, default: f64) -> f64 {
 
 /// Not a check: the measurement behind `.ci/fsw-cost`, which builds the
 /// `cost` firmware and compares the figures printed here with the
-/// snapshots. Instruction counts under `-icount` are deterministic.
+/// snapshots. Instruction counts under `-icount` are deterministic. A
+/// float whose ELF is not given is not measured (and `.ci/fsw-cost` says
+/// so); without QEMU nothing can be, and the run fails.
 #[test]
 #[ignore = "cost figures for .ci/fsw-cost (COMCAL_COST_ELF, COMCAL_COST_ELF_F64)"]
 fn fsw_cost_figures() {
@@ -282,7 +286,12 @@ fn fsw_cost_figures() {
             cost_duration_s("COMCAL_COST_DURATION_S_F64", COST_DURATION_F64_S),
         ),
     ] {
-        let Some(elf) = firmware(var, false) else {
+        require_qemu();
+        if std::env::var_os(var).is_none() {
+            eprintln!("note: {var} not set, {float} not measured");
+            continue;
+        }
+        let Some(elf) = firmware(var) else {
             continue;
         };
         let mut s = short_paper(float);
@@ -308,11 +317,12 @@ fn fsw_cost_figures() {
 }
 
 #[test]
+#[cfg_attr(
+    not(pil),
+    ignore = "needs QEMU, as the firmware tests do: set COMCAL_FIRMWARE_ELF (see .ci/pil)"
+)]
 fn a_firmware_that_does_not_answer_is_a_typed_error_not_a_hang() {
-    if !qemu::qemu_available(Path::new(qemu::QEMU_PROGRAM)) {
-        eprintln!("note: {} not on PATH, test skipped", qemu::QEMU_PROGRAM);
-        return;
-    }
+    require_qemu();
     // Not a firmware: QEMU loads it as a raw image and the core locks up
     // at reset (QEMU 7.2 then aborts).
     let junk = std::env::temp_dir().join(format!("comcal-junk-{}.bin", std::process::id()));
