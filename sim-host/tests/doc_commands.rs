@@ -175,26 +175,38 @@ fn spans(text: &str) -> Vec<(usize, &str)> {
     v
 }
 
-/// One page's commands and scenario-column names.
-fn scan(page: &str, text: &str) -> (Vec<Found>, Vec<Named>) {
-    let lines: Vec<&str> = text.lines().collect();
-    let mut found = Vec::new();
-    let mut named = Vec::new();
-    let mut generated = false;
-    let mut fenced = false;
-    let mut prev_blank = true;
-    let mut prev_code = false;
-    // Prose waiting to be read as a paragraph: (line number, text).
-    let mut paragraph: Vec<(usize, &str)> = Vec::new();
-    // The code block being read: (line number, text), continuations joined.
-    let mut block: Vec<(usize, String)> = Vec::new();
-    let mut table_scenario_column: Option<usize> = None;
+/// The reading of one page: what was found so far and what is pending.
+struct Scanner<'a> {
+    page: &'a str,
+    found: Vec<Found>,
+    named: Vec<Named>,
+    /// Inside the generated results block.
+    generated: bool,
+    /// Prose waiting to be read as a paragraph: (line number, text).
+    paragraph: Vec<(usize, &'a str)>,
+    /// The code being read: (line number, text), continuations joined.
+    block: Vec<(usize, String)>,
+    /// The `scenario` column of the table being read.
+    scenario_column: Option<usize>,
+}
 
-    let flush_paragraph = |paragraph: &mut Vec<(usize, &str)>, found: &mut Vec<Found>, g: bool| {
+impl<'a> Scanner<'a> {
+    fn push(&mut self, line: usize, shown: String, args: Vec<String>) {
+        self.found.push(Found {
+            page: self.page.to_string(),
+            line,
+            text: shown,
+            args,
+            generated: self.generated,
+        });
+    }
+
+    /// The commands in the paragraph's code spans (a span may wrap).
+    fn paragraph_done(&mut self) {
         let mut joined = String::new();
         let mut starts = Vec::new();
-        for (n, l) in paragraph.iter() {
-            starts.push((joined.len(), *n));
+        for (n, l) in std::mem::take(&mut self.paragraph) {
+            starts.push((joined.len(), n));
             joined.push_str(l.trim());
             joined.push(' ');
         }
@@ -205,64 +217,95 @@ fn scan(page: &str, text: &str) -> (Vec<Found>, Vec<Named>) {
                 .find(|(o, _)| *o <= at)
                 .map_or(0, |(_, n)| *n);
             for (shown, args) in commands_in(span, true) {
-                found.push(Found {
-                    page: page.to_string(),
-                    line,
-                    text: shown,
-                    args,
-                    generated: g,
-                });
+                self.push(line, shown, args);
             }
         }
-        paragraph.clear();
-    };
-    let flush_block = |block: &mut Vec<(usize, String)>, found: &mut Vec<Found>, g: bool| {
+    }
+
+    /// The commands of a code block: with `$ ` prompts, only those lines.
+    fn block_done(&mut self) {
+        let block = std::mem::take(&mut self.block);
         let prompted = block.iter().any(|(_, l)| l.starts_with("$ "));
-        for (n, l) in block.iter() {
+        for (n, l) in &block {
             let cmd = match l.strip_prefix("$ ") {
                 Some(c) => c,
                 None if prompted => continue,
                 None => l.as_str(),
             };
             for (shown, args) in commands_in(cmd, false) {
-                found.push(Found {
-                    page: page.to_string(),
-                    line: *n,
-                    text: shown,
-                    args,
-                    generated: g,
-                });
+                self.push(*n, shown, args);
             }
         }
-        block.clear();
-    };
+    }
 
+    /// A table row: its scenario column, then its spans (a row is its own
+    /// paragraph: spans do not cross rows).
+    fn table_row(&mut self, n: usize, row: &'a str, next: Option<&str>) {
+        self.paragraph_done();
+        let cells: Vec<&str> = row.trim_matches('|').split('|').map(str::trim).collect();
+        let separator = cells
+            .iter()
+            .all(|c| c.chars().all(|ch| ch == '-' || ch == ':'));
+        if separator {
+            // Nothing to read.
+        } else if self.scenario_column.is_none()
+            && next.is_some_and(|l| l.trim().starts_with("| ---"))
+        {
+            self.scenario_column = cells.iter().position(|c| *c == "scenario");
+        } else if let Some(col) = self.scenario_column {
+            for (_, name) in spans(cells.get(col).copied().unwrap_or_default()) {
+                if !name.contains(' ') && !placeholder(name) {
+                    self.named.push(Named {
+                        page: self.page.to_string(),
+                        line: n,
+                        name: name.to_string(),
+                        generated: self.generated,
+                    });
+                }
+            }
+        }
+        self.paragraph.push((n, row));
+        self.paragraph_done();
+    }
+}
+
+/// One page's commands and scenario-column names.
+fn scan(page: &str, text: &str) -> (Vec<Found>, Vec<Named>) {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut s = Scanner {
+        page,
+        found: Vec::new(),
+        named: Vec::new(),
+        generated: false,
+        paragraph: Vec::new(),
+        block: Vec::new(),
+        scenario_column: None,
+    };
+    let mut fenced = false;
+    let mut prev_blank = true;
+    let mut prev_code = false;
     let mut k = 0;
     while let Some(raw) = lines.get(k) {
         let n = k + 1;
         k += 1;
         let trimmed = raw.trim();
-        if trimmed.starts_with(GENERATED_BEGIN) || trimmed.starts_with(GENERATED_END) {
-            flush_paragraph(&mut paragraph, &mut found, generated);
-            flush_block(&mut block, &mut found, generated);
-            generated = trimmed.starts_with(GENERATED_BEGIN);
-            prev_blank = true;
-            prev_code = false;
-            continue;
-        }
-        if trimmed.starts_with("```") {
-            flush_paragraph(&mut paragraph, &mut found, generated);
-            if fenced {
-                flush_block(&mut block, &mut found, generated);
+        let marker = trimmed.starts_with(GENERATED_BEGIN) || trimmed.starts_with(GENERATED_END);
+        if marker || trimmed.starts_with("```") {
+            s.paragraph_done();
+            if marker || fenced {
+                s.block_done();
             }
-            fenced = !fenced;
-            prev_blank = false;
+            if marker {
+                s.generated = trimmed.starts_with(GENERATED_BEGIN);
+            } else {
+                fenced = !fenced;
+            }
+            prev_blank = marker;
             prev_code = false;
             continue;
         }
-        let indented_code = !fenced && indent(raw) >= 4 && (prev_blank || prev_code);
-        if fenced || indented_code {
-            flush_paragraph(&mut paragraph, &mut found, generated);
+        if fenced || (indent(raw) >= 4 && (prev_blank || prev_code)) {
+            s.paragraph_done();
             let mut code = trimmed.to_string();
             // Shell line continuations.
             while code.ends_with('\\') {
@@ -272,67 +315,31 @@ fn scan(page: &str, text: &str) -> (Vec<Found>, Vec<Named>) {
                 code.push_str(next.trim());
                 k += 1;
             }
-            block.push((n, code));
-            prev_code = true;
-            prev_blank = false;
+            s.block.push((n, code));
+            (prev_code, prev_blank) = (true, false);
             continue;
         }
+        // Indented code may go on after a blank line, but the prompts and
+        // their output are read one group at a time.
+        s.block_done();
         if prev_code && trimmed.is_empty() {
-            // Indented code may go on after a blank line, but the prompts
-            // and their output are read one group at a time.
-            flush_block(&mut block, &mut found, generated);
             prev_blank = true;
             continue;
         }
-        flush_block(&mut block, &mut found, generated);
         prev_code = false;
+        prev_blank = trimmed.is_empty();
         if trimmed.is_empty() {
-            flush_paragraph(&mut paragraph, &mut found, generated);
-            table_scenario_column = None;
-            prev_blank = true;
-            continue;
+            s.paragraph_done();
+            s.scenario_column = None;
+        } else if trimmed.starts_with('|') {
+            s.table_row(n, trimmed, lines.get(k).copied());
+        } else {
+            s.paragraph.push((n, trimmed));
         }
-        prev_blank = false;
-        if trimmed.starts_with('|') {
-            flush_paragraph(&mut paragraph, &mut found, generated);
-            let cells: Vec<&str> = trimmed
-                .trim_matches('|')
-                .split('|')
-                .map(str::trim)
-                .collect();
-            if cells
-                .iter()
-                .all(|c| c.chars().all(|ch| ch == '-' || ch == ':'))
-            {
-                // The separator row.
-            } else if table_scenario_column.is_none()
-                && lines
-                    .get(k)
-                    .is_some_and(|next| next.trim().starts_with("| ---"))
-            {
-                table_scenario_column = cells.iter().position(|c| *c == "scenario");
-            } else if let Some(col) = table_scenario_column {
-                for (_, name) in spans(cells.get(col).copied().unwrap_or_default()) {
-                    if !name.contains(' ') && !placeholder(name) {
-                        named.push(Named {
-                            page: page.to_string(),
-                            line: n,
-                            name: name.to_string(),
-                            generated,
-                        });
-                    }
-                }
-            }
-            // A table row is its own paragraph: spans do not cross rows.
-            paragraph.push((n, trimmed));
-            flush_paragraph(&mut paragraph, &mut found, generated);
-            continue;
-        }
-        paragraph.push((n, trimmed));
     }
-    flush_paragraph(&mut paragraph, &mut found, generated);
-    flush_block(&mut block, &mut found, generated);
-    (found, named)
+    s.paragraph_done();
+    s.block_done();
+    (s.found, s.named)
 }
 
 /// `comcal ARGS... --help`, or `None` when it does not exit 0.

@@ -253,7 +253,7 @@ fn a_missing_firmware_is_a_typed_error_and_no_qemu_is_started() {
 const COST_DURATION_F32_S: f64 = 3600.0;
 /// Simulated time of the f64 cost measurement, s: software double makes a
 /// whole run take about 7 minutes more, so CI measures the first 200 steps
-/// only (the README gives the whole run, measured once).
+/// only (docs/firmware.md gives the whole run, measured once).
 const COST_DURATION_F64_S: f64 = 20.0;
 
 /// The cost run's duration: `var` if set (e.g. `COMCAL_COST_DURATION_S=20`
