@@ -30,7 +30,7 @@
 //!    flight leaves the design limit, the next schedule is flown instead.
 
 use crate::error::SimError;
-use crate::scenario::{self, Scenario};
+use crate::scenario::{self, net_force_windows, Scenario, EXCITATION_START_S};
 use crate::sil::{self, RunOptions};
 use fsw::maneuver::allocation::Allocator;
 use nalgebra::Vector3;
@@ -126,9 +126,6 @@ impl DesignRequest {
     }
 }
 
-/// Time the excitation starts, s: the attitude loop and its integral
-/// action settle first.
-pub const START_S: f64 = 20.0;
 /// Period of the square couples on pitch and yaw (the cone's axes), s:
 /// candidates, each a whole number of 0.1 s steps per half period.
 const CONE_PERIODS_S: [f64; 2] = [0.4, 0.6];
@@ -239,40 +236,10 @@ pub struct Design {
     pub best_shared: Option<Schedule>,
 }
 
-/// Net-force square-wave amplitude of the net-force channel, N: two of the
-/// benchmark layout's 100 uN thrusters pushing together.
-pub const NET_FORCE_N: f64 = 2e-4;
-/// Its period, s: slow against the attitude loop (0.4 rad/s) so that the
-/// tilt sees `d x F_net` as a torque step the loop holds to under a
-/// nanoradian, fast enough for five periods in 300 s.
-pub const NET_FORCE_PERIOD_S: f64 = 60.0;
 /// Length of the net-force probe, s: five periods on each of X and Y.
 const FORCE_PROBE_S: f64 = 620.0;
 /// Shares of the excitation time the net-force channel is offered.
 const FORCE_FRACTIONS: [f64; 5] = [0.05, 0.1, 0.2, 0.3, 0.5];
-
-/// The net-force windows over `start_s..stop_s`: half along X (which shows
-/// `d_y` and `d_z` in pitch and yaw), then half along Y (`d_x` in yaw), as
-/// square waves with no ramp (a step of `d x F_net` is what the tilt must
-/// see, and the loop holds it to under a nanoradian).
-pub fn net_force_windows(start_s: f64, stop_s: f64) -> [ExcitationWindow; 2] {
-    let mid = 0.5 * (start_s + stop_s);
-    [
-        (ExcitationChannel::ForceX, start_s, mid),
-        (ExcitationChannel::ForceY, mid, stop_s),
-    ]
-    .map(|(channel, a, b)| ExcitationWindow {
-        channel,
-        waveform: Waveform::Square,
-        amplitude: NET_FORCE_N,
-        period_s: NET_FORCE_PERIOD_S,
-        phase_rad: 0.0,
-        start_s: a,
-        stop_s: b,
-        ramp_periods: 0,
-        noise_weights: [0.0; 3],
-    })
-}
 
 /// Probe the net-force channel: its windows alone over the probe, the
 /// attitude-response model on.
@@ -280,14 +247,14 @@ fn probe_force(base: &Scenario) -> Result<ForceProbe, SimError> {
     let mut s = base.clone();
     s.duration_s = FORCE_PROBE_S;
     s.onboard.dyn_omega_dot_source = protocol::DynOmegaDotSource::AttitudeResponse;
-    for w in net_force_windows(START_S, FORCE_PROBE_S) {
+    for w in net_force_windows(EXCITATION_START_S, FORCE_PROBE_S) {
         let _ = s.onboard.windows.push(w);
     }
     let r = sil::run(&s, &RunOptions::default())?;
     let sm = &r.summary;
-    let t = FORCE_PROBE_S - START_S;
+    let t = FORCE_PROBE_S - EXCITATION_START_S;
     let info_per_s = sm.dynamics_model.sigma_um.map(|sg| 1.0 / (sg * sg * t));
-    let excitation_s = base.duration_s - START_S;
+    let excitation_s = base.duration_s - EXCITATION_START_S;
     Ok(ForceProbe {
         info_per_s,
         alone_um: info_per_s.map(|i| 1.0 / (i * excitation_s).sqrt()),
@@ -556,12 +523,12 @@ fn effective_s(phase: &Phase, span_s: f64) -> f64 {
 fn probe(base: &Scenario, phase: &Phase, req: &DesignRequest) -> Result<Probe, SimError> {
     let mut s = base.clone();
     s.duration_s = req.probe_s;
-    for w in phase_windows(phase, START_S, f64::INFINITY, base.truth.dt_s) {
+    for w in phase_windows(phase, EXCITATION_START_S, f64::INFINITY, base.truth.dt_s) {
         let _ = s.onboard.windows.push(w);
     }
     let r = sil::run(&s, &RunOptions::default())?;
     let sm = &r.summary;
-    let t_eff = effective_s(phase, req.probe_s - START_S);
+    let t_eff = effective_s(phase, req.probe_s - EXCITATION_START_S);
     let info_per_s = sm.bound_um.map(|b| 1.0 / (b * b * t_eff));
     Ok(Probe {
         phase: *phase,
@@ -607,7 +574,7 @@ fn predict(
 fn schedules(probes: &[Probe], force: &ForceProbe, req: &DesignRequest) -> Vec<Schedule> {
     let limit = req.tilt_limit_rad * 1e9;
     let ok: Vec<&Probe> = probes.iter().filter(|p| p.max_tilt_nrad <= limit).collect();
-    let excitation_s = req.duration_s - START_S;
+    let excitation_s = req.duration_s - EXCITATION_START_S;
     let shares: Vec<f64> = if force.max_tilt_nrad <= limit {
         std::iter::once(0.0).chain(FORCE_FRACTIONS).collect()
     } else {
@@ -647,15 +614,15 @@ fn schedules(probes: &[Probe], force: &ForceProbe, req: &DesignRequest) -> Vec<S
 pub fn schedule_scenario(base: &Scenario, sched: &Schedule, description: String) -> Scenario {
     let mut s = base.clone();
     s.description = description;
-    let excitation_s = s.duration_s - START_S;
+    let excitation_s = s.duration_s - EXCITATION_START_S;
     let g = sched.force_fraction;
     let rotation_end = if g > 0.0 {
-        (START_S + (1.0 - g) * excitation_s).round()
+        (EXCITATION_START_S + (1.0 - g) * excitation_s).round()
     } else {
         f64::INFINITY
     };
     let rotation_s = (1.0 - g) * excitation_s;
-    let mut t = START_S;
+    let mut t = EXCITATION_START_S;
     let n = sched.phases.len();
     for (i, (p, f)) in sched.phases.iter().zip(sched.fractions.iter()).enumerate() {
         let stop = if i + 1 == n {
@@ -822,7 +789,7 @@ mod tests {
             protocol::DynOmegaDotSource::AttitudeResponse
         );
         // 80% of the 3580 s of excitation on the rotation, then the force.
-        let split = (START_S + 0.8 * (base.duration_s - START_S)).round();
+        let split = (EXCITATION_START_S + 0.8 * (base.duration_s - EXCITATION_START_S)).round();
         let (rotation, force): (Vec<&ExcitationWindow>, Vec<&ExcitationWindow>) = s
             .onboard
             .windows
@@ -831,7 +798,7 @@ mod tests {
         assert!(!rotation.is_empty());
         assert!(rotation
             .iter()
-            .all(|w| w.start_s >= START_S && w.stop_s <= split));
+            .all(|w| w.start_s >= EXCITATION_START_S && w.stop_s <= split));
         assert_eq!(force.len(), 2);
         assert_eq!(force[0].channel, ExcitationChannel::ForceX);
         assert_eq!(force[1].channel, ExcitationChannel::ForceY);
@@ -873,7 +840,7 @@ mod tests {
                 noise_weights: [0.0; 3],
                 share: 0.9,
             };
-            for w in phase_windows(&p, START_S, f64::INFINITY, dt) {
+            for w in phase_windows(&p, EXCITATION_START_S, f64::INFINITY, dt) {
                 let steps = (w.period_s / dt).round() as u32;
                 for k in 0..steps {
                     let s = (f64::from(k) + 0.5) * dt;

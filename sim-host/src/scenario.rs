@@ -7,8 +7,8 @@
 
 use crate::truth::{TruthConfig, World};
 use protocol::{
-    AxisExcitation, ConfigFrame, DynOmegaDotSource, ExcitationWindow, FusionWeights,
-    OmegaDotSource, Role, Waveform,
+    AxisExcitation, ConfigFrame, DynOmegaDotSource, ExcitationChannel, ExcitationWindow,
+    FusionWeights, OmegaDotSource, Role, Waveform,
 };
 use serde::{Deserialize, Serialize};
 
@@ -282,10 +282,10 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         s.name = name.into();
         s.description = format!(
             "Both channels, time-shared: the optimal rotation windows over {a:.0}-{split:.0} s, then {f:.0} uN net-force square waves ({p:.0} s) along X and Y; attitude-response dynamics model; {what}",
-            a = crate::design::START_S,
+            a = EXCITATION_START_S,
             split = DUAL_CHANNEL_SPLIT_S,
-            f = crate::design::NET_FORCE_N * 1e6,
-            p = crate::design::NET_FORCE_PERIOD_S,
+            f = NET_FORCE_N * 1e6,
+            p = NET_FORCE_PERIOD_S,
         );
         for sc in [&mut s.truth.primary, &mut s.truth.secondary] {
             sc.thruster_misalignment_rad = mis;
@@ -302,19 +302,52 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         s.name = "net-force".into();
         s.description = format!(
             "The net-force channel alone: {f:.0} uN square waves ({p:.0} s) along X over {a:.0}-{m:.0} s, then along Y, no rotation; attitude-response dynamics model; exact thrusters",
-            f = crate::design::NET_FORCE_N * 1e6,
-            p = crate::design::NET_FORCE_PERIOD_S,
-            a = crate::design::START_S,
-            m = 0.5 * (crate::design::START_S + s.duration_s),
+            f = NET_FORCE_N * 1e6,
+            p = NET_FORCE_PERIOD_S,
+            a = EXCITATION_START_S,
+            m = 0.5 * (EXCITATION_START_S + s.duration_s),
         );
         s.onboard.dyn_omega_dot_source = DynOmegaDotSource::AttitudeResponse;
         s.onboard.windows.clear();
-        for w in crate::design::net_force_windows(crate::design::START_S, s.duration_s) {
+        for w in net_force_windows(EXCITATION_START_S, s.duration_s) {
             let _ = s.onboard.windows.push(w);
         }
         s
     }))
     .collect()
+}
+
+/// Time the excitation starts, s: the attitude loop and its integral
+/// action settle first.
+pub const EXCITATION_START_S: f64 = 20.0;
+/// Net-force square-wave amplitude of the net-force channel, N: two of the
+/// benchmark layout's 100 uN thrusters pushing together.
+pub const NET_FORCE_N: f64 = 2e-4;
+/// Its period, s: slow against the attitude loop (0.4 rad/s) so that the
+/// tilt sees `d x F_net` as a torque step the loop holds to under a
+/// nanoradian, fast enough for five periods in 300 s.
+pub const NET_FORCE_PERIOD_S: f64 = 60.0;
+/// The net-force windows over `start_s..stop_s`: half along X (which shows
+/// `d_y` and `d_z` in pitch and yaw), then half along Y (`d_x` in yaw), as
+/// square waves with no ramp (a step of `d x F_net` is what the tilt must
+/// see, and the loop holds it to under a nanoradian).
+pub fn net_force_windows(start_s: f64, stop_s: f64) -> [ExcitationWindow; 2] {
+    let mid = 0.5 * (start_s + stop_s);
+    [
+        (ExcitationChannel::ForceX, start_s, mid),
+        (ExcitationChannel::ForceY, mid, stop_s),
+    ]
+    .map(|(channel, a, b)| ExcitationWindow {
+        channel,
+        waveform: Waveform::Square,
+        amplitude: NET_FORCE_N,
+        period_s: NET_FORCE_PERIOD_S,
+        phase_rad: 0.0,
+        start_s: a,
+        stop_s: b,
+        ramp_periods: 0,
+        noise_weights: [0.0; 3],
+    })
 }
 
 /// Compress the windows' schedule from `20..end` into `20..split_s` (an
@@ -325,14 +358,13 @@ fn time_share(
     split_s: f64,
     duration_s: f64,
 ) {
-    use crate::design::START_S;
     let end_s = windows
         .iter()
         .flat_map(|w| [w.start_s, w.stop_s])
         .filter(|t| t.is_finite())
         .fold(split_s, f64::max);
-    let k = (split_s - START_S) / (end_s.max(split_s) - START_S);
-    let squeeze = |t: f64| START_S + (t - START_S) * k;
+    let k = (split_s - EXCITATION_START_S) / (end_s.max(split_s) - EXCITATION_START_S);
+    let squeeze = |t: f64| EXCITATION_START_S + (t - EXCITATION_START_S) * k;
     for w in windows.iter_mut() {
         w.start_s = squeeze(w.start_s);
         w.stop_s = if w.stop_s.is_finite() {
@@ -341,7 +373,7 @@ fn time_share(
             split_s
         };
     }
-    for w in crate::design::net_force_windows(split_s, duration_s) {
+    for w in net_force_windows(split_s, duration_s) {
         // Room for both is checked by the unit test on the built-ins.
         let _ = windows.push(w);
     }
@@ -554,13 +586,6 @@ impl Scenario {
     /// Print as TOML. Infinite times are written as `inf`, which TOML allows.
     pub fn to_toml(&self) -> Result<String, ScenarioError> {
         toml::to_string(self).map_err(ScenarioError::Write)
-    }
-
-    /// Checks everything before anything is simulated (see
-    /// [`crate::validate`]): the first value out of range is named by its
-    /// table path with the range it must lie in.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
-        crate::validate::validate(self)
     }
 
     /// The configuration frame for one spacecraft. The constellation normal

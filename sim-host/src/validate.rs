@@ -54,6 +54,15 @@ fn role_name(role: Role) -> &'static str {
     }
 }
 
+impl Scenario {
+    /// Checks everything before anything is simulated (see
+    /// [`crate::validate`]): the first value out of range is named by its
+    /// table path with the range it must lie in.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        validate(self)
+    }
+}
+
 /// Check the whole scenario; the first value out of range is named.
 pub fn validate(s: &Scenario) -> Result<(), ScenarioError> {
     validate_run(s)?;
