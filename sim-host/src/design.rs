@@ -34,6 +34,7 @@ use crate::scenario::{self, net_force_windows, Scenario, EXCITATION_START_S};
 use crate::sil::{self, RunOptions};
 use fsw::maneuver::allocation::Allocator;
 use nalgebra::Vector3;
+use protocol::units::{NRAD_PER_RAD, UN_PER_N};
 use protocol::{ExcitationChannel, ExcitationWindow, ThrusterSpec, Waveform};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -572,7 +573,7 @@ fn predict(
 /// share for the net-force channel (if its probe stayed within the tilt
 /// limit), best first.
 fn schedules(probes: &[Probe], force: &ForceProbe, req: &DesignRequest) -> Vec<Schedule> {
-    let limit = req.tilt_limit_rad * 1e9;
+    let limit = req.tilt_limit_rad * NRAD_PER_RAD;
     let ok: Vec<&Probe> = probes.iter().filter(|p| p.max_tilt_nrad <= limit).collect();
     let excitation_s = req.duration_s - EXCITATION_START_S;
     let shares: Vec<f64> = if force.max_tilt_nrad <= limit {
@@ -664,14 +665,14 @@ pub fn design(
         .collect();
     let probes = probes?;
     let force_probe = probe_force(&base)?;
-    let limit = req.tilt_limit_rad * 1e9;
+    let limit = req.tilt_limit_rad * NRAD_PER_RAD;
     let admissible = probes.iter().filter(|p| p.max_tilt_nrad <= limit).count();
     let ranked = schedules(&probes, &force_probe, req);
     let best_shared = ranked.iter().find(|s| s.force_fraction > 0.0).cloned();
     for sched in ranked.into_iter().take(MAX_VERIFY) {
         let description = format!(
             "Designed by `comcal design` for {:.1} uN thrust noise, {:.0} s{}: predicted bound {:.1} um RMS",
-            req.thrust_noise_n * 1e6,
+            req.thrust_noise_n * UN_PER_N,
             req.duration_s,
             if req.constellation.is_pair() {
                 ""
@@ -685,7 +686,7 @@ pub fn design(
         let sm = &r.summary;
         let tilt = sm.max_tilt_nrad.primary.max(sm.max_tilt_nrad.secondary);
         let cone = s.onboard.theta_max_rad - FLIGHT_MARGIN_RAD;
-        if sm.status.is_ok() && sm.samples_over_limit == 0 && tilt <= cone * 1e9 {
+        if sm.status.is_ok() && sm.samples_over_limit == 0 && tilt <= cone * NRAD_PER_RAD {
             return Ok(Design {
                 schedule: sched,
                 scenario: s,

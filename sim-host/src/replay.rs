@@ -18,6 +18,7 @@ use crate::sil::{FswLink, InProcess, RunSummary, SimError, Tally, TruthFooter};
 use crate::telemetry::{FramesSeen, LogFooter, LogHeader, LogItem, LogReader, RawFrame};
 use crate::truth::faults::{has_link_noise, restart_times_s, Spacecraft};
 use crate::truth::World;
+use protocol::units::{NS_PER_S, UM_PER_M};
 use protocol::{encode_to_array, ConfigFrame, DecodeError, Frame, FrameKind, Role, SensorFrame};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -859,7 +860,7 @@ impl Replayer {
         self.ck.settle(&mut self.group);
         self.check_config_and_replies_present();
         let truth_from_header = TruthFooter {
-            truth_um: scenario.truth.primary.com_offset_m.map(|x| x * 1e6),
+            truth_um: scenario.truth.primary.com_offset_m.map(|x| x * UM_PER_M),
             ..TruthFooter::default()
         };
         let ck = &mut self.ck;
@@ -869,7 +870,7 @@ impl Replayer {
             .and_then(|ft| ck.check_footer(ft, &seen, header, &truth_from_header));
         let footer_missing = truth.is_none();
         let truth = truth.unwrap_or(truth_from_header);
-        let dt_ns = (scenario.truth.dt_s * 1e9).round() as u64;
+        let dt_ns = (scenario.truth.dt_s * NS_PER_S).round() as u64;
         let sim_s = if self.frames_replayed > 0 {
             (self.last_t_ns + dt_ns) as f64 * 1e-9
         } else {

@@ -4,6 +4,7 @@
 
 use crate::scenario::Scenario;
 use crate::status::RunStatus;
+use protocol::units::{NRAD_PER_RAD, UM_PER_M};
 use protocol::{command_flags, health, DecodeError, EstimateFrame, Frame, Mode};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -528,7 +529,7 @@ impl Tally {
         wall_s: f64,
     ) -> RunSummary {
         let e = self.last_estimate.unwrap_or_else(empty_estimate);
-        let um = |v: [f64; 3]| v.map(|x| x * 1e6);
+        let um = |v: [f64; 3]| v.map(|x| x * UM_PER_M);
         let model = |m: &protocol::ModelEstimate| {
             let est = um(m.d_m);
             ModelSummary {
@@ -592,7 +593,7 @@ impl Tally {
             updates_accel: e.updates_accel,
             outliers_accel: e.outliers_accel,
             outliers_dyn: e.outliers_dyn,
-            min_margin_nrad: self.min_margin_rad * 1e9,
+            min_margin_nrad: self.min_margin_rad * NRAD_PER_RAD,
             mean_excitation_scale: self.mean_excitation_scale(),
             sim_s,
             wall_s,

@@ -6,6 +6,7 @@
 //! the noise the onboard filters assume.
 
 use crate::truth::{TruthConfig, World};
+use protocol::units::{NS_PER_S, UM_PER_M, UN_PER_N};
 use protocol::{
     AxisExcitation, ConfigFrame, DynOmegaDotSource, ExcitationChannel, ExcitationWindow,
     FusionWeights, OmegaDotSource, Role, Waveform,
@@ -284,7 +285,7 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
             "Both channels, time-shared: the optimal rotation windows over {a:.0}-{split:.0} s, then {f:.0} uN net-force square waves ({p:.0} s) along X and Y; attitude-response dynamics model; {what}",
             a = EXCITATION_START_S,
             split = DUAL_CHANNEL_SPLIT_S,
-            f = NET_FORCE_N * 1e6,
+            f = NET_FORCE_N * UN_PER_N,
             p = NET_FORCE_PERIOD_S,
         );
         for sc in [&mut s.truth.primary, &mut s.truth.secondary] {
@@ -302,7 +303,7 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         s.name = "net-force".into();
         s.description = format!(
             "The net-force channel alone: {f:.0} uN square waves ({p:.0} s) along X over {a:.0}-{m:.0} s, then along Y, no rotation; attitude-response dynamics model; exact thrusters",
-            f = NET_FORCE_N * 1e6,
+            f = NET_FORCE_N * UN_PER_N,
             p = NET_FORCE_PERIOD_S,
             a = EXCITATION_START_S,
             m = 0.5 * (EXCITATION_START_S + s.duration_s),
@@ -515,7 +516,7 @@ fn table3() -> Vec<Scenario> {
             name,
             format!(
                 "Table 3: paper scenario at {:.1} uN thrust noise per thruster",
-                sigma * 1e6
+                sigma * UN_PER_N
             ),
             |s| {
                 s.truth.primary.thrust_noise_n = sigma;
@@ -547,9 +548,9 @@ fn table4() -> Vec<Scenario> {
             name,
             format!(
                 "Table 4: paper scenario with d = [{:.0}, {:.0}, {:.0}] um",
-                d[0] * 1e6,
-                d[1] * 1e6,
-                d[2] * 1e6
+                d[0] * UM_PER_M,
+                d[1] * UM_PER_M,
+                d[2] * UM_PER_M
             ),
             |s| {
                 s.truth.primary.com_offset_m = d;
@@ -642,7 +643,7 @@ impl Scenario {
         let n = &self.truth.noise;
         Ok(ConfigFrame {
             role,
-            dt_ns: (self.truth.dt_s * 1e9).round() as u64,
+            dt_ns: (self.truth.dt_s * NS_PER_S).round() as u64,
             inertia_kg_m2: sc.inertia_kg_m2,
             mass_kg: sc.mass_kg,
             thrusters,

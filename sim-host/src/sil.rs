@@ -18,6 +18,7 @@ use crate::status::RunStatus;
 use crate::telemetry::LogWriter;
 use crate::truth::faults::{restart_times_s, Spacecraft};
 use crate::truth::{craft_name, write_truth_csv_header, PointingTruth, SensorSample, World};
+use protocol::units::{NRAD_PER_RAD, NS_PER_S, UM_PER_M};
 use protocol::{command_flags, Flown, Frame, Mode, SensorFrame, StreamDecoder};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -169,7 +170,7 @@ pub fn simulate<L: FswLink>(
         ));
     }
     let (mut log, csv) = open_outputs(s, opts)?;
-    let dt_ns = (s.truth.dt_s * 1e9).round() as u64;
+    let dt_ns = (s.truth.dt_s * NS_PER_S).round() as u64;
     let steps = (s.duration_s / s.truth.dt_s).round() as u64;
     let mut tally = Tally::new(opts.record_series);
     let mut reply = Vec::with_capacity(2 * protocol::MAX_ENCODED);
@@ -222,7 +223,7 @@ pub fn simulate<L: FswLink>(
         thrust,
         beam_owner,
         truth: TruthFooter {
-            truth_um: s.truth.primary.com_offset_m.map(|x| x * 1e6),
+            truth_um: s.truth.primary.com_offset_m.map(|x| x * UM_PER_M),
             beams: names.iter().map(|n| BeamReport::named(n)).collect(),
             links_relative: world
                 .link_names()
@@ -340,7 +341,8 @@ impl RunState {
         if let Some(sr) = self.series.as_mut() {
             sr.t_s.push(world.t_s());
             sr.tilt_nrad.push(tilts);
-            sr.beam_tilt_nrad.push(p.beam.map(|b| b.total_rad * 1e9));
+            sr.beam_tilt_nrad
+                .push(p.beam.map(|b| b.total_rad * NRAD_PER_RAD));
         }
         Ok(Some(p))
     }
@@ -637,7 +639,7 @@ fn record_pointing(
 ) -> TiltPair {
     let mut tilts = TiltPair::default();
     for ((b, report), owner) in p.beams().iter().zip(&mut truth.beams).zip(beam_owner) {
-        let nrad = b.total_rad * 1e9;
+        let nrad = b.total_rad * NRAD_PER_RAD;
         let class = if *owner == 0 {
             &mut tilts.primary
         } else {
@@ -654,9 +656,9 @@ fn record_pointing(
     }
     truth.max_tilt_nrad.primary = truth.max_tilt_nrad.primary.max(tilts.primary);
     truth.max_tilt_nrad.secondary = truth.max_tilt_nrad.secondary.max(tilts.secondary);
-    truth.max_relative_nrad = truth.max_relative_nrad.max(p.relative_rad * 1e9);
+    truth.max_relative_nrad = truth.max_relative_nrad.max(p.relative_rad * NRAD_PER_RAD);
     for (r, link) in p.links_relative_rad().iter().zip(&mut truth.links_relative) {
-        link.max_relative_nrad = link.max_relative_nrad.max(r * 1e9);
+        link.max_relative_nrad = link.max_relative_nrad.max(r * NRAD_PER_RAD);
     }
     tilts
 }

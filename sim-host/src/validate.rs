@@ -17,6 +17,7 @@ use crate::scenario::{FswFloat, Scenario, ScenarioError};
 use crate::truth::{
     SpacecraftConfig, World, MAX_THRUSTER_MISALIGNMENT_RAD, MAX_THRUSTER_SCALE_SIGMA,
 };
+use protocol::units::NS_PER_S;
 use protocol::{validate::is_physical_inertia, ConfigError, Frame, Role, MAX_THRUSTERS};
 
 /// Largest COM offset per axis the truth accepts, m. The onboard models are
@@ -124,7 +125,7 @@ fn validate_run(s: &Scenario) -> Result<(), ScenarioError> {
         "truth.dt_s",
         "between 0.01 s and 0.2 s",
     )?;
-    let dt_ns = (dt * 1e9).round();
+    let dt_ns = (dt * NS_PER_S).round();
     check(
         (dt_ns * 1e-9 - dt).abs() <= 1e-15,
         "truth.dt_s",

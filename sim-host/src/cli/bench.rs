@@ -1,18 +1,36 @@
 //! `comcal bench`: the performance figures.
 
-use super::{stdout_closed, CliError};
+use super::error::{err, CliError};
+use super::overrides::DEFAULT_SCENARIO;
+use super::stdout::stdout_closed;
 use crate::montecarlo;
 use crate::replay::replay_file;
 use crate::sil::{self, RunOptions};
 use std::process::ExitCode;
 use std::time::Instant;
 
-/// `comcal bench`: the performance figures, on `scenario` (by default the
-/// one `run` takes), its seed, `duration_s` simulated per run.
-pub fn bench(scenario: &str, duration_s: f64, runs: u64) -> Result<ExitCode, CliError> {
-    let mut s = crate::scenario::Scenario::load(scenario)?;
+/// `comcal bench` arguments, as clap parses them.
+#[derive(clap::Args, Debug, Clone)]
+pub struct BenchRequest {
+    /// Built-in scenario name, or a path to a scenario .toml file (the
+    /// default is the one `run` and `montecarlo` take).
+    #[arg(long, default_value = DEFAULT_SCENARIO)]
+    pub scenario: String,
+    /// Simulated duration of each timed run, s.
+    #[arg(long = "duration", value_name = "DURATION", default_value_t = 3600.0)]
+    pub duration_s: f64,
+    /// Monte Carlo runs to time.
+    #[arg(long, default_value_t = 8)]
+    pub runs: u64,
+}
+
+/// `comcal bench`: the performance figures, on `req.scenario` (by default
+/// the one `run` takes), its seed, `req.duration_s` simulated per run.
+pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
+    let (duration_s, runs) = (req.duration_s, req.runs);
+    let mut s = crate::scenario::Scenario::load(&req.scenario)?;
     if !(duration_s.is_finite() && duration_s > 0.0) {
-        return Err(super::err(format!(
+        return Err(err(format!(
             "--duration {duration_s}: must be a positive number of seconds"
         )));
     }

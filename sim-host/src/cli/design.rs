@@ -1,35 +1,71 @@
 //! `comcal design`: find the excitation that minimises the predicted bound
 //! and write it as a scenario.
 
-use super::{err, progress_bar, CliError};
+use super::error::{err, CliError};
+use super::progress::progress_bar;
 use crate::design::{self, Design, DesignRequest, Phase};
 use crate::output::AtomicFile;
+use protocol::units::{N_PER_UN, RAD_PER_NRAD, UN_PER_N};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// `comcal design` arguments.
-#[derive(Debug, Clone)]
+/// `comcal design` arguments, as clap parses them.
+#[derive(clap::Args, Debug, Clone)]
 pub struct DesignArgs {
     /// Thrust noise per firing thruster, uN.
+    #[arg(
+        long,
+        value_name = "X",
+        default_value_t = 0.3,
+        allow_negative_numbers = true
+    )]
     pub thrust_noise_un: f64,
     /// Maneuver duration, s.
+    #[arg(
+        long = "duration",
+        value_name = "S",
+        default_value_t = 3600.0,
+        allow_negative_numbers = true
+    )]
     pub duration_s: f64,
-    /// Probe length, s.
+    /// Simulated length of each phase probe, s.
+    #[arg(
+        long = "probe",
+        value_name = "S",
+        default_value_t = 200.0,
+        allow_negative_numbers = true
+    )]
     pub probe_s: f64,
-    /// Tilt limit of a probe, nrad.
+    /// Largest true beam tilt a probe may show, nrad (the 10 nrad cone less
+    /// the jitter a longer flight adds).
+    #[arg(
+        long,
+        value_name = "NRAD",
+        default_value_t = 8.0,
+        allow_negative_numbers = true
+    )]
     pub tilt_limit_nrad: f64,
-    /// Seed of the probes and the verifying flight.
+    /// Seed of the probes and of the verifying flight.
+    #[arg(long, default_value_t = 2026)]
     pub seed: u64,
-    /// Scenario name.
+    /// Name of the scenario written.
+    #[arg(long, default_value = "designed")]
     pub name: String,
-    /// Scenario TOML to write.
+    /// Write the scenario TOML here (`comcal run --scenario FILE` reads it).
+    #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
-    /// JSON summary on stdout.
+    /// Print the design as one JSON object on stdout.
+    #[arg(long)]
     pub json: bool,
     /// No progress bar.
+    #[arg(long)]
     pub quiet: bool,
-    /// Design for the triangle (both of the primary's beams).
+    /// Design for the three-spacecraft triangle: the primary keeps two
+    /// links, so roll (which tilts the second beam) is bounded by the cone
+    /// too and flies at the short periods pitch and yaw do; every beam of
+    /// every spacecraft must stay in the cone.
+    #[arg(long)]
     pub triangle: bool,
 }
 
@@ -60,10 +96,10 @@ fn check(a: &DesignArgs) -> Result<DesignRequest, CliError> {
         )));
     }
     Ok(DesignRequest {
-        thrust_noise_n: a.thrust_noise_un * 1e-6,
+        thrust_noise_n: a.thrust_noise_un * N_PER_UN,
         duration_s: a.duration_s,
         probe_s: a.probe_s,
-        tilt_limit_rad: a.tilt_limit_nrad * 1e-9,
+        tilt_limit_rad: a.tilt_limit_nrad * RAD_PER_NRAD,
         seed: a.seed,
         name: a.name.clone(),
         constellation: if a.triangle {
@@ -88,7 +124,7 @@ fn phase_line(p: &Phase, fraction: f64) -> String {
             } else {
                 p.cone_period_s
             };
-            format!("{n} {:.1} uN m at {period_s:.1} s", a * 1e6)
+            format!("{n} {:.1} uN m at {period_s:.1} s", a * UN_PER_N)
         })
         .collect();
     let costly = match p.noise_weights.iter().position(|w| *w > 0.0) {

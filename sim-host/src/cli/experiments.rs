@@ -1,7 +1,8 @@
 //! `comcal experiments`: every table and figure of the results, from one
 //! command (the campaigns are in [`crate::experiments`]).
 
-use super::{err, progress_bar, CliError};
+use super::error::{err, CliError};
+use super::progress::progress_bar;
 use crate::experiments::{self, render, Plan, Results, Table};
 use crate::output::write_atomic;
 use crate::plots::{draw, Panel, Series};
@@ -10,19 +11,27 @@ use crate::sil::{self, RunOptions};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-/// What `comcal experiments` was asked.
-#[derive(Debug, Clone)]
+/// What `comcal experiments` was asked, as clap parses it.
+#[derive(clap::Args, Debug, Clone)]
 pub struct ExperimentsRequest {
-    /// Output directory.
+    /// Output directory (created if missing; files appear only when
+    /// complete).
+    #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// The reduced set.
+    /// The reduced set for CI: every cell, 2 seeds, 120 s each (seconds
+    /// instead of minutes; its figures are not accuracy claims).
+    #[arg(long)]
     pub quick: bool,
-    /// Campaign seed.
+    /// Campaign seed: run i of every cell has the seed `montecarlo --seed`
+    /// gives run i.
+    #[arg(long, default_value_t = 2026)]
     pub seed: u64,
     /// No progress bar.
+    #[arg(long)]
     pub quiet: bool,
-    /// Render `RESULTS.md` and the README block again from this
-    /// `results.json` instead of running anything.
+    /// Run nothing: format RESULTS.md (into --out) and the README block
+    /// again from this results.json, after a change of the tables' layout.
+    #[arg(long, value_name = "FILE")]
     pub from_json: Option<PathBuf>,
 }
 
@@ -177,9 +186,9 @@ fn write_figures(
         },
     )?;
     tick();
-    let without = super::run_without_outlier_removal(&s)?;
+    let without = super::figures::run_without_outlier_removal(&s)?;
     tick();
-    let mut files = super::write_plots(dir, &s, &r, &without)?;
+    let mut files = super::figures::write_plots(dir, &s, &r, &without)?;
     let p = dir.join(render::FIGURES[4].0);
     draw(&p, &[accuracy_panel(res)])?;
     files.push(p);

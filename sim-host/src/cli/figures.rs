@@ -1,9 +1,10 @@
 //! Figures 11-14 of the paper for one run.
 
-use super::{err, CliError};
+use super::error::{err, CliError};
 use crate::plots::{decimate, draw, Panel, Series};
 use crate::scenario::Scenario;
 use crate::sil::{self, RunOptions, RunResult, RunSeries, TiltPair};
+use protocol::units::{NRAD_PER_RAD, UM_PER_M};
 use protocol::{EstimateFrame, ModelEstimate};
 use std::path::{Path, PathBuf};
 
@@ -98,11 +99,11 @@ fn err_series(
 ) -> (Points, Points) {
     let pts: Points = est
         .iter()
-        .map(|e| (e.t_ns as f64 * 1e-9, (pick(e).d_m[i] - truth[i]) * 1e6))
+        .map(|e| (e.t_ns as f64 * 1e-9, (pick(e).d_m[i] - truth[i]) * UM_PER_M))
         .collect();
     let sig: Points = est
         .iter()
-        .map(|e| (e.t_ns as f64 * 1e-9, pick(e).sigma_m[i] * 1e6))
+        .map(|e| (e.t_ns as f64 * 1e-9, pick(e).sigma_m[i] * UM_PER_M))
         .collect();
     (pts, sig)
 }
@@ -121,7 +122,7 @@ fn dynamics(e: &EstimateFrame) -> ModelEstimate {
 
 /// Figure 11: the beam tilt of both spacecraft against the limit.
 fn fig11(s: &Scenario, series: &RunSeries) -> Panel {
-    let limit = s.onboard.theta_max_rad * 1e9;
+    let limit = s.onboard.theta_max_rad * NRAD_PER_RAD;
     let t_end = series.t_s.last().copied().unwrap_or(0.0);
     let tilt = |f: fn(&TiltPair) -> f64| {
         decimate(

@@ -1,7 +1,9 @@
 //! `comcal montecarlo` and `comcal montecarlo-merge`.
 
+use super::error::{err, CliError};
+use super::overrides::{scenario_input, Overrides};
 use super::print::{print_stats, v3};
-use super::{err, progress_bar, scenario_input, CliError, Overrides};
+use super::progress::progress_bar;
 use crate::montecarlo::{self, McStats, PendingShard};
 use crate::output::{check_distinct, OutputError};
 use crate::status::EXIT_NO_ESTIMATE;
@@ -9,23 +11,40 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-/// `comcal montecarlo` arguments.
-#[derive(Debug, Clone)]
+/// `comcal montecarlo` arguments, as clap parses them.
+#[derive(clap::Args, Debug, Clone)]
 pub struct McRequest {
-    /// Scenario and overrides.
+    #[command(flatten)]
     pub overrides: Overrides,
-    /// Runs.
+    /// Number of runs (ignored with --seed-range).
+    #[arg(long, default_value_t = 20)]
     pub runs: u64,
-    /// Campaign seed.
+    /// Campaign master seed; run i's seed is derived from it and printed.
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Shard range "A..B".
+    /// Only runs A..B of the campaign (a shard for a batch scheduler).
+    #[arg(long, value_name = "A..B")]
     pub seed_range: Option<String>,
-    /// Shard output.
+    /// Write every run's result here (input to `montecarlo-merge`).
+    #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
-    /// JSON output.
+    /// Print the statistics as one JSON object on stdout.
+    #[arg(long)]
     pub json: bool,
     /// No progress bar.
+    #[arg(long)]
     pub quiet: bool,
+}
+
+/// `comcal montecarlo-merge` arguments, as clap parses them.
+#[derive(clap::Args, Debug, Clone)]
+pub struct MergeRequest {
+    /// Shard files written by `montecarlo --out`.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    /// Print the statistics as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Refuse a `comcal montecarlo --out` that names the scenario file.
@@ -124,11 +143,11 @@ pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
 }
 
 /// `comcal montecarlo-merge`.
-pub fn merge(files: &[PathBuf], json: bool) -> Result<ExitCode, CliError> {
+pub fn merge(req: &MergeRequest) -> Result<ExitCode, CliError> {
     let mut shards = Vec::new();
-    for f in files {
+    for f in &req.files {
         shards.push((f.display().to_string(), montecarlo::read_shard(f)?));
     }
     let st = montecarlo::merge(&shards)?;
-    report_stats(&st, json)
+    report_stats(&st, req.json)
 }

@@ -1,9 +1,10 @@
 //! The printed summaries of a run and of a Monte Carlo campaign.
 
-use super::StdoutError;
+use super::stdout::StdoutError;
 use crate::montecarlo::McStats;
 use crate::scenario::Scenario;
 use crate::sil::RunSummary;
+use protocol::units::{NRAD_PER_RAD, UN_PER_N};
 
 pub(crate) fn v3(v: [f64; 3]) -> String {
     format!("[{:>8.2}, {:>8.2}, {:>8.2}]", v[0], v[1], v[2])
@@ -46,7 +47,7 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
     }
     println!(
         "pointing (limit {:.1} nrad):",
-        s.onboard.theta_max_rad * 1e9
+        s.onboard.theta_max_rad * NRAD_PER_RAD
     );
     println!(
         "  max beam tilt    primary {:.2} nrad, secondary {:.2} nrad; samples over limit {}",
@@ -135,7 +136,7 @@ fn print_faults(r: &RunSummary) -> Result<(), StdoutError> {
         let size = if d.kind == "thrust_noise" {
             format!("noise statistic {:.2} (1 nominal)", d.magnitude)
         } else {
-            format!("force step {:.1} uN", d.magnitude * 1e6)
+            format!("force step {:.1} uN", d.magnitude * UN_PER_N)
         };
         println!(
             "  reported  {} {}{what}: onset {:.1} s, detected {:.1} s (excitation stopped), isolated {:.1} s, {size}",

@@ -1,18 +1,29 @@
 //! `comcal replay FILE`.
 
+use super::error::CliError;
 use super::print::print_summary;
-use super::CliError;
 use crate::replay::{replay_file, ReplayError, MAX_LISTED};
 use crate::sil::SimError;
 use crate::status::EXIT_REPLAY_MISMATCH;
 use crate::telemetry::LogError;
-use std::path::Path;
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+/// `comcal replay` arguments, as clap parses them.
+#[derive(clap::Args, Debug, Clone)]
+pub struct ReplayRequest {
+    /// Telemetry log written by `comcal run --log`.
+    pub file: PathBuf,
+    /// Print the summary as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// `comcal replay FILE`: exit 0 only for a log verified in full; 1
 /// ([`EXIT_REPLAY_MISMATCH`]) for any damage, missing part, reordering or
 /// reply not reproduced; 2 for a file that cannot be read or is no v2 log.
-pub fn replay(file: &Path, json: bool) -> Result<ExitCode, CliError> {
+pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
+    let (file, json) = (req.file.as_path(), req.json);
     let r = match replay_file(file) {
         Ok(r) => r,
         Err(

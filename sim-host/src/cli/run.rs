@@ -1,8 +1,10 @@
 //! `comcal run`.
 
+use super::error::{err, CliError};
 use super::figures::{run_without_outlier_removal, write_plots, PLOT_FILES};
+use super::overrides::{scenario_input, Overrides};
 use super::print::print_summary;
-use super::{err, progress_bar, scenario_input, CliError, Overrides};
+use super::progress::progress_bar;
 use crate::output::{check_distinct, OutputError};
 use crate::scenario::FswFloat;
 use crate::sil::RunOptions;
@@ -11,26 +13,50 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::OnceLock;
 
-/// `comcal run` arguments.
-#[derive(Debug, Clone)]
+/// Where the primary's flight software runs, as `--fsw` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FswSite {
+    // No doc comments on the values: clap would print them as a list and
+    // change the layout of `--help`.
+    #[value(name = "inprocess")]
+    InProcess,
+    Qemu,
+}
+
+/// `comcal run` arguments, as clap parses them.
+#[derive(clap::Args, Debug, Clone)]
 pub struct RunRequest {
-    /// Scenario and overrides.
+    #[command(flatten)]
     pub overrides: Overrides,
-    /// Seed override.
+    /// Master seed of every random stream (overrides the scenario's).
+    #[arg(long)]
     pub seed: Option<u64>,
-    /// Telemetry log path.
+    /// Write the telemetry log (every frame of the primary's link) here.
+    #[arg(long, value_name = "FILE")]
     pub log: Option<PathBuf>,
-    /// Truth CSV path.
+    /// Write the truth CSV (one row per control step) here.
+    #[arg(long, value_name = "FILE")]
     pub truth_csv: Option<PathBuf>,
-    /// JSON summary.
+    /// Print the summary as one JSON object on stdout.
+    #[arg(long)]
     pub json: bool,
-    /// Figure directory.
+    /// Write the figures (SVG) into this directory.
+    #[arg(long, value_name = "DIR")]
     pub plots: Option<PathBuf>,
     /// No progress bar.
+    #[arg(long)]
     pub quiet: bool,
-    /// "inprocess" or "qemu".
-    pub fsw: String,
-    /// Firmware ELF for QEMU.
+    /// Where the primary's flight software runs: in this process, or as
+    /// firmware on an emulated Cortex-M4F (QEMU mps2-an386) over its UART.
+    #[arg(long, value_name = "inprocess|qemu", default_value = "inprocess")]
+    pub fsw: FswSite,
+    /// Firmware ELF for `--fsw qemu` (built by `cargo firmware`, or
+    /// `cargo firmware-f64` for `--float f64`).
+    #[arg(
+        long,
+        value_name = "ELF",
+        default_value = "target/thumbv7em-none-eabihf/release/firmware"
+    )]
     pub firmware: PathBuf,
 }
 
@@ -60,9 +86,9 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         record_series: req.plots.is_some(),
         progress: (!req.quiet).then_some(bar_tick as fn(f64)),
     };
-    let result = match req.fsw.as_str() {
-        "inprocess" => crate::sil::run(&s, &opts)?,
-        "qemu" => {
+    let result = match req.fsw {
+        FswSite::InProcess => crate::sil::run(&s, &opts)?,
+        FswSite::Qemu => {
             use crate::qemu::{firmware_float, AnyLink, QemuLink};
             use crate::truth::faults::{link_fault, Spacecraft};
             // The QEMU link reads the replies each request announces, and
@@ -98,7 +124,6 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
             ];
             crate::sil::run_with(&s, &opts, &mut links)?
         }
-        other => return Err(err(format!("--fsw '{other}': expected inprocess or qemu"))),
     };
     bar.finish_and_clear();
     let status = &result.summary.status;
@@ -138,7 +163,7 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
 /// its outputs (log, truth CSV, the plot directory and its files).
 pub fn check_run_paths(req: &RunRequest) -> Result<(), OutputError> {
     let mut inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
-    if req.fsw == "qemu" {
+    if req.fsw == FswSite::Qemu {
         inputs.push(&req.firmware);
     }
     let plot_files: Vec<PathBuf> = req

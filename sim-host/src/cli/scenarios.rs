@@ -1,6 +1,6 @@
 //! `comcal scenarios` and `comcal scenarios show NAME`.
 
-use super::CliError;
+use super::error::CliError;
 use crate::scenario::{builtins, Scenario};
 use std::process::ExitCode;
 

@@ -24,6 +24,7 @@ use crate::montecarlo::run_seed;
 use crate::scenario::Scenario;
 use crate::sil::{self, RunOptions, RunSummary, TiltPair};
 use crate::truth::table1::{self, Sampling, Wave};
+use protocol::units::{NRAD_PER_RAD, UM_PER_M, UN_PER_N};
 use protocol::Waveform;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -557,8 +558,8 @@ pub fn table1_open_loop() -> Vec<OpenLoopRow> {
         let at = |s| table1::max_rotation_rad(&body, &layout, &d, wave, s, 16.0, 0.1, 160.0);
         OpenLoopRow {
             waveform: name.into(),
-            max_rotation_step_start_nrad: at(Sampling::StepStart) * 1e9,
-            max_rotation_step_mid_nrad: at(Sampling::StepMidpoint) * 1e9,
+            max_rotation_step_start_nrad: at(Sampling::StepStart) * NRAD_PER_RAD,
+            max_rotation_step_mid_nrad: at(Sampling::StepMidpoint) * NRAD_PER_RAD,
         }
     })
     .collect()
@@ -773,8 +774,8 @@ fn row_stats(c: &Cell, spec: &RowSpec, runs: &[&Outcome]) -> RowStats {
         cell: c.key.clone(),
         scenario: c.scenario.name.clone(),
         source: spec.source,
-        thrust_noise_un: c.scenario.truth.primary.thrust_noise_n * 1e6,
-        truth_um: c.scenario.truth.primary.com_offset_m.map(|x| x * 1e6),
+        thrust_noise_un: c.scenario.truth.primary.thrust_noise_n * UN_PER_N,
+        truth_um: c.scenario.truth.primary.com_offset_m.map(|x| x * UM_PER_M),
         runs: runs.len() as u64,
         runs_ok: ok.len() as u64,
         failed,

@@ -42,9 +42,9 @@
 use super::{
     check_samples, chi2_3dof_critical, linearise, noise_variance_units, Cov, MethodError,
     MethodEstimate, MethodModel, MethodSample, OmegaDotSource, Prior, State, ACC_UNITS_PER_M_S2,
-    UM_PER_M,
 };
 use nalgebra::{Matrix3, Vector3};
+use protocol::units::UM_PER_M;
 
 /// Samples the filter needs at least (as the batch: 9 states, 3 axes).
 pub const MIN_SAMPLES: usize = 4;

@@ -1,7 +1,11 @@
 //! The cost figures a firmware built with the `cost` feature measures on
 //! itself, and the run that has it measure them.
 
-use super::{firmware_float, AnyLink, QemuError, QemuLink, QemuOptions};
+use super::elf::firmware_float;
+use super::error::QemuError;
+use super::framing::AnyLink;
+use super::options::QemuOptions;
+use super::process::QemuLink;
 use crate::error::SimError;
 use crate::link::InProcess;
 use crate::scenario::Scenario;

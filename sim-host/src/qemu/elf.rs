@@ -1,6 +1,6 @@
 //! The float type a firmware image was built for.
 
-use super::QemuError;
+use super::error::QemuError;
 use crate::scenario::FswFloat;
 use std::path::Path;
 

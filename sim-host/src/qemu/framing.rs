@@ -2,7 +2,8 @@
 //! so the link knows from the protocol how many frames answer each request
 //! (see the module doc of [`super`]).
 
-use super::{QemuError, QemuLink};
+use super::error::QemuError;
+use super::process::QemuLink;
 use crate::error::SimError;
 use crate::link::{FswLink, InProcess};
 use protocol::{command_flags, Frame, FrameKind};

@@ -15,47 +15,19 @@
 //! - [`process`]: starting QEMU, its pipes, stopping it;
 //! - [`framing`]: the frames each request is answered with, [`AnyLink`];
 //! - [`elf`]: the float type a firmware image names;
-//! - [`cost`]: the cost figures of a `cost` build.
-
-use std::path::PathBuf;
-use std::time::Duration;
+//! - [`cost`]: the cost figures of a `cost` build;
+//! - [`options`]: how QEMU is run.
 
 mod cost;
 mod elf;
 mod error;
 mod framing;
+mod options;
 mod process;
 
 pub use cost::{measure_cost, parse_cost, CostFigures};
 pub use elf::firmware_float;
 pub use error::QemuError;
 pub use framing::AnyLink;
+pub use options::{QemuOptions, QEMU_PROGRAM};
 pub use process::{qemu_available, QemuLink};
-
-/// The QEMU system emulator for 32-bit Arm.
-pub const QEMU_PROGRAM: &str = "qemu-system-arm";
-
-/// How QEMU is run.
-#[derive(Debug, Clone, PartialEq)]
-pub struct QemuOptions {
-    /// The emulator, [`QEMU_PROGRAM`] on PATH by default.
-    pub program: PathBuf,
-    /// Deterministic instruction counting (`-icount shift=0,align=off,sleep=off`):
-    /// one virtual nanosecond per instruction, for the cost figures.
-    pub icount: bool,
-    /// Longest wait for the replies to one request.
-    pub reply_timeout: Duration,
-    /// Longest wait for QEMU's serial port to listen.
-    pub connect_timeout: Duration,
-}
-
-impl Default for QemuOptions {
-    fn default() -> Self {
-        Self {
-            program: PathBuf::from(QEMU_PROGRAM),
-            icount: false,
-            reply_timeout: Duration::from_secs(10),
-            connect_timeout: Duration::from_secs(10),
-        }
-    }
-}

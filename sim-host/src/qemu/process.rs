@@ -2,7 +2,8 @@
 //! over loopback TCP, its stdout (the firmware's semihosting console) and
 //! stderr collected, killed when the link is dropped.
 
-use super::{QemuError, QemuOptions};
+use super::error::QemuError;
+use super::options::QemuOptions;
 use std::io::Read;
 use std::net::{Ipv4Addr, SocketAddr, TcpListener, TcpStream};
 use std::path::Path;

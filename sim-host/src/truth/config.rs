@@ -3,10 +3,10 @@
 //! defaults (the paper scenario) and the checks the truth makes of them.
 
 use super::attitude::RigidBody;
+use super::error::TruthError;
 use super::gravity;
 use super::srp::Optics;
 use super::thrusters::{self, ThrusterSpec};
-use super::TruthError;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 

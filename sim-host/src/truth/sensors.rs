@@ -7,6 +7,7 @@
 use super::config::SensorNoise;
 use super::pointing::BeamTilt;
 use nalgebra::{UnitQuaternion, Vector3};
+use protocol::units::NS_PER_S;
 use rand::RngExt;
 use rand_distr::StandardNormal;
 use rand_pcg::Pcg64;
@@ -143,7 +144,7 @@ impl Sensors {
         }
         SensorSample {
             seq: 0,
-            t_ns: (x.t_s * 1e9).round() as u64,
+            t_ns: (x.t_s * NS_PER_S).round() as u64,
             gyro_rad_s: gyro.into(),
             ang_accel_rad_s2: wd.into(),
             accel_m_s2: acc.into(),

@@ -9,6 +9,7 @@
 use super::attitude::{self, AttitudeState, RigidBody};
 use super::thrusters::{self, ThrusterSpec};
 use nalgebra::{UnitQuaternion, Vector3};
+use protocol::units::N_PER_UN;
 
 /// The paper's three waveforms (period `T`, amplitude 100 uN).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -49,7 +50,7 @@ pub fn wave_un(wave: Wave, amplitude_un: f64, period_s: f64, t_s: f64) -> f64 {
 /// Thruster commands (N) of the default layout for a pitch command `u_un`.
 pub fn pitch_commands_n(u_un: f64) -> [f64; 12] {
     let mut c = [0.0; 12];
-    let f = u_un.abs() * 1e-6;
+    let f = u_un.abs() * N_PER_UN;
     let (a, b) = if u_un >= 0.0 { (2, 8) } else { (5, 11) };
     c[a] = f;
     c[b] = f;

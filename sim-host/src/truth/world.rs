@@ -25,6 +25,7 @@ use super::config::{
     finite_pos, Constellation, SecondTelescope, SensorNoise, SpacecraftConfig, TruthConfig,
 };
 use super::csv::{TruthRow, TruthRowSc};
+use super::error::TruthError;
 use super::faults::{FaultKind, FaultSpec, Spacecraft, ThrusterFaults};
 use super::gravity::{self, GravityModel};
 use super::orbit::{self, OrbitState};
@@ -32,8 +33,8 @@ use super::pointing::{self, BeamTilt, Telescope};
 use super::sensors::{SensorInput, SensorSample, Sensors};
 use super::srp::{self, Facet, Optics};
 use super::thrusters::{self, FlownThruster, ThrusterSpec};
-use super::TruthError;
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use protocol::units::NRAD_PER_RAD;
 use rand_pcg::Pcg64;
 
 /// What one spacecraft received over one step (body axes).
@@ -794,7 +795,7 @@ impl World {
                     w_rad_s: c.state.attitude.omega_rad_s.into(),
                     tau_nm: c.loads.total_torque_nm,
                     f_n: c.loads.total_force_n,
-                    tilt_nrad: tilt[i] * 1e9,
+                    tilt_nrad: tilt[i] * NRAD_PER_RAD,
                 }
             }),
         }

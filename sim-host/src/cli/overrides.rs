@@ -1,0 +1,96 @@
+//! `--scenario` and the overrides `run` and `montecarlo` share, parsed by
+//! clap straight into [`Overrides`].
+
+use super::error::{err, CliError};
+use crate::scenario::{FswFloat, Scenario};
+use protocol::units::{M_PER_UM, N_PER_UN};
+use std::path::Path;
+
+/// The scenario `run`, `montecarlo` and `bench` take when none is named.
+pub const DEFAULT_SCENARIO: &str = "optimal";
+
+/// Float type of the flight software, as `--float` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum FloatArg {
+    // No doc comments on the values: clap would print them as a list and
+    // change the layout of `--help`.
+    F32,
+    F64,
+}
+
+impl From<FloatArg> for FswFloat {
+    fn from(f: FloatArg) -> Self {
+        match f {
+            FloatArg::F32 => FswFloat::F32,
+            FloatArg::F64 => FswFloat::F64,
+        }
+    }
+}
+
+/// Scenario and overrides shared by `run` and `montecarlo`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct Overrides {
+    /// Built-in scenario name, or a path to a scenario .toml file.
+    #[arg(long, default_value = DEFAULT_SCENARIO)]
+    pub scenario: String,
+    /// Simulated duration, s (overrides the scenario).
+    #[arg(long = "duration", value_name = "S", allow_negative_numbers = true)]
+    pub duration_s: Option<f64>,
+    /// Thrust noise per firing thruster per sample, uN (both spacecraft).
+    #[arg(long, value_name = "X", allow_negative_numbers = true)]
+    pub thrust_noise_un: Option<f64>,
+    /// True COM offset of the primary, um, as X,Y,Z (e.g. -150,-150,-150).
+    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    pub offset_um: Option<String>,
+    /// Float type of the flight software.
+    #[arg(long, value_name = "f32|f64")]
+    pub float: Option<FloatArg>,
+}
+
+impl Overrides {
+    /// The scenario with the overrides applied and validated.
+    pub fn scenario(&self) -> Result<Scenario, CliError> {
+        let mut s = Scenario::load(&self.scenario)?;
+        if let Some(d) = self.duration_s {
+            if !(d.is_finite() && d > 0.0) {
+                return Err(err(format!(
+                    "--duration {d}: must be a positive number of seconds"
+                )));
+            }
+            s.duration_s = d;
+        }
+        if let Some(x) = self.thrust_noise_un {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(err(format!("--thrust-noise-un {x}: must be >= 0 uN")));
+            }
+            s.truth.primary.thrust_noise_n = x * N_PER_UN;
+            s.truth.secondary.thrust_noise_n = x * N_PER_UN;
+        }
+        if let Some(text) = &self.offset_um {
+            let v: Result<Vec<f64>, _> = text.split(',').map(|p| p.trim().parse::<f64>()).collect();
+            match v.as_deref() {
+                Ok([x, y, z]) if [x, y, z].iter().all(|c| c.is_finite()) => {
+                    s.truth.primary.com_offset_m = [x * M_PER_UM, y * M_PER_UM, z * M_PER_UM];
+                }
+                _ => {
+                    return Err(err(format!(
+                        "--offset-um '{text}': expected three numbers in um, e.g. 200,200,200"
+                    )))
+                }
+            }
+        }
+        if let Some(f) = self.float {
+            s.onboard.float = f.into();
+        }
+        s.validate()?;
+        Ok(s)
+    }
+}
+
+/// The scenario file a `--scenario` names, if it names one (see
+/// [`Scenario::load`]).
+pub(crate) fn scenario_input(o: &Overrides) -> Option<&Path> {
+    o.scenario
+        .ends_with(".toml")
+        .then_some(Path::new(o.scenario.as_str()))
+}
