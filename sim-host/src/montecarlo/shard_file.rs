@@ -1,0 +1,179 @@
+//! Shard files: reserved before any run, written whole, read back.
+
+use std::fs::{File, OpenOptions};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use super::campaign::Shard;
+
+/// A shard file that cannot be read or written.
+#[derive(Debug)]
+pub enum ShardFileError {
+    /// The output cannot be created there (checked before any run).
+    NotWritable {
+        /// The shard path asked for.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The output path is a directory.
+    IsDirectory {
+        /// The shard path asked for.
+        path: PathBuf,
+    },
+    /// Writing or renaming the shard failed.
+    Write {
+        /// The shard path asked for.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Serialising the shard failed.
+    Encode {
+        /// The shard path asked for.
+        path: PathBuf,
+        /// Why.
+        source: serde_json::Error,
+    },
+    /// A shard file cannot be read.
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A file is not a shard (or one from before scenarios were recorded).
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: serde_json::Error,
+    },
+}
+
+impl std::fmt::Display for ShardFileError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NotWritable { path, source } => write!(
+                f,
+                "--out {}: cannot write a shard there ({source}); nothing was simulated",
+                path.display()
+            ),
+            Self::IsDirectory { path } => write!(
+                f,
+                "--out {}: is a directory; give the shard's file name; nothing was simulated",
+                path.display()
+            ),
+            Self::Write { path, source } => {
+                write!(f, "{}: writing the shard failed: {source}", path.display())
+            }
+            Self::Encode { path, source } => {
+                write!(f, "{}: encoding the shard failed: {source}", path.display())
+            }
+            Self::Read { path, source } => write!(f, "{}: {source}", path.display()),
+            Self::Parse { path, source } => write!(
+                f,
+                "{}: not a shard file of this comcal version: {source}",
+                path.display()
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ShardFileError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Self::NotWritable { source, .. }
+            | Self::Write { source, .. }
+            | Self::Read { source, .. } => Some(source),
+            Self::Encode { source, .. } | Self::Parse { source, .. } => Some(source),
+            Self::IsDirectory { .. } => None,
+        }
+    }
+}
+
+/// A shard output reserved before the campaign runs: its temporary sibling
+/// is created (so a missing or read-only directory fails at once) and renamed
+/// onto the asked-for path only when the shard is complete. Dropped without
+/// `commit`, the temporary file is removed.
+#[derive(Debug)]
+pub struct PendingShard {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: Option<File>,
+}
+
+impl PendingShard {
+    /// Reserve `path`: fails if its directory is missing or not writable, or
+    /// if `path` is a directory.
+    pub fn reserve(path: &Path) -> Result<Self, ShardFileError> {
+        if path.is_dir() {
+            return Err(ShardFileError::IsDirectory { path: path.into() });
+        }
+        let name = path
+            .file_name()
+            .map_or_else(|| "shard".into(), |n| n.to_string_lossy().into_owned());
+        let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)
+            .map_err(|source| ShardFileError::NotWritable {
+                path: path.into(),
+                source,
+            })?;
+        Ok(Self {
+            path: path.into(),
+            tmp,
+            file: Some(file),
+        })
+    }
+
+    /// The path the shard goes to.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Write the shard to the temporary file and rename it into place.
+    pub fn commit(mut self, shard: &Shard) -> Result<(), ShardFileError> {
+        let path = self.path.clone();
+        let write = |source| ShardFileError::Write {
+            path: path.clone(),
+            source,
+        };
+        let text =
+            serde_json::to_string_pretty(shard).map_err(|source| ShardFileError::Encode {
+                path: path.clone(),
+                source,
+            })?;
+        let Some(mut file) = self.file.take() else {
+            return Err(write(std::io::Error::other("shard already written")));
+        };
+        file.write_all(text.as_bytes()).map_err(write)?;
+        file.sync_all().map_err(write)?;
+        drop(file);
+        std::fs::rename(&self.tmp, &self.path).map_err(write)?;
+        self.tmp = PathBuf::new();
+        Ok(())
+    }
+}
+
+impl Drop for PendingShard {
+    fn drop(&mut self) {
+        if !self.tmp.as_os_str().is_empty() {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Read a shard file.
+pub fn read_shard(path: &Path) -> Result<Shard, ShardFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ShardFileError::Read {
+        path: path.into(),
+        source,
+    })?;
+    serde_json::from_str(&text).map_err(|source| ShardFileError::Parse {
+        path: path.into(),
+        source,
+    })
+}
