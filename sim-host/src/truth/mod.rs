@@ -11,11 +11,14 @@
 //!   the orbit and SRP, their defaults and checks.
 //! - [`sensors`]: the sensor samples, noise streams and accelerometer bias.
 //! - [`csv`]: the truth CSV rows.
+//! - [`craft`]: one spacecraft as flown: state, loads, faulty thrusters,
+//!   dropped-out sensors.
 //! - [`world`]: both spacecraft's dynamics, the API the driver steps.
 //! - [`error`]: what a configuration or call the truth cannot honour is.
 
 pub mod attitude;
 pub mod config;
+pub mod craft;
 pub mod csv;
 pub mod error;
 pub mod faults;
@@ -33,8 +36,9 @@ pub use config::{
     SrpConfig, TruthConfig, DEFAULT_ACCEL_BIAS_DRIFT_M_S3, DEFAULT_ACCEL_BIAS_M_S2,
     DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S, MAX_THRUSTER_MISALIGNMENT_RAD, MAX_THRUSTER_SCALE_SIGMA,
 };
+pub use craft::{AppliedLoads, PlantState};
 pub use csv::{write_truth_csv_header, TruthRow, TruthRowSc};
 pub use error::TruthError;
 pub use sensors::SensorSample;
 pub use thrusters::ThrusterSpec;
-pub use world::{AppliedLoads, PlantState, PointingTruth, StepTruth, World};
+pub use world::{PointingTruth, StepTruth, World};
