@@ -566,22 +566,9 @@ impl Tally {
             samples_over_limit: truth.samples_over_limit,
             over_limit_s: truth.over_limit_s,
             beams: truth.beams.clone(),
-            worst_beam: truth
-                .beams
-                .iter()
-                .max_by(|a, b| a.max_tilt_nrad.total_cmp(&b.max_tilt_nrad))
-                .map(|b| b.beam.clone())
-                .unwrap_or_default(),
+            worst_beam: worst_beam(&truth.beams),
             links_relative: truth.links_relative.clone(),
-            faults: FaultReport {
-                injected: truth.faults.injected.clone(),
-                detected: self
-                    .faults
-                    .iter()
-                    .map(|f| DetectedFault::of("primary", f))
-                    .chain(truth.faults.detected.iter().cloned())
-                    .collect(),
-            },
+            faults: self.fault_report(truth),
             link: truth.link.clone(),
             frames_sent: self.frames_sent,
             frames_received: self.frames_received,
@@ -606,7 +593,30 @@ impl Tally {
     }
 }
 
+/// The beam with the largest tilt ("" for none).
+fn worst_beam(beams: &[BeamReport]) -> String {
+    beams
+        .iter()
+        .max_by(|a, b| a.max_tilt_nrad.total_cmp(&b.max_tilt_nrad))
+        .map(|b| b.beam.clone())
+        .unwrap_or_default()
+}
+
 impl Tally {
+    /// The faults injected, and those detected: the primary's from its
+    /// fault frames first, then the other spacecraft's from the truth.
+    fn fault_report(&self, truth: &TruthFooter) -> FaultReport {
+        FaultReport {
+            injected: truth.faults.injected.clone(),
+            detected: self
+                .faults
+                .iter()
+                .map(|f| DetectedFault::of("primary", f))
+                .chain(truth.faults.detected.iter().cloned())
+                .collect(),
+        }
+    }
+
     /// Mean excitation scale over the commands, 0 for none.
     fn mean_excitation_scale(&self) -> f64 {
         if self.commands > 0 {

@@ -163,30 +163,43 @@ pub fn solve(
         };
         l_guess_um = l_now;
         if (next == accepted && settled) || iterations >= opts.max_iterations.max(1) {
-            let chi2 = nis
-                .iter()
-                .zip(&accepted)
-                .filter(|(_, &a)| a)
-                .map(|(q, _)| q)
-                .sum();
-            let rejected: Vec<usize> = accepted
-                .iter()
-                .enumerate()
-                .filter(|(_, &a)| !a)
-                .map(|(i, _)| i)
-                .collect();
-            let estimate = MethodEstimate::from_state(&x, &p, used, rejected.len());
-            return Ok(BatchSolution {
-                estimate,
-                beta_m_s2: [3, 4, 5].map(|i| x[i] / ACC_UNITS_PER_M_S2),
-                alpha_m_s3: [6, 7, 8].map(|i| x[i] / (ACC_UNITS_PER_M_S2 * S_PER_TIME_UNIT)),
-                chi2,
-                dof: (3 * used).saturating_sub(9),
-                iterations,
-                rejected,
-            });
+            return Ok(solution(&x, &p, &nis, &accepted, iterations));
         }
         accepted = next;
+    }
+}
+
+/// The solution at the state `x`, covariance `p`, over the samples
+/// `accepted` (whose normalised residuals are in `nis`).
+fn solution(
+    x: &State,
+    p: &Cov,
+    nis: &[f64],
+    accepted: &[bool],
+    iterations: usize,
+) -> BatchSolution {
+    let used = accepted.iter().filter(|&&a| a).count();
+    let chi2 = nis
+        .iter()
+        .zip(accepted)
+        .filter(|(_, &a)| a)
+        .map(|(q, _)| q)
+        .sum();
+    let rejected: Vec<usize> = accepted
+        .iter()
+        .enumerate()
+        .filter(|(_, &a)| !a)
+        .map(|(i, _)| i)
+        .collect();
+    let estimate = MethodEstimate::from_state(x, p, used, rejected.len());
+    BatchSolution {
+        estimate,
+        beta_m_s2: [3, 4, 5].map(|i| x[i] / ACC_UNITS_PER_M_S2),
+        alpha_m_s3: [6, 7, 8].map(|i| x[i] / (ACC_UNITS_PER_M_S2 * S_PER_TIME_UNIT)),
+        chi2,
+        dof: (3 * used).saturating_sub(9),
+        iterations,
+        rejected,
     }
 }
 

@@ -179,8 +179,27 @@ pub fn run(
     }
     let forward_final = MethodEstimate::from_state(&x, &p, used, rejected.len());
 
-    // Backward pass: (x_s, p_s) is the smoothed pair at step k+1.
-    let (mut x_s, mut p_s) = (x, p);
+    let (x_s, p_s) = smooth_back(samples, model, opts, &xs, &ps, (x, p))?;
+    Ok(EkfRtsOutput {
+        smoothed_first: MethodEstimate::from_state(&x_s, &p_s, used, rejected.len()),
+        forward_final,
+        smoothed_beta_first_m_s2: [3, 4, 5].map(|i| x_s[i] / ACC_UNITS_PER_M_S2),
+        rejected,
+    })
+}
+
+/// The backward (RTS) pass from the filter's final pair `last` over the
+/// forward pairs `xs`, `ps`: the smoothed pair at the first sample.
+fn smooth_back(
+    samples: &[MethodSample],
+    model: &MethodModel,
+    opts: &EkfOptions,
+    xs: &[State],
+    ps: &[Cov],
+    last: (State, Cov),
+) -> Result<(State, Cov), MethodError> {
+    // (x_s, p_s) is the smoothed pair at step k+1.
+    let (mut x_s, mut p_s) = last;
     for k in (0..samples.len().saturating_sub(1)).rev() {
         let (Some(xk), Some(pk), Some(next)) = (xs.get(k), ps.get(k), samples.get(k + 1)) else {
             return Err(MethodError::NonFiniteResult);
@@ -209,12 +228,7 @@ pub fn run(
     if !(x_s.iter().all(|v| v.is_finite()) && p_s.iter().all(|v| v.is_finite())) {
         return Err(MethodError::NonFiniteResult);
     }
-    Ok(EkfRtsOutput {
-        smoothed_first: MethodEstimate::from_state(&x_s, &p_s, used, rejected.len()),
-        forward_final,
-        smoothed_beta_first_m_s2: [3, 4, 5].map(|i| x_s[i] / ACC_UNITS_PER_M_S2),
-        rejected,
-    })
+    Ok((x_s, p_s))
 }
 
 /// One scalar measurement `h x + noise(r)` with innovation `innovation`

@@ -430,6 +430,25 @@ impl World {
     /// Advance one control step with the commands held, one list per
     /// spacecraft (N, one per thruster, in layout order).
     pub fn step_all<C: AsRef<[f64]>>(&mut self, cmds: &[C]) -> Result<StepTruth, TruthError> {
+        self.check_commands(cmds)?;
+        let t0 = self.t_s;
+        let dt = self.dt_s;
+        for (i, cmd) in cmds.iter().map(AsRef::as_ref).enumerate() {
+            self.step_craft(i, cmd, t0, dt);
+        }
+        self.t_s = t0 + dt;
+        let (p, s) = (self.sc[0].loads, self.sc[1].loads);
+        Ok(StepTruth {
+            t_s: self.t_s,
+            primary: p,
+            secondary: s,
+            clamped: self.sc.iter().map(|c| c.loads.clamped).sum(),
+        })
+    }
+
+    /// One list of commands per spacecraft, each as long as its layout and
+    /// finite.
+    fn check_commands<C: AsRef<[f64]>>(&self, cmds: &[C]) -> Result<(), TruthError> {
         if cmds.len() != self.sc.len() {
             return Err(TruthError::ThrustLength {
                 expected: self.sc.len(),
@@ -447,69 +466,63 @@ impl World {
                 return Err(TruthError::NonFiniteCommand);
             }
         }
-        let t0 = self.t_s;
-        let dt = self.dt_s;
-        for (i, cmd) in cmds.iter().map(AsRef::as_ref).enumerate() {
-            let thrust = {
-                let c = &mut self.sc[i];
-                if c.faults.is_empty() {
-                    thrusters::apply_flown(
-                        &c.layout,
-                        &c.flown,
-                        cmd,
-                        &c.d_m,
-                        c.thrust_noise_n,
-                        &mut c.rng_thrust,
-                    )
-                } else {
-                    c.fly_faulty(t0, cmd)
-                }
-            };
-            let st0 = self.sc[i].state;
-            let r0 = st0.orbit.r_m;
-            let (tau_d0, f_srp0) = self.disturbance(i, &st0.attitude.q_bn, &r0);
-            let att1 = attitude::rk4_step(&self.sc[i].body, &st0.attitude, t0, dt, |_, q, _| {
-                thrust.torque_nm + self.disturbance(i, q, &r0).0
-            });
-            let f_body = thrust.force_n + f_srp0;
-            let a_ng_i = st0.attitude.q_bn * (f_body / self.sc[i].mass_kg);
-            // Harmonics once per step (see the module doc), central term at
-            // every stage.
-            let a_held = self.gravity.acceleration_nonspherical_eci(&r0, t0) + a_ng_i;
-            let gm = self.gm;
-            let orb1 = orbit::rk4_step(&st0.orbit, t0, dt, |_, r| {
-                let r2 = r.norm_squared();
-                -r * (gm / (r2 * r2.sqrt())) + a_held
-            });
-            let st1 = PlantState {
-                attitude: att1,
-                orbit: orb1,
-            };
-            let wd = (att1.omega_rad_s - st0.attitude.omega_rad_s) / dt;
-            let (_, f_srp1) = self.disturbance(i, &att1.q_bn, &orb1.r_m);
-            let kin =
-                0.5 * (self.accel_kinematic(i, &st0, &wd) + self.accel_kinematic(i, &st1, &wd));
-            let a_ng = (thrust.force_n + 0.5 * (f_srp0 + f_srp1)) / self.sc[i].mass_kg;
+        Ok(())
+    }
+
+    /// Spacecraft `i` over the step `t0..t0 + dt` with `cmd` held: its
+    /// thrust, attitude and orbit, the step averages its integrating sensors
+    /// read, and the loads it received.
+    fn step_craft(&mut self, i: usize, cmd: &[f64], t0: f64, dt: f64) {
+        let thrust = {
             let c = &mut self.sc[i];
-            c.avg_omega_dot = wd;
-            c.avg_accel = kin + a_ng;
-            c.state = st1;
-            c.loads = AppliedLoads {
-                thrust_torque_nm: thrust.torque_nm.into(),
-                thrust_force_n: thrust.force_n.into(),
-                total_torque_nm: (thrust.torque_nm + tau_d0).into(),
-                total_force_n: f_body.into(),
-                clamped: thrust.clamped,
-            };
-        }
-        self.t_s = t0 + dt;
-        let (p, s) = (self.sc[0].loads, self.sc[1].loads);
-        Ok(StepTruth {
-            t_s: self.t_s,
-            primary: p,
-            secondary: s,
-            clamped: self.sc.iter().map(|c| c.loads.clamped).sum(),
-        })
+            if c.faults.is_empty() {
+                thrusters::apply_flown(
+                    &c.layout,
+                    &c.flown,
+                    cmd,
+                    &c.d_m,
+                    c.thrust_noise_n,
+                    &mut c.rng_thrust,
+                )
+            } else {
+                c.fly_faulty(t0, cmd)
+            }
+        };
+        let st0 = self.sc[i].state;
+        let r0 = st0.orbit.r_m;
+        let (tau_d0, f_srp0) = self.disturbance(i, &st0.attitude.q_bn, &r0);
+        let att1 = attitude::rk4_step(&self.sc[i].body, &st0.attitude, t0, dt, |_, q, _| {
+            thrust.torque_nm + self.disturbance(i, q, &r0).0
+        });
+        let f_body = thrust.force_n + f_srp0;
+        let a_ng_i = st0.attitude.q_bn * (f_body / self.sc[i].mass_kg);
+        // Harmonics once per step (see the module doc), central term at
+        // every stage.
+        let a_held = self.gravity.acceleration_nonspherical_eci(&r0, t0) + a_ng_i;
+        let gm = self.gm;
+        let orb1 = orbit::rk4_step(&st0.orbit, t0, dt, |_, r| {
+            let r2 = r.norm_squared();
+            -r * (gm / (r2 * r2.sqrt())) + a_held
+        });
+        let st1 = PlantState {
+            attitude: att1,
+            orbit: orb1,
+        };
+        let wd = (att1.omega_rad_s - st0.attitude.omega_rad_s) / dt;
+        let (_, f_srp1) = self.disturbance(i, &att1.q_bn, &orb1.r_m);
+        let kin = 0.5 * (self.accel_kinematic(i, &st0, &wd) + self.accel_kinematic(i, &st1, &wd));
+        let a_ng = (thrust.force_n + 0.5 * (f_srp0 + f_srp1)) / self.sc[i].mass_kg;
+        let c = &mut self.sc[i];
+        c.avg_omega_dot = wd;
+        c.avg_accel = kin + a_ng;
+        c.state = st1;
+        c.loads = AppliedLoads {
+            thrust_torque_nm: thrust.torque_nm.into(),
+            thrust_force_n: thrust.force_n.into(),
+            total_torque_nm: (thrust.torque_nm + tau_d0).into(),
+            total_force_n: f_body.into(),
+            clamped: thrust.clamped,
+        };
     }
 
     /// Pointing truth now.
