@@ -1,7 +1,7 @@
 //! The printed summaries of a run and of a Monte Carlo campaign.
 
 use super::stdout::StdoutError;
-use crate::montecarlo::McStats;
+use crate::montecarlo::{FaultStats, McStats};
 use crate::scenario::Scenario;
 use crate::sil::RunSummary;
 use protocol::units::{NRAD_PER_RAD, UN_PER_N};
@@ -17,6 +17,18 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
         r.scenario, r.seed, r.fsw_float
     );
     println!("  {}", s.description);
+    print_estimate(r, s)?;
+    print_pointing(r, s)?;
+    print_faults(r)?;
+    print_link(r)?;
+    print_traffic(r)?;
+    Ok(())
+}
+
+/// The COM estimate: fused, truth, error, sigma, bound, each model, the
+/// samples the gate took, and a warning when the innovations stopped
+/// fitting.
+fn print_estimate(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
     println!("COM offset (body X, Y, Z), um:");
     println!("  fused estimate   {}", v3(r.estimate_um));
     println!("  truth            {}", v3(r.truth_um));
@@ -45,6 +57,12 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
             100.0 * s.onboard.outlier_significance
         );
     }
+    Ok(())
+}
+
+/// The pointing: tilts against the limit, per beam and link in a triangle,
+/// and the smallest predicted margin.
+fn print_pointing(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
     println!(
         "pointing (limit {:.1} nrad):",
         s.onboard.theta_max_rad * NRAD_PER_RAD
@@ -89,8 +107,11 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
         "  smallest predicted margin {:.2} nrad, mean excitation scale {:.3}",
         r.min_margin_nrad, r.mean_excitation_scale
     );
-    print_faults(r)?;
-    print_link(r)?;
+    Ok(())
+}
+
+/// Frames, thruster saturation, rejections by reason, and the timing.
+fn print_traffic(r: &RunSummary) -> Result<(), StdoutError> {
     println!(
         "frames: sent {}, received {}, rejected {}; secondary link rejected {}",
         r.frames_sent, r.frames_received, r.frames_rejected, r.secondary_frames_rejected
@@ -210,26 +231,7 @@ pub(crate) fn print_stats(st: &McStats) -> Result<(), StdoutError> {
         "Monte Carlo: scenario {}, campaign seed {}, {} runs ({} ok, {} failed)",
         st.scenario, st.seed, st.runs, st.runs_ok, st.runs_failed
     );
-    if st.runs_failed > 0 {
-        let by: Vec<String> = st
-            .failed_by_status
-            .iter()
-            .map(|(name, n)| format!("{n} {name}"))
-            .collect();
-        println!("  failed runs, not in the statistics: {}", by.join(", "));
-        for f in st.failed_runs.iter().take(FAILED_LISTED) {
-            println!(
-                "    run {:>4} seed {:>20}: {}: {}",
-                f.index,
-                f.seed,
-                f.status.name(),
-                f.status
-            );
-        }
-        if st.failed_runs.len() > FAILED_LISTED {
-            println!("    and {} more", st.failed_runs.len() - FAILED_LISTED);
-        }
-    }
+    print_failed_runs(st)?;
     let Some(e) = &st.errors else {
         println!("  no run produced a valid estimate: no statistics");
         return Ok(());
@@ -260,35 +262,7 @@ pub(crate) fn print_stats(st: &McStats) -> Result<(), StdoutError> {
         }
     }
     println!("  frames rejected    {}", e.frames_rejected);
-    let f = &e.faults;
-    if !f.is_empty() {
-        let kinds: Vec<String> = f
-            .detected_by_kind
-            .iter()
-            .map(|(k, n)| format!("{n} {k}"))
-            .collect();
-        println!(
-            "  faults: flown in {} runs, reported in {} ({}); {} reported before any was flown",
-            f.runs_injected,
-            f.runs_detected,
-            if kinds.is_empty() {
-                "none".to_string()
-            } else {
-                kinds.join(", ")
-            },
-            f.false_alarms
-        );
-        if f.runs_detected > 0 {
-            println!(
-                "  detection after the fault started: mean {:.2} s, worst {:.2} s",
-                f.mean_latency_s, f.max_latency_s
-            );
-        }
-        println!(
-            "  runs with a beam over the limit {}, samples over it {}",
-            f.runs_over_limit, f.samples_over_limit
-        );
-    }
+    print_fault_stats(&e.faults)?;
     for (name, m) in [
         ("accelerometer model", &e.accel_model),
         ("dynamics model     ", &e.dynamics_model),
@@ -302,5 +276,66 @@ pub(crate) fn print_stats(st: &McStats) -> Result<(), StdoutError> {
             st.runs_ok
         );
     }
+    Ok(())
+}
+
+/// The failed runs, not in the statistics: counted by status and the
+/// first [`FAILED_LISTED`] listed.
+fn print_failed_runs(st: &McStats) -> Result<(), StdoutError> {
+    if st.runs_failed == 0 {
+        return Ok(());
+    }
+    let by: Vec<String> = st
+        .failed_by_status
+        .iter()
+        .map(|(name, n)| format!("{n} {name}"))
+        .collect();
+    println!("  failed runs, not in the statistics: {}", by.join(", "));
+    for f in st.failed_runs.iter().take(FAILED_LISTED) {
+        println!(
+            "    run {:>4} seed {:>20}: {}: {}",
+            f.index,
+            f.seed,
+            f.status.name(),
+            f.status
+        );
+    }
+    if st.failed_runs.len() > FAILED_LISTED {
+        println!("    and {} more", st.failed_runs.len() - FAILED_LISTED);
+    }
+    Ok(())
+}
+
+/// The faults over the ok runs, when any was flown or reported.
+fn print_fault_stats(f: &FaultStats) -> Result<(), StdoutError> {
+    if f.is_empty() {
+        return Ok(());
+    }
+    let kinds: Vec<String> = f
+        .detected_by_kind
+        .iter()
+        .map(|(k, n)| format!("{n} {k}"))
+        .collect();
+    println!(
+        "  faults: flown in {} runs, reported in {} ({}); {} reported before any was flown",
+        f.runs_injected,
+        f.runs_detected,
+        if kinds.is_empty() {
+            "none".to_string()
+        } else {
+            kinds.join(", ")
+        },
+        f.false_alarms
+    );
+    if f.runs_detected > 0 {
+        println!(
+            "  detection after the fault started: mean {:.2} s, worst {:.2} s",
+            f.mean_latency_s, f.max_latency_s
+        );
+    }
+    println!(
+        "  runs with a beam over the limit {}, samples over it {}",
+        f.runs_over_limit, f.samples_over_limit
+    );
     Ok(())
 }

@@ -6,8 +6,8 @@ use super::overrides::{scenario_input, Overrides};
 use super::print::print_summary;
 use super::progress::progress_bar;
 use crate::output::{check_distinct, OutputError};
-use crate::scenario::FswFloat;
-use crate::sil::RunOptions;
+use crate::scenario::{FswFloat, Scenario};
+use crate::sil::{RunOptions, RunResult};
 use indicatif::ProgressBar;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -88,42 +88,7 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
     };
     let result = match req.fsw {
         FswSite::InProcess => crate::sil::run(&s, &opts)?,
-        FswSite::Qemu => {
-            use crate::qemu::{firmware_float, AnyLink, QemuLink};
-            use crate::truth::faults::{link_fault, Spacecraft};
-            // The QEMU link reads the replies each request announces, and
-            // a firmware cannot be reset from here.
-            if let Some(f) = link_fault(&s.truth.faults, Spacecraft::Primary) {
-                return Err(err(format!(
-                    "--fsw qemu: the primary's {} fault needs the in-process flight software (--fsw inprocess)",
-                    f.kind.name()
-                )));
-            }
-            match firmware_float(&req.firmware)? {
-                Some(f) if f == s.onboard.float => {}
-                Some(f) => {
-                    return Err(err(format!(
-                        "{} is a {f} build but the run asks for {} (use --float {f}, or build with `cargo firmware{}`)",
-                        req.firmware.display(),
-                        s.onboard.float,
-                        if s.onboard.float == FswFloat::F64 { "-f64" } else { "" }
-                    )))
-                }
-                None => {
-                    return Err(err(format!(
-                        "{} is not a comcal firmware ELF (build it with `cargo firmware`)",
-                        req.firmware.display()
-                    )))
-                }
-            }
-            eprintln!("starting QEMU with {}", req.firmware.display());
-            // QEMU stops when the link drops, on success, error or panic.
-            let mut links = [
-                AnyLink::Qemu(Box::new(QemuLink::start(&req.firmware)?)),
-                AnyLink::InProcess(crate::sil::InProcess::new(s.onboard.float)),
-            ];
-            crate::sil::run_with(&s, &opts, &mut links)?
-        }
+        FswSite::Qemu => run_on_qemu(&s, &opts, &req.firmware)?,
     };
     bar.finish_and_clear();
     let status = &result.summary.status;
@@ -156,6 +121,45 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The run with the primary's flight software as firmware under QEMU
+/// (`--fsw qemu`), once the scenario and the firmware are known to suit it.
+fn run_on_qemu(s: &Scenario, opts: &RunOptions, firmware: &Path) -> Result<RunResult, CliError> {
+    use crate::qemu::{firmware_float, AnyLink, QemuLink};
+    use crate::truth::faults::{link_fault, Spacecraft};
+    // The QEMU link reads the replies each request announces, and
+    // a firmware cannot be reset from here.
+    if let Some(f) = link_fault(&s.truth.faults, Spacecraft::Primary) {
+        return Err(err(format!(
+            "--fsw qemu: the primary's {} fault needs the in-process flight software (--fsw inprocess)",
+            f.kind.name()
+        )));
+    }
+    match firmware_float(firmware)? {
+        Some(f) if f == s.onboard.float => {}
+        Some(f) => {
+            return Err(err(format!(
+                "{} is a {f} build but the run asks for {} (use --float {f}, or build with `cargo firmware{}`)",
+                firmware.display(),
+                s.onboard.float,
+                if s.onboard.float == FswFloat::F64 { "-f64" } else { "" }
+            )))
+        }
+        None => {
+            return Err(err(format!(
+                "{} is not a comcal firmware ELF (build it with `cargo firmware`)",
+                firmware.display()
+            )))
+        }
+    }
+    eprintln!("starting QEMU with {}", firmware.display());
+    // QEMU stops when the link drops, on success, error or panic.
+    let mut links = [
+        AnyLink::Qemu(Box::new(QemuLink::start(firmware)?)),
+        AnyLink::InProcess(crate::sil::InProcess::new(s.onboard.float)),
+    ];
+    Ok(crate::sil::run_with(s, opts, &mut links)?)
 }
 
 /// Refuse, before anything is simulated, an output of `comcal run` that
