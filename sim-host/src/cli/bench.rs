@@ -5,7 +5,9 @@ use super::overrides::DEFAULT_SCENARIO;
 use super::stdout::stdout_closed;
 use crate::montecarlo;
 use crate::replay::replay_file;
+use crate::scenario::Scenario;
 use crate::sil::{self, RunOptions};
+use std::path::Path;
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -25,7 +27,9 @@ pub struct BenchRequest {
 }
 
 /// `comcal bench`: the performance figures, on `req.scenario` (by default
-/// the one `run` takes), its seed, `req.duration_s` simulated per run.
+/// the one `run` takes), its seed, `req.duration_s` simulated per run. Each
+/// figure is printed as it is measured; a reader that went away stops the
+/// rest.
 pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
     let (duration_s, runs) = (req.duration_s, req.runs);
     let mut s = crate::scenario::Scenario::load(&req.scenario)?;
@@ -35,20 +39,39 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
         )));
     }
     s.duration_s = duration_s;
-    let name = s.name.clone();
     println!(
-        "bench: scenario '{name}', seed {}, fsw {}, {duration_s:.0} s per run",
-        s.seed, s.onboard.float
+        "bench: scenario '{}', seed {}, fsw {}, {duration_s:.0} s per run",
+        s.name, s.seed, s.onboard.float
     );
     let dir = std::env::temp_dir().join(format!("comcal-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let log = dir.join("bench.tlm");
+    let figures: [&dyn Fn() -> Result<(), CliError>; 5] = [
+        &|| bench_run(&s),
+        &|| bench_pair_and_triangle(&s),
+        &|| bench_logged_run(&s, &log),
+        &|| bench_replay(&log),
+        &|| bench_montecarlo(&s, runs),
+    ];
+    for figure in figures {
+        figure()?;
+        if stdout_closed() {
+            break;
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The run without the log: best and median ratio of three.
+fn bench_run(s: &Scenario) -> Result<(), CliError> {
+    let (name, duration_s) = (&s.name, s.duration_s);
     // Three runs, best and median: one run's wall time on a shared machine
     // moves by tens of percent from call to call.
     let mut ratios = Vec::with_capacity(3);
     let mut walls_s = Vec::with_capacity(3);
     for _ in 0..3 {
-        let r = sil::run(&s, &RunOptions::default())?;
+        let r = sil::run(s, &RunOptions::default())?;
         ratios.push(r.summary.sim_wall_ratio);
         walls_s.push(r.summary.wall_s);
     }
@@ -58,10 +81,12 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
         "run ({name}, {duration_s:.0} s, no log, 3 runs): {fastest_s:.2} s wall at best, simulated/wall ratio {best:.0} best, {median:.0} median (goal {RATIO_GOAL:.0}: {})",
         met(best >= RATIO_GOAL)
     );
-    if stdout_closed() {
-        let _ = std::fs::remove_dir_all(&dir);
-        return Ok(ExitCode::SUCCESS);
-    }
+    Ok(())
+}
+
+/// The pair against the triangle on the same maneuver.
+fn bench_pair_and_triangle(s: &Scenario) -> Result<(), CliError> {
+    let (name, duration_s) = (&s.name, s.duration_s);
     // The same maneuver and seed with the constellation switched: what the
     // third spacecraft, its flight software and the second telescopes
     // cost. Best of three of each, as one run's wall time on a shared
@@ -80,7 +105,7 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
         crate::truth::Constellation::Pair
     };
     twin.truth.tertiary = None;
-    let (own, other) = (best_ratio(&s)?, best_ratio(&twin)?);
+    let (own, other) = (best_ratio(s)?, best_ratio(&twin)?);
     let (pair, triangle) = if s.truth.constellation.is_pair() {
         (own, other)
     } else {
@@ -90,14 +115,16 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
         "pair against triangle ({name}, {duration_s:.0} s, no log, best of 3): simulated/wall ratio {pair:.0} and {triangle:.0}, the pair {:.2}x the triangle",
         pair / triangle.max(1e-9)
     );
-    if stdout_closed() {
-        let _ = std::fs::remove_dir_all(&dir);
-        return Ok(ExitCode::SUCCESS);
-    }
+    Ok(())
+}
+
+/// The run writing its telemetry log to `log`.
+fn bench_logged_run(s: &Scenario, log: &Path) -> Result<(), CliError> {
+    let (name, duration_s) = (&s.name, s.duration_s);
     let r = sil::run(
-        &s,
+        s,
         &RunOptions {
-            log: Some(log.clone()),
+            log: Some(log.to_path_buf()),
             ..RunOptions::default()
         },
     )?;
@@ -105,12 +132,13 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
         "run ({name}, {duration_s:.0} s, with log): {:.2} s wall, simulated/wall ratio {:.0}",
         r.summary.wall_s, r.summary.sim_wall_ratio
     );
-    if stdout_closed() {
-        let _ = std::fs::remove_dir_all(&dir);
-        return Ok(ExitCode::SUCCESS);
-    }
+    Ok(())
+}
+
+/// The replay of the log `bench_logged_run` wrote.
+fn bench_replay(log: &Path) -> Result<(), CliError> {
     let t = Instant::now();
-    let rep = replay_file(&log)?;
+    let rep = replay_file(log)?;
     let wall = t.elapsed().as_secs_f64();
     let frames_per_s = rep.frames_read as f64 / wall.max(1e-9);
     println!(
@@ -123,12 +151,14 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
         rep.mismatches,
         rep.verified()
     );
-    if stdout_closed() {
-        let _ = std::fs::remove_dir_all(&dir);
-        return Ok(ExitCode::SUCCESS);
-    }
+    Ok(())
+}
+
+/// `runs` Monte Carlo runs on every thread.
+fn bench_montecarlo(s: &Scenario, runs: u64) -> Result<(), CliError> {
+    let (name, duration_s) = (&s.name, s.duration_s);
     let t = Instant::now();
-    let shard = montecarlo::campaign(&s, 1, (0, runs), &|| {})?;
+    let shard = montecarlo::campaign(s, 1, (0, runs), &|| {})?;
     let wall = t.elapsed().as_secs_f64();
     let runs_per_s = shard.runs.len() as f64 / wall.max(1e-9);
     // The goal is for runs of 3600 s; a shorter run scales it.
@@ -142,8 +172,7 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
         wall,
         met(thousand_s <= goal_s)
     );
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 /// Simulated/wall ratio the default scenario's run is to reach.
