@@ -5,6 +5,7 @@
 //! from it, so the two sides cannot disagree about the layout, the inertia or
 //! the noise the onboard filters assume.
 
+use crate::truth::faults::{FaultKind, FaultSpec, Sensor, Spacecraft};
 use crate::truth::{TruthConfig, World};
 use protocol::units::{NS_PER_S, UM_PER_M, UN_PER_N};
 use protocol::{
@@ -383,9 +384,52 @@ fn time_share(
 /// When the built-in faults start, s: mid-maneuver.
 pub const FAULT_START_S: f64 = 1800.0;
 
+/// A fault on the primary.
+fn on_primary(kind: FaultKind, start_s: f64, duration_s: Option<f64>) -> FaultSpec {
+    FaultSpec {
+        kind,
+        spacecraft: Spacecraft::Primary,
+        start_s,
+        duration_s,
+    }
+}
+
+/// 10 s dropouts of the primary's gyro, accelerometer, tilt sensor and
+/// star tracker, 100 s apart from `t0`.
+fn primary_dropouts(t0: f64) -> Vec<FaultSpec> {
+    [Sensor::Gyro, Sensor::Accel, Sensor::Tilt, Sensor::Star]
+        .iter()
+        .enumerate()
+        .map(|(i, &sensor)| {
+            on_primary(
+                FaultKind::SensorDropout { sensor },
+                t0 + 100.0 * i as f64,
+                Some(10.0),
+            )
+        })
+        .collect()
+}
+
+/// A bad link on both spacecraft, both ways, over the whole run.
+fn link_noise_everywhere() -> Vec<FaultSpec> {
+    [Spacecraft::Primary, Spacecraft::Secondary]
+        .into_iter()
+        .map(|spacecraft| FaultSpec {
+            kind: FaultKind::LinkNoise {
+                loss: 0.01,
+                bit_flip_per_byte: 1e-4,
+                duplicate: 0.005,
+                reorder: 0.005,
+            },
+            spacecraft,
+            start_s: 0.0,
+            duration_s: None,
+        })
+        .collect()
+}
+
 /// Fault scenarios on the default maneuver (one of `designed`).
 fn faults(designed: &[Scenario]) -> Vec<Scenario> {
-    use crate::truth::faults::{FaultKind, FaultSpec, Sensor, Spacecraft};
     let Some(optimal) = designed.iter().find(|s| s.name == "optimal") else {
         return Vec::new();
     };
@@ -396,12 +440,6 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
         s.truth.faults = faults;
         s
     };
-    let on_primary = |kind: FaultKind, start_s: f64, duration_s: Option<f64>| FaultSpec {
-        kind,
-        spacecraft: Spacecraft::Primary,
-        start_s,
-        duration_s,
-    };
     let t0 = FAULT_START_S;
     let mut spikes = with(
         "fault-accel-spikes",
@@ -411,17 +449,6 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
     );
     spikes.truth.noise.accel_glitch_rate = 0.01;
     spikes.truth.noise.accel_glitch_m_s2 = 50.0 * spikes.truth.noise.accel_m_s2;
-    let dropouts = [Sensor::Gyro, Sensor::Accel, Sensor::Tilt, Sensor::Star]
-        .iter()
-        .enumerate()
-        .map(|(i, &sensor)| {
-            on_primary(
-                FaultKind::SensorDropout { sensor },
-                t0 + 100.0 * i as f64,
-                Some(10.0),
-            )
-        })
-        .collect();
     vec![
         spikes,
         with(
@@ -454,25 +481,12 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
                 t0 + 200.0,
                 t0 + 300.0
             ),
-            dropouts,
+            primary_dropouts(t0),
         ),
         with(
             "fault-link-noise",
             "optimal over a bad link, both spacecraft, both ways, all run: 1% of frames lost, bit flips at 1e-4 per byte, 0.5% duplicated, 0.5% overtaken".into(),
-            [Spacecraft::Primary, Spacecraft::Secondary]
-                .into_iter()
-                .map(|spacecraft| FaultSpec {
-                    kind: FaultKind::LinkNoise {
-                        loss: 0.01,
-                        bit_flip_per_byte: 1e-4,
-                        duplicate: 0.005,
-                        reorder: 0.005,
-                    },
-                    spacecraft,
-                    start_s: 0.0,
-                    duration_s: None,
-                })
-                .collect(),
+            link_noise_everywhere(),
         ),
         with(
             "fault-fsw-restart",
