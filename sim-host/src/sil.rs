@@ -176,76 +176,17 @@ pub fn simulate<L: FswLink>(
     let mut reply = Vec::with_capacity(2 * protocol::MAX_ENCODED);
 
     let mut wire = Wire::new();
-    let mut config_bytes: Vec<Vec<u8>> = vec![Vec::new(); craft];
-    for i in 0..craft {
-        let bytes = wire.encode(&Frame::Config(s.config_frame_for(i, &world)?))?;
-        if let Some(c) = config_bytes.get_mut(i) {
-            c.extend_from_slice(bytes);
-        }
-        reply.clear();
-        let link = links
-            .get_mut(i)
-            .ok_or_else(|| SimError::Link("no link".into()))?;
-        link.exchange(bytes, &mut reply)?;
-        if i == 0 {
-            tally.frames_sent += 1;
-            if let Some(l) = log.as_mut() {
-                l.frames(bytes)?;
-                l.frames(&reply)?;
-            }
-        }
-    }
-
-    let which = [Some(Spacecraft::Primary), Some(Spacecraft::Secondary), None];
-    let sides = config_bytes
-        .into_iter()
-        .zip(which)
-        .map(|(bytes, w)| Side::new(s, w, bytes))
-        .collect();
-    let thrust = (0..craft)
-        .map(|i| vec![0.0; s.truth.spacecraft(i).map_or(0, |c| c.thrusters.len())])
-        .collect();
-    let names = world.beam_names();
-    let beam_owner: Vec<usize> = (0..names.len())
-        .map(|k| world.beam_owner(k).unwrap_or(0))
-        .collect();
-    let mut st = RunState {
-        wire,
-        reply,
-        sides,
-        delivered: Vec::with_capacity(2 * protocol::MAX_ENCODED),
-        raw_reply: Vec::with_capacity(2 * protocol::MAX_ENCODED),
-        dec: StreamDecoder::new(),
-        tally,
-        log,
-        csv,
-        sec: SecondaryCount::default(),
-        thrust,
-        beam_owner,
-        truth: TruthFooter {
-            truth_um: s.truth.primary.com_offset_m.map(|x| x * UM_PER_M),
-            beams: names.iter().map(|n| BeamReport::named(n)).collect(),
-            links_relative: world
-                .link_names()
-                .iter()
-                .map(|n| LinkRelative {
-                    link: (*n).into(),
-                    max_relative_nrad: 0.0,
-                })
-                .collect(),
-            faults: crate::report::FaultReport {
-                injected: s.truth.faults.iter().map(InjectedFault::of).collect(),
-                detected: Vec::new(),
-            },
-            ..TruthFooter::default()
-        },
-        series: opts.record_series.then(|| RunSeries {
-            beam_names: names.iter().map(|n| (*n).into()).collect(),
-            ..RunSeries::default()
-        }),
-        non_finite: None,
-        bound: CrBound::new(BoundModel::primary(&s.truth))?,
-    };
+    let config_bytes = send_configs(
+        s, &world, links, &mut wire, &mut reply, &mut tally, &mut log,
+    )?;
+    let mut st = RunState::new(
+        s,
+        &world,
+        opts,
+        (wire, reply, tally),
+        config_bytes,
+        (log, csv),
+    )?;
     let progress_every = (steps / 200).max(1);
     // The pointing now: computed once per step, after it, for the footer
     // and for the next step's sensors.
@@ -276,6 +217,106 @@ pub fn simulate<L: FswLink>(
     }
     let sim_s = (steps * dt_ns) as f64 * 1e-9;
     st.finish(s, steps, sim_s, started)
+}
+
+/// Send each spacecraft its config frame (the primary's exchange is
+/// logged and counted); the encoded frames, for the restarts to resend.
+fn send_configs<L: FswLink>(
+    s: &Scenario,
+    world: &World,
+    links: &mut [L],
+    wire: &mut Wire,
+    reply: &mut Vec<u8>,
+    tally: &mut Tally,
+    log: &mut Option<Log>,
+) -> Result<Vec<Vec<u8>>, SimError> {
+    let craft = world.craft_count();
+    let mut config_bytes: Vec<Vec<u8>> = vec![Vec::new(); craft];
+    for i in 0..craft {
+        let bytes = wire.encode(&Frame::Config(s.config_frame_for(i, world)?))?;
+        if let Some(c) = config_bytes.get_mut(i) {
+            c.extend_from_slice(bytes);
+        }
+        reply.clear();
+        let link = links
+            .get_mut(i)
+            .ok_or_else(|| SimError::Link("no link".into()))?;
+        link.exchange(bytes, reply)?;
+        if i == 0 {
+            tally.frames_sent += 1;
+            if let Some(l) = log.as_mut() {
+                l.frames(bytes)?;
+                l.frames(reply)?;
+            }
+        }
+    }
+    Ok(config_bytes)
+}
+
+impl RunState {
+    /// The state of a run whose config frames `config_bytes` went out over
+    /// `wire`: every side, the zero commands, the truth footer and the
+    /// bound at their start.
+    fn new(
+        s: &Scenario,
+        world: &World,
+        opts: &RunOptions,
+        (wire, reply, tally): (Wire, Vec<u8>, Tally),
+        config_bytes: Vec<Vec<u8>>,
+        (log, csv): (Option<Log>, Option<AtomicFile>),
+    ) -> Result<Self, SimError> {
+        let craft = world.craft_count();
+        let which = [Some(Spacecraft::Primary), Some(Spacecraft::Secondary), None];
+        let sides = config_bytes
+            .into_iter()
+            .zip(which)
+            .map(|(bytes, w)| Side::new(s, w, bytes))
+            .collect();
+        let thrust = (0..craft)
+            .map(|i| vec![0.0; s.truth.spacecraft(i).map_or(0, |c| c.thrusters.len())])
+            .collect();
+        let names = world.beam_names();
+        let beam_owner: Vec<usize> = (0..names.len())
+            .map(|k| world.beam_owner(k).unwrap_or(0))
+            .collect();
+        Ok(RunState {
+            wire,
+            reply,
+            sides,
+            delivered: Vec::with_capacity(2 * protocol::MAX_ENCODED),
+            raw_reply: Vec::with_capacity(2 * protocol::MAX_ENCODED),
+            dec: StreamDecoder::new(),
+            tally,
+            log,
+            csv,
+            sec: SecondaryCount::default(),
+            thrust,
+            beam_owner,
+            truth: TruthFooter {
+                truth_um: s.truth.primary.com_offset_m.map(|x| x * UM_PER_M),
+                beams: names.iter().map(|n| BeamReport::named(n)).collect(),
+                links_relative: world
+                    .link_names()
+                    .iter()
+                    .map(|n| LinkRelative {
+                        link: (*n).into(),
+                        max_relative_nrad: 0.0,
+                    })
+                    .collect(),
+                faults: crate::report::FaultReport {
+                    injected: s.truth.faults.iter().map(InjectedFault::of).collect(),
+                    detected: Vec::new(),
+                },
+                ..TruthFooter::default()
+            },
+            series: opts.record_series.then(|| RunSeries {
+                beam_names: names.iter().map(|n| (*n).into()).collect(),
+                ..RunSeries::default()
+            }),
+            non_finite: None,
+            bound: CrBound::new(BoundModel::primary(&s.truth))?,
+        })
+    }
 }
 
 /// The telemetry log (its header written) and the truth CSV (its header
