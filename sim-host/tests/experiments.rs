@@ -44,7 +44,7 @@ fn table5_estimator_variants_fly_the_same_telemetry() {
         duration_s: Some(60.0),
         ..Plan::quick(7)
     };
-    let cells = experiments::cells(&plan);
+    let cells = experiments::catalogue::cells(&plan);
     assert!(cells.is_ok(), "{:?}", cells.err());
     let Ok(cells) = cells else { return };
     let dir = scratch("same-telemetry");
@@ -88,7 +88,7 @@ fn table5_estimator_variants_fly_the_same_telemetry() {
 #[test]
 fn quick_results_are_deterministic() {
     let plan = Plan::quick(11);
-    let cells = experiments::cells(&plan);
+    let cells = experiments::catalogue::cells(&plan);
     assert!(cells.is_ok(), "{:?}", cells.err());
     let Ok(cells) = cells else { return };
     let dir = scratch("deterministic");

@@ -73,7 +73,7 @@ pub fn experiments(req: &ExperimentsRequest) -> Result<ExitCode, CliError> {
         Plan::full(req.seed)
     };
     out_dir(&req.out)?;
-    let cells = experiments::cells(&plan)?;
+    let cells = experiments::catalogue::cells(&plan)?;
     let figure_runs = 2;
     let total = experiments::total_runs(&plan, &cells) + figure_runs;
     eprintln!(
