@@ -3,10 +3,10 @@
 //! run can be re-run on its own (`comcal run --seed <printed seed>`) and a
 //! campaign can be split into shards (`--seed-range A..B`) and merged.
 //!
-//! - [`campaign`]: run seeds, the records of a shard, the runs;
-//! - [`stats`]: the statistics over the runs;
-//! - [`merge`]: shards merged, or refused with why;
-//! - [`shard_file`]: shard files written and read.
+//! - `campaign`: run seeds, the records of a shard, the runs;
+//! - `stats`: the statistics over the runs;
+//! - `merge`: shards merged, or refused with why;
+//! - `shard_file`: shard files written and read.
 
 mod campaign;
 mod merge;

@@ -12,12 +12,11 @@
 //! missing part, reordering, or reply unmatched either way is a
 //! [`Problem`], named with its byte offset and frame index, while the
 //! intact part is still replayed and summarised.
-
 //!
-//! - [`report`]: what the report says;
-//! - [`checker`]: the findings and the checks of the header, the reply
+//! - `report`: what the report says;
+//! - `checker`: the findings and the checks of the header, the reply
 //!   groups and the footer;
-//! - [`replayer`]: the replay of the frames in order.
+//! - `replayer`: the replay of the frames in order.
 
 use crate::scenario::Scenario;
 use crate::sil::SimError;
