@@ -5,10 +5,12 @@
 //! from it, so the two sides cannot disagree about the layout, the inertia or
 //! the noise the onboard filters assume.
 
+use crate::truth::faults::{FaultKind, FaultSpec, Sensor, Spacecraft};
 use crate::truth::{TruthConfig, World};
+use protocol::units::{NS_PER_S, UM_PER_M, UN_PER_N};
 use protocol::{
-    AxisExcitation, ConfigFrame, DynOmegaDotSource, ExcitationWindow, FusionWeights,
-    OmegaDotSource, Role, Waveform,
+    AxisExcitation, ConfigFrame, DynOmegaDotSource, ExcitationChannel, ExcitationWindow,
+    FusionWeights, OmegaDotSource, Role, Waveform,
 };
 use serde::{Deserialize, Serialize};
 
@@ -282,10 +284,10 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         s.name = name.into();
         s.description = format!(
             "Both channels, time-shared: the optimal rotation windows over {a:.0}-{split:.0} s, then {f:.0} uN net-force square waves ({p:.0} s) along X and Y; attitude-response dynamics model; {what}",
-            a = crate::design::START_S,
+            a = EXCITATION_START_S,
             split = DUAL_CHANNEL_SPLIT_S,
-            f = crate::design::NET_FORCE_N * 1e6,
-            p = crate::design::NET_FORCE_PERIOD_S,
+            f = NET_FORCE_N * UN_PER_N,
+            p = NET_FORCE_PERIOD_S,
         );
         for sc in [&mut s.truth.primary, &mut s.truth.secondary] {
             sc.thruster_misalignment_rad = mis;
@@ -302,19 +304,52 @@ fn dual_channel(designed: &[Scenario]) -> Vec<Scenario> {
         s.name = "net-force".into();
         s.description = format!(
             "The net-force channel alone: {f:.0} uN square waves ({p:.0} s) along X over {a:.0}-{m:.0} s, then along Y, no rotation; attitude-response dynamics model; exact thrusters",
-            f = crate::design::NET_FORCE_N * 1e6,
-            p = crate::design::NET_FORCE_PERIOD_S,
-            a = crate::design::START_S,
-            m = 0.5 * (crate::design::START_S + s.duration_s),
+            f = NET_FORCE_N * UN_PER_N,
+            p = NET_FORCE_PERIOD_S,
+            a = EXCITATION_START_S,
+            m = 0.5 * (EXCITATION_START_S + s.duration_s),
         );
         s.onboard.dyn_omega_dot_source = DynOmegaDotSource::AttitudeResponse;
         s.onboard.windows.clear();
-        for w in crate::design::net_force_windows(crate::design::START_S, s.duration_s) {
+        for w in net_force_windows(EXCITATION_START_S, s.duration_s) {
             let _ = s.onboard.windows.push(w);
         }
         s
     }))
     .collect()
+}
+
+/// Time the excitation starts, s: the attitude loop and its integral
+/// action settle first.
+pub const EXCITATION_START_S: f64 = 20.0;
+/// Net-force square-wave amplitude of the net-force channel, N: two of the
+/// benchmark layout's 100 uN thrusters pushing together.
+pub const NET_FORCE_N: f64 = 2e-4;
+/// Its period, s: slow against the attitude loop (0.4 rad/s) so that the
+/// tilt sees `d x F_net` as a torque step the loop holds to under a
+/// nanoradian, fast enough for five periods in 300 s.
+pub const NET_FORCE_PERIOD_S: f64 = 60.0;
+/// The net-force windows over `start_s..stop_s`: half along X (which shows
+/// `d_y` and `d_z` in pitch and yaw), then half along Y (`d_x` in yaw), as
+/// square waves with no ramp (a step of `d x F_net` is what the tilt must
+/// see, and the loop holds it to under a nanoradian).
+pub fn net_force_windows(start_s: f64, stop_s: f64) -> [ExcitationWindow; 2] {
+    let mid = 0.5 * (start_s + stop_s);
+    [
+        (ExcitationChannel::ForceX, start_s, mid),
+        (ExcitationChannel::ForceY, mid, stop_s),
+    ]
+    .map(|(channel, a, b)| ExcitationWindow {
+        channel,
+        waveform: Waveform::Square,
+        amplitude: NET_FORCE_N,
+        period_s: NET_FORCE_PERIOD_S,
+        phase_rad: 0.0,
+        start_s: a,
+        stop_s: b,
+        ramp_periods: 0,
+        noise_weights: [0.0; 3],
+    })
 }
 
 /// Compress the windows' schedule from `20..end` into `20..split_s` (an
@@ -325,14 +360,13 @@ fn time_share(
     split_s: f64,
     duration_s: f64,
 ) {
-    use crate::design::START_S;
     let end_s = windows
         .iter()
         .flat_map(|w| [w.start_s, w.stop_s])
         .filter(|t| t.is_finite())
         .fold(split_s, f64::max);
-    let k = (split_s - START_S) / (end_s.max(split_s) - START_S);
-    let squeeze = |t: f64| START_S + (t - START_S) * k;
+    let k = (split_s - EXCITATION_START_S) / (end_s.max(split_s) - EXCITATION_START_S);
+    let squeeze = |t: f64| EXCITATION_START_S + (t - EXCITATION_START_S) * k;
     for w in windows.iter_mut() {
         w.start_s = squeeze(w.start_s);
         w.stop_s = if w.stop_s.is_finite() {
@@ -341,7 +375,7 @@ fn time_share(
             split_s
         };
     }
-    for w in crate::design::net_force_windows(split_s, duration_s) {
+    for w in net_force_windows(split_s, duration_s) {
         // Room for both is checked by the unit test on the built-ins.
         let _ = windows.push(w);
     }
@@ -350,9 +384,52 @@ fn time_share(
 /// When the built-in faults start, s: mid-maneuver.
 pub const FAULT_START_S: f64 = 1800.0;
 
+/// A fault on the primary.
+fn on_primary(kind: FaultKind, start_s: f64, duration_s: Option<f64>) -> FaultSpec {
+    FaultSpec {
+        kind,
+        spacecraft: Spacecraft::Primary,
+        start_s,
+        duration_s,
+    }
+}
+
+/// 10 s dropouts of the primary's gyro, accelerometer, tilt sensor and
+/// star tracker, 100 s apart from `t0`.
+fn primary_dropouts(t0: f64) -> Vec<FaultSpec> {
+    [Sensor::Gyro, Sensor::Accel, Sensor::Tilt, Sensor::Star]
+        .iter()
+        .enumerate()
+        .map(|(i, &sensor)| {
+            on_primary(
+                FaultKind::SensorDropout { sensor },
+                t0 + 100.0 * i as f64,
+                Some(10.0),
+            )
+        })
+        .collect()
+}
+
+/// A bad link on both spacecraft, both ways, over the whole run.
+fn link_noise_everywhere() -> Vec<FaultSpec> {
+    [Spacecraft::Primary, Spacecraft::Secondary]
+        .into_iter()
+        .map(|spacecraft| FaultSpec {
+            kind: FaultKind::LinkNoise {
+                loss: 0.01,
+                bit_flip_per_byte: 1e-4,
+                duplicate: 0.005,
+                reorder: 0.005,
+            },
+            spacecraft,
+            start_s: 0.0,
+            duration_s: None,
+        })
+        .collect()
+}
+
 /// Fault scenarios on the default maneuver (one of `designed`).
 fn faults(designed: &[Scenario]) -> Vec<Scenario> {
-    use crate::truth::faults::{FaultKind, FaultSpec, Sensor, Spacecraft};
     let Some(optimal) = designed.iter().find(|s| s.name == "optimal") else {
         return Vec::new();
     };
@@ -363,12 +440,6 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
         s.truth.faults = faults;
         s
     };
-    let on_primary = |kind: FaultKind, start_s: f64, duration_s: Option<f64>| FaultSpec {
-        kind,
-        spacecraft: Spacecraft::Primary,
-        start_s,
-        duration_s,
-    };
     let t0 = FAULT_START_S;
     let mut spikes = with(
         "fault-accel-spikes",
@@ -378,17 +449,6 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
     );
     spikes.truth.noise.accel_glitch_rate = 0.01;
     spikes.truth.noise.accel_glitch_m_s2 = 50.0 * spikes.truth.noise.accel_m_s2;
-    let dropouts = [Sensor::Gyro, Sensor::Accel, Sensor::Tilt, Sensor::Star]
-        .iter()
-        .enumerate()
-        .map(|(i, &sensor)| {
-            on_primary(
-                FaultKind::SensorDropout { sensor },
-                t0 + 100.0 * i as f64,
-                Some(10.0),
-            )
-        })
-        .collect();
     vec![
         spikes,
         with(
@@ -421,25 +481,12 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
                 t0 + 200.0,
                 t0 + 300.0
             ),
-            dropouts,
+            primary_dropouts(t0),
         ),
         with(
             "fault-link-noise",
             "optimal over a bad link, both spacecraft, both ways, all run: 1% of frames lost, bit flips at 1e-4 per byte, 0.5% duplicated, 0.5% overtaken".into(),
-            [Spacecraft::Primary, Spacecraft::Secondary]
-                .into_iter()
-                .map(|spacecraft| FaultSpec {
-                    kind: FaultKind::LinkNoise {
-                        loss: 0.01,
-                        bit_flip_per_byte: 1e-4,
-                        duplicate: 0.005,
-                        reorder: 0.005,
-                    },
-                    spacecraft,
-                    start_s: 0.0,
-                    duration_s: None,
-                })
-                .collect(),
+            link_noise_everywhere(),
         ),
         with(
             "fault-fsw-restart",
@@ -483,7 +530,7 @@ fn table3() -> Vec<Scenario> {
             name,
             format!(
                 "Table 3: paper scenario at {:.1} uN thrust noise per thruster",
-                sigma * 1e6
+                sigma * UN_PER_N
             ),
             |s| {
                 s.truth.primary.thrust_noise_n = sigma;
@@ -515,9 +562,9 @@ fn table4() -> Vec<Scenario> {
             name,
             format!(
                 "Table 4: paper scenario with d = [{:.0}, {:.0}, {:.0}] um",
-                d[0] * 1e6,
-                d[1] * 1e6,
-                d[2] * 1e6
+                d[0] * UM_PER_M,
+                d[1] * UM_PER_M,
+                d[2] * UM_PER_M
             ),
             |s| {
                 s.truth.primary.com_offset_m = d;
@@ -554,13 +601,6 @@ impl Scenario {
     /// Print as TOML. Infinite times are written as `inf`, which TOML allows.
     pub fn to_toml(&self) -> Result<String, ScenarioError> {
         toml::to_string(self).map_err(ScenarioError::Write)
-    }
-
-    /// Checks everything before anything is simulated (see
-    /// [`crate::validate`]): the first value out of range is named by its
-    /// table path with the range it must lie in.
-    pub fn validate(&self) -> Result<(), ScenarioError> {
-        crate::validate::validate(self)
     }
 
     /// The configuration frame for one spacecraft. The constellation normal
@@ -617,7 +657,7 @@ impl Scenario {
         let n = &self.truth.noise;
         Ok(ConfigFrame {
             role,
-            dt_ns: (self.truth.dt_s * 1e9).round() as u64,
+            dt_ns: (self.truth.dt_s * NS_PER_S).round() as u64,
             inertia_kg_m2: sc.inertia_kg_m2,
             mass_kg: sc.mass_kg,
             thrusters,
