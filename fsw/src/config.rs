@@ -6,8 +6,41 @@
 use crate::estimation::EstimatorConfig;
 use crate::maneuver::excitation::{Window, MAX_WINDOWS};
 use crate::maneuver::{Channel, ExcitationPlan, ManeuverConfig, Waveform};
-use crate::onboard::OnboardError;
 use protocol::{AxisExcitation, ConfigFrame, ExcitationWindow, FloatType, Role};
+
+/// Why a configuration that is in range cannot be flown (what named). Its
+/// own type, so that this module depends on nothing that depends on it;
+/// the onboard loop reports it as `OnboardError::BadConfig`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct UnflyableConfig(pub &'static str);
+
+impl core::fmt::Display for UnflyableConfig {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "configuration cannot be flown: {}", self.0)
+    }
+}
+
+impl core::error::Error for UnflyableConfig {}
+
+impl Default for EstimatorConfig {
+    /// The paper's spacecraft and tuning (the preset
+    /// `protocol::ConfigFrame::paper`), as the flight software translates it.
+    fn default() -> Self {
+        estimator_config(&ConfigFrame::paper(Role::Primary))
+    }
+}
+
+impl ManeuverConfig {
+    /// The paper scenario with the default layout, J = diag(1020, 1823,
+    /// 1018), 10 Hz, plane normal +Z inertial, and the given plan.
+    pub fn paper(plan: ExcitationPlan) -> Self {
+        let frame = ConfigFrame::paper(Role::Primary);
+        Self {
+            plan,
+            ..maneuver_config(&frame)
+        }
+    }
+}
 
 /// The float type this flight software runs in.
 pub fn float_type<T>() -> FloatType {
@@ -227,9 +260,9 @@ pub const PAPER_OUTLIER_SIGNIFICANCE: f64 = 0.01;
 /// the set of shapes running only grows at a start, so the peak boxes at
 /// the starts cover the whole plan. Returns the scale applied (1 when the
 /// plan fits).
-pub fn fit_plan_to_thrusters(m: &mut ManeuverConfig, share: f64) -> Result<f64, OnboardError> {
+pub fn fit_plan_to_thrusters(m: &mut ManeuverConfig, share: f64) -> Result<f64, UnflyableConfig> {
     let alloc = crate::maneuver::Allocator::<f64>::new(&m.thrusters)
-        .map_err(|_| OnboardError::BadConfig("thrusters: not a usable layout"))?;
+        .map_err(|_| UnflyableConfig("thrusters: not a usable layout"))?;
     check_authority(&alloc)?;
     if m.hold_only {
         return Ok(1.0);
@@ -268,7 +301,7 @@ fn corner_scale(
     alloc: &crate::maneuver::Allocator<f64>,
     peak: &[f64; 6],
     share: f64,
-) -> Result<f64, OnboardError> {
+) -> Result<f64, UnflyableConfig> {
     let mut worst = 1.0_f64;
     let p = |i: usize| peak.get(i).copied().unwrap_or(0.0) / share;
     for corner in 0u32..64 {
@@ -277,7 +310,7 @@ fn corner_scale(
         let f = nalgebra::Vector3::new(sign(3) * p(3), sign(4) * p(4), sign(5) * p(5));
         let a = alloc
             .allocate(&f, &t)
-            .map_err(|_| OnboardError::BadConfig("excitation plan not allocatable"))?;
+            .map_err(|_| UnflyableConfig("excitation plan not allocatable"))?;
         worst = worst.min(a.scale);
     }
     Ok(worst)
@@ -290,7 +323,7 @@ pub const MIN_HOLD_TORQUE_NM: f64 = 1e-6;
 
 /// Refuse a layout that cannot hold the attitude: the thrusters push only
 /// one way, so a layout may make +tau about an axis and not -tau.
-pub fn check_authority(alloc: &crate::maneuver::Allocator<f64>) -> Result<(), OnboardError> {
+pub fn check_authority(alloc: &crate::maneuver::Allocator<f64>) -> Result<(), UnflyableConfig> {
     let zero = nalgebra::Vector3::zeros();
     for k in 0..6 {
         let mut t = nalgebra::Vector3::<f64>::zeros();
@@ -303,7 +336,7 @@ pub fn check_authority(alloc: &crate::maneuver::Allocator<f64>) -> Result<(), On
         }
         let ok = alloc.fits(&zero, &t).unwrap_or(false);
         if !ok {
-            return Err(OnboardError::BadConfig(
+            return Err(UnflyableConfig(
                 "thrusters: cannot make a torque about every body axis in both signs",
             ));
         }

@@ -8,7 +8,7 @@
 //! puts the wire codec around it, so the simulator (in process) and the
 //! firmware (over a UART) run byte for byte the same code.
 
-use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config};
+use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config, UnflyableConfig};
 use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, EstimatorInput};
 use crate::maneuver::{
     missed_steps, Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand,
@@ -61,6 +61,12 @@ impl core::fmt::Display for OnboardError {
 }
 
 impl core::error::Error for OnboardError {}
+
+impl From<UnflyableConfig> for OnboardError {
+    fn from(e: UnflyableConfig) -> Self {
+        Self::BadConfig(e.0)
+    }
+}
 
 /// What a frame produced.
 #[derive(Debug, Clone, PartialEq, Default)]

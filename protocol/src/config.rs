@@ -5,11 +5,137 @@
 //! module (`fsw::config`). The paper's values are one named preset,
 //! [`OnboardTuning::paper`].
 
-use crate::frames::{
-    AxisExcitation, ExcitationWindow, FusionWeights, OmegaDotSource, Waveform, MAX_WINDOWS,
-};
 use heapless::Vec;
 use serde::{Deserialize, Serialize};
+
+// The excitation and estimator choices the tuning is made of live here,
+// with the tuning: the configuration frame carries the tuning, so the
+// frames depend on this module and not the other way round.
+
+/// Excitation waveform of one axis (paper section 2.2.3).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Waveform {
+    /// No excitation on this axis.
+    #[default]
+    Off,
+    /// `a sin(2 pi t / T + phase)`.
+    Sine,
+    /// `a cos(2 pi t / T + phase)`.
+    Cosine,
+    /// `+a` for the first half period, `-a` for the second (shifted by phase).
+    Square,
+}
+
+/// Excitation plan of one body axis.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct AxisExcitation {
+    /// Waveform.
+    pub waveform: Waveform,
+    /// Amplitude: N m on a torque channel, N on a force channel.
+    pub amplitude: f64,
+    /// Period, s.
+    pub period_s: f64,
+    /// Phase, rad.
+    pub phase_rad: f64,
+    /// Time the axis switches on (stepwise activation), s.
+    pub start_s: f64,
+    /// Linear ramp of the amplitude from zero after `start_s`, s (0: none).
+    pub ramp_s: f64,
+}
+
+/// Most excitation windows a configuration may carry.
+pub const MAX_WINDOWS: usize = 6;
+
+/// What an excitation window drives: a torque about a body axis (about
+/// the nominal COM) or a net force along one.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ExcitationChannel {
+    /// Torque about body X (roll), N m.
+    #[default]
+    TorqueX,
+    /// Torque about body Y (pitch), N m.
+    TorqueY,
+    /// Torque about body Z (yaw), N m.
+    TorqueZ,
+    /// Force along body X, N.
+    ForceX,
+    /// Force along body Y, N.
+    ForceY,
+    /// Force along body Z, N.
+    ForceZ,
+}
+
+impl ExcitationChannel {
+    /// Index in `[torque x, y, z, force x, y, z]`.
+    pub const fn index(self) -> usize {
+        match self {
+            Self::TorqueX => 0,
+            Self::TorqueY => 1,
+            Self::TorqueZ => 2,
+            Self::ForceX => 3,
+            Self::ForceY => 4,
+            Self::ForceZ => 5,
+        }
+    }
+}
+
+/// One window of a designed maneuver: a waveform on one channel from
+/// `start_s` to `stop_s`, its amplitude ramped up over the first
+/// `ramp_periods` whole periods and down over the last ones (the window is
+/// cut to a whole number of periods), and, while it runs, the weights the
+/// thruster allocation puts on thrust noise landing on each accelerometer
+/// axis (time sharing: a window says which thruster groups should carry
+/// it).
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ExcitationWindow {
+    /// Channel driven.
+    pub channel: ExcitationChannel,
+    /// Waveform.
+    pub waveform: Waveform,
+    /// Amplitude: N m on a torque channel, N on a force channel.
+    pub amplitude: f64,
+    /// Period, s.
+    pub period_s: f64,
+    /// Phase, rad.
+    pub phase_rad: f64,
+    /// Window opens, s.
+    pub start_s: f64,
+    /// Window closes, s (infinite: at the end of the excitation).
+    pub stop_s: f64,
+    /// Whole periods of linear ramp at each end.
+    pub ramp_periods: u16,
+    /// Cost per unit thrust, relative to the thrust itself, of the noise a
+    /// thruster puts on accelerometer axis X, Y, Z (its direction cosines
+    /// squared times these), added to the allocation's cost while the
+    /// window runs; zero everywhere is the minimum-thrust allocation.
+    pub noise_weights: [f64; 3],
+}
+
+/// Source of the angular acceleration in the accelerometer-model regressor.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OmegaDotSource {
+    /// From the known commanded torque, J and the gyro (default).
+    CommandedTorque,
+    /// From the measured angular-acceleration output (the paper's reading).
+    Measured,
+}
+
+/// How the two models' estimates are weighted in the fusion.
+#[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub enum FusionWeights {
+    /// Inverse of each model's own covariance.
+    Covariance,
+    /// Fixed standard deviations s1 (accelerometer) and s2 (dynamics), m.
+    Fixed {
+        /// Accelerometer-model standard deviation, m.
+        s1_m: f64,
+        /// Dynamics-model standard deviation, m.
+        s2_m: f64,
+    },
+}
 
 /// Float type the flight software runs in.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]

@@ -20,7 +20,10 @@ pub mod validate;
 pub use codec::{
     decode, encode, encode_body, encode_to_array, Body, MAX_ENCODED, PROTOCOL_VERSION,
 };
-pub use config::{DynOmegaDotSource, FloatType, OnboardTuning, AXIS_OFF};
+pub use config::{
+    AxisExcitation, DynOmegaDotSource, ExcitationChannel, ExcitationWindow, FloatType,
+    FusionWeights, OmegaDotSource, OnboardTuning, Waveform, AXIS_OFF, MAX_WINDOWS,
+};
 pub use error::{DecodeError, EncodeError};
 pub use frames::*;
 pub use presets::{paper_thruster_layout, PAPER_INERTIA_KG_M2, PAPER_MASS_KG, PAPER_MAX_THRUST_N};

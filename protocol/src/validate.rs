@@ -9,10 +9,8 @@
 //! for example the attitude loop is discretised at the control step, so its
 //! natural frequency times the step must stay well below 1.
 
-use crate::frames::{
-    AxisExcitation, ConfigFrame, ExcitationWindow, FusionWeights, Role, SensorFrame, ThrusterSpec,
-    Waveform,
-};
+use crate::config::{AxisExcitation, ExcitationWindow, FusionWeights, Waveform};
+use crate::frames::{ConfigFrame, Role, SensorFrame, ThrusterSpec};
 
 /// Longest MPC horizon the flight software can hold, control steps.
 pub const MAX_MPC_HORIZON_STEPS: u16 = 64;

@@ -27,13 +27,12 @@ use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector3};
 
 use super::consider::ThrusterConsider;
 use super::kf::{ConstantKf, KfError, UpdateReport};
+use super::scaling::ACC_UNITS_PER_M_S2;
 use crate::math::{lit, skew};
 use protocol::MAX_THRUSTERS;
 
 /// Micrometres per metre (unit of `l` inside the filter).
 pub const L_UNITS_PER_M: f64 = 1e6;
-/// Internal acceleration units per m/s^2 (unit 1e-10 m/s^2).
-pub const ACC_UNITS_PER_M_S2: f64 = 1e10;
 /// Seconds per internal time unit (kiloseconds).
 pub const TIME_UNIT_S: f64 = 1e3;
 /// `A` [1/s^2] times this maps `l` [um] to acceleration units [1e-10 m/s^2].

@@ -29,7 +29,7 @@
 
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
 
-use super::accel_model::ACC_UNITS_PER_M_S2;
+use super::scaling::ACC_UNITS_PER_M_S2;
 use crate::math::lit;
 use protocol::MAX_THRUSTERS;
 

@@ -32,6 +32,7 @@ pub mod dyn_model;
 pub mod fusion;
 pub mod kf;
 pub mod outlier;
+pub mod scaling;
 
 use nalgebra::{Cholesky, Matrix3, RealField, Vector3};
 
@@ -123,14 +124,6 @@ pub struct EstimatorConfig {
     pub paper_sigma_accel_m: f64,
     /// Same for the dynamics model (m; the paper's s2 = 1e-5).
     pub paper_sigma_dyn_m: f64,
-}
-
-impl Default for EstimatorConfig {
-    /// The paper's spacecraft and tuning (the preset
-    /// `protocol::ConfigFrame::paper`), as the flight software translates it.
-    fn default() -> Self {
-        crate::config::estimator_config(&protocol::ConfigFrame::paper(protocol::Role::Primary))
-    }
 }
 
 /// One control step's input: a decoded sensor frame plus the applied command.

@@ -121,18 +121,6 @@ pub struct ManeuverConfig {
     pub beam2_azimuth_rad: Option<f64>,
 }
 
-impl ManeuverConfig {
-    /// The paper scenario with the default layout, J = diag(1020, 1823,
-    /// 1018), 10 Hz, plane normal +Z inertial, and the given plan.
-    pub fn paper(plan: ExcitationPlan) -> Self {
-        let frame = protocol::ConfigFrame::paper(protocol::Role::Primary);
-        Self {
-            plan,
-            ..crate::config::maneuver_config(&frame)
-        }
-    }
-}
-
 /// One control step's input (sensor frame), f64 at the boundary.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ManeuverInput {
