@@ -164,7 +164,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
         star_noise_rad: c.sigma_star_rad,
         // Two thrusters of a couple on the assumed arm, each with the
         // per-thruster thrust noise, in quadrature.
-        torque_noise_nm: c.sigma_thrust_n * core::f64::consts::SQRT_2 * t.observer_torque_arm_m,
+        torque_noise_nm: c.thrust_noise_n * core::f64::consts::SQRT_2 * t.observer_torque_arm_m,
         bias_walk_rad_s2: t.disturbance_walk_rad_s2,
         initial_disturbance_nm: c.disturbance_ff_nm,
         mpc_enabled: t.mpc_enabled,
@@ -176,7 +176,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
         monitor: crate::maneuver::fdir::MonitorConfig {
             dt_s,
             mass_kg: c.mass_kg,
-            thrust_noise_n: c.sigma_thrust_n,
+            thrust_noise_n: c.thrust_noise_n,
             accel_noise_m_s2: c.sigma_accel_m_s2,
             scale_sigma: t.thruster_scale_known,
             misalignment_rad: t.thruster_misalignment_known_rad,
@@ -201,7 +201,7 @@ pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
         sigma_accel_m_s2: c.sigma_accel_m_s2,
         sigma_ang_accel_rad_s2: c.sigma_ang_accel_rad_s2,
         sigma_gyro_rad_s: c.sigma_gyro_rad_s,
-        sigma_thrust_n: c.sigma_thrust_n,
+        thrust_noise_n: c.thrust_noise_n,
         thrust_noise_axis_fraction: t.thrust_noise_axis_fraction,
         thruster_arm_m: arm_m,
         omega_dot_source: t.omega_dot_source,

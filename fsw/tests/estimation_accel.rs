@@ -15,7 +15,7 @@ const DT_S: f64 = 0.1;
 const MASS_KG: f64 = 600.0;
 const N_FIRING: u8 = 6;
 const SIGMA_ACC: f64 = 1.85e-10 * 2.236_067_977_499_79; // ASD * sqrt(fs/2)
-const SIGMA_THRUST_N: f64 = 0.3e-6;
+const THRUST_NOISE_N: f64 = 0.3e-6;
 const SIGMA_ANG_ACC: f64 = 1e-6;
 const SIGMA_GYRO: f64 = 1e-8;
 const D_TRUE_M: [f64; 3] = [200e-6, 200e-6, 200e-6];
@@ -72,7 +72,7 @@ fn simulate_with(seed: u64, duration_s: f64, axis_fraction: f64) -> Scenario {
     let l = -d;
     let alpha = Vector3::new(2e-13, -1e-13, 5e-14); // m/s^3
     let beta = Vector3::new(3.8e-8, -1.2e-8, 5e-9); // m/s^2
-    let sigma_thr_axis = (f64::from(N_FIRING) * axis_fraction).sqrt() * SIGMA_THRUST_N / MASS_KG;
+    let sigma_thr_axis = (f64::from(N_FIRING) * axis_fraction).sqrt() * THRUST_NOISE_N / MASS_KG;
     let sub = 10;
     let h = DT_S / f64::from(sub);
     let steps = (duration_s / DT_S).round() as usize;
@@ -133,7 +133,7 @@ fn config() -> EstimatorConfig {
     EstimatorConfig {
         mass_kg: MASS_KG,
         sigma_accel_m_s2: SIGMA_ACC,
-        sigma_thrust_n: SIGMA_THRUST_N,
+        thrust_noise_n: THRUST_NOISE_N,
         sigma_ang_accel_rad_s2: SIGMA_ANG_ACC,
         sigma_gyro_rad_s: SIGMA_GYRO,
         ..EstimatorConfig::default()

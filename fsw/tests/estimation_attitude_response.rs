@@ -15,7 +15,7 @@ use rand_pcg::Pcg64;
 
 const DT_S: f64 = 0.1;
 const STEPS: usize = 6000;
-const SIGMA_THRUST_N: f64 = 3e-7;
+const THRUST_NOISE_N: f64 = 3e-7;
 const SIGMA_TILT_RAD: f64 = 5e-10;
 const FORCE_N: f64 = 2e-4;
 
@@ -51,7 +51,7 @@ fn config() -> AttitudeResponseConfig {
     AttitudeResponseConfig {
         inertia_inv: inv,
         n_thrusters: n,
-        sigma_thrust_n: SIGMA_THRUST_N,
+        thrust_noise_n: THRUST_NOISE_N,
         sigma_tilt_rad: SIGMA_TILT_RAD,
         disturbance_walk_rad_s3_rt_s: 1e-17,
         prior_sigma_d_m: 1e-2,
@@ -129,7 +129,7 @@ fn fly<T: RealField + Copy>(seed: u64, d_m: Vector3<f64>) -> Run {
         let tau = torque_cmd(k);
         let mut tau_noise = Vector3::zeros();
         for a in &arms {
-            tau_noise += a * (SIGMA_THRUST_N * g());
+            tau_noise += a * (THRUST_NOISE_N * g());
         }
         let alpha = j_inv * (tau + f.cross(&d_m) + tau_noise) + b_rad_s2;
         theta += omega * DT_S + alpha * (0.5 * DT_S * DT_S);
@@ -165,7 +165,7 @@ fn torque_information_bound_um() -> Vector3<f64> {
     let j_inv = Matrix3::from_fn(|i, c| cfg.inertia_inv[i][c]);
     let mut sig_tau = Matrix3::zeros();
     for v in torque_arms() {
-        sig_tau += v * v.transpose() * (SIGMA_THRUST_N * SIGMA_THRUST_N);
+        sig_tau += v * v.transpose() * (THRUST_NOISE_N * THRUST_NOISE_N);
     }
     let sig_alpha = j_inv * sig_tau * j_inv.transpose();
     let r = SMatrix::<f64, 2, 2>::from_fn(|i, c| sig_alpha[(i + 1, c + 1)]);

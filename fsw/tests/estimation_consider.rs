@@ -46,7 +46,7 @@ fn config(knowledge: bool) -> EstimatorConfig {
         inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, J_YY, 0.0], [0.0, 0.0, 1018.0]],
         mass_kg: MASS_KG,
         sigma_accel_m_s2: SIGMA_ACC,
-        sigma_thrust_n: 0.0,
+        thrust_noise_n: 0.0,
         gate_significance: None,
         process_noise_bias_m2_s5: 0.0,
         thruster_dirs: dirs,

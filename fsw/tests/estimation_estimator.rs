@@ -193,7 +193,7 @@ fn dynamics_model_with_net_force(source: DynOmegaDotSource) {
     let cfg = EstimatorConfig {
         sigma_ang_accel_rad_s2: sigma_wd,
         sigma_gyro_rad_s: sigma_gyro,
-        sigma_thrust_n: 1e-12,
+        thrust_noise_n: 1e-12,
         dyn_omega_dot_source: source,
         ..EstimatorConfig::default()
     };

@@ -311,7 +311,7 @@ pub struct ConfigFrame {
     /// Star-tracker noise, 1-sigma per axis per sample, rad.
     pub sigma_star_rad: f64,
     /// Thrust noise per firing thruster, 1-sigma per sample, N.
-    pub sigma_thrust_n: f64,
+    pub thrust_noise_n: f64,
     /// Everything else the flight software uses.
     pub tuning: OnboardTuning,
 }

@@ -50,7 +50,7 @@ pub const PAPER_SIGMA_TILT_RAD: f64 = 0.5e-9;
 /// See [`PAPER_SIGMA_GYRO_RAD_S`].
 pub const PAPER_SIGMA_STAR_RAD: f64 = 5e-6;
 /// See [`PAPER_SIGMA_GYRO_RAD_S`].
-pub const PAPER_SIGMA_THRUST_N: f64 = 0.3e-6;
+pub const PAPER_THRUST_NOISE_N: f64 = 0.3e-6;
 
 impl crate::frames::ConfigFrame {
     /// The paper's spacecraft at 10 Hz with the paper tuning, the plane
@@ -77,7 +77,7 @@ impl crate::frames::ConfigFrame {
             sigma_gyro_rad_s: PAPER_SIGMA_GYRO_RAD_S,
             sigma_tilt_rad: PAPER_SIGMA_TILT_RAD,
             sigma_star_rad: PAPER_SIGMA_STAR_RAD,
-            sigma_thrust_n: PAPER_SIGMA_THRUST_N,
+            thrust_noise_n: PAPER_THRUST_NOISE_N,
             tuning: match role {
                 crate::frames::Role::Primary => tuning,
                 crate::frames::Role::Secondary => tuning.hold_only(),

@@ -206,12 +206,12 @@ pub const THRUST_NOISE_RANGE: &str =
 /// Whether a per-thruster thrust noise, N, is in [`THRUST_NOISE_RANGE`] for
 /// this layout: a noise above the thrust it rides on is no actuator. The
 /// simulator checks its truth with the same function.
-pub fn thrust_noise_ok(sigma_thrust_n: f64, thrusters: &[ThrusterSpec]) -> bool {
+pub fn thrust_noise_ok(thrust_noise_n: f64, thrusters: &[ThrusterSpec]) -> bool {
     let weakest = thrusters
         .iter()
         .map(|t| t.max_n)
         .fold(f64::INFINITY, f64::min);
-    sigma_thrust_n.is_finite() && sigma_thrust_n >= 0.0 && sigma_thrust_n <= 0.1 * weakest
+    thrust_noise_n.is_finite() && thrust_noise_n >= 0.0 && thrust_noise_n <= 0.1 * weakest
 }
 
 fn check_channel(
@@ -424,8 +424,8 @@ impl ConfigFrame {
             ConfigError::field("sigma_gyro_rad_s", "finite and > 0 rad/s"),
         )?;
         check(
-            thrust_noise_ok(self.sigma_thrust_n, &self.thrusters),
-            ConfigError::field("sigma_thrust_n", THRUST_NOISE_RANGE),
+            thrust_noise_ok(self.thrust_noise_n, &self.thrusters),
+            ConfigError::field("thrust_noise_n", THRUST_NOISE_RANGE),
         )?;
         if let FusionWeights::Fixed { s1_m, s2_m } = self.tuning.fusion {
             check(

@@ -95,7 +95,7 @@ fn config() -> ConfigFrame {
         sigma_gyro_rad_s: 1.0e-8,
         sigma_tilt_rad: 5.0e-10,
         sigma_star_rad: 5.0e-6,
-        sigma_thrust_n: 3.0e-7,
+        thrust_noise_n: 3.0e-7,
         tuning: OnboardTuning {
             excitation: [
                 axis(Waveform::Cosine, 2.0e-4, 16.0),

@@ -109,7 +109,7 @@ pub struct BoundModel {
     /// Accelerometer white noise per sample, m/s^2.
     pub sigma_accel_m_s2: f64,
     /// Thrust noise of one firing thruster per sample, N.
-    pub sigma_thrust_n: f64,
+    pub thrust_noise_n: f64,
     /// Mass, kg.
     pub mass_kg: f64,
     /// Thruster layout (direction and maximum of each).
@@ -125,7 +125,7 @@ impl BoundModel {
     pub fn primary(truth: &TruthConfig) -> Self {
         Self {
             sigma_accel_m_s2: truth.noise.accel_m_s2,
-            sigma_thrust_n: truth.primary.thrust_noise_n,
+            thrust_noise_n: truth.primary.thrust_noise_n,
             mass_kg: truth.primary.mass_kg,
             thrusters: truth.primary.thrusters.clone(),
             bias_walk_m_s2_rt_s: truth.noise.accel_bias_walk_m_s2_rt_s,
@@ -138,7 +138,7 @@ impl BoundModel {
         let pos = |x: f64| x.is_finite() && x > 0.0;
         let fields = [
             (nonneg(self.sigma_accel_m_s2), "sigma_accel_m_s2"),
-            (nonneg(self.sigma_thrust_n), "sigma_thrust_n"),
+            (nonneg(self.thrust_noise_n), "sigma_thrust_n"),
             (pos(self.mass_kg), "mass_kg"),
             (nonneg(self.bias_walk_m_s2_rt_s), "bias_walk_m_s2_rt_s"),
             (pos(self.prior.sigma_l_m), "prior.sigma_l_m"),
@@ -170,7 +170,7 @@ impl BoundModel {
                 got: thrust_n.len(),
             });
         }
-        let per_thruster = (self.sigma_thrust_n / self.mass_kg).powi(2);
+        let per_thruster = (self.thrust_noise_n / self.mass_kg).powi(2);
         let mut r = [self.sigma_accel_m_s2 * self.sigma_accel_m_s2; 3];
         for (spec, &c) in self.thrusters.iter().zip(thrust_n) {
             if c.clamp(0.0, spec.max_n) > 0.0 {
@@ -370,7 +370,7 @@ mod tests {
     fn model(thrusters: Vec<ThrusterSpec>) -> BoundModel {
         BoundModel {
             sigma_accel_m_s2: SIGMA_M_S2,
-            sigma_thrust_n: 0.3e-6,
+            thrust_noise_n: 0.3e-6,
             mass_kg: 600.0,
             thrusters,
             bias_walk_m_s2_rt_s: 0.0,
@@ -457,7 +457,7 @@ mod tests {
             unreachable!("four commands for four thrusters")
         };
         let s2 = SIGMA_M_S2 * SIGMA_M_S2;
-        let per = (mdl.sigma_thrust_n / mdl.mass_kg).powi(2);
+        let per = (mdl.thrust_noise_n / mdl.mass_kg).powi(2);
         assert!((r[0] - (s2 + 2.0 * per)).abs() < 1e-12 * s2, "{r:?}");
         assert_eq!([r[1], r[2]], [s2, s2]);
         assert_eq!(

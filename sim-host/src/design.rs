@@ -306,7 +306,7 @@ pub fn base_scenario(req: &DesignRequest) -> Scenario {
     s.truth.primary.thrust_noise_n = req.thrust_noise_n;
     s.truth.secondary.thrust_noise_n = req.thrust_noise_n;
     s.truth.constellation = req.constellation;
-    let k = (req.thrust_noise_n / protocol::presets::PAPER_SIGMA_THRUST_N).sqrt();
+    let k = (req.thrust_noise_n / protocol::presets::PAPER_THRUST_NOISE_N).sqrt();
     s.onboard.control_bandwidth_rad_s *= k.max(1.0);
     s.onboard.mpc_margin_rad *= k.max(1.0);
     s.onboard.excitation = [protocol::AXIS_OFF; 3];

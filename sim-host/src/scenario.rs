@@ -634,7 +634,7 @@ impl Scenario {
             sigma_gyro_rad_s: n.gyro_rad_s,
             sigma_tilt_rad: n.tilt_rad,
             sigma_star_rad: n.star_rad,
-            sigma_thrust_n: sc.thrust_noise_n,
+            thrust_noise_n: sc.thrust_noise_n,
             tuning: OnboardSettings {
                 excitation_end_s: tuning.excitation_end_s.min(self.duration_s),
                 ..tuning

@@ -272,7 +272,7 @@ pub fn scenario_path(role: Role, e: &ConfigError) -> String {
         "dt_ns" => "truth.dt_s".into(),
         "inertia_kg_m2" | "mass_kg" => format!("{sc}.{}", e.field),
         "thrusters" => element(&format!("{sc}.thrusters")),
-        "sigma_thrust_n" => format!("{sc}.thrust_noise_n"),
+        "thrust_noise_n" => format!("{sc}.thrust_noise_n"),
         f if f.starts_with("tuning.") => element(&format!("onboard.{}", &f["tuning.".len()..])),
         "plane_normal_inertial" | "orbit_rate_rad_s" | "disturbance_ff_nm" => {
             format!("truth.orbit (the {} derived from it)", e.field)

@@ -29,14 +29,14 @@ use super::consider::ThrusterConsider;
 use super::kf::{ConstantKf, KfError, UpdateReport};
 use super::scaling::ACC_UNITS_PER_M_S2;
 use crate::math::{lit, skew};
+use protocol::units::UM_PER_M;
 use protocol::MAX_THRUSTERS;
 
-/// Micrometres per metre (unit of `l` inside the filter).
-pub const L_UNITS_PER_M: f64 = 1e6;
-/// Seconds per internal time unit (kiloseconds).
+/// Seconds per internal time unit (kiloseconds): a filter scaling, not a
+/// unit conversion (it keeps `t_k` near 1 so `f32` resolves `alpha t`).
 pub const TIME_UNIT_S: f64 = 1e3;
 /// `A` [1/s^2] times this maps `l` [um] to acceleration units [1e-10 m/s^2].
-pub const REGRESSOR_SCALE: f64 = ACC_UNITS_PER_M_S2 / L_UNITS_PER_M;
+pub const REGRESSOR_SCALE: f64 = ACC_UNITS_PER_M_S2 / UM_PER_M;
 
 /// Consecutive gated samples after which the drift states `alpha`, `beta`
 /// are re-opened to their prior. One spike accepted among the first
@@ -168,7 +168,7 @@ impl<T: RealField + Copy> AccelModel<T> {
 
     /// [`AccelModel::new`] in place, the consider state dropped.
     pub(crate) fn init(&mut self, prior: &AccelPrior) -> Result<(), KfError> {
-        let sl = prior.sigma_l_m * L_UNITS_PER_M;
+        let sl = prior.sigma_l_m * UM_PER_M;
         let sa = prior.sigma_alpha_m_s3 * ACC_UNITS_PER_M_S2 * TIME_UNIT_S;
         let sb = prior.sigma_beta_m_s2 * ACC_UNITS_PER_M_S2;
         let mut diag = SVector::<T, 9>::zeros();
@@ -200,7 +200,7 @@ impl<T: RealField + Copy> AccelModel<T> {
         if q_l_m2_s <= 0.0 && q_beta_m2_s5 <= 0.0 {
             return Ok(());
         }
-        let ql = q_l_m2_s * dt_s * L_UNITS_PER_M * L_UNITS_PER_M;
+        let ql = q_l_m2_s * dt_s * UM_PER_M * UM_PER_M;
         let qb = q_beta_m2_s5 * dt_s * ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
         let q = SVector::<T, 9>::from_fn(|i, _| match i {
             0..=2 => lit(ql),
@@ -284,7 +284,7 @@ impl<T: RealField + Copy> AccelModel<T> {
     /// `l` (m) and its covariance (m^2): the filter's, plus what the
     /// thrusters' errors leave when they are not taken as exact.
     pub fn l_m(&self) -> (Vector3<T>, Matrix3<T>) {
-        let s = lit::<T>(1.0 / L_UNITS_PER_M);
+        let s = lit::<T>(1.0 / UM_PER_M);
         let l = self.kf.state().fixed_rows::<3>(0).into_owned() * s;
         let mut p = self.kf.covariance().fixed_view::<3, 3>(0, 0).into_owned();
         if let Some(c) = &self.consider {

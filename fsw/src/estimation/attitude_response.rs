@@ -38,16 +38,13 @@ use super::accel_model::LOCKOUT_SAMPLES;
 use super::consider::thruster_error_covariance;
 use super::kf::{ConstantKf, KfError, UpdateReport};
 use crate::math::{lit, skew};
+use protocol::units::{NRAD_PER_RAD, UM_PER_M};
 use protocol::MAX_THRUSTERS;
 
 /// Number of states: four per axis (pitch, yaw), then `d`.
 pub const STATES: usize = 11;
 /// Index of `d_x`; `d_y`, `d_z` follow.
 const D0: usize = 8;
-/// Nanoradians per radian (the angle unit inside the filter).
-const NRAD_PER_RAD: f64 = 1e9;
-/// Micrometres per metre (the unit of `d` inside the filter).
-const UM_PER_M: f64 = 1e6;
 
 /// The first state of axis `a` (0: pitch, 1: yaw).
 const fn axis0(a: usize) -> usize {
@@ -77,7 +74,7 @@ pub struct AttitudeResponseConfig {
     /// Thrusters in the layout.
     pub n_thrusters: usize,
     /// Thrust noise per firing thruster per step (N).
-    pub sigma_thrust_n: f64,
+    pub thrust_noise_n: f64,
     /// Tilt noise per sample (rad).
     pub sigma_tilt_rad: f64,
     /// Random walk of `b_dot` (rad/s^3 per sqrt(s)).
@@ -207,7 +204,6 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
             && tilt.is_finite()
             && tilt > 0.0
             && walk.is_finite()
-            && cfg.sigma_thrust_n.is_finite()
             && cfg.n_thrusters <= MAX_THRUSTERS;
         if !ok {
             return Err(KfError::NonFiniteInput);
@@ -216,7 +212,7 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
         self.jinv_yz = SMatrix::<f64, 2, 3>::from_fn(|i, j| jinv[(i + 1, j)]).map(lit);
         self.arms = arms;
         self.n_thrusters = cfg.n_thrusters;
-        self.var_thrust = lit(cfg.sigma_thrust_n * cfg.sigma_thrust_n);
+        self.var_thrust = lit(cfg.thrust_noise_n * cfg.thrust_noise_n);
         self.var_tilt = lit(tilt * tilt);
         self.var_walk = lit(walk * walk);
         self.init_consider(cfg)?;

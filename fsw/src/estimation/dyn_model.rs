@@ -31,11 +31,7 @@ use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector3};
 
 use super::kf::{ConstantKf, KfError, UpdateReport};
 use crate::math::{lit, skew};
-
-/// Micrometres per metre (unit of `d` inside the filter).
-pub const D_UNITS_PER_M: f64 = 1e6;
-/// Internal torque units per N m (uN m).
-pub const TORQUE_UNITS_PER_NM: f64 = 1e6;
+use protocol::units::{UM_PER_M, UN_PER_N};
 
 /// Euler's equation solved for the angular acceleration (eq. 22 for one
 /// spacecraft): `omega_dot = J^-1 (tau - omega x J omega)`.
@@ -90,7 +86,7 @@ pub struct DynModel<T: RealField + Copy> {
 impl<T: RealField + Copy> DynModel<T> {
     /// A filter at `d = 0` with 1-sigma `sigma_d_m` per axis.
     pub fn new(sigma_d_m: f64) -> Result<Self, KfError> {
-        let s = sigma_d_m * D_UNITS_PER_M;
+        let s = sigma_d_m * UM_PER_M;
         Ok(Self {
             kf: ConstantKf::new(SVector::zeros(), SMatrix::identity() * lit::<T>(s * s))?,
         })
@@ -101,7 +97,7 @@ impl<T: RealField + Copy> DynModel<T> {
         if q_d_m2_s <= 0.0 {
             return Ok(());
         }
-        let q = q_d_m2_s * dt_s * D_UNITS_PER_M * D_UNITS_PER_M;
+        let q = q_d_m2_s * dt_s * UM_PER_M * UM_PER_M;
         self.kf.predict(&(SMatrix::identity() * lit::<T>(q)))
     }
 
@@ -114,15 +110,14 @@ impl<T: RealField + Copy> DynModel<T> {
         r_nm2: &Matrix3<T>,
         gate: Option<T>,
     ) -> Result<UpdateReport<T>, KfError> {
-        let s = lit::<T>(TORQUE_UNITS_PER_NM);
-        let h =
-            dynamics_measurement_matrix(f_net_n) * lit::<T>(TORQUE_UNITS_PER_NM / D_UNITS_PER_M);
+        let s = lit::<T>(UN_PER_N);
+        let h = dynamics_measurement_matrix(f_net_n) * lit::<T>(UN_PER_N / UM_PER_M);
         self.kf.update(&(y_nm * s), &h, &(r_nm2 * (s * s)), gate)
     }
 
     /// `d` (m) and its covariance (m^2).
     pub fn d_m(&self) -> (Vector3<T>, Matrix3<T>) {
-        let s = lit::<T>(1.0 / D_UNITS_PER_M);
+        let s = lit::<T>(1.0 / UM_PER_M);
         (self.kf.state() * s, self.kf.covariance() * (s * s))
     }
 
@@ -143,8 +138,8 @@ pub struct DirectFilter<T: RealField + Copy> {
 impl<T: RealField + Copy> DirectFilter<T> {
     /// Prior 1-sigma `sigma_d_m`, per-result 1-sigma `sigma_result_m`.
     pub fn new(sigma_d_m: f64, sigma_result_m: f64) -> Result<Self, KfError> {
-        let s = sigma_d_m * D_UNITS_PER_M;
-        let r = sigma_result_m * D_UNITS_PER_M;
+        let s = sigma_d_m * UM_PER_M;
+        let r = sigma_result_m * UM_PER_M;
         Ok(Self {
             kf: ConstantKf::new(SVector::zeros(), SMatrix::identity() * lit::<T>(s * s))?,
             r_um2: r * r,
@@ -153,14 +148,14 @@ impl<T: RealField + Copy> DirectFilter<T> {
 
     /// Update with one per-sample result `d_m` (m).
     pub fn update(&mut self, d_m: &Vector3<T>) -> Result<UpdateReport<T>, KfError> {
-        let z = d_m * lit::<T>(D_UNITS_PER_M);
+        let z = d_m * lit::<T>(UM_PER_M);
         let r = Matrix3::identity() * lit::<T>(self.r_um2);
         self.kf.update(&z, &Matrix3::identity(), &r, None)
     }
 
     /// `d` (m) and its covariance (m^2).
     pub fn d_m(&self) -> (Vector3<T>, Matrix3<T>) {
-        let s = lit::<T>(1.0 / D_UNITS_PER_M);
+        let s = lit::<T>(1.0 / UM_PER_M);
         (self.kf.state() * s, self.kf.covariance() * (s * s))
     }
 

@@ -26,172 +26,33 @@
 
 pub mod accel_model;
 pub mod attitude_response;
+mod build;
 pub mod chi2;
 pub mod consider;
 pub mod dyn_model;
 pub mod fusion;
+mod interface;
 pub mod kf;
 pub mod outlier;
 pub mod scaling;
+mod summary;
 
-use nalgebra::{Cholesky, Matrix3, RealField, Vector3};
+use nalgebra::{Matrix3, RealField, Vector3};
 
 use crate::math::{lit, to_f64, vec3_from_f64};
-use accel_model::{per_sample_inversion, rotation_regressor, AccelModel, AccelPrior};
-use attitude_response::{AttitudeResponse, AttitudeResponseConfig};
+use accel_model::{per_sample_inversion, rotation_regressor, AccelModel};
+use attitude_response::AttitudeResponse;
 use dyn_model::{
     euler_angular_acceleration, min_norm_offset, torque_residual, DirectFilter, DynModel,
 };
-use kf::{KfCounters, KfError, UpdateReport};
+pub use interface::{
+    DynOmegaDotSource, EstimatorConfig, EstimatorError, EstimatorInput, FusionWeights,
+    OmegaDotSource,
+};
 use outlier::{OutlierFilter, OutlierVerdict};
-pub use protocol::FusionWeights;
 use protocol::MAX_THRUSTERS;
-
-/// Where the accelerometer model's regressor and the dynamics model take
-/// `omega_dot` from: the wire's types, one definition.
-pub use protocol::{DynOmegaDotSource, OmegaDotSource};
-
-/// Estimator configuration (SI units, f64).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EstimatorConfig {
-    /// Inertia about the COM, body axes (kg m^2), symmetric positive definite.
-    pub inertia_kg_m2: [[f64; 3]; 3],
-    /// Spacecraft mass (kg).
-    pub mass_kg: f64,
-    /// Accelerometer white noise per sample (m/s^2).
-    pub sigma_accel_m_s2: f64,
-    /// Angular-acceleration output noise per sample (rad/s^2).
-    pub sigma_ang_accel_rad_s2: f64,
-    /// Gyro noise per sample (rad/s).
-    pub sigma_gyro_rad_s: f64,
-    /// Thrust noise per firing thruster per sample (N).
-    pub sigma_thrust_n: f64,
-    /// Multiplier on the per-axis thrust-noise variance of
-    /// [`EstimatorInput::firing_axes`] (1.0: as given).
-    pub thrust_noise_axis_fraction: f64,
-    /// Moment arm of a thruster about the COM (m), for the thrust-noise
-    /// torque in the dynamics model.
-    pub thruster_arm_m: f64,
-    /// Source of `omega_dot` in the accelerometer regressor.
-    pub omega_dot_source: OmegaDotSource,
-    /// Source of the measured `omega_dot` in the dynamics model.
-    pub dyn_omega_dot_source: DynOmegaDotSource,
-    /// Run the paper's per-sample inversions (eqs. 50, 52) with outlier
-    /// rejection and `H = I` preprocessing, and fuse those.
-    pub per_sample_inversion: bool,
-    /// Fusion weights.
-    pub fusion: FusionWeights,
-    /// Significance of the innovation gate (e.g. 0.001); `None` disables it.
-    pub gate_significance: Option<f64>,
-    /// Random walk of `d` (m^2/s); 0 for a constant state.
-    pub process_noise_d_m2_s: f64,
-    /// Random walk of the accelerometer bias `beta` ((m/s^2)^2/s).
-    pub process_noise_bias_m2_s5: f64,
-    /// Significance of the Mahalanobis outlier test (eq. 57).
-    pub outlier_significance: f64,
-    /// Length of the outlier buffer (at most 256).
-    pub outlier_window: usize,
-    /// Results buffered before the outlier test starts.
-    pub outlier_min_samples: usize,
-    /// Initial 1-sigma of each component of `d` (m).
-    pub initial_sigma_d_m: f64,
-    /// Initial 1-sigma of the accelerometer bias `beta` (m/s^2).
-    pub initial_sigma_bias_m_s2: f64,
-    /// Initial 1-sigma of the accelerometer drift rate `alpha` (m/s^3).
-    pub initial_sigma_drift_m_s3: f64,
-    /// Net force below which the dynamics model is not updated (N).
-    pub min_net_force_n: f64,
-    /// Thruster directions of the layout (body, unit), the first
-    /// `n_thrusters` of them.
-    pub thruster_dirs: [[f64; 3]; MAX_THRUSTERS],
-    /// Thruster positions of the layout (body, from the nominal COM, m),
-    /// the first `n_thrusters` of them: the attitude-response model's
-    /// thrust-noise torque.
-    pub thruster_pos_m: [[f64; 3]; MAX_THRUSTERS],
-    /// Thrusters in the layout.
-    pub n_thrusters: usize,
-    /// Beam-tilt sensor noise per sample (rad), pitch and yaw.
-    pub sigma_tilt_rad: f64,
-    /// Random-walk density of the disturbance acceleration's rate in the
-    /// attitude-response model (rad/s^3 per sqrt(s)).
-    pub attitude_disturbance_walk_rad_s3_rt_s: f64,
-    /// 1-sigma of each thruster's direction error, rad (0: exact).
-    pub thruster_misalignment_known_rad: f64,
-    /// 1-sigma of each thruster's relative scale error (0: exact).
-    pub thruster_scale_known: f64,
-    /// 1-sigma of one per-sample accelerometer result in the `H = I`
-    /// preprocessing filter (m; the paper's s1 = 1e-6).
-    pub paper_sigma_accel_m: f64,
-    /// Same for the dynamics model (m; the paper's s2 = 1e-5).
-    pub paper_sigma_dyn_m: f64,
-}
-
-/// One control step's input: a decoded sensor frame plus the applied command.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EstimatorInput {
-    /// Sample time (s), strictly increasing.
-    pub t_s: f64,
-    /// Gyro angular rate at `t_s` (body, rad/s).
-    pub gyro_rad_s: [f64; 3],
-    /// Angular-acceleration output, average over the step just ended (rad/s^2).
-    pub ang_accel_rad_s2: [f64; 3],
-    /// Accelerometer output, average over the step just ended (m/s^2).
-    pub accel_m_s2: [f64; 3],
-    /// Commanded torque (body, about the nominal COM, N m) applied over the
-    /// step that the accelerometer sample averages.
-    pub torque_cmd_nm: [f64; 3],
-    /// Commanded net thruster force over the same step (body, N).
-    pub force_cmd_n: [f64; 3],
-    /// Number of thrusters firing over the step.
-    pub n_firing: u8,
-    /// Each thruster's commanded force over the step, N (0 beyond the
-    /// layout); the consider covariance weights its error by it.
-    pub thrust_n: [f64; MAX_THRUSTERS],
-    /// Force noise per body axis over the step, in firing thrusters: the
-    /// sum over the firing thrusters of their squared direction cosines
-    /// (a thruster pushing along X counts 1 on X and 0 on Y and Z). The
-    /// thrust noise variance on axis i is `sigma_thrust^2 * firing_axes[i]`;
-    /// `[n_firing; 3]` is the conservative isotropic bound.
-    pub firing_axes: [f64; 3],
-    /// Beam tilt at `t_s` (pitch, yaw; rad): what the attitude-response
-    /// model compares its integrated torque balance with.
-    pub tilt_rad: [f64; 2],
-    /// False when the tilt sensors' sample is not to be used.
-    pub tilt_valid: bool,
-    /// False when the frame is not to be used (skipped and counted).
-    pub valid: bool,
-}
-
-/// Why the estimator refused a configuration or an input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum EstimatorError {
-    /// A configuration value is out of range (the field is named).
-    InvalidConfig(&'static str),
-    /// The inertia matrix is not symmetric positive definite.
-    InvalidInertia,
-    /// A chi-square critical value could not be computed.
-    Chi2(chi2::Chi2Error),
-    /// A filter could not be initialised.
-    Filter(KfError),
-    /// An input holds a NaN or an infinity (nothing was changed).
-    NonFiniteInput,
-    /// `t_s` is not after the previous sample's (nothing was changed).
-    NonIncreasingTime,
-}
-
-impl core::fmt::Display for EstimatorError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            Self::InvalidConfig(field) => write!(f, "invalid estimator configuration: {field}"),
-            Self::InvalidInertia => f.write_str("inertia not symmetric positive definite"),
-            Self::Chi2(e) => write!(f, "chi-square: {e}"),
-            Self::Filter(e) => write!(f, "filter: {e}"),
-            Self::NonFiniteInput => f.write_str("non-finite estimator input"),
-            Self::NonIncreasingTime => f.write_str("sample time not increasing"),
-        }
-    }
-}
+use summary::{model_estimate, with_counters};
+pub use summary::{EstimateSummary, ModelEstimate};
 
 /// Health bits of [`EstimateSummary::health`].
 pub mod health {
@@ -270,56 +131,6 @@ impl Consistency {
     }
 }
 
-/// One model's (or the fused) estimate.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ModelEstimate {
-    /// COM offset `d` (body, m).
-    pub d_m: [f64; 3],
-    /// 1-sigma of each component of `d` (m).
-    pub sigma_m: [f64; 3],
-    /// Covariance of `d` (m^2).
-    pub cov_m2: [[f64; 3]; 3],
-    /// Last normalised innovation squared.
-    pub last_nis: f64,
-    /// Last `nis / gate` (0 without a gate).
-    pub last_test_ratio: f64,
-    /// Updates accepted.
-    pub accepted: u32,
-    /// Updates rejected by the innovation gate.
-    pub rejected_gate: u32,
-    /// Results rejected by the Mahalanobis outlier test.
-    pub rejected_outlier: u32,
-    /// Updates or per-sample solutions that failed (typed error, counted).
-    pub errors: u32,
-    /// Times the model's drift states were re-opened after a lock-out (the
-    /// accelerometer model's gate rejecting sample after sample).
-    pub reopened: u32,
-}
-
-/// The estimator's output.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct EstimateSummary {
-    /// Accelerometer model, recursive 9-state filter.
-    pub accel: ModelEstimate,
-    /// Dynamics model, recursive filter with `H = [F x]`.
-    pub dynamics: ModelEstimate,
-    /// Per-sample inversion of the accelerometer model (eq. 50) after
-    /// outlier rejection and `H = I` preprocessing (paper-literal mode only).
-    pub accel_inversion: ModelEstimate,
-    /// Per-sample minimum-norm solution of the dynamics model (eq. 52) after
-    /// outlier rejection and `H = I` preprocessing (paper-literal mode only).
-    pub dynamics_inversion: ModelEstimate,
-    /// Fusion (eqs. 53-54) of the recursive pair, or of the inversion pair
-    /// in the paper-literal mode.
-    pub fused: ModelEstimate,
-    /// Health bits ([`health`]).
-    pub health: u16,
-    /// Valid frames processed.
-    pub frames: u32,
-    /// Frames marked invalid and skipped.
-    pub invalid_frames: u32,
-}
-
 /// Paper-literal per-sample path of one model.
 #[derive(Debug, Clone)]
 struct InversionPath<T: RealField + Copy> {
@@ -351,247 +162,7 @@ pub struct Estimator<T: RealField + Copy> {
     invalid_frames: u32,
 }
 
-fn positive(x: f64, name: &'static str) -> Result<(), EstimatorError> {
-    if x.is_finite() && x > 0.0 {
-        Ok(())
-    } else {
-        Err(EstimatorError::InvalidConfig(name))
-    }
-}
-
-fn non_negative(x: f64, name: &'static str) -> Result<(), EstimatorError> {
-    if x.is_finite() && x >= 0.0 {
-        Ok(())
-    } else {
-        Err(EstimatorError::InvalidConfig(name))
-    }
-}
-
-fn mat3_from_f64<T: RealField + Copy>(m: &[[f64; 3]; 3]) -> Matrix3<T> {
-    Matrix3::from_fn(|i, j| lit(m.get(i).and_then(|r| r.get(j)).copied().unwrap_or(f64::NAN)))
-}
-
-fn mat3_to_f64<T: RealField + Copy>(m: &Matrix3<T>) -> [[f64; 3]; 3] {
-    let mut out = [[0.0; 3]; 3];
-    for (i, row) in out.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = m.get((i, j)).map_or(f64::NAN, |x| to_f64(*x));
-        }
-    }
-    out
-}
-
-fn model_estimate<T: RealField + Copy>(d: &Vector3<T>, p: &Matrix3<T>) -> ModelEstimate {
-    let cov = mat3_to_f64(p);
-    let mut sigma = [0.0; 3];
-    for (i, s) in sigma.iter_mut().enumerate() {
-        let v = cov
-            .get(i)
-            .and_then(|r| r.get(i))
-            .copied()
-            .unwrap_or(f64::NAN);
-        *s = libm::sqrt(v.max(0.0));
-    }
-    ModelEstimate {
-        d_m: crate::math::vec3_to_f64(d),
-        sigma_m: sigma,
-        cov_m2: cov,
-        ..ModelEstimate::default()
-    }
-}
-
-fn with_counters<T: RealField + Copy>(
-    mut e: ModelEstimate,
-    c: KfCounters,
-    last: Option<UpdateReport<T>>,
-) -> ModelEstimate {
-    e.accepted = c.accepted;
-    e.rejected_gate = c.rejected_gate;
-    e.errors = c.errors;
-    if let Some(r) = last {
-        e.last_nis = to_f64(r.nis);
-        e.last_test_ratio = r.test_ratio.map_or(0.0, to_f64);
-    }
-    e
-}
-
 impl<T: RealField + Copy> Estimator<T> {
-    /// Build an estimator; every configuration value is checked.
-    pub fn new(cfg: &EstimatorConfig) -> Result<Self, EstimatorError> {
-        let mut slot = None;
-        Self::new_in(&mut slot, cfg)?;
-        slot.ok_or(EstimatorError::InvalidConfig("estimator"))
-    }
-
-    /// [`Estimator::new`] built in `slot`: filled when this returns `Ok`;
-    /// after an error, left as it was by a refused configuration value and
-    /// `None` otherwise. The estimator is written where it stays and its
-    /// two large models are filled there: built by value and returned, it
-    /// (11 KB in f32) and each model were temporaries on the stack of the
-    /// configuration, which is the flight software's RAM high-water mark.
-    pub fn new_in(slot: &mut Option<Self>, cfg: &EstimatorConfig) -> Result<(), EstimatorError> {
-        positive(cfg.mass_kg, "mass_kg")?;
-        positive(cfg.sigma_accel_m_s2, "sigma_accel_m_s2")?;
-        positive(cfg.sigma_ang_accel_rad_s2, "sigma_ang_accel_rad_s2")?;
-        positive(cfg.sigma_gyro_rad_s, "sigma_gyro_rad_s")?;
-        non_negative(cfg.sigma_thrust_n, "sigma_thrust_n")?;
-        non_negative(cfg.thrust_noise_axis_fraction, "thrust_noise_axis_fraction")?;
-        non_negative(cfg.thruster_arm_m, "thruster_arm_m")?;
-        non_negative(cfg.process_noise_d_m2_s, "process_noise_d_m2_s")?;
-        non_negative(cfg.process_noise_bias_m2_s5, "process_noise_bias_m2_s5")?;
-        positive(cfg.initial_sigma_d_m, "initial_sigma_d_m")?;
-        positive(cfg.initial_sigma_bias_m_s2, "initial_sigma_bias_m_s2")?;
-        positive(cfg.initial_sigma_drift_m_s3, "initial_sigma_drift_m_s3")?;
-        non_negative(cfg.min_net_force_n, "min_net_force_n")?;
-        non_negative(
-            cfg.thruster_misalignment_known_rad,
-            "thruster_misalignment_known_rad",
-        )?;
-        non_negative(cfg.thruster_scale_known, "thruster_scale_known")?;
-        if cfg.n_thrusters > MAX_THRUSTERS {
-            return Err(EstimatorError::InvalidConfig("n_thrusters"));
-        }
-        positive(cfg.paper_sigma_accel_m, "paper_sigma_accel_m")?;
-        positive(cfg.paper_sigma_dyn_m, "paper_sigma_dyn_m")?;
-        if let FusionWeights::Fixed { s1_m, s2_m } = cfg.fusion {
-            positive(s1_m, "fusion.s1_m")?;
-            positive(s2_m, "fusion.s2_m")?;
-        }
-        let j64 = mat3_from_f64::<f64>(&cfg.inertia_kg_m2);
-        if !j64.iter().all(|v| v.is_finite()) || (j64 - j64.transpose()).norm() > 1e-9 * j64.norm()
-        {
-            return Err(EstimatorError::InvalidInertia);
-        }
-        let j_inv64 = Cholesky::new(j64)
-            .ok_or(EstimatorError::InvalidInertia)?
-            .inverse();
-        let gate = match cfg.gate_significance {
-            Some(s) => Some(lit::<T>(
-                chi2::chi2_critical(s, 3).map_err(EstimatorError::Chi2)?,
-            )),
-            None => None,
-        };
-        let attitude_gate = match cfg.gate_significance {
-            Some(s) => Some(lit::<T>(
-                chi2::chi2_critical(s, 2).map_err(EstimatorError::Chi2)?,
-            )),
-            None => None,
-        };
-        let outlier_threshold =
-            chi2::chi2_critical(cfg.outlier_significance, 3).map_err(EstimatorError::Chi2)?;
-        let prior = AccelPrior {
-            sigma_l_m: cfg.initial_sigma_d_m,
-            sigma_alpha_m_s3: cfg.initial_sigma_drift_m_s3,
-            sigma_beta_m_s2: cfg.initial_sigma_bias_m_s2,
-        };
-        let filt = EstimatorError::Filter;
-        // Small parts first: a `?` inside the literal would make all of it
-        // a temporary again.
-        let dynamics = DynModel::new(cfg.initial_sigma_d_m).map_err(filt)?;
-        let inv_accel =
-            DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_accel_m).map_err(filt)?;
-        let inv_dyn =
-            DirectFilter::new(cfg.initial_sigma_d_m, cfg.paper_sigma_dyn_m).map_err(filt)?;
-        let est = slot.insert(Self {
-            cfg: *cfg,
-            j: j64.map(lit),
-            j_inv: j_inv64.map(lit),
-            gate,
-            accel: AccelModel::blank(),
-            dynamics,
-            attitude: AttitudeResponse::blank(),
-            attitude_gate,
-            fit_accel: Consistency::NEW,
-            fit_dyn: Consistency::NEW,
-            inv_accel: InversionPath {
-                filter: inv_accel,
-                rejected_outlier: 0,
-                errors: 0,
-            },
-            inv_dyn: InversionPath {
-                filter: inv_dyn,
-                rejected_outlier: 0,
-                errors: 0,
-            },
-            outliers: OutlierFilter::new(
-                lit(outlier_threshold),
-                cfg.outlier_window,
-                cfg.outlier_min_samples,
-            ),
-            last_t_s: None,
-            prev_gyro: None,
-            health: health::NO_ACCEL_DATA,
-            frames: 0,
-            invalid_frames: 0,
-        });
-        // The two large models are filled where they stay.
-        let filled = Self::init_accel_model(&mut est.accel, cfg, &prior).and_then(|()| {
-            est.attitude
-                .init(&Self::attitude_config(cfg, &j_inv64)?)
-                .map_err(filt)
-        });
-        if filled.is_err() {
-            *slot = None;
-        }
-        filled
-    }
-
-    /// The accelerometer model in place, carrying the thrusters' errors
-    /// when the configuration does not take the catalogue as exact.
-    fn init_accel_model(
-        m: &mut AccelModel<T>,
-        cfg: &EstimatorConfig,
-        prior: &AccelPrior,
-    ) -> Result<(), EstimatorError> {
-        m.init(prior).map_err(EstimatorError::Filter)?;
-        let dirs = cfg
-            .thruster_dirs
-            .get(..cfg.n_thrusters)
-            .ok_or(EstimatorError::InvalidConfig("n_thrusters"))?;
-        let sd = cfg.thruster_misalignment_known_rad;
-        let ss = cfg.thruster_scale_known;
-        if (sd > 0.0 || ss > 0.0) && !m.consider_thrusters(dirs, sd, ss, cfg.mass_kg) {
-            return Err(EstimatorError::InvalidConfig("thruster_dirs"));
-        }
-        Ok(())
-    }
-
-    /// What the attitude-response model needs, the inverse inertia among
-    /// it. Built (and checked) whatever the dynamics source, so that a
-    /// configuration cannot be refused only when the model is switched on.
-    fn attitude_config(
-        cfg: &EstimatorConfig,
-        j_inv64: &Matrix3<f64>,
-    ) -> Result<AttitudeResponseConfig, EstimatorError> {
-        positive(cfg.sigma_tilt_rad, "sigma_tilt_rad")?;
-        non_negative(
-            cfg.attitude_disturbance_walk_rad_s3_rt_s,
-            "attitude_disturbance_walk_rad_s3_rt_s",
-        )?;
-        // The model refuses a non-finite torque arm as a filter error; a
-        // configuration names its field.
-        let finite = cfg
-            .thruster_pos_m
-            .iter()
-            .take(cfg.n_thrusters)
-            .all(|r| crate::math::all_finite(r));
-        if !finite {
-            return Err(EstimatorError::InvalidConfig("thruster_pos_m"));
-        }
-        Ok(AttitudeResponseConfig {
-            inertia_inv: mat3_to_f64(j_inv64),
-            n_thrusters: cfg.n_thrusters,
-            sigma_thrust_n: cfg.sigma_thrust_n,
-            sigma_tilt_rad: cfg.sigma_tilt_rad,
-            disturbance_walk_rad_s3_rt_s: cfg.attitude_disturbance_walk_rad_s3_rt_s,
-            prior_sigma_d_m: cfg.initial_sigma_d_m,
-            thruster_dir: cfg.thruster_dirs,
-            thruster_pos_m: cfg.thruster_pos_m,
-            misalignment_known_rad: cfg.thruster_misalignment_known_rad,
-            scale_known: cfg.thruster_scale_known,
-        })
-    }
-
     /// True when the dynamics model is the attitude response.
     fn attitude_response(&self) -> bool {
         self.cfg.dyn_omega_dot_source == DynOmegaDotSource::AttitudeResponse
@@ -759,7 +330,7 @@ impl<T: RealField + Copy> Estimator<T> {
     /// Per-axis accelerometer noise variance: the thrusters' net-force noise
     /// reaches the accelerometer axis by axis, as the firing thrusters point.
     fn accel_noise_variance(&self, firing_axes: [f64; 3]) -> [f64; 3] {
-        let st = self.cfg.sigma_thrust_n / self.cfg.mass_kg;
+        let st = self.cfg.thrust_noise_n / self.cfg.mass_kg;
         firing_axes.map(|share| {
             self.cfg.sigma_accel_m_s2 * self.cfg.sigma_accel_m_s2
                 + share * self.cfg.thrust_noise_axis_fraction * st * st
@@ -841,7 +412,7 @@ impl<T: RealField + Copy> Estimator<T> {
     /// Covariance of the torque residual: `R = J (sig^2 I) J^T` plus the
     /// thrust-noise torque of the firing thrusters.
     fn dynamics_noise_covariance(&self, sig: f64, n_firing: f64) -> Matrix3<T> {
-        let tn = self.cfg.sigma_thrust_n * self.cfg.thruster_arm_m;
+        let tn = self.cfg.thrust_noise_n * self.cfg.thruster_arm_m;
         self.j * self.j.transpose() * lit::<T>(sig * sig)
             + Matrix3::identity()
                 * lit::<T>(n_firing * self.cfg.thrust_noise_axis_fraction * tn * tn)

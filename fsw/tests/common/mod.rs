@@ -17,12 +17,12 @@ pub const GG_TORQUE_NM: [f64; 3] = [0.0, 0.0, 4e-7];
 
 /// One control step of the plant: `th` (small-angle attitude from the LOS
 /// frame, rad) and `w` (rate relative to it, rad/s) advanced by `cfg.dt_s`
-/// under the thrusts commanded, each firing thruster with `sigma_thrust_n`
+/// under the thrusts commanded, each firing thruster with `thrust_noise_n`
 /// of noise drawn from `noise` (unit normal).
 pub fn plant_step(
     cfg: &ManeuverConfig,
     thrust_n: &[f64],
-    sigma_thrust_n: f64,
+    thrust_noise_n: f64,
     noise: &mut impl FnMut() -> f64,
     th: &mut Vector3<f64>,
     w: &mut Vector3<f64>,
@@ -32,7 +32,7 @@ pub fn plant_step(
     let mut tau = Vector3::from(GG_TORQUE_NM);
     for (spec, f) in cfg.thrusters.iter().zip(thrust_n.iter()) {
         if *f > 0.0 {
-            let fk = *f + sigma_thrust_n * noise();
+            let fk = *f + thrust_noise_n * noise();
             let fv = Vector3::from(spec.dir) * fk;
             tau += (Vector3::from(spec.r_m) - d).cross(&fv);
         }

@@ -108,7 +108,7 @@ pub struct MethodModel {
     /// Angular-acceleration output white noise per sample, rad/s^2.
     pub sigma_ang_accel_rad_s2: f64,
     /// Thrust noise per firing thruster per sample, N.
-    pub sigma_thrust_n: f64,
+    pub thrust_noise_n: f64,
     /// Random-walk density of the accelerometer bias, m/s^2 per sqrt(s).
     pub bias_walk_m_s2_rt_s: f64,
 }
@@ -124,7 +124,7 @@ impl MethodModel {
             mass_kg: p.mass_kg,
             sigma_accel_m_s2: n.accel_m_s2,
             sigma_ang_accel_rad_s2: n.ang_accel_rad_s2,
-            sigma_thrust_n: p.thrust_noise_n,
+            thrust_noise_n: p.thrust_noise_n,
             bias_walk_m_s2_rt_s: n.accel_bias_walk_m_s2_rt_s,
         }
     }
@@ -141,7 +141,7 @@ impl MethodModel {
                 nonneg(self.sigma_ang_accel_rad_s2),
                 "sigma_ang_accel_rad_s2",
             ),
-            (nonneg(self.sigma_thrust_n), "sigma_thrust_n"),
+            (nonneg(self.thrust_noise_n), "sigma_thrust_n"),
             (nonneg(self.bias_walk_m_s2_rt_s), "bias_walk_m_s2_rt_s"),
             (
                 self.inertia_kg_m2.iter().flatten().all(|x| x.is_finite()),
@@ -373,7 +373,7 @@ fn noise_variance_units(
     l_guess_um: &Vector3<f64>,
 ) -> Vector3<f64> {
     let u2 = ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
-    let thrust = (model.sigma_thrust_n / model.mass_kg).powi(2);
+    let thrust = (model.thrust_noise_n / model.mass_kg).powi(2);
     let wd2 = match source {
         OmegaDotSource::Measured => model.sigma_ang_accel_rad_s2.powi(2),
         OmegaDotSource::EulerFromTorque => 0.0,
@@ -651,7 +651,7 @@ pub(crate) mod synth {
         /// Accelerometer white noise, m/s^2.
         pub sigma_accel_m_s2: f64,
         /// Thrust noise per firing thruster, N.
-        pub sigma_thrust_n: f64,
+        pub thrust_noise_n: f64,
         /// Angular-acceleration output white noise, rad/s^2.
         pub sigma_ang_accel_rad_s2: f64,
         /// A spike of this many noise sigmas on every axis of one sample.
@@ -669,7 +669,7 @@ pub(crate) mod synth {
                 alpha_m_s3: [1e-12, -3e-12, 2e-12],
                 walk_m_s2_rt_s: 0.0,
                 sigma_accel_m_s2: 4e-10,
-                sigma_thrust_n: 0.3e-6,
+                thrust_noise_n: 0.3e-6,
                 sigma_ang_accel_rad_s2: 0.0,
                 outlier: None,
             }
@@ -701,7 +701,7 @@ pub(crate) mod synth {
             mass_kg: MASS_KG,
             sigma_accel_m_s2: cfg.sigma_accel_m_s2,
             sigma_ang_accel_rad_s2: cfg.sigma_ang_accel_rad_s2,
-            sigma_thrust_n: cfg.sigma_thrust_n,
+            thrust_noise_n: cfg.thrust_noise_n,
             bias_walk_m_s2_rt_s: cfg.walk_m_s2_rt_s,
         };
         let mut rng = seed.map(|s| crate::rng::stream(s, "methods.synth"));
@@ -729,7 +729,7 @@ pub(crate) mod synth {
             let bias = Vector3::from(cfg.beta_m_s2) + Vector3::from(cfg.alpha_m_s3) * tsince + walk;
             let noise = Vector3::from_fn(|i, _| {
                 let var = cfg.sigma_accel_m_s2.powi(2)
-                    + (cfg.sigma_thrust_n / MASS_KG).powi(2) * firing_axes[i];
+                    + (cfg.thrust_noise_n / MASS_KG).powi(2) * firing_axes[i];
                 var.sqrt() * gauss()
             });
             let spike = match cfg.outlier {
@@ -795,7 +795,7 @@ mod tests {
             mass_kg: 600.0,
             sigma_accel_m_s2: 1e-10,
             sigma_ang_accel_rad_s2: 0.0,
-            sigma_thrust_n: 0.0,
+            thrust_noise_n: 0.0,
             bias_walk_m_s2_rt_s: 0.0,
         };
         let l = Vector3::new(1e-4, -2e-4, 3e-4);

@@ -63,7 +63,7 @@ impl Default for SpacecraftConfig {
             com_offset_m: [200e-6; 3],
             box_m: [2.0, 2.0, 1.0],
             thrusters: thrusters::default_layout(),
-            thrust_noise_n: protocol::presets::PAPER_SIGMA_THRUST_N,
+            thrust_noise_n: protocol::presets::PAPER_THRUST_NOISE_N,
             thruster_misalignment_rad: 0.0,
             thruster_scale_sigma: 0.0,
         }
