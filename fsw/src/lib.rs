@@ -1,5 +1,10 @@
 #![no_std]
-#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
 //! comcal onboard flight software.
 //!
 //! `no_std`, no allocator, no panics: every fallible step returns a typed

@@ -242,7 +242,7 @@ impl<T: RealField + Copy> Onboard<T> {
             sticky_health: 0,
             min_margin_rad: f64::INFINITY,
             plan_scale,
-            thruster_dirs: c.thrusters.iter().map(|t| t.dir).collect(),
+            thruster_dirs: thruster_dirs(c),
         });
         if c.role == Role::Primary {
             if let Err(e) = Estimator::new_in(&mut a.estimator, &estimator_config(c)) {
@@ -452,6 +452,19 @@ fn flew_over_step<T: RealField + Copy>(
         (Some(1), Flown::Next | Flown::Command) => a.applied_next.unwrap_or(nothing),
         _ => nothing,
     })
+}
+
+/// The layout's thruster directions. Pushed one by one: `collect` into a
+/// `heapless::Vec` panics on overflow, and the two have the same capacity,
+/// so nothing is ever left out.
+fn thruster_dirs(c: &ConfigFrame) -> heapless::Vec<[f64; 3], MAX_THRUSTERS> {
+    let mut dirs = heapless::Vec::new();
+    for t in &c.thrusters {
+        if dirs.push(t.dir).is_err() {
+            break;
+        }
+    }
+    dirs
 }
 
 /// Each firing thruster's noise lands on the axes it points along: the

@@ -70,7 +70,14 @@ pub fn decode_in_place(buf: &mut [u8]) -> Option<usize> {
         if run.contains(&0) {
             return None;
         }
-        buf.copy_within(start..end, write);
+        // The run moves down to `write` (never past `read`, so source and
+        // destination may overlap, the destination first): copied forward
+        // through cells, which cannot panic, where `copy_within` checks
+        // its ranges with one.
+        let window = core::cell::Cell::from_mut(buf.get_mut(write..end)?).as_slice_of_cells();
+        for (o, b) in window.iter().zip(window.iter().skip(start - write)) {
+            o.set(b.get());
+        }
         write += code - 1;
         read = end;
         if code < 255 && read < n {

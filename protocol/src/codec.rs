@@ -239,6 +239,8 @@ fn from_payload<T: DeserializeOwned>(payload: &[u8]) -> Result<T, DecodeError> {
 }
 
 #[cfg(test)]
+// A test's slicing out of range is its failure, not a flight panic.
+#[allow(clippy::indexing_slicing)]
 mod tests {
     use super::crc32c;
     use crc::{Crc, CRC_32_ISCSI};

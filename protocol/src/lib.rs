@@ -1,5 +1,10 @@
 #![no_std]
-#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
 //! Wire frames between comcal flight software and simulator.
 //!
 //! Each frame is `[version][kind][postcard payload][CRC-32C LE]`, COBS

@@ -95,15 +95,42 @@ pub fn per_sample_inversion<T: RealField + Copy>(
     if !det.is_finite() || norm <= T::zero() || det.abs() <= tol {
         return Err(InversionError::SingularRegressor);
     }
-    let inv = a_mat
-        .try_inverse()
-        .ok_or(InversionError::SingularRegressor)?;
+    let inv = inverse3(a_mat).ok_or(InversionError::SingularRegressor)?;
     let x = inv * a_rota;
     if x.iter().all(|v| v.is_finite()) {
         Ok(x)
     } else {
         Err(InversionError::NonFinite)
     }
+}
+
+/// The inverse of a 3x3 matrix by its cofactors, `None` when the
+/// determinant is zero: nalgebra's `try_inverse` for this size, operation
+/// for operation (so the same bits), written here because the generic
+/// `try_inverse` keeps an LU branch for larger sizes whose slicing can
+/// panic, and the flight build must not link a panic.
+fn inverse3<T: RealField + Copy>(m: &Matrix3<T>) -> Option<Matrix3<T>> {
+    let (m11, m12, m13) = (m.m11, m.m12, m.m13);
+    let (m21, m22, m23) = (m.m21, m.m22, m.m23);
+    let (m31, m32, m33) = (m.m31, m.m32, m.m33);
+    let minor_m12_m23 = m22 * m33 - m32 * m23;
+    let minor_m11_m23 = m21 * m33 - m31 * m23;
+    let minor_m11_m22 = m21 * m32 - m31 * m22;
+    let det = m11 * minor_m12_m23 - m12 * minor_m11_m23 + m13 * minor_m11_m22;
+    if det == T::zero() {
+        return None;
+    }
+    Some(Matrix3::new(
+        minor_m12_m23 / det,
+        (m13 * m32 - m33 * m12) / det,
+        (m12 * m23 - m22 * m13) / det,
+        -minor_m11_m23 / det,
+        (m11 * m33 - m31 * m13) / det,
+        (m13 * m21 - m23 * m11) / det,
+        minor_m11_m22 / det,
+        (m12 * m31 - m32 * m11) / det,
+        (m11 * m22 - m21 * m12) / det,
+    ))
 }
 
 /// Measurement matrix `H_k = [A_k, t_k I, I]` in internal units.
@@ -312,5 +339,44 @@ impl core::fmt::Display for InversionError {
             }
             Self::NonFinite => f.write_str("per-sample inversion: result not finite"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cofactor inverse is nalgebra's, bit for bit, in both precisions.
+    #[test]
+    fn inverse3_is_nalgebras_try_inverse() {
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..1000 {
+            let m = Matrix3::<f64>::from_fn(|_, _| next());
+            let same64 = match (inverse3(&m), m.try_inverse()) {
+                (Some(a), Some(b)) => a
+                    .iter()
+                    .zip(b.iter())
+                    .all(|(p, q)| p.to_bits() == q.to_bits()),
+                (a, b) => a.is_none() && b.is_none(),
+            };
+            assert!(same64);
+            let m32 = m.map(|v| v as f32);
+            let same = match (inverse3(&m32), m32.try_inverse()) {
+                (Some(a), Some(b)) => a
+                    .iter()
+                    .zip(b.iter())
+                    .all(|(p, q)| p.to_bits() == q.to_bits()),
+                (a, b) => a.is_none() && b.is_none(),
+            };
+            assert!(same);
+        }
+        assert!(inverse3(&Matrix3::<f64>::zeros()).is_none());
+        assert!(Matrix3::<f64>::zeros().try_inverse().is_none());
     }
 }

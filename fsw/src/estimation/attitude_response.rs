@@ -209,7 +209,9 @@ impl<T: RealField + Copy> AttitudeResponse<T> {
             return Err(KfError::NonFiniteInput);
         }
         self.kf.init(SVector::zeros(), p0)?;
-        self.jinv_yz = SMatrix::<f64, 2, 3>::from_fn(|i, j| jinv[(i + 1, j)]).map(lit);
+        self.jinv_yz =
+            SMatrix::<f64, 2, 3>::from_fn(|i, j| jinv.get((i + 1, j)).copied().unwrap_or(f64::NAN))
+                .map(lit);
         self.arms = arms;
         self.n_thrusters = cfg.n_thrusters;
         self.var_thrust = lit(cfg.thrust_noise_n * cfg.thrust_noise_n);
