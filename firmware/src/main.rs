@@ -1,5 +1,5 @@
 //! comcal flight software as firmware for the Cortex-M4F (QEMU
-//! `mps2-an386`): bytes from UART0 go into [`fsw::onboard::Link`], its
+//! `mps2-an386`): bytes from UART0 go into [`fsw::Link`], its
 //! encoded replies go back out. The same `Link` runs in process in the
 //! simulator, so both answer every frame with the same bytes.
 //!
@@ -18,7 +18,7 @@ mod uart;
 
 use cortex_m::peripheral::syst::SystClkSource;
 use cortex_m_rt::entry;
-use fsw::onboard::{Link, MAX_REPLY_BYTES};
+use fsw::{Link, MAX_REPLY_BYTES};
 use panic_halt as _;
 use protocol::MAX_ENCODED;
 

@@ -2,7 +2,7 @@
 //! host, f32 and f64, default pipeline and paper-literal per-sample mode.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use fsw::estimation::{Estimator, EstimatorConfig, EstimatorInput};
+use fsw::{Estimator, EstimatorConfig, EstimatorInput};
 use std::hint::black_box;
 
 fn input(k: u64) -> EstimatorInput {

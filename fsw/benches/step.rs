@@ -6,10 +6,10 @@
 //! guard and the allocation see the states and commands of a real run.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use fsw::estimation::{Estimator, EstimatorConfig, EstimatorInput};
-use fsw::maneuver::{
+use fsw::{
     Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverInput, ManeuverOutput, Waveform,
 };
+use fsw::{Estimator, EstimatorConfig, EstimatorInput};
 use nalgebra::RealField;
 use std::hint::black_box;
 
@@ -171,7 +171,7 @@ fn bench_estimator<T: RealField + Copy>(c: &mut Criterion, name: &str) {
 /// `Allocator::allocate_warm`: same optimum, different tie-breaking, so the
 /// maneuver does not use it yet).
 fn bench_allocation<T: RealField + Copy>(c: &mut Criterion, name: &str) {
-    use fsw::maneuver::{default_layout, Allocator, WarmStart};
+    use fsw::{default_layout, Allocator, WarmStart};
     use nalgebra::Vector3;
     let Ok(a) = Allocator::<T>::new(&default_layout()) else {
         return;

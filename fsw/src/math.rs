@@ -32,12 +32,6 @@ pub fn quat_from_scalar_last<T: RealField + Copy>(q: [T; 4]) -> Quaternion<T> {
     Quaternion::new(q[3], q[0], q[1], q[2])
 }
 
-/// A nalgebra quaternion to the scalar-last array `[q1 q2 q3 q4]`.
-#[inline]
-pub fn quat_to_scalar_last<T: RealField + Copy>(q: &Quaternion<T>) -> [T; 4] {
-    [q.i, q.j, q.k, q.w]
-}
-
 /// `[T; 3]` from a `[f64; 3]` wire value.
 #[inline]
 pub fn vec3_from_f64<T: RealField + Copy>(v: [f64; 3]) -> Vector3<T> {
@@ -66,13 +60,6 @@ mod tests {
         let b = Vector3::new(-0.25_f64, 4.0, 1.0);
         let diff = skew(&a) * b - a.cross(&b);
         assert!(diff.norm() < 1e-15);
-    }
-
-    #[test]
-    fn scalar_last_round_trip() {
-        let q = [0.1_f64, -0.2, 0.3, 0.927];
-        let back = quat_to_scalar_last(&quat_from_scalar_last(q));
-        assert_eq!(q, back);
     }
 
     #[test]

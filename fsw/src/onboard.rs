@@ -735,14 +735,3 @@ impl<T: RealField + Copy> Responder<T> {
         }
     }
 }
-
-/// Concrete uses keep the generic code honest in `no_std` builds (see the
-/// note in docs/design.md, "Build notes": a missing `libm` feature only shows on a concrete type).
-pub fn link_f32() -> Link<f32> {
-    Link::new()
-}
-
-/// See [`link_f32`].
-pub fn link_f64() -> Link<f64> {
-    Link::new()
-}

@@ -4,8 +4,8 @@
 //! drift, accelerometer and thrust noise as in docs/design.md, "Sensors".
 #![allow(clippy::unwrap_used)]
 
-use fsw::estimation::chi2::chi2_critical;
-use fsw::estimation::{Estimator, EstimatorConfig, EstimatorInput, FusionWeights, OmegaDotSource};
+use fsw::chi2_critical;
+use fsw::{Estimator, EstimatorConfig, EstimatorInput, FusionWeights, OmegaDotSource};
 use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;
@@ -143,7 +143,7 @@ fn config() -> EstimatorConfig {
 fn run<T: nalgebra::RealField + Copy>(
     cfg: &EstimatorConfig,
     sc: &Scenario,
-) -> fsw::estimation::EstimateSummary {
+) -> fsw::EstimateSummary {
     let mut est = Estimator::<T>::new(cfg).unwrap();
     for inp in &sc.inputs {
         assert!(est.step(inp).is_ok());
@@ -152,7 +152,7 @@ fn run<T: nalgebra::RealField + Copy>(
 }
 
 /// Squared Mahalanobis distance of the estimate error under its reported covariance.
-fn nees(e: &fsw::estimation::ModelEstimate, truth: &Vector3<f64>) -> f64 {
+fn nees(e: &fsw::ModelEstimate, truth: &Vector3<f64>) -> f64 {
     let err = Vector3::from(e.d_m) - truth;
     let p = Matrix3::from_fn(|i, j| e.cov_m2[i][j]);
     let p_inv = p.try_inverse().unwrap();

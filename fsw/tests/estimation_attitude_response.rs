@@ -6,7 +6,7 @@
 //! model may not beat, and the tilt noise must cost little on top).
 #![allow(clippy::unwrap_used)]
 
-use fsw::estimation::attitude_response::{AttitudeResponse, AttitudeResponseConfig};
+use fsw::{AttitudeResponse, AttitudeResponseConfig};
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
 use protocol::MAX_THRUSTERS;
 use rand::SeedableRng;
@@ -173,7 +173,7 @@ fn torque_information_bound_um() -> Vector3<f64> {
     // Parameters: d (um), b_y, b_z (rad/s^2).
     let mut info = SMatrix::<f64, 5, 5>::zeros();
     for k in 0..STEPS {
-        let c = j_inv * fsw::math::skew(&force(k)) * 1e-6;
+        let c = j_inv * fsw::skew(&force(k)) * 1e-6;
         let mut h = SMatrix::<f64, 2, 5>::zeros();
         for a in 0..2 {
             for i in 0..3 {
@@ -267,7 +267,9 @@ fn a_force_free_run_learns_nothing_of_d() {
 /// covariance: here tilt samples five times noisier than configured.
 #[test]
 fn fusion_leaves_out_an_inconsistent_dynamics_model() {
-    use fsw::estimation::{health, DynOmegaDotSource, Estimator, EstimatorConfig, EstimatorInput};
+    use fsw::{
+        estimator_health as health, DynOmegaDotSource, Estimator, EstimatorConfig, EstimatorInput,
+    };
     for (tilt_scale, excluded) in [(1.0, false), (5.0, true)] {
         let cfg = EstimatorConfig {
             dyn_omega_dot_source: DynOmegaDotSource::AttitudeResponse,

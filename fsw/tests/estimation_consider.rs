@@ -3,7 +3,7 @@
 //! sigma covers the error it leaves (and without it, it does not).
 #![allow(clippy::unwrap_used)]
 
-use fsw::estimation::{Estimator, EstimatorConfig, EstimatorInput};
+use fsw::{Estimator, EstimatorConfig, EstimatorInput};
 use nalgebra::Vector3;
 use protocol::MAX_THRUSTERS;
 use rand::{RngExt, SeedableRng};

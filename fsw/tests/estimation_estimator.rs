@@ -2,11 +2,11 @@
 //! a net force, the health flags, and the corrected eq. 34.
 #![allow(clippy::unwrap_used)]
 
-use fsw::estimation::accel_model::rotation_regressor;
-use fsw::estimation::dyn_model::min_norm_offset;
-use fsw::estimation::{
-    health, DynOmegaDotSource, Estimator, EstimatorConfig, EstimatorError, EstimatorInput,
-    FusionWeights,
+use fsw::min_norm_offset;
+use fsw::rotation_regressor;
+use fsw::{
+    estimator_health as health, DynOmegaDotSource, Estimator, EstimatorConfig, EstimatorError,
+    EstimatorInput, FusionWeights,
 };
 use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};

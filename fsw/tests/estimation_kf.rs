@@ -3,8 +3,8 @@
 //! statistics, and untouched state on error.
 #![allow(clippy::unwrap_used)]
 
-use fsw::estimation::chi2::chi2_critical;
-use fsw::estimation::kf::{ConstantKf, KfError};
+use fsw::chi2_critical;
+use fsw::{ConstantKf, KfError};
 use nalgebra::{Cholesky, SMatrix, SVector};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;

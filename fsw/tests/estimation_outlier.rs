@@ -2,9 +2,9 @@
 //! against independent answers.
 #![allow(clippy::unwrap_used)]
 
-use fsw::estimation::chi2::chi2_critical;
-use fsw::estimation::fusion::{fuse_covariance, fuse_fixed};
-use fsw::estimation::outlier::{OutlierFilter, OutlierVerdict};
+use fsw::chi2_critical;
+use fsw::{fuse_covariance, fuse_fixed};
+use fsw::{OutlierFilter, OutlierVerdict};
 use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_distr::StandardNormal;

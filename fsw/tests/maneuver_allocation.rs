@@ -1,7 +1,7 @@
 //! Thruster allocation: produced wrench, bounds, pure couples, minimum thrust,
 //! no residue commands.
 
-use fsw::maneuver::allocation::{default_layout, AllocationError, Allocator, ThrusterSpec};
+use fsw::{default_layout, AllocationError, Allocator, ThrusterSpec};
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 use rand_pcg::Pcg64;
@@ -35,7 +35,7 @@ fn random_wrenches_within_capability_are_met_exactly() -> Result<(), AllocationE
         }
         // Exact but for the commands below MIN_COMMAND_N the allocator
         // zeroes (at most six basic thrusters, arms under 1.5 m).
-        let floor = 6.0 * fsw::maneuver::allocation::MIN_COMMAND_N;
+        let floor = 6.0 * fsw::MIN_COMMAND_N;
         assert!((pf - f).norm() <= 1e-9 * scale + floor, "force {pf} vs {f}");
         assert!(
             (pt - t).norm() <= 1e-9 * scale + 1.5 * floor,
@@ -211,7 +211,7 @@ fn noise_weights_choose_the_thruster_group() -> Result<(), AllocationError> {
     let layout = default_layout();
     let mut a = Allocator::<f64>::new(&layout)?;
     let yaw = Vector3::new(0.0, 0.0, 1e-4);
-    let along = |r: &fsw::maneuver::allocation::Allocation<f64>, axis: usize| -> f64 {
+    let along = |r: &fsw::Allocation<f64>, axis: usize| -> f64 {
         layout
             .iter()
             .zip(r.forces_n.iter())
@@ -220,7 +220,7 @@ fn noise_weights_choose_the_thruster_group() -> Result<(), AllocationError> {
             .sum()
     };
     let min_thrust = a.allocate(&Vector3::zeros(), &yaw)?;
-    let total = |r: &fsw::maneuver::allocation::Allocation<f64>| r.forces_n.iter().sum::<f64>();
+    let total = |r: &fsw::Allocation<f64>| r.forces_n.iter().sum::<f64>();
     a.set_noise_weights(&[0.0, 10.0, 0.0]);
     let on_x = a.allocate(&Vector3::zeros(), &yaw)?;
     assert!(
@@ -254,7 +254,7 @@ fn no_thruster_fires_for_a_residue() -> Result<(), AllocationError> {
     let mut rng = Pcg64::seed_from_u64(0x5e5);
     // A nanonewton, written out: the test must not move with the constant.
     let min = 1e-9;
-    assert!(fsw::maneuver::allocation::MIN_COMMAND_N >= min);
+    assert!(fsw::MIN_COMMAND_N >= min);
     for _ in 0..20_000 {
         let t = rand_vec(&mut rng, 20e-6);
         let f = if rng.random::<bool>() {

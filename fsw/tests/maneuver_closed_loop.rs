@@ -5,7 +5,7 @@
 //! torque (eq. 23), a constant gravity-gradient torque about Z, and sensors
 //! with their noise. The full two-spacecraft truth is sim-host's.
 
-use fsw::maneuver::{
+use fsw::{
     Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, ManeuverInput, Waveform,
 };
 use nalgebra::{RealField, UnitQuaternion, Vector3};

@@ -2,7 +2,7 @@
 //! form against an independent angle test (rotated vectors, atan2), near the
 //! 10 nrad boundary, in f64 and in f32.
 
-use fsw::maneuver::pointing::{
+use fsw::{
     beam_angle_rad, beam_tilt_from_sensors_rad, pointing_matrix_eq15, quadratic_form_eq15,
     tilt_within_cone,
 };

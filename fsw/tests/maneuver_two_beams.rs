@@ -7,7 +7,7 @@
 //! the unrotated one, independent of the small-angle model the flight
 //! software inverts.
 
-use fsw::maneuver::{
+use fsw::{
     Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, ManeuverInput, Waveform,
 };
 use nalgebra::{RealField, UnitQuaternion, Vector3};
@@ -44,7 +44,7 @@ fn config(beam2: Option<f64>, plan: ExcitationPlan) -> ManeuverConfig {
     frame.beam2_azimuth_rad = beam2;
     ManeuverConfig {
         plan,
-        ..fsw::config::maneuver_config(&frame)
+        ..fsw::maneuver_config(&frame)
     }
 }
 

@@ -32,7 +32,7 @@
 use crate::error::SimError;
 use crate::scenario::{self, Scenario};
 use crate::sil::{self, RunOptions};
-use fsw::maneuver::allocation::Allocator;
+use fsw::Allocator;
 use nalgebra::Vector3;
 use protocol::{ExcitationChannel, ExcitationWindow, ThrusterSpec, Waveform};
 use rayon::prelude::*;
@@ -45,7 +45,7 @@ pub enum DesignError {
     /// A probe or the verifying flight failed.
     Sim(SimError),
     /// The layout cannot be allocated.
-    Layout(fsw::maneuver::AllocationError),
+    Layout(fsw::AllocationError),
     /// No schedule kept both beams in the cone.
     NoSchedule {
         /// Schedules flown.
@@ -772,7 +772,7 @@ mod tests {
         // The allocator zeroes commands below MIN_COMMAND_N, so a couple may
         // pass as cheap while a few nanonewtons of it go unmade (6 thrusters
         // on arms under 1.5 m).
-        let slack_nm = 9.0 * fsw::maneuver::allocation::MIN_COMMAND_N;
+        let slack_nm = 9.0 * fsw::MIN_COMMAND_N;
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-7 * b + slack_nm;
         let yaw_x = find(&phases, [false, false, true], [0.0, NOISE_WEIGHT, 0.0], 0.9);
         assert!(

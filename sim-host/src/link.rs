@@ -4,7 +4,7 @@
 
 use crate::error::SimError;
 use crate::scenario::FswFloat;
-use fsw::onboard::{Link, MAX_REPLY_BYTES};
+use fsw::{Link, MAX_REPLY_BYTES};
 use protocol::Frame;
 
 /// A flight software reached through bytes.
@@ -52,7 +52,7 @@ impl InProcess {
 impl InProcess {
     /// What its link did with the bytes it was given since the last
     /// (re)start: frames taken, undecodable, refused, sent.
-    pub fn counters(&self) -> fsw::onboard::LinkCounters {
+    pub fn counters(&self) -> fsw::LinkCounters {
         match &self.link {
             FloatLink::F32(l) => l.counters(),
             FloatLink::F64(l) => l.counters(),

@@ -69,7 +69,7 @@ pub enum ScenarioError {
         /// Which spacecraft (`primary`, `secondary`).
         spacecraft: &'static str,
         /// The flight software's reason.
-        reason: fsw::onboard::OnboardError,
+        reason: fsw::OnboardError,
     },
 }
 

@@ -291,8 +291,8 @@ fn dry_configure(
 ) -> Result<(), ScenarioError> {
     let frame = Frame::Config(frame);
     let result = match float {
-        FswFloat::F32 => fsw::onboard::Onboard::<f32>::new().handle(&frame).map(drop),
-        FswFloat::F64 => fsw::onboard::Onboard::<f64>::new().handle(&frame).map(drop),
+        FswFloat::F32 => fsw::Onboard::<f32>::new().handle(&frame).map(drop),
+        FswFloat::F64 => fsw::Onboard::<f64>::new().handle(&frame).map(drop),
     };
     result.map_err(|reason| ScenarioError::Refused {
         spacecraft: role_name(role),

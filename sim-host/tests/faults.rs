@@ -222,7 +222,7 @@ fn sensor_dropouts_pause_the_excitation_and_cost_the_estimate_little() {
     // measurement), and comes back after.
     let (from, to) = (START_S + 200.0, START_S + 210.0);
     // The last sample without tilt is one step before the dropout ends.
-    let settled = to - s.truth.dt_s + fsw::maneuver::RESUME_SETTLE_S;
+    let settled = to - s.truth.dt_s + fsw::RESUME_SETTLE_S;
     let during: Vec<&CommandFrame> = commands
         .iter()
         .filter(|c| t_s(c) >= from + 0.05 && t_s(c) < settled - 0.05)

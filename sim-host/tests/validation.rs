@@ -249,7 +249,7 @@ fn excitation_stops_at_its_end_even_before_its_start() {
     };
     let m = match frame
         .map_err(|e| e.to_string())
-        .map(|f| fsw::config::maneuver_config(&f))
+        .map(|f| fsw::maneuver_config(&f))
     {
         Ok(m) => m,
         Err(e) => unreachable!("{e}"),
@@ -345,12 +345,12 @@ fn a_frame_asking_for_another_float_type_is_refused() {
         unreachable!("config frame")
     };
     frame.tuning.float = protocol::FloatType::F32;
-    let r = fsw::onboard::Onboard::<f64>::new().handle(&Frame::Config(frame.clone()));
+    let r = fsw::Onboard::<f64>::new().handle(&Frame::Config(frame.clone()));
     assert!(
-        matches!(r, Err(fsw::onboard::OnboardError::BadConfig(w)) if w.contains("float")),
+        matches!(r, Err(fsw::OnboardError::BadConfig(w)) if w.contains("float")),
         "{r:?}"
     );
-    assert!(fsw::onboard::Onboard::<f32>::new()
+    assert!(fsw::Onboard::<f32>::new()
         .handle(&Frame::Config(frame))
         .is_ok());
 }
@@ -368,13 +368,13 @@ fn a_refused_configuration_leaves_the_one_in_force() {
     let Ok(frame) = frame else {
         unreachable!("config frame")
     };
-    let mut fsw = fsw::onboard::Onboard::<f64>::new();
+    let mut fsw = fsw::Onboard::<f64>::new();
     assert!(fsw.handle(&Frame::Config(frame.clone())).is_ok());
     let mut bad = frame.clone();
     bad.tuning.mpc_margin_rad = f64::NAN;
     let refused = fsw.handle(&Frame::Config(bad));
     assert!(
-        matches!(refused, Err(fsw::onboard::OnboardError::Config(_))),
+        matches!(refused, Err(fsw::OnboardError::Config(_))),
         "{refused:?}"
     );
     let answered = fsw.handle(&Frame::Sensor(sensor));

@@ -1,5 +1,5 @@
 //! Hostile input into the flight software's frame handler
-//! (`fsw::onboard::Link`), bounded so that it runs in CI: 60,000 frames per
+//! (`fsw::Link`), bounded so that it runs in CI: 60,000 frames per
 //! float type, 120,000 in all, drawn from the frames a real run sends
 //! (the configuration of both roles and a stream of sensor frames) and
 //! mutated two ways:
@@ -19,7 +19,7 @@
 //! active commands with thrust were answered.
 
 use comcal_tests::check_replies;
-use fsw::onboard::{Link, MAX_REPLY_BYTES};
+use fsw::{Link, MAX_REPLY_BYTES};
 use nalgebra::RealField;
 use protocol::{cobs_fast, decode, encode, Frame, MAX_ENCODED};
 use rand::RngExt;

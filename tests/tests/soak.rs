@@ -15,7 +15,7 @@
 //! long f32 Kalman filter dies.
 
 use comcal_tests::check_replies;
-use fsw::onboard::{Link, MAX_REPLY_BYTES};
+use fsw::{Link, MAX_REPLY_BYTES};
 use nalgebra::Matrix3;
 use protocol::{decode, Frame};
 use sim_host::error::SimError;

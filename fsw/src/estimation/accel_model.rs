@@ -71,17 +71,6 @@ pub fn rotation_regressor<T: RealField + Copy>(
     skew(omega_dot) + w * w
 }
 
-/// Eq. 35 without noise: `A l + alpha t + beta` (any consistent units).
-pub fn accelerometer_prediction<T: RealField + Copy>(
-    a_mat: &Matrix3<T>,
-    l: &Vector3<T>,
-    alpha: &Vector3<T>,
-    beta: &Vector3<T>,
-    t: T,
-) -> Vector3<T> {
-    a_mat * l + alpha * t + beta
-}
-
 /// Eq. 50: the paper's per-sample inversion `X1 = A^-1 a_rota`, with
 /// `a_rota = a - alpha t - beta` (eq. 49). Typed error when `A` is singular
 /// to working precision (relative determinant below `1e3 eps`).
@@ -174,13 +163,6 @@ pub struct AccelPrior {
 }
 
 impl<T: RealField + Copy> AccelModel<T> {
-    /// A filter at `l = alpha = beta = 0` with the given prior.
-    pub fn new(prior: &AccelPrior) -> Result<Self, KfError> {
-        let mut m = Self::blank();
-        m.init(prior)?;
-        Ok(m)
-    }
-
     /// No prior yet: only a place for [`AccelModel::init`] to fill (the
     /// estimator builds its models where they stay).
     pub(crate) fn blank() -> Self {
@@ -318,11 +300,6 @@ impl<T: RealField + Copy> AccelModel<T> {
             p += c.l_covariance();
         }
         (l, p * (s * s))
-    }
-
-    /// The consider part alone (for tests), um^2.
-    pub fn consider(&self) -> Option<&ThrusterConsider<T>> {
-        self.consider.as_ref()
     }
 
     /// The underlying filter (internal units).

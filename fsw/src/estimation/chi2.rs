@@ -34,12 +34,6 @@ fn gamma_prefactor(a: f64, x: f64) -> f64 {
     libm::exp(-x + a * libm::log(x) - libm::lgamma(a))
 }
 
-/// Regularised lower incomplete gamma function `P(a, x)` (series for
-/// `x < a + 1`, continued fraction otherwise).
-pub fn regularized_lower_gamma(a: f64, x: f64) -> f64 {
-    1.0 - regularized_upper_gamma(a, x)
-}
-
 /// Regularised upper incomplete gamma function `Q(a, x) = 1 - P(a, x)`,
 /// computed directly in the upper tail so that small significances keep
 /// their relative precision.

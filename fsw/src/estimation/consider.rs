@@ -152,9 +152,4 @@ impl<T: RealField + Copy> ThrusterConsider<T> {
             }
         }
     }
-
-    /// The sensitivity (for tests).
-    pub fn sensitivity(&self) -> &SMatrix<T, 9, COLUMNS> {
-        &self.s
-    }
 }

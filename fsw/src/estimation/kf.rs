@@ -336,22 +336,3 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         ))
     }
 }
-
-/// Concrete f32 and f64 instantiations keep the generic code honest in the
-/// no_std build (docs/design.md, "Build notes").
-pub fn concrete_uses() -> (Option<f32>, Option<f64>) {
-    fn one<T: RealField + Copy>() -> Option<T> {
-        let mut kf = ConstantKf::<T, 1>::new(SVector::zeros(), SMatrix::identity()).ok()?;
-        kf.predict(&SMatrix::zeros()).ok()?;
-        let rep = kf
-            .update(
-                &SVector::<T, 1>::repeat(T::one()),
-                &SMatrix::identity(),
-                &SMatrix::identity(),
-                None,
-            )
-            .ok()?;
-        Some(rep.nis)
-    }
-    (one::<f32>(), one::<f64>())
-}

@@ -576,23 +576,3 @@ impl<T: RealField + Copy> Estimator<T> {
         }
     }
 }
-
-/// A concrete `f32` estimator (keeps the generic code honest in no_std).
-pub fn new_estimator_f32(cfg: &EstimatorConfig) -> Result<Estimator<f32>, EstimatorError> {
-    Estimator::new(cfg)
-}
-
-/// A concrete `f64` estimator.
-pub fn new_estimator_f64(cfg: &EstimatorConfig) -> Result<Estimator<f64>, EstimatorError> {
-    Estimator::new(cfg)
-}
-
-/// Concrete uses of the whole pipeline in both precisions.
-pub fn concrete_step_uses(
-    cfg: &EstimatorConfig,
-    input: &EstimatorInput,
-) -> (EstimateSummary, EstimateSummary) {
-    let run32 = new_estimator_f32(cfg).and_then(|mut e| e.step(input).map(|()| e.estimate()));
-    let run64 = new_estimator_f64(cfg).and_then(|mut e| e.step(input).map(|()| e.estimate()));
-    (run32.unwrap_or_default(), run64.unwrap_or_default())
-}

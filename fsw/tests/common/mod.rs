@@ -5,7 +5,7 @@
 //! constant gravity-gradient torque about Z. Independent of the flight
 //! software's models; sim-host holds the full truth.
 
-use fsw::maneuver::ManeuverConfig;
+use fsw::ManeuverConfig;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Principal moments of inertia, kg m^2.
