@@ -8,7 +8,7 @@
 //! puts the wire codec around it, so the simulator (in process) and the
 //! firmware (over a UART) run byte for byte the same code.
 
-use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config};
+use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config, UnflyableConfig};
 use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, EstimatorInput};
 use crate::maneuver::{
     missed_steps, Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand,
@@ -61,6 +61,12 @@ impl core::fmt::Display for OnboardError {
 }
 
 impl core::error::Error for OnboardError {}
+
+impl From<UnflyableConfig> for OnboardError {
+    fn from(e: UnflyableConfig) -> Self {
+        Self::BadConfig(e.0)
+    }
+}
 
 /// What a frame produced.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -236,7 +242,7 @@ impl<T: RealField + Copy> Onboard<T> {
             sticky_health: 0,
             min_margin_rad: f64::INFINITY,
             plan_scale,
-            thruster_dirs: c.thrusters.iter().map(|t| t.dir).collect(),
+            thruster_dirs: thruster_dirs(c),
         });
         if c.role == Role::Primary {
             if let Err(e) = Estimator::new_in(&mut a.estimator, &estimator_config(c)) {
@@ -446,6 +452,19 @@ fn flew_over_step<T: RealField + Copy>(
         (Some(1), Flown::Next | Flown::Command) => a.applied_next.unwrap_or(nothing),
         _ => nothing,
     })
+}
+
+/// The layout's thruster directions. Pushed one by one: `collect` into a
+/// `heapless::Vec` panics on overflow, and the two have the same capacity,
+/// so nothing is ever left out.
+fn thruster_dirs(c: &ConfigFrame) -> heapless::Vec<[f64; 3], MAX_THRUSTERS> {
+    let mut dirs = heapless::Vec::new();
+    for t in &c.thrusters {
+        if dirs.push(t.dir).is_err() {
+            break;
+        }
+    }
+    dirs
 }
 
 /// Each firing thruster's noise lands on the axes it points along: the
@@ -715,15 +734,4 @@ impl<T: RealField + Copy> Responder<T> {
             _ => 0,
         }
     }
-}
-
-/// Concrete uses keep the generic code honest in `no_std` builds (see the
-/// note in docs/design.md, "Build notes": a missing `libm` feature only shows on a concrete type).
-pub fn link_f32() -> Link<f32> {
-    Link::new()
-}
-
-/// See [`link_f32`].
-pub fn link_f64() -> Link<f64> {
-    Link::new()
 }

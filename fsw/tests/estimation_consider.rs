@@ -3,7 +3,7 @@
 //! sigma covers the error it leaves (and without it, it does not).
 #![allow(clippy::unwrap_used)]
 
-use fsw::estimation::{Estimator, EstimatorConfig, EstimatorInput};
+use fsw::{Estimator, EstimatorConfig, EstimatorInput};
 use nalgebra::Vector3;
 use protocol::MAX_THRUSTERS;
 use rand::{RngExt, SeedableRng};
@@ -46,7 +46,7 @@ fn config(knowledge: bool) -> EstimatorConfig {
         inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, J_YY, 0.0], [0.0, 0.0, 1018.0]],
         mass_kg: MASS_KG,
         sigma_accel_m_s2: SIGMA_ACC,
-        sigma_thrust_n: 0.0,
+        thrust_noise_n: 0.0,
         gate_significance: None,
         process_noise_bias_m2_s5: 0.0,
         thruster_dirs: dirs,

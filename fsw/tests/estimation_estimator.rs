@@ -2,11 +2,11 @@
 //! a net force, the health flags, and the corrected eq. 34.
 #![allow(clippy::unwrap_used)]
 
-use fsw::estimation::accel_model::rotation_regressor;
-use fsw::estimation::dyn_model::min_norm_offset;
-use fsw::estimation::{
-    health, DynOmegaDotSource, Estimator, EstimatorConfig, EstimatorError, EstimatorInput,
-    FusionWeights,
+use fsw::min_norm_offset;
+use fsw::rotation_regressor;
+use fsw::{
+    estimator_health as health, DynOmegaDotSource, Estimator, EstimatorConfig, EstimatorError,
+    EstimatorInput, FusionWeights,
 };
 use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -193,7 +193,7 @@ fn dynamics_model_with_net_force(source: DynOmegaDotSource) {
     let cfg = EstimatorConfig {
         sigma_ang_accel_rad_s2: sigma_wd,
         sigma_gyro_rad_s: sigma_gyro,
-        sigma_thrust_n: 1e-12,
+        thrust_noise_n: 1e-12,
         dyn_omega_dot_source: source,
         ..EstimatorConfig::default()
     };

@@ -1,5 +1,10 @@
 #![no_std]
-#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![deny(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
 //! Wire frames between comcal flight software and simulator.
 //!
 //! Each frame is `[version][kind][postcard payload][CRC-32C LE]`, COBS
@@ -20,7 +25,10 @@ pub mod validate;
 pub use codec::{
     decode, encode, encode_body, encode_to_array, Body, MAX_ENCODED, PROTOCOL_VERSION,
 };
-pub use config::{DynOmegaDotSource, FloatType, OnboardTuning, AXIS_OFF};
+pub use config::{
+    AxisExcitation, DynOmegaDotSource, ExcitationChannel, ExcitationWindow, FloatType,
+    FusionWeights, OmegaDotSource, OnboardTuning, Waveform, AXIS_OFF, MAX_WINDOWS,
+};
 pub use error::{DecodeError, EncodeError};
 pub use frames::*;
 pub use presets::{paper_thruster_layout, PAPER_INERTIA_KG_M2, PAPER_MASS_KG, PAPER_MAX_THRUST_N};

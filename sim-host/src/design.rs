@@ -32,7 +32,7 @@
 use crate::error::SimError;
 use crate::scenario::{self, net_force_windows, Scenario, EXCITATION_START_S};
 use crate::sil::{self, RunOptions};
-use fsw::maneuver::allocation::Allocator;
+use fsw::Allocator;
 use nalgebra::Vector3;
 use protocol::units::{NRAD_PER_RAD, UN_PER_N};
 use protocol::{ExcitationChannel, ExcitationWindow, ThrusterSpec, Waveform};
@@ -46,7 +46,7 @@ pub enum DesignError {
     /// A probe or the verifying flight failed.
     Sim(SimError),
     /// The layout cannot be allocated.
-    Layout(fsw::maneuver::AllocationError),
+    Layout(fsw::AllocationError),
     /// No schedule kept both beams in the cone.
     NoSchedule {
         /// Schedules flown.
@@ -274,7 +274,7 @@ pub fn base_scenario(req: &DesignRequest) -> Scenario {
     s.truth.primary.thrust_noise_n = req.thrust_noise_n;
     s.truth.secondary.thrust_noise_n = req.thrust_noise_n;
     s.truth.constellation = req.constellation;
-    let k = (req.thrust_noise_n / protocol::presets::PAPER_SIGMA_THRUST_N).sqrt();
+    let k = (req.thrust_noise_n / protocol::presets::PAPER_THRUST_NOISE_N).sqrt();
     s.onboard.control_bandwidth_rad_s *= k.max(1.0);
     s.onboard.mpc_margin_rad *= k.max(1.0);
     s.onboard.excitation = [protocol::AXIS_OFF; 3];
@@ -740,7 +740,7 @@ mod tests {
         // The allocator zeroes commands below MIN_COMMAND_N, so a couple may
         // pass as cheap while a few nanonewtons of it go unmade (6 thrusters
         // on arms under 1.5 m).
-        let slack_nm = 9.0 * fsw::maneuver::allocation::MIN_COMMAND_N;
+        let slack_nm = 9.0 * fsw::MIN_COMMAND_N;
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-7 * b + slack_nm;
         let yaw_x = find(&phases, [false, false, true], [0.0, NOISE_WEIGHT, 0.0], 0.9);
         assert!(

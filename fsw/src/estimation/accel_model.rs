@@ -27,17 +27,16 @@ use nalgebra::{Matrix3, RealField, SMatrix, SVector, Vector3};
 
 use super::consider::ThrusterConsider;
 use super::kf::{ConstantKf, KfError, UpdateReport};
+use super::scaling::ACC_UNITS_PER_M_S2;
 use crate::math::{lit, skew};
+use protocol::units::UM_PER_M;
 use protocol::MAX_THRUSTERS;
 
-/// Micrometres per metre (unit of `l` inside the filter).
-pub const L_UNITS_PER_M: f64 = 1e6;
-/// Internal acceleration units per m/s^2 (unit 1e-10 m/s^2).
-pub const ACC_UNITS_PER_M_S2: f64 = 1e10;
-/// Seconds per internal time unit (kiloseconds).
+/// Seconds per internal time unit (kiloseconds): a filter scaling, not a
+/// unit conversion (it keeps `t_k` near 1 so `f32` resolves `alpha t`).
 pub const TIME_UNIT_S: f64 = 1e3;
 /// `A` [1/s^2] times this maps `l` [um] to acceleration units [1e-10 m/s^2].
-pub const REGRESSOR_SCALE: f64 = ACC_UNITS_PER_M_S2 / L_UNITS_PER_M;
+pub const REGRESSOR_SCALE: f64 = ACC_UNITS_PER_M_S2 / UM_PER_M;
 
 /// Consecutive gated samples after which the drift states `alpha`, `beta`
 /// are re-opened to their prior. One spike accepted among the first
@@ -72,17 +71,6 @@ pub fn rotation_regressor<T: RealField + Copy>(
     skew(omega_dot) + w * w
 }
 
-/// Eq. 35 without noise: `A l + alpha t + beta` (any consistent units).
-pub fn accelerometer_prediction<T: RealField + Copy>(
-    a_mat: &Matrix3<T>,
-    l: &Vector3<T>,
-    alpha: &Vector3<T>,
-    beta: &Vector3<T>,
-    t: T,
-) -> Vector3<T> {
-    a_mat * l + alpha * t + beta
-}
-
 /// Eq. 50: the paper's per-sample inversion `X1 = A^-1 a_rota`, with
 /// `a_rota = a - alpha t - beta` (eq. 49). Typed error when `A` is singular
 /// to working precision (relative determinant below `1e3 eps`).
@@ -96,15 +84,42 @@ pub fn per_sample_inversion<T: RealField + Copy>(
     if !det.is_finite() || norm <= T::zero() || det.abs() <= tol {
         return Err(InversionError::SingularRegressor);
     }
-    let inv = a_mat
-        .try_inverse()
-        .ok_or(InversionError::SingularRegressor)?;
+    let inv = inverse3(a_mat).ok_or(InversionError::SingularRegressor)?;
     let x = inv * a_rota;
     if x.iter().all(|v| v.is_finite()) {
         Ok(x)
     } else {
         Err(InversionError::NonFinite)
     }
+}
+
+/// The inverse of a 3x3 matrix by its cofactors, `None` when the
+/// determinant is zero: nalgebra's `try_inverse` for this size, operation
+/// for operation (so the same bits), written here because the generic
+/// `try_inverse` keeps an LU branch for larger sizes whose slicing can
+/// panic, and the flight build must not link a panic.
+fn inverse3<T: RealField + Copy>(m: &Matrix3<T>) -> Option<Matrix3<T>> {
+    let (m11, m12, m13) = (m.m11, m.m12, m.m13);
+    let (m21, m22, m23) = (m.m21, m.m22, m.m23);
+    let (m31, m32, m33) = (m.m31, m.m32, m.m33);
+    let minor_m12_m23 = m22 * m33 - m32 * m23;
+    let minor_m11_m23 = m21 * m33 - m31 * m23;
+    let minor_m11_m22 = m21 * m32 - m31 * m22;
+    let det = m11 * minor_m12_m23 - m12 * minor_m11_m23 + m13 * minor_m11_m22;
+    if det == T::zero() {
+        return None;
+    }
+    Some(Matrix3::new(
+        minor_m12_m23 / det,
+        (m13 * m32 - m33 * m12) / det,
+        (m12 * m23 - m22 * m13) / det,
+        -minor_m11_m23 / det,
+        (m11 * m33 - m31 * m13) / det,
+        (m13 * m21 - m23 * m11) / det,
+        minor_m11_m22 / det,
+        (m12 * m31 - m32 * m11) / det,
+        (m11 * m22 - m21 * m12) / det,
+    ))
 }
 
 /// Measurement matrix `H_k = [A_k, t_k I, I]` in internal units.
@@ -148,13 +163,6 @@ pub struct AccelPrior {
 }
 
 impl<T: RealField + Copy> AccelModel<T> {
-    /// A filter at `l = alpha = beta = 0` with the given prior.
-    pub fn new(prior: &AccelPrior) -> Result<Self, KfError> {
-        let mut m = Self::blank();
-        m.init(prior)?;
-        Ok(m)
-    }
-
     /// No prior yet: only a place for [`AccelModel::init`] to fill (the
     /// estimator builds its models where they stay).
     pub(crate) fn blank() -> Self {
@@ -169,7 +177,7 @@ impl<T: RealField + Copy> AccelModel<T> {
 
     /// [`AccelModel::new`] in place, the consider state dropped.
     pub(crate) fn init(&mut self, prior: &AccelPrior) -> Result<(), KfError> {
-        let sl = prior.sigma_l_m * L_UNITS_PER_M;
+        let sl = prior.sigma_l_m * UM_PER_M;
         let sa = prior.sigma_alpha_m_s3 * ACC_UNITS_PER_M_S2 * TIME_UNIT_S;
         let sb = prior.sigma_beta_m_s2 * ACC_UNITS_PER_M_S2;
         let mut diag = SVector::<T, 9>::zeros();
@@ -201,7 +209,7 @@ impl<T: RealField + Copy> AccelModel<T> {
         if q_l_m2_s <= 0.0 && q_beta_m2_s5 <= 0.0 {
             return Ok(());
         }
-        let ql = q_l_m2_s * dt_s * L_UNITS_PER_M * L_UNITS_PER_M;
+        let ql = q_l_m2_s * dt_s * UM_PER_M * UM_PER_M;
         let qb = q_beta_m2_s5 * dt_s * ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
         let q = SVector::<T, 9>::from_fn(|i, _| match i {
             0..=2 => lit(ql),
@@ -285,18 +293,13 @@ impl<T: RealField + Copy> AccelModel<T> {
     /// `l` (m) and its covariance (m^2): the filter's, plus what the
     /// thrusters' errors leave when they are not taken as exact.
     pub fn l_m(&self) -> (Vector3<T>, Matrix3<T>) {
-        let s = lit::<T>(1.0 / L_UNITS_PER_M);
+        let s = lit::<T>(1.0 / UM_PER_M);
         let l = self.kf.state().fixed_rows::<3>(0).into_owned() * s;
         let mut p = self.kf.covariance().fixed_view::<3, 3>(0, 0).into_owned();
         if let Some(c) = &self.consider {
             p += c.l_covariance();
         }
         (l, p * (s * s))
-    }
-
-    /// The consider part alone (for tests), um^2.
-    pub fn consider(&self) -> Option<&ThrusterConsider<T>> {
-        self.consider.as_ref()
     }
 
     /// The underlying filter (internal units).
@@ -313,5 +316,44 @@ impl core::fmt::Display for InversionError {
             }
             Self::NonFinite => f.write_str("per-sample inversion: result not finite"),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cofactor inverse is nalgebra's, bit for bit, in both precisions.
+    #[test]
+    fn inverse3_is_nalgebras_try_inverse() {
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..1000 {
+            let m = Matrix3::<f64>::from_fn(|_, _| next());
+            let same64 = match (inverse3(&m), m.try_inverse()) {
+                (Some(a), Some(b)) => a
+                    .iter()
+                    .zip(b.iter())
+                    .all(|(p, q)| p.to_bits() == q.to_bits()),
+                (a, b) => a.is_none() && b.is_none(),
+            };
+            assert!(same64);
+            let m32 = m.map(|v| v as f32);
+            let same = match (inverse3(&m32), m32.try_inverse()) {
+                (Some(a), Some(b)) => a
+                    .iter()
+                    .zip(b.iter())
+                    .all(|(p, q)| p.to_bits() == q.to_bits()),
+                (a, b) => a.is_none() && b.is_none(),
+            };
+            assert!(same);
+        }
+        assert!(inverse3(&Matrix3::<f64>::zeros()).is_none());
+        assert!(Matrix3::<f64>::zeros().try_inverse().is_none());
     }
 }

@@ -29,7 +29,7 @@
 
 use nalgebra::{Matrix3, RealField, SMatrix, Vector3};
 
-use super::accel_model::ACC_UNITS_PER_M_S2;
+use super::scaling::ACC_UNITS_PER_M_S2;
 use crate::math::lit;
 use protocol::MAX_THRUSTERS;
 
@@ -151,10 +151,5 @@ impl<T: RealField + Copy> ThrusterConsider<T> {
                 self.s.row_mut(i).fill(T::zero());
             }
         }
-    }
-
-    /// The sensitivity (for tests).
-    pub fn sensitivity(&self) -> &SMatrix<T, 9, COLUMNS> {
-        &self.s
     }
 }

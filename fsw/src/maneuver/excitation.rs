@@ -266,6 +266,9 @@ impl ExcitationPlan {
 /// sin(phase)/Omega`, `a = tau/j`. With phase 0 this is the bounded
 /// `a/Omega^2 (1 - cos(Omega s))`; a sine (phase -pi/2) gives the drifting
 /// `a s/Omega - a/Omega^2 sin(Omega s)`.
+// The analytic references are the tests' independent model of the
+// excitation; the flight software itself never needs them.
+#[cfg(test)]
 pub fn cosine_reference_rad(
     tau_nm: f64,
     j_kg_m2: f64,
@@ -286,6 +289,7 @@ pub fn cosine_reference_rad(
 /// `T/2` then `-tau` for `T/2` (phase 0): a piecewise parabola whose rate
 /// returns to zero each period, so the angle climbs by `a T^2 / 4` per
 /// period (it drifts, the worst of the three in table 1).
+#[cfg(test)]
 pub fn square_reference_rad(tau_nm: f64, j_kg_m2: f64, period_s: f64, s: f64) -> f64 {
     if s <= 0.0 {
         return 0.0;

@@ -306,11 +306,6 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
         })
     }
 
-    /// The fault, once isolated (it latches).
-    pub fn detected(&self) -> Option<Detection> {
-        self.detected
-    }
-
     /// The residual's departure from its baseline at the last sample, N:
     /// a stuck thruster's force over the step that sample closed.
     pub fn last_departure_n(&self) -> Vector3<T> {

@@ -46,7 +46,7 @@ use fault::{allocate_around_stuck, in_force};
 pub use fault::{RECOVERY_BANDWIDTH_RAD_S, RECOVERY_S};
 use heapless::Vec;
 use link::Planned;
-pub use link::{missed_steps, LINK_RECOVERY_S, MAX_CATCH_UP_S, RESTART_SETTLE_S};
+pub use link::missed_steps;
 use observers::ObserverStep;
 pub use observers::RESUME_SETTLE_S;
 pub use predict::NextCommand;
@@ -112,18 +112,6 @@ pub struct ManeuverConfig {
     /// to the control bandwidth then) and guarded by the MPC like pitch and
     /// yaw.
     pub beam2_azimuth_rad: Option<f64>,
-}
-
-impl ManeuverConfig {
-    /// The paper scenario with the default layout, J = diag(1020, 1823,
-    /// 1018), 10 Hz, plane normal +Z inertial, and the given plan.
-    pub fn paper(plan: ExcitationPlan) -> Self {
-        let frame = protocol::ConfigFrame::paper(protocol::Role::Primary);
-        Self {
-            plan,
-            ..crate::config::maneuver_config(&frame)
-        }
-    }
 }
 
 /// One control step's input (sensor frame), f64 at the boundary.

@@ -385,6 +385,8 @@ fn raise_axis<T: RealField + Copy, const N: usize, B: Beams<T, N>>(
     }
 }
 
+// The one-beam guard with no capture tail in front, for the tests' cases.
+#[cfg(test)]
 /// Evaluate the guard for one telescope. `alpha_exc[j]` = planned
 /// unscaled excitation accelerations `(pitch, yaw)` for the next `horizon`
 /// steps (rad/s^2), `rho` = admissible radius (`theta_max` minus the noise
