@@ -248,7 +248,103 @@ pub fn builtins() -> Vec<Scenario> {
     v.extend(designed);
     v.extend(faults);
     v.extend(dual);
+    let derived = experiment_variants(&v);
+    v.extend(derived);
     v
+}
+
+/// The cells of the result tables that are not one of the scenarios above
+/// (table 4's designed maneuver at each offset, table 5's variants of
+/// `glitches`), built in so that the command each table row gives runs
+/// as it reads. A base that is missing leaves its variants out.
+fn experiment_variants(all: &[Scenario]) -> Vec<Scenario> {
+    let find = |name: &str| all.iter().find(|s| s.name == name).cloned();
+    let mut v = Vec::new();
+    if let Some(optimal) = find("optimal") {
+        for name in ["table4-neg150", "table4-250", "table4-mixed"] {
+            let Some(paper) = find(name) else { continue };
+            let mut s = optimal.clone();
+            s.truth.primary.com_offset_m = paper.truth.primary.com_offset_m;
+            s.name = format!("optimal-{}", name.trim_start_matches("table4-"));
+            s.description = format!("Table 4: optimal with the COM offset of {name}");
+            v.push(s);
+        }
+    }
+    let (Some(base), Some(literal), Some(optimal)) =
+        (find("glitches"), find("paper-literal"), find("optimal"))
+    else {
+        return v;
+    };
+    v.extend(glitches_variants(&base, &literal, &optimal));
+    v
+}
+
+/// Table 5's variants of its base (`glitches`): the paper's algorithm on
+/// it, without outlier removal, without drift removal, the large
+/// GRACE-style maneuver with no pointing limit, and the designed maneuver
+/// on its glitches.
+fn glitches_variants(
+    base: &Scenario,
+    paper_literal: &Scenario,
+    optimal: &Scenario,
+) -> [Scenario; 5] {
+    let b = &base.name;
+    let mut literal = base.clone();
+    literal.name = format!("{b}-paper-algorithm");
+    literal.description = format!("Table 5: {b} estimated with the paper's algorithm (measured omega_dot, per-sample inversion, fixed s1/s2 fusion)");
+    {
+        let p = &paper_literal.onboard;
+        let o = &mut literal.onboard;
+        o.omega_dot_source = p.omega_dot_source;
+        o.dyn_omega_dot_source = p.dyn_omega_dot_source;
+        o.per_sample_inversion = p.per_sample_inversion;
+        o.fusion = p.fusion;
+    }
+    let mut no_outlier = base.clone();
+    no_outlier.name = format!("{b}-no-outlier-removal");
+    no_outlier.description = format!("Table 5: {b} without outlier removal");
+    no_outlier.onboard.outlier_significance = 0.0;
+    let mut no_drift = base.clone();
+    no_drift.name = format!("{b}-no-drift-removal");
+    no_drift.description =
+        format!("Table 5: {b} without drift removal (no alpha t, constant bias)");
+    // Eq. 49 without its `alpha t`: the drift state pinned at zero and the
+    // bias held constant (a walking bias would follow a drift).
+    no_drift.onboard.prior_sigma_drift_m_s3 = 1e-20;
+    no_drift.onboard.accel_bias_walk_m_s2_rt_s = 0.0;
+    let mut designed = optimal.clone();
+    designed.name = format!("optimal-{b}");
+    designed.description = format!("Table 5: optimal with the accelerometer glitches of {b}");
+    designed.truth.noise.accel_glitch_rate = base.truth.noise.accel_glitch_rate;
+    designed.truth.noise.accel_glitch_m_s2 = base.truth.noise.accel_glitch_m_s2;
+    [literal, no_outlier, no_drift, grace_large(base), designed]
+}
+
+/// The excitation of the GRACE-style row: every axis driven at the
+/// thrusters' couple authority with a long period, the pointing limit and
+/// the MPC off. What the 10 nrad limit costs is this row against the
+/// designed maneuver; its tilt is what the accuracy would take.
+fn grace_large(base: &Scenario) -> Scenario {
+    let mut s = base.clone();
+    s.name = format!("{}-grace-large", base.name);
+    s.description = "Table 5: large maneuver with no pointing limit: 2e-4 N m square couples on every axis at once, 60/70/80 s periods started a quarter period in, MPC off".into();
+    for (k, x) in s.onboard.excitation.iter_mut().enumerate() {
+        x.waveform = Waveform::Square;
+        x.amplitude = 2.0e-4;
+        x.period_s = 60.0 + 10.0 * k as f64;
+        // A quarter period in: the square starts with half a swing, so the
+        // rate it builds has zero mean and the angle stays bounded (from
+        // phase 0 the body would drift by tau T / (4 J) per second).
+        x.phase_rad = std::f64::consts::FRAC_PI_2;
+        x.start_s = 20.0;
+        x.ramp_s = 0.0;
+    }
+    s.onboard.windows.clear();
+    s.onboard.mpc_enabled = false;
+    // The cone is the pointing limit the loop and the figures use; the
+    // maneuver is allowed to leave it by orders of magnitude.
+    s.onboard.theta_max_rad = 1e-3;
+    s
 }
 
 /// Where the dual-channel maneuvers hand the thrusters from the rotation

@@ -15,9 +15,9 @@
 //!
 //! The README's generated results block (`comcal experiments` renders it
 //! from `docs/results/results.json`, and `tests/experiments.rs` holds it
-//! to that) names the experiments' own cells, variants of a built-in that
-//! no `--scenario` loads. Such a name passes only if the same page, outside
-//! the block, gives it beside a command that does reproduce it.
+//! to that) names the experiments' own cells: they are built-ins too
+//! (`optimal-neg150`, `glitches-paper-algorithm`, ...), so its commands
+//! are checked like any other.
 
 use std::collections::{BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
@@ -481,25 +481,8 @@ fn every_command_in_the_readme_and_docs_exists() {
         let text = std::fs::read_to_string(root().join(&page));
         assert!(text.is_ok(), "{label}: {:?}", text.as_ref().err());
         let (found, named) = scan(&label, &text.unwrap_or_default());
-        // The names that the page reproduces outside a generated block:
-        // a backticked name on a line that shows a command.
-        let command_lines: BTreeSet<usize> = found
-            .iter()
-            .filter(|f| !f.generated)
-            .map(|f| f.line)
-            .collect();
-        let text = std::fs::read_to_string(root().join(&page)).unwrap_or_default();
-        let reproduced: BTreeSet<String> = text
-            .lines()
-            .enumerate()
-            .filter(|(i, _)| command_lines.contains(&(i + 1)))
-            .flat_map(|(_, l)| spans(l).into_iter().map(|(_, s)| s.to_string()))
-            .collect();
-        let scenario_ok = |name: &str, generated: bool| {
-            builtins.contains(name)
-                || root().join(name).is_file()
-                || (generated && reproduced.contains(name))
-        };
+        let scenario_ok =
+            |name: &str, _generated: bool| builtins.contains(name) || root().join(name).is_file();
         for f in &found {
             checked += 1;
             if std::env::var_os("COMCAL_LIST_DOC_COMMANDS").is_some() {
@@ -512,7 +495,7 @@ fn every_command_in_the_readme_and_docs_exists() {
         for s in &named {
             if !scenario_ok(&s.name, s.generated) {
                 let hint = if s.generated {
-                    " (a cell of `comcal experiments`: give the command that reproduces it outside the generated block)"
+                    " (a cell of `comcal experiments`, whose scenarios are built-ins: see `experiment_variants` in scenario.rs)"
                 } else {
                     ""
                 };

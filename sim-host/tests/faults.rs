@@ -365,7 +365,7 @@ fn a_bad_link_is_counted_and_costs_the_estimate_little() {
         assert!(side.steps_on_next > 0, "{name}: {side:?}");
     }
     // The estimate: its spread within 10% of the nominal one, its error
-    // within 3 sigma (the Monte Carlo figures are in the README).
+    // within 3 sigma (the Monte Carlo figures are in docs/faults.md).
     for k in 0..3 {
         assert!(
             r.sigma_um[k] <= 1.1 * n.sigma_um[k],

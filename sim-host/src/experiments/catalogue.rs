@@ -3,7 +3,6 @@
 
 use super::{labels, Cell, ExperimentsError, Plan, RowSpec, Source, Table, TABLE5_BASE};
 use crate::scenario::Scenario;
-use protocol::Waveform;
 
 fn builtin(name: &str) -> Result<Scenario, ExperimentsError> {
     crate::scenario::builtins()
@@ -26,33 +25,6 @@ fn cell(key: &str, table: Table, scenario: Scenario, rows: Vec<RowSpec>) -> Cell
         scenario,
         rows,
     }
-}
-
-/// The excitation of the GRACE-style row: every axis driven at the
-/// thrusters' couple authority with a long period, the pointing limit and
-/// the MPC off. What the 10 nrad limit costs is this row against the
-/// designed maneuver; its tilt is what the accuracy would take.
-fn grace_large(base: &Scenario) -> Scenario {
-    let mut s = base.clone();
-    s.name = format!("{}-grace-large", base.name);
-    s.description = "Large maneuver with no pointing limit: 2e-4 N m square couples on every axis at once, 60/70/80 s periods started a quarter period in, MPC off".into();
-    for (k, x) in s.onboard.excitation.iter_mut().enumerate() {
-        x.waveform = Waveform::Square;
-        x.amplitude = 2.0e-4;
-        x.period_s = 60.0 + 10.0 * k as f64;
-        // A quarter period in: the square starts with half a swing, so the
-        // rate it builds has zero mean and the angle stays bounded (from
-        // phase 0 the body would drift by tau T / (4 J) per second).
-        x.phase_rad = std::f64::consts::FRAC_PI_2;
-        x.start_s = 20.0;
-        x.ramp_s = 0.0;
-    }
-    s.onboard.windows.clear();
-    s.onboard.mpc_enabled = false;
-    // The cone is the pointing limit the loop and the figures use; the
-    // maneuver is allowed to leave it by orders of magnitude.
-    s.onboard.theta_max_rad = 1e-3;
-    s
 }
 
 /// The cells of the plan, in table order.
@@ -145,9 +117,7 @@ fn table4_cells() -> Result<Vec<Cell>, ExperimentsError> {
     let mut v = Vec::new();
     for name in ["table4-neg150", "table4-250", "table4-mixed"] {
         let paper = builtin(name)?;
-        let mut designed = builtin("optimal")?;
-        designed.truth.primary.com_offset_m = paper.truth.primary.com_offset_m;
-        designed.name = format!("optimal-{}", name.trim_start_matches("table4-"));
+        let designed = builtin(&format!("optimal-{}", name.trim_start_matches("table4-")))?;
         v.push(cell(
             &format!("t4-{name}"),
             Table::Table4,
@@ -171,8 +141,11 @@ fn table5_cells() -> Result<Vec<Cell>, ExperimentsError> {
     use Source::*;
     let mut v = Vec::new();
     let base = builtin(TABLE5_BASE)?;
-    let [literal, no_outlier, no_drift, designed] = table5_variants(&base)?;
-    let grace = grace_large(&base);
+    let literal = builtin(&format!("{TABLE5_BASE}-paper-algorithm"))?;
+    let no_outlier = builtin(&format!("{TABLE5_BASE}-no-outlier-removal"))?;
+    let no_drift = builtin(&format!("{TABLE5_BASE}-no-drift-removal"))?;
+    let grace = builtin(&format!("{TABLE5_BASE}-grace-large"))?;
+    let designed = builtin(&format!("optimal-{TABLE5_BASE}"))?;
     v.push(cell(
         "t5-base",
         Table::Table5,
@@ -232,34 +205,4 @@ fn table5_cells() -> Result<Vec<Cell>, ExperimentsError> {
         vec![row(labels::DESIGNED_T5, Fused)],
     ));
     Ok(v)
-}
-
-/// The variants of table 5's base: the paper's algorithm on it, without
-/// outlier removal, without drift removal, and the designed maneuver on
-/// its glitches.
-fn table5_variants(base: &Scenario) -> Result<[Scenario; 4], ExperimentsError> {
-    let mut literal = base.clone();
-    literal.name = format!("{TABLE5_BASE}-paper-algorithm");
-    {
-        let p = builtin("paper-literal")?.onboard;
-        let o = &mut literal.onboard;
-        o.omega_dot_source = p.omega_dot_source;
-        o.dyn_omega_dot_source = p.dyn_omega_dot_source;
-        o.per_sample_inversion = p.per_sample_inversion;
-        o.fusion = p.fusion;
-    }
-    let mut no_outlier = base.clone();
-    no_outlier.name = format!("{TABLE5_BASE}-no-outlier-removal");
-    no_outlier.onboard.outlier_significance = 0.0;
-    let mut no_drift = base.clone();
-    no_drift.name = format!("{TABLE5_BASE}-no-drift-removal");
-    // Eq. 49 without its `alpha t`: the drift state pinned at zero and the
-    // bias held constant (a walking bias would follow a drift).
-    no_drift.onboard.prior_sigma_drift_m_s3 = 1e-20;
-    no_drift.onboard.accel_bias_walk_m_s2_rt_s = 0.0;
-    let mut designed = builtin("optimal")?;
-    designed.name = format!("optimal-{TABLE5_BASE}");
-    designed.truth.noise.accel_glitch_rate = base.truth.noise.accel_glitch_rate;
-    designed.truth.noise.accel_glitch_m_s2 = base.truth.noise.accel_glitch_m_s2;
-    Ok([literal, no_outlier, no_drift, designed])
 }
