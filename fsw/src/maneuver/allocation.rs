@@ -29,7 +29,9 @@ use nalgebra::{RealField, SMatrix, Vector3};
 
 use crate::math::{lit, vec3_from_f64};
 
+mod inverse;
 mod simplex;
+use inverse::{add_scaled, try_inverse6};
 use simplex::{
     basic_solution, drive_out_artificials, run_simplex, set_phase2_objective, simplex_eps,
 };
@@ -283,13 +285,13 @@ impl<T: RealField + Copy> Allocator<T> {
         if k >= self.count {
             return None;
         }
-        // `column_iter().nth`, not `column`: no index into the matrix can
-        // panic on the target.
-        let col = self.b.column_iter().nth(k)?;
-        Some((
-            col.fixed_rows::<3>(0).into_owned(),
-            col.fixed_rows::<3>(3).into_owned(),
-        ))
+        // `column_iter().nth`, not `column`, and the column's iterator,
+        // not `fixed_rows`: no index into the matrix can panic on the
+        // target.
+        let mut col = self.b.column_iter().nth(k)?.into_iter().copied();
+        let force = Vector3::new(col.next()?, col.next()?, col.next()?);
+        let torque = Vector3::new(col.next()?, col.next()?, col.next()?);
+        Some((force, torque))
     }
 
     /// The most thruster `k` may be commanded, N (0 once it is
@@ -323,7 +325,7 @@ impl<T: RealField + Copy> Allocator<T> {
     pub fn wrench(&self, forces_n: &[T; MAX_THRUSTERS]) -> (Vector3<T>, Vector3<T>) {
         let mut w = nalgebra::Vector6::<T>::zeros();
         for (col, f) in self.b.column_iter().zip(forces_n.iter()).take(self.count) {
-            w += col * *f;
+            add_scaled(&mut w, col.iter(), *f);
         }
         (
             w.fixed_rows::<3>(0).into_owned(),
@@ -584,7 +586,8 @@ impl<T: RealField + Copy> Allocator<T> {
                 m += 1;
             } else if *xb {
                 *up = true;
-                fixed += self.b.column_iter().nth(k)? * (*self.max_n.get(k)? / self.f_ref);
+                let col = self.b.column_iter().nth(k)?;
+                add_scaled(&mut fixed, col.iter(), *self.max_n.get(k)? / self.f_ref);
             }
         }
         if m != WR {
@@ -596,7 +599,7 @@ impl<T: RealField + Copy> Allocator<T> {
                 .copied()
                 .unwrap_or(T::zero())
         });
-        let b_inv = bm.try_inverse()?;
+        let b_inv = try_inverse6(&bm)?;
         Some(WarmBasis {
             cols,
             upper,
