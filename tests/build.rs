@@ -11,7 +11,13 @@ fn given(var: &str) -> bool {
 fn main() {
     println!("cargo::rustc-check-cfg=cfg(pil)");
     println!("cargo::rustc-check-cfg=cfg(pil_f64)");
-    for var in ["COMCAL_FIRMWARE_ELF", "COMCAL_FIRMWARE_ELF_F64", "CI"] {
+    println!("cargo::rustc-check-cfg=cfg(pil_cost)");
+    for var in [
+        "COMCAL_FIRMWARE_ELF",
+        "COMCAL_FIRMWARE_ELF_F64",
+        "COMCAL_COST_ELF",
+        "CI",
+    ] {
         println!("cargo::rerun-if-env-changed={var}");
     }
     if given("COMCAL_FIRMWARE_ELF") || given("CI") {
@@ -21,5 +27,11 @@ fn main() {
     // `CI=1 cargo test` with the f32 ELF only does not need it).
     if given("COMCAL_FIRMWARE_ELF_F64") {
         println!("cargo::rustc-cfg=pil_f64");
+    }
+    // The meter check needs the `cost` build of the firmware, which
+    // `.ci/fsw-cost` builds and whose measure phase runs it in CI (the
+    // README's `cargo test` in CI is not given that ELF).
+    if given("COMCAL_COST_ELF") {
+        println!("cargo::rustc-cfg=pil_cost");
     }
 }

@@ -1,10 +1,22 @@
 //! Cost figures measured on the target itself, printed over semihosting:
 //! the stack high-water mark (by painting), overall and over the control
-//! steps alone, and the instructions per control step. QEMU's DWT cycle
+//! steps apart, and the instructions per control step. QEMU's DWT cycle
 //! counter reads 0, but under `-icount shift=0` one virtual nanosecond is
-//! one instruction, so the SysTick (running on the
-//! virtual core clock) counts instructions; the ratio is calibrated at start
-//! against a loop of known length. Instructions, not cycles.
+//! one instruction, so the SysTick (running on the virtual core clock)
+//! counts instructions; how many per tick is calibrated at start against a
+//! loop whose instruction count is exact by construction (`calibration_loop`).
+//! Instructions, not cycles.
+//!
+//! Why a calibration rather than the ratio derived from the board (the
+//! mps2-an386 core clock is 25 MHz, so a tick is 40 ns, 40 instructions):
+//! the derivation holds only as long as QEMU models the SysTick on that
+//! clock, which it has changed before; the loop measures the ratio that
+//! holds in the QEMU that runs. Under QEMU 7.2 it reads 40 exactly
+//! (50,000 ticks for 2,000,000 instructions). The loop used to be
+//! `cortex_m::asm::delay(n)`, taken for n + 2 instructions: its loop runs
+//! n + 1 iterations of two, so every figure read half the truth
+//! (`tests/tests/pil_qemu.rs` now checks the meter against an execution
+//! trace).
 
 use cortex_m::peripheral::SYST;
 use cortex_m_semihosting::hprintln;
@@ -12,16 +24,19 @@ use cortex_m_semihosting::hprintln;
 /// Painted below the stack pointer at start.
 const PAINT: u32 = 0x5afe_c0de;
 /// How far below the start-time stack pointer to paint, bytes. The RAM goal
-/// is 16 KiB; a high-water mark at the bottom of the window is reported as
+/// is 32 KiB; a high-water mark at the bottom of the window is reported as
 /// "at least".
 const PAINT_WINDOW: usize = 256 * 1024;
 /// Headroom left unpainted under the painter's own frame, bytes.
 const PAINT_GUARD: usize = 256;
 /// SysTick counter width.
 const SYST_MASK: u32 = 0x00ff_ffff;
-/// Instructions in the calibration loop (`cortex_m::asm::delay` runs
-/// `1 + n/2` iterations of `subs; bne`: n + 2 instructions).
-const CAL_INSTRUCTIONS: u32 = 1_000_002;
+/// Iterations of the calibration loop.
+const CAL_ITERATIONS: u32 = 1_000_000;
+/// Instructions the calibration loop executes: `subs; bne` per iteration.
+/// The handful around it (the counter's two reads, loading the count) are
+/// fewer than a tick's worth, so they are not counted.
+const CAL_INSTRUCTIONS: u32 = 2 * CAL_ITERATIONS;
 /// Print the figures every this many control steps.
 const REPORT_EVERY: u32 = 100;
 
@@ -30,9 +45,31 @@ extern "C" {
     static _stack_start: u32;
 }
 
-/// SysTick now (counts down).
+/// SysTick now (counts down). Out of line so that an execution trace sees
+/// where a measured interval starts and ends (the test in
+/// `tests/tests/pil_qemu.rs` finds this function by its name).
+#[inline(never)]
 pub fn now() -> u32 {
     SYST::get_current()
+}
+
+/// Exactly `CAL_INSTRUCTIONS` instructions, whatever the compiler does
+/// around it: `cortex_m::asm::delay` is documented in cycles, not
+/// instructions, and its count has changed between versions.
+#[allow(unsafe_code)]
+fn calibration_loop() {
+    // SAFETY: counts a scratch register down to zero and touches neither
+    // memory nor the stack; the flags it changes are declared clobbered
+    // (no `preserves_flags`).
+    unsafe {
+        core::arch::asm!(
+            "2:",
+            "subs {n}, {n}, #1",
+            "bne 2b",
+            n = inout(reg) CAL_ITERATIONS => _,
+            options(nomem, nostack),
+        );
+    }
 }
 
 fn ticks_since(t0: u32) -> u32 {
@@ -61,7 +98,7 @@ impl Meter {
     pub fn start() -> Self {
         let (stack_top, paint_bottom) = paint();
         let t0 = now();
-        cortex_m::asm::delay(CAL_INSTRUCTIONS - 2);
+        calibration_loop();
         let cal_ticks = ticks_since(t0).max(1);
         hprintln!(
             "cost: calibration {} ticks per {} instructions",
@@ -121,7 +158,9 @@ impl Meter {
     }
 
     fn report(&self) {
-        let mean = self.sum_ticks / u64::from(self.steps.max(1));
+        // Converted before dividing: a mean in whole ticks would be off by
+        // up to a tick's worth of instructions.
+        let mean = self.instructions(self.sum_ticks) / u64::from(self.steps.max(1));
         let stepping = high_water(self.stack_top, self.paint_bottom);
         let setup = self.setup_high_water.unwrap_or((0, false));
         let overall = if setup.0 > stepping.0 {
@@ -133,7 +172,7 @@ impl Meter {
         hprintln!(
             "cost: steps {} instructions/step mean {} max {} min {} stack high-water {}{} bytes configuring {}{} stepping {}{}",
             self.steps,
-            self.instructions(mean),
+            mean,
             self.instructions(u64::from(self.max_ticks)),
             self.instructions(u64::from(self.min_ticks)),
             at_least(overall.1),

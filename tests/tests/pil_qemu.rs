@@ -19,6 +19,9 @@ use sim_host::scenario::{self, FswFloat, Scenario};
 use sim_host::sil::{self, InProcess, RunOptions, RunSummary};
 use std::path::{Path, PathBuf};
 
+#[path = "pil_qemu/trace.rs"]
+mod trace;
+
 /// Simulated time of the comparison, s (200 control steps, 20 estimates);
 /// `COMCAL_PIL_DURATION_S` asks for a longer one (e.g. the full 3600 s).
 const DURATION_S: f64 = 20.0;
@@ -359,4 +362,133 @@ fn a_firmware_that_does_not_answer_is_a_typed_error_not_a_hang() {
             || why.starts_with("serial line: "),
         "unexpected error: {why}"
     );
+}
+
+/// Control steps of the meter check, and the ones traced: the second
+/// hundred, as the firmware reports every hundred steps (the issue that
+/// found the meter reading half measured the same steps).
+const METER_STEPS: u64 = 200;
+const METER_TRACED: std::ops::RangeInclusive<u64> = 101..=200;
+/// How far the meter may be from the trace, relative. The two intervals
+/// differ by the handful of instructions around the SysTick reads and the
+/// meter by a tick (40 instructions), against about 80,000 per step.
+const METER_TOLERANCE: f64 = 0.01;
+
+/// The instruction meter of the `cost` firmware against an execution trace
+/// of the same control steps under QEMU: the mean per step of steps
+/// 101-200 from the meter's reports at 100 and 200 steps, against the
+/// instructions the trace counts between the meter's two SysTick reads of
+/// each step. The meter read half until its calibration loop was counted
+/// right.
+#[test]
+#[cfg_attr(
+    not(pil_cost),
+    ignore = "needs the cost firmware ELF and QEMU: set COMCAL_COST_ELF (see .ci/fsw-cost)"
+)]
+fn the_meter_counts_the_instructions_an_execution_trace_counts() {
+    let Some(elf) = firmware("COMCAL_COST_ELF") else {
+        return;
+    };
+    let scratch = trace::Scratch::new("meter");
+    assert!(scratch.is_ok(), "{:?}", scratch.as_ref().err());
+    let Ok(scratch) = scratch else { return };
+    let (log, qmp_socket) = (scratch.path().join("trace.log"), scratch.path().join("qmp"));
+    let console = run_traced(&elf, &log, &qmp_socket);
+    let report = |steps: u64| {
+        let line = console
+            .lines()
+            .find(|l| l.starts_with(&format!("cost: steps {steps} ")));
+        line.and_then(qemu::parse_cost)
+    };
+    let (first, both) = (report(*METER_TRACED.start() - 1), report(METER_STEPS));
+    assert!(
+        first.is_some() && both.is_some(),
+        "no meter reports at 100 and 200 steps: {console}"
+    );
+    let (Some(first), Some(both)) = (first, both) else {
+        return;
+    };
+    let traced_steps = METER_TRACED.count() as f64;
+    let meter_mean = (both.instructions_mean * both.steps - first.instructions_mean * first.steps)
+        as f64
+        / traced_steps;
+    let counts = trace::instructions_between_calls(&log, "4cost3now");
+    assert!(counts.is_ok(), "{:?}", counts.as_ref().err());
+    let Ok(counts) = counts else { return };
+    assert_eq!(counts.len(), METER_TRACED.count(), "traced steps");
+    let trace_mean = counts.iter().sum::<u64>() as f64 / traced_steps;
+    let trace_min = counts.iter().min().copied().unwrap_or(0);
+    let trace_max = counts.iter().max().copied().unwrap_or(0);
+    println!(
+        "instructions per step, steps {METER_TRACED:?}: trace mean {trace_mean:.1} (min {trace_min}, max {trace_max}), meter mean {meter_mean:.1}, meter over steps 1-{METER_STEPS} min {} max {}",
+        both.instructions_min, both.instructions_max
+    );
+    assert!(
+        (meter_mean - trace_mean).abs() <= METER_TOLERANCE * trace_mean,
+        "meter {meter_mean:.1} against trace {trace_mean:.1} instructions per step"
+    );
+    // Every traced step lies within the meter's extremes over the run.
+    let within = |n: u64| {
+        (n as f64) >= both.instructions_min as f64 * (1.0 - METER_TOLERANCE)
+            && (n as f64) <= both.instructions_max as f64 * (1.0 + METER_TOLERANCE)
+    };
+    assert!(counts.iter().all(|&n| within(n)), "{counts:?}");
+}
+
+/// The paper scenario's first `METER_STEPS` steps on the `cost` firmware
+/// under QEMU, traced over `METER_TRACED` into `log`; the firmware's
+/// console, empty if the run failed (and the test with it).
+fn run_traced(elf: &Path, log: &Path, qmp_socket: &Path) -> String {
+    let opts = qemu::QemuOptions {
+        icount: true,
+        reply_timeout: std::time::Duration::from_secs(120),
+        extra_args: trace::qemu_args(log, qmp_socket),
+        ..qemu::QemuOptions::default()
+    };
+    let link = QemuLink::start_with(elf, &opts);
+    assert!(
+        link.is_ok(),
+        "QEMU did not start: {:?}",
+        link.as_ref().err()
+    );
+    let Ok(link) = link else {
+        return String::new();
+    };
+    let qmp = trace::Qmp::connect(qmp_socket);
+    assert!(qmp.is_ok(), "{:?}", qmp.as_ref().err());
+    let Ok(qmp) = qmp else {
+        return String::new();
+    };
+    let mut s = short_paper(FswFloat::F32);
+    s.duration_s = METER_STEPS as f64 * s.truth.dt_s;
+    let mut links = [
+        trace::TracedLink::Primary {
+            link: Box::new(link),
+            qmp,
+            sensor_frames: 0,
+            traced: METER_TRACED,
+        },
+        trace::TracedLink::Secondary(InProcess::new(FswFloat::F32)),
+    ];
+    let run = sil::run_with(&s, &RunOptions::default(), &mut links);
+    assert!(run.is_ok(), "run failed: {:?}", run.as_ref().err());
+    let [trace::TracedLink::Primary { link, .. }, _] = links else {
+        return String::new();
+    };
+    meter_reports(&link, METER_STEPS)
+}
+
+/// The firmware's console once its report for `steps` is in (written just
+/// before the reply that closes the step, passed on by a reader thread).
+fn meter_reports(link: &QemuLink, steps: u64) -> String {
+    let waited = std::time::Instant::now();
+    loop {
+        let text = String::from_utf8_lossy(&link.console()).into_owned();
+        if text.contains(&format!("cost: steps {steps} "))
+            || waited.elapsed() > std::time::Duration::from_secs(5)
+        {
+            return text;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
 }

@@ -17,6 +17,7 @@
 //! - [`elf`]: the float type a firmware image names;
 //! - [`cost`]: the cost figures of a `cost` build.
 
+use std::ffi::OsString;
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -47,6 +48,10 @@ pub struct QemuOptions {
     pub reply_timeout: Duration,
     /// Longest wait for QEMU's serial port to listen.
     pub connect_timeout: Duration,
+    /// Further arguments, after the machine, serial and icount ones: e.g.
+    /// `-d exec,nochain -D trace.log` for an execution trace, or `-qmp` to
+    /// switch the trace on and off while the firmware runs.
+    pub extra_args: Vec<OsString>,
 }
 
 impl Default for QemuOptions {
@@ -56,6 +61,7 @@ impl Default for QemuOptions {
             icount: false,
             reply_timeout: Duration::from_secs(10),
             connect_timeout: Duration::from_secs(10),
+            extra_args: Vec::new(),
         }
     }
 }

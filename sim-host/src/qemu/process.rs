@@ -98,6 +98,7 @@ impl QemuLink {
         if opts.icount {
             cmd.args(["-icount", "shift=0,align=off,sleep=off"]);
         }
+        cmd.args(&opts.extra_args);
         cmd.arg("-kernel")
             .arg(elf)
             .stdin(Stdio::null())
