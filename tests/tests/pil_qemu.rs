@@ -371,7 +371,8 @@ const METER_STEPS: u64 = 200;
 const METER_TRACED: std::ops::RangeInclusive<u64> = 101..=200;
 /// How far the meter may be from the trace, relative. The two intervals
 /// differ by the handful of instructions around the SysTick reads and the
-/// meter by a tick (40 instructions), against about 80,000 per step.
+/// meter by a tick (40 instructions), against about 86,000 per step over
+/// these steps (0.02% apart, measured).
 const METER_TOLERANCE: f64 = 0.01;
 
 /// The instruction meter of the `cost` firmware against an execution trace
