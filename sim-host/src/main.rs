@@ -2,7 +2,7 @@
 
 use clap::{Parser, Subcommand};
 use sim_host::cli;
-use sim_host::status::EXIT_BAD_INPUT;
+use sim_host::status::{EXIT_BAD_INPUT, EXIT_INTERRUPTED};
 use std::io::Write;
 use std::process::ExitCode;
 
@@ -57,8 +57,41 @@ enum ScenarioCmd {
     },
 }
 
+/// On SIGINT or SIGTERM: remove every temporary the run created, say so,
+/// exit 130. Without it an interrupted run leaves hidden temporaries (a
+/// 24 MB `.tlm.tmp`) that no later run removes.
+fn on_interrupt() {
+    let n = sim_host::output::remove_live_temporaries();
+    let _ = writeln!(
+        std::io::stderr(),
+        "comcal: interrupted; removed {n} temporary file{}",
+        if n == 1 { "" } else { "s" }
+    );
+    std::process::exit(i32::from(EXIT_INTERRUPTED));
+}
+
+/// The error and its causes, each printed once: a cause whose text the
+/// message already carries (`cannot create X: Permission denied`) is not
+/// repeated after it.
+fn error_text(e: &dyn std::error::Error) -> String {
+    let mut text = format!("comcal: error: {e}");
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let c_text = c.to_string();
+        if !text.contains(&c_text) {
+            text.push_str(&format!(": {c_text}"));
+        }
+        cause = c.source();
+    }
+    text
+}
+
 fn main() -> ExitCode {
     let args = Cli::parse();
+    if let Err(e) = ctrlc::set_handler(on_interrupt) {
+        // The run still works; only an interrupt would leave temporaries.
+        let _ = writeln!(std::io::stderr(), "comcal: warning: no SIGINT handler: {e}");
+    }
     let result = match args.command {
         Command::Run(req) => cli::run(&req),
         Command::Scenarios { what: None } => cli::list_scenarios(),
@@ -83,14 +116,8 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            let mut text = format!("comcal: error: {e}");
-            let mut cause = e.source();
-            while let Some(c) = cause {
-                text.push_str(&format!(": {c}"));
-                cause = c.source();
-            }
             // Never panics, even with standard error closed.
-            let _ = writeln!(std::io::stderr(), "{text}");
+            let _ = writeln!(std::io::stderr(), "{}", error_text(e.as_ref()));
             ExitCode::from(EXIT_BAD_INPUT)
         }
     }

@@ -1,11 +1,19 @@
 //! Output files that are either complete or absent.
 //!
-//! [`AtomicFile`] writes to a temporary file in the same directory as the
-//! final path (`.NAME.PID.N.tmp`) and renames it into place only in
-//! [`AtomicFile::commit`], after a flush and an `fsync`. A run that fails
-//! drops the writer, which removes the temporary file; a run that is killed
-//! leaves at most the hidden temporary file, never a file at the final path
-//! that a later step (replay, a report) could take for a finished output.
+//! [`AtomicFile`] writes a new path or a regular file to a temporary file
+//! in the same directory as the final path (`.NAME.PID.N.tmp`) and renames
+//! it into place only in [`AtomicFile::commit`], after a flush and an
+//! `fsync`. A run that fails drops the writer, which removes the temporary
+//! file; a run interrupted by SIGINT or SIGTERM has its temporaries removed
+//! by [`remove_live_temporaries`] (the registry of every temporary alive);
+//! only a run killed outright leaves the hidden temporary file, never a file
+//! at the final path that a later step could take for a finished output.
+//!
+//! A path that exists and is not a regular file is never replaced: a
+//! symbolic link to a regular file has its target written atomically (the
+//! link stays), a character device or a FIFO (`/dev/null`, `/dev/stdout`)
+//! is written through, and a directory, block device, socket or dangling
+//! link is refused ([`check_output`] says so before anything is simulated).
 //!
 //! [`check_distinct`] is run before anything is simulated: it refuses an
 //! output that names one of the inputs (a scenario file, a firmware ELF, a
@@ -18,6 +26,7 @@ use std::fs::{File, OpenOptions};
 use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard};
 
 /// Why an output could not be written, or may not be.
 #[derive(Debug)]
@@ -50,6 +59,15 @@ pub enum OutputError {
         /// The underlying error.
         source: io::Error,
     },
+    /// An output refused before anything is simulated, named by its flag.
+    Refused {
+        /// The command-line flag that named it (`--log`).
+        flag: &'static str,
+        /// The path as given.
+        path: PathBuf,
+        /// Why, in words (the OS error included, if any).
+        reason: String,
+    },
     /// An output names an input or another output.
     Conflict {
         /// The output as given.
@@ -64,7 +82,11 @@ pub enum OutputError {
 impl std::fmt::Display for OutputError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            // The cause is printed too: `comcal` prints only the top error.
+            Self::Refused { flag, path, reason } => write!(
+                f,
+                "{flag} {}: {reason}; nothing was simulated",
+                path.display()
+            ),
             Self::Create { path, source } => {
                 write!(f, "cannot create {}: {source}", path.display())
             }
@@ -105,7 +127,7 @@ impl std::error::Error for OutputError {
             | Self::Write { source, .. }
             | Self::Rename { source, .. }
             | Self::Resolve { source, .. } => Some(source),
-            Self::Conflict { .. } => None,
+            Self::Conflict { .. } | Self::Refused { .. } => None,
         }
     }
 }
@@ -233,51 +255,269 @@ pub fn check_distinct(inputs: &[&Path], outputs: &[&Path]) -> Result<(), OutputE
 
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
+/// A temporary this process created and has not yet renamed or removed.
+#[derive(Debug, PartialEq, Eq)]
+enum Live {
+    File(PathBuf),
+    Dir(PathBuf),
+}
+
+/// Every live temporary, so that an interrupted run can remove them all.
+/// Temporaries are created and renamed with the lock held: the signal
+/// handler, which keeps it until the process exits, never misses one.
+static LIVE: Mutex<Vec<Live>> = Mutex::new(Vec::new());
+
+fn live() -> MutexGuard<'static, Vec<Live>> {
+    // A writer that panicked left the list itself intact.
+    LIVE.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn forget(reg: &mut Vec<Live>, what: &Live) {
+    reg.retain(|l| l != what);
+}
+
+/// Remove every live temporary (files first, then scratch directories) and
+/// return how many were removed. The registry stays locked until the process
+/// exits, so call this only on the way out (the SIGINT handler).
+pub fn remove_live_temporaries() -> usize {
+    let reg = live();
+    let mut removed = 0;
+    for l in reg.iter() {
+        if let Live::File(p) = l {
+            removed += usize::from(std::fs::remove_file(p).is_ok());
+        }
+    }
+    for l in reg.iter() {
+        if let Live::Dir(p) = l {
+            removed += usize::from(std::fs::remove_dir_all(p).is_ok());
+        }
+    }
+    // Held until exit: no temporary can be created after the count.
+    std::mem::forget(reg);
+    removed
+}
+
+/// A scratch directory removed when dropped, or by an interrupted run.
+#[derive(Debug)]
+pub struct ScratchDir(PathBuf);
+
+impl ScratchDir {
+    /// Create the directory `path` (and its parents).
+    pub fn create(path: &Path) -> io::Result<Self> {
+        let mut reg = live();
+        std::fs::create_dir_all(path)?;
+        reg.push(Live::Dir(path.to_path_buf()));
+        Ok(Self(path.to_path_buf()))
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let mut reg = live();
+        let _ = std::fs::remove_dir_all(&self.0);
+        forget(&mut reg, &Live::Dir(self.0.clone()));
+    }
+}
+
+/// How an existing path (or a new one) is written.
+#[derive(Debug, PartialEq, Eq)]
+enum Kind {
+    /// A new path or a regular file (through any symbolic links: the file
+    /// is at the path given): written to a temporary and renamed.
+    Atomic(PathBuf),
+    /// A character device or a FIFO: opened for writing, never replaced.
+    Through,
+}
+
+/// What `path` is, and how it may be written; the reason it may not.
+fn kind(path: &Path) -> Result<Kind, String> {
+    #[cfg(unix)]
+    use std::os::unix::fs::FileTypeExt;
+    let Ok(link) = std::fs::symlink_metadata(path) else {
+        return Ok(Kind::Atomic(path.to_path_buf()));
+    };
+    let Ok(meta) = std::fs::metadata(path) else {
+        return Err("is a symbolic link to a missing file (comcal replaces no link)".into());
+    };
+    let t = meta.file_type();
+    if t.is_dir() {
+        return Err("is a directory".into());
+    }
+    if t.is_file() {
+        if !link.file_type().is_symlink() {
+            return Ok(Kind::Atomic(path.to_path_buf()));
+        }
+        // The link stays; its target is the file written.
+        return std::fs::canonicalize(path)
+            .map(Kind::Atomic)
+            .map_err(|e| format!("cannot resolve the symbolic link: {e}"));
+    }
+    #[cfg(unix)]
+    if t.is_char_device() || t.is_fifo() {
+        return Ok(Kind::Through);
+    }
+    #[cfg(unix)]
+    if t.is_block_device() {
+        return Err(
+            "is a block device (comcal writes regular files, character devices and FIFOs only)"
+                .into(),
+        );
+    }
+    Err("is neither a regular file, a character device nor a FIFO".into())
+}
+
+/// The directory a temporary sibling of `path` goes in.
+fn dir_of(path: &Path) -> PathBuf {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    }
+}
+
+/// Check, before anything is simulated, that the output `path` of `flag`
+/// can be written: it names a file, is not a directory, block device,
+/// socket or dangling link, and its directory exists and takes a new file
+/// (a temporary is created there and removed). A device or FIFO is not
+/// opened here (a FIFO would block until read).
+pub fn check_output(flag: &'static str, path: &Path) -> Result<(), OutputError> {
+    let refuse = |reason: String| OutputError::Refused {
+        flag,
+        path: path.to_path_buf(),
+        reason,
+    };
+    if path.file_name().is_none() {
+        return Err(refuse("names no file".into()));
+    }
+    let Kind::Atomic(target) = kind(path).map_err(refuse)? else {
+        return Ok(());
+    };
+    let dir = dir_of(&target);
+    match std::fs::metadata(&dir) {
+        Err(_) => {
+            return Err(refuse(format!(
+                "directory {} does not exist",
+                dir.display()
+            )))
+        }
+        Ok(m) if !m.is_dir() => {
+            return Err(refuse(format!("{} is not a directory", dir.display())))
+        }
+        Ok(_) => {}
+    }
+    // A name of its own: nothing takes the probe for the output's temporary.
+    let probe = AtomicFile::create(&dir.join(".comcal-probe")).map_err(|e| match e {
+        OutputError::Create { source, .. } => refuse(format!(
+            "cannot create a file in {}: {source}",
+            dir.display()
+        )),
+        other => refuse(other.to_string()),
+    })?;
+    drop(probe);
+    Ok(())
+}
+
+/// Check, before anything is simulated, the directory `dir` of `flag` and
+/// the `files` to be written in it: `dir` is a directory or can be created
+/// (its nearest existing ancestor is a directory that takes a new file).
+pub fn check_output_dir(flag: &'static str, dir: &Path, files: &[&str]) -> Result<(), OutputError> {
+    let refuse = |reason: String| OutputError::Refused {
+        flag,
+        path: dir.to_path_buf(),
+        reason,
+    };
+    match std::fs::metadata(dir) {
+        Ok(m) if m.is_dir() => {
+            for f in files {
+                check_output(flag, &dir.join(f))?;
+            }
+            Ok(())
+        }
+        Ok(_) => Err(refuse("exists and is not a directory".into())),
+        Err(_) => {
+            let mut up = dir;
+            while std::fs::symlink_metadata(up).is_err() {
+                match up.parent() {
+                    Some(p) if !p.as_os_str().is_empty() => up = p,
+                    _ => {
+                        up = Path::new(".");
+                        break;
+                    }
+                }
+            }
+            if !up.is_dir() {
+                return Err(refuse(format!("{} is not a directory", up.display())));
+            }
+            check_output(flag, &up.join(".comcal-probe")).map_err(|e| match e {
+                OutputError::Refused { reason, .. } => refuse(reason),
+                other => other,
+            })
+        }
+    }
+}
+
 /// An output written to a temporary file and renamed into place when
-/// complete. Dropping it without [`AtomicFile::commit`] removes the
-/// temporary file. Write errors name the output file.
+/// complete, or, for a character device or a FIFO, written through. Dropping
+/// it without [`AtomicFile::commit`] removes the temporary file. Write
+/// errors name the output file.
 #[derive(Debug)]
 pub struct AtomicFile {
     path: PathBuf,
+    /// Where the temporary is renamed to (the target of a symbolic link).
+    target: PathBuf,
+    /// Empty when there is nothing to remove (written through, or renamed).
     tmp: PathBuf,
     out: Option<BufWriter<File>>,
 }
 
 impl AtomicFile {
-    /// Start writing the output `path` (nothing appears at `path` yet).
+    /// Start writing the output `path` (nothing appears at `path` yet,
+    /// unless it is a device or a FIFO, which is opened now).
     pub fn create(path: &Path) -> Result<Self, OutputError> {
         let create_err = |source| OutputError::Create {
             path: path.to_path_buf(),
             source,
         };
-        let name = path.file_name().ok_or_else(|| {
-            create_err(io::Error::new(
-                io::ErrorKind::InvalidInput,
-                "the path names no file",
-            ))
-        })?;
-        if path.is_dir() {
-            return Err(create_err(io::Error::new(
-                io::ErrorKind::IsADirectory,
-                "the path is a directory",
-            )));
+        let invalid = |why: String| create_err(io::Error::new(io::ErrorKind::InvalidInput, why));
+        if path.file_name().is_none() {
+            return Err(invalid("the path names no file".into()));
         }
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
+        let target = match kind(path).map_err(invalid)? {
+            Kind::Atomic(t) => t,
+            Kind::Through => {
+                let file = OpenOptions::new()
+                    .write(true)
+                    .open(path)
+                    .map_err(create_err)?;
+                return Ok(Self {
+                    path: path.to_path_buf(),
+                    target: path.to_path_buf(),
+                    tmp: PathBuf::new(),
+                    out: Some(BufWriter::with_capacity(64 * 1024, file)),
+                });
+            }
         };
+        let name = target.file_name().unwrap_or(std::ffi::OsStr::new("out"));
         let n = TMP_COUNTER.fetch_add(1, Ordering::Relaxed);
         let mut tmp_name = std::ffi::OsString::from(".");
         tmp_name.push(name);
         tmp_name.push(format!(".{}.{n}.tmp", std::process::id()));
-        let tmp = dir.join(tmp_name);
+        let tmp = dir_of(&target).join(tmp_name);
+        let mut reg = live();
         let file = OpenOptions::new()
             .write(true)
             .create_new(true)
             .open(&tmp)
             .map_err(create_err)?;
+        reg.push(Live::File(tmp.clone()));
         Ok(Self {
             path: path.to_path_buf(),
+            target,
             tmp,
             out: Some(BufWriter::with_capacity(64 * 1024, file)),
         })
@@ -296,6 +536,7 @@ impl AtomicFile {
     }
 
     /// Flush, sync and rename into place: only now does the output exist.
+    /// A device or FIFO is only flushed (neither can be synced).
     pub fn commit(mut self) -> Result<PathBuf, OutputError> {
         let Some(out) = self.out.take() else {
             return Err(self.write_err(io::Error::other("already closed")));
@@ -303,12 +544,17 @@ impl AtomicFile {
         let file = out
             .into_inner()
             .map_err(|e| self.write_err(e.into_error()))?;
+        if self.tmp.as_os_str().is_empty() {
+            return Ok(self.path.clone());
+        }
         file.sync_all().map_err(|e| self.write_err(e))?;
         drop(file);
-        std::fs::rename(&self.tmp, &self.path).map_err(|source| OutputError::Rename {
+        let mut reg = live();
+        std::fs::rename(&self.tmp, &self.target).map_err(|source| OutputError::Rename {
             path: self.path.clone(),
             source,
         })?;
+        forget(&mut reg, &Live::File(self.tmp.clone()));
         // Renamed: nothing left for Drop to remove.
         self.tmp = PathBuf::new();
         Ok(self.path.clone())
@@ -354,7 +600,9 @@ impl Drop for AtomicFile {
         if let Some(out) = self.out.take() {
             let _ = out.into_parts();
         }
+        let mut reg = live();
         let _ = std::fs::remove_file(&self.tmp);
+        forget(&mut reg, &Live::File(self.tmp.clone()));
     }
 }
 
@@ -366,15 +614,51 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<PathBuf, OutputError> {
     f.commit()
 }
 
+/// A directory of a unit test's own in the temporary directory, removed
+/// when dropped (a failing test unwinds through the drop too).
+#[cfg(test)]
+#[derive(Debug)]
+pub(crate) struct TestDir(PathBuf);
+
+#[cfg(test)]
+impl TestDir {
+    /// `comcal-TAG-PID`, empty.
+    pub(crate) fn new(tag: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("comcal-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let _ = std::fs::create_dir_all(&d);
+        Self(d)
+    }
+}
+
+#[cfg(test)]
+impl std::ops::Deref for TestDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+#[cfg(test)]
+impl AsRef<Path> for TestDir {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+#[cfg(test)]
+impl Drop for TestDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn dir(name: &str) -> PathBuf {
-        let d = std::env::temp_dir().join(format!("comcal-output-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        let _ = std::fs::create_dir_all(&d);
-        d
+    fn dir(name: &str) -> TestDir {
+        TestDir::new(&format!("output-{name}"))
     }
 
     #[test]
@@ -435,5 +719,27 @@ mod tests {
                 assert!(check_distinct(&[&input], &[&link]).is_err());
             }
         }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn each_kind_of_existing_path_has_its_rule() {
+        let d = dir("kinds");
+        let file = d.join("f.tlm");
+        let _ = std::fs::write(&file, "x");
+        let link = d.join("l.tlm");
+        let _ = std::os::unix::fs::symlink(&file, &link);
+        let canonical = std::fs::canonicalize(&file).unwrap_or_default();
+        assert_eq!(kind(&link), Ok(Kind::Atomic(canonical)));
+        assert_eq!(kind(&file), Ok(Kind::Atomic(file.clone())));
+        assert_eq!(
+            kind(&d.join("new.tlm")),
+            Ok(Kind::Atomic(d.join("new.tlm")))
+        );
+        assert_eq!(kind(Path::new("/dev/null")), Ok(Kind::Through));
+        assert!(kind(&d).is_err_and(|e| e.contains("directory")));
+        let dangling = d.join("gone.tlm");
+        let _ = std::os::unix::fs::symlink(d.join("nowhere"), &dangling);
+        assert!(kind(&dangling).is_err_and(|e| e.contains("missing")));
     }
 }

@@ -198,8 +198,7 @@ mod tests {
 
     #[test]
     fn draws_an_svg_with_labels() {
-        let dir = std::env::temp_dir().join(format!("comcal-plot-{}", std::process::id()));
-        let _ = std::fs::create_dir_all(&dir);
+        let dir = crate::output::TestDir::new("plot");
         let path = dir.join("t.svg");
         let pts: Vec<(f64, f64)> = (0..100)
             .map(|i| (f64::from(i), (f64::from(i) * 0.1).sin()))

@@ -20,6 +20,9 @@ pub const EXIT_CONFIG_REFUSED: u8 = 3;
 pub const EXIT_NO_ESTIMATE: u8 = 4;
 /// Exit code: the truth went non-finite.
 pub const EXIT_TRUTH_NON_FINITE: u8 = 5;
+/// Exit code: interrupted by SIGINT or SIGTERM (128 + SIGINT, as a shell
+/// reports Ctrl-C); the run's temporary files were removed.
+pub const EXIT_INTERRUPTED: u8 = 130;
 
 /// How a run ended.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]

@@ -2,15 +2,14 @@
 //! scenario files, clear errors for bad input, replay, Monte Carlo shards.
 
 mod common;
-use common::{comcal, stderr, stdout};
+use common::{comcal, stderr, stdout, TempFile};
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Output;
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("comcal-cli-{}", std::process::id()));
-    let _ = std::fs::create_dir_all(&dir);
-    dir.join(name)
+/// A file of this test's own, its directory removed when dropped.
+fn tmp(name: &str) -> TempFile {
+    TempFile::new("cli", name)
 }
 
 fn json(o: &Output) -> serde_json::Value {

@@ -2,17 +2,17 @@
 //! deterministic, and the README's results block is the one the committed
 //! results render to.
 
+mod common;
+use common::TempDir;
 use protocol::Frame;
 use sim_host::experiments::{self, render, Plan, Results, Source, Table};
 use sim_host::sil::{self, RunOptions};
 use sim_host::telemetry::{LogItem, LogReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn scratch(name: &str) -> PathBuf {
-    let p = std::env::temp_dir().join(format!("comcal-exp-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&p);
-    assert!(std::fs::create_dir_all(&p).is_ok());
-    p
+/// A directory of this test's own, removed when dropped.
+fn scratch(name: &str) -> TempDir {
+    TempDir::new(&format!("exp-{name}"))
 }
 
 /// Every sensor frame of a log, decoded.

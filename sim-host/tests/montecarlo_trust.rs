@@ -5,23 +5,20 @@
 //! standard output ends without a panic.
 
 mod common;
-use common::{comcal, stderr, stdout};
+use common::{comcal, stderr, stdout, TempDir};
 
 use serde_json::Value;
 use sim_host::montecarlo::{merge, run_seed, scenario_record, stats, RunRecord, Shard};
 use sim_host::sil::RunSummary;
 use sim_host::status::RunStatus;
 use std::io::{BufRead, BufReader};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// A fresh directory for one test.
-fn dir(test: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("comcal-trust-{}-{test}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    let _ = std::fs::create_dir_all(&d);
-    d
+fn dir(test: &str) -> TempDir {
+    TempDir::new(&format!("trust-{test}"))
 }
 
 fn path(p: &Path) -> &str {

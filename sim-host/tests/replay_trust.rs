@@ -4,19 +4,18 @@
 //! and outputs that are complete or absent, never overwriting an input.
 
 mod common;
-use common::{comcal, stderr};
+use common::{comcal, stderr, TempFile};
 
 use protocol::Frame;
 use sim_host::scenario::Scenario;
 use sim_host::telemetry::{checksum, LogWriter, FOOTER_MAGIC, HEADER_FIXED};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 use std::sync::OnceLock;
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("comcal-replay-trust-{}", std::process::id()));
-    let _ = std::fs::create_dir_all(&dir);
-    dir.join(name)
+/// A file of this test's own, its directory removed when dropped.
+fn tmp(name: &str) -> TempFile {
+    TempFile::new("replay-trust", name)
 }
 
 fn path(p: &Path) -> &str {
@@ -332,7 +331,7 @@ fn random_byte_flipped_in_a_frame_is_damage() {
     assert!(err.contains("frames edited, reordered"), "{err}");
 }
 
-fn scenario_file(name: &str) -> (PathBuf, String) {
+fn scenario_file(name: &str) -> (TempFile, String) {
     let o = comcal(&["scenarios", "show", "paper"]);
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     let p = tmp(name);

@@ -6,10 +6,21 @@ use sim_host::scenario::{paper, Scenario};
 use sim_host::sil::{run, RunOptions, RunSummary};
 use sim_host::telemetry::{LOG_MAGIC, LOG_VERSION};
 
-fn tmp(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("comcal-sil-{}", std::process::id()));
+/// A file in a directory of its own, removed when dropped (a failing test
+/// unwinds through the drop too).
+struct TempFile(std::path::PathBuf, std::path::PathBuf);
+
+impl Drop for TempFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn tmp(name: &str) -> TempFile {
+    let dir = std::env::temp_dir().join(format!("comcal-sil-{}-{name}", std::process::id()));
     let _ = std::fs::create_dir_all(&dir);
-    dir.join(name)
+    let file = dir.join(name);
+    TempFile(dir, file)
 }
 
 fn short(duration_s: f64) -> Scenario {
@@ -19,7 +30,8 @@ fn short(duration_s: f64) -> Scenario {
 }
 
 fn logged(s: &Scenario, name: &str) -> (RunSummary, Vec<u8>) {
-    let path = tmp(name);
+    let guard = tmp(name);
+    let path = guard.1.clone();
     let opts = RunOptions {
         log: Some(path.clone()),
         ..RunOptions::default()

@@ -4,7 +4,7 @@
 use super::error::{err, CliError};
 use super::progress::progress_bar;
 use crate::design::{self, Design, DesignRequest, Phase};
-use crate::output::AtomicFile;
+use crate::output::{check_output, AtomicFile};
 use protocol::units::{N_PER_UN, RAD_PER_NRAD, UN_PER_N};
 use std::io::Write;
 use std::path::PathBuf;
@@ -196,6 +196,9 @@ fn print_design(d: &Design, out: Option<&PathBuf>) -> Result<(), CliError> {
 pub fn run_design(a: &DesignArgs) -> Result<ExitCode, CliError> {
     let req = check(a)?;
     // Opened first: an unwritable output fails before a minute of work.
+    if let Some(p) = &a.out {
+        check_output("--out", p)?;
+    }
     let file = a.out.as_deref().map(AtomicFile::create).transpose()?;
     let base = design::base_scenario(&req);
     let phases = design::candidate_phases(&base.truth.primary.thrusters, base.truth.constellation)?;

@@ -4,7 +4,7 @@
 use super::error::{err, CliError};
 use super::progress::progress_bar;
 use crate::experiments::{self, render, Plan, Results, Table};
-use crate::output::write_atomic;
+use crate::output::{check_output_dir, write_atomic, ScratchDir};
 use crate::plots::{draw, Panel, Series};
 use crate::scenario::Scenario;
 use crate::sil::{self, RunOptions};
@@ -73,6 +73,13 @@ pub fn experiments(req: &ExperimentsRequest) -> Result<ExitCode, CliError> {
         Plan::full(req.seed)
     };
     out_dir(&req.out)?;
+    let files: Vec<&str> = RESULT_FILES
+        .iter()
+        .chain(super::figures::PLOT_FILES.iter())
+        .copied()
+        .chain(std::iter::once(render::FIGURES[4].0))
+        .collect();
+    check_output_dir("--out", &req.out, &files)?;
     let cells = experiments::catalogue::cells(&plan)?;
     let figure_runs = 2;
     let total = experiments::total_runs(&plan, &cells) + figure_runs;
@@ -97,10 +104,10 @@ pub fn experiments(req: &ExperimentsRequest) -> Result<ExitCode, CliError> {
         &cells,
         &command_line(req),
         &commit(),
-        &scratch,
+        scratch.path(),
         &tick,
     );
-    let _ = std::fs::remove_dir_all(&scratch);
+    drop(scratch);
     let results = results?;
     let figures = write_figures(&req.out, &plan, &cells, &results, &tick)?;
     bar.finish_and_clear();
@@ -135,6 +142,7 @@ fn render_again(json: &Path, out: &Path) -> Result<ExitCode, CliError> {
         ))
     })?;
     out_dir(out)?;
+    check_output_dir("--out", out, &RESULT_FILES[..1])?;
     write_atomic(
         &out.join(RESULT_FILES[0]),
         render::results_md(&res).as_bytes(),
@@ -156,11 +164,11 @@ fn out_dir(out: &Path) -> Result<(), CliError> {
 }
 
 /// A scratch directory for the logs the host-side methods read, inside the
-/// output directory (same file system; removed when done).
-fn tempdir(out: &Path) -> Result<PathBuf, CliError> {
+/// output directory (same file system; removed when done, or by an
+/// interrupted run).
+fn tempdir(out: &Path) -> Result<ScratchDir, CliError> {
     let p = out.join(format!(".scratch-{}", std::process::id()));
-    std::fs::create_dir_all(&p).map_err(|e| err(format!("{}: {e}", p.display())))?;
-    Ok(p)
+    ScratchDir::create(&p).map_err(|e| err(format!("{}: {e}", p.display())))
 }
 
 /// The figures: 11-14 on the first seed of Table 5's telemetry, and

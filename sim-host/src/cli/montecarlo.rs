@@ -5,7 +5,7 @@ use super::overrides::{scenario_input, Overrides};
 use super::print::{print_stats, v3};
 use super::progress::progress_bar;
 use crate::montecarlo::{self, McStats, PendingShard};
-use crate::output::{check_distinct, OutputError};
+use crate::output::{check_distinct, check_output, OutputError};
 use crate::status::EXIT_NO_ESTIMATE;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -47,8 +47,15 @@ pub struct MergeRequest {
     pub json: bool,
 }
 
-/// Refuse a `comcal montecarlo --out` that names the scenario file.
+/// Refuse a `comcal montecarlo --out` that cannot be written or that names
+/// the scenario file.
 pub fn check_montecarlo_paths(req: &McRequest) -> Result<(), OutputError> {
+    if let Some(p) = &req.out {
+        if !p.is_dir() {
+            // A directory keeps the shard's own message (give a file name).
+            check_output("--out", p)?;
+        }
+    }
     let inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
     let outputs: Vec<&Path> = req.out.iter().map(PathBuf::as_path).collect();
     check_distinct(&inputs, &outputs)

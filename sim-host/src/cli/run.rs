@@ -5,7 +5,7 @@ use super::figures::{run_without_outlier_removal, write_plots, PLOT_FILES};
 use super::overrides::{scenario_input, Overrides};
 use super::print::print_summary;
 use super::progress::progress_bar;
-use crate::output::{check_distinct, OutputError};
+use crate::output::{check_distinct, check_output, check_output_dir, OutputError};
 use crate::scenario::{FswFloat, Scenario};
 use crate::sil::{RunOptions, RunResult};
 use indicatif::ProgressBar;
@@ -163,9 +163,19 @@ fn run_on_qemu(s: &Scenario, opts: &RunOptions, firmware: &Path) -> Result<RunRe
 }
 
 /// Refuse, before anything is simulated, an output of `comcal run` that
-/// names one of its inputs (the scenario file, the firmware) or another of
-/// its outputs (log, truth CSV, the plot directory and its files).
+/// cannot be written (naming its flag) or that names one of its inputs (the
+/// scenario file, the firmware) or another of its outputs (log, truth CSV,
+/// the plot directory and its files).
 pub fn check_run_paths(req: &RunRequest) -> Result<(), OutputError> {
+    if let Some(p) = &req.log {
+        check_output("--log", p)?;
+    }
+    if let Some(p) = &req.truth_csv {
+        check_output("--truth-csv", p)?;
+    }
+    if let Some(d) = &req.plots {
+        check_output_dir("--plots", d, &PLOT_FILES)?;
+    }
     let mut inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
     if req.fsw == FswSite::Qemu {
         inputs.push(&req.firmware);

@@ -863,8 +863,7 @@ mod tests {
     /// A short real run of the paper scenario, logged, read back.
     #[test]
     fn samples_from_a_real_log_pair_each_frame_with_the_command_held_over_its_step() {
-        let dir = std::env::temp_dir().join(format!("comcal-methods-{}", std::process::id()));
-        assert!(std::fs::create_dir_all(&dir).is_ok());
+        let dir = crate::output::TestDir::new("methods");
         let log = dir.join("run.tlm");
         let csv = dir.join("truth.csv");
         let mut s = crate::scenario::paper();

@@ -1,8 +1,9 @@
 //! Shard files: reserved before any run, written whole, read back.
 
-use std::fs::{File, OpenOptions};
 use std::io::Write;
 use std::path::{Path, PathBuf};
+
+use crate::output::{AtomicFile, OutputError};
 
 use super::campaign::Shard;
 
@@ -94,75 +95,56 @@ impl std::error::Error for ShardFileError {
 
 /// A shard output reserved before the campaign runs: its temporary sibling
 /// is created (so a missing or read-only directory fails at once) and renamed
-/// onto the asked-for path only when the shard is complete. Dropped without
+/// onto the asked-for path only when the shard is complete (a device or a
+/// FIFO is written through, see [`crate::output`]). Dropped without
 /// `commit`, the temporary file is removed.
 #[derive(Debug)]
 pub struct PendingShard {
-    path: PathBuf,
-    tmp: PathBuf,
-    file: Option<File>,
+    file: AtomicFile,
 }
 
 impl PendingShard {
     /// Reserve `path`: fails if its directory is missing or not writable, or
-    /// if `path` is a directory.
+    /// if `path` is a directory or anything else comcal does not replace.
     pub fn reserve(path: &Path) -> Result<Self, ShardFileError> {
         if path.is_dir() {
             return Err(ShardFileError::IsDirectory { path: path.into() });
         }
-        let name = path
-            .file_name()
-            .map_or_else(|| "shard".into(), |n| n.to_string_lossy().into_owned());
-        let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
-        let file = OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-            .map_err(|source| ShardFileError::NotWritable {
-                path: path.into(),
-                source,
-            })?;
-        Ok(Self {
+        let file = AtomicFile::create(path).map_err(|e| ShardFileError::NotWritable {
             path: path.into(),
-            tmp,
-            file: Some(file),
-        })
+            source: match e {
+                OutputError::Create { source, .. } => source,
+                other => std::io::Error::other(other.to_string()),
+            },
+        })?;
+        Ok(Self { file })
     }
 
     /// The path the shard goes to.
     pub fn path(&self) -> &Path {
-        &self.path
+        self.file.path()
     }
 
     /// Write the shard to the temporary file and rename it into place.
     pub fn commit(mut self, shard: &Shard) -> Result<(), ShardFileError> {
-        let path = self.path.clone();
-        let write = |source| ShardFileError::Write {
-            path: path.clone(),
-            source,
-        };
+        let path = self.file.path().to_path_buf();
         let text =
             serde_json::to_string_pretty(shard).map_err(|source| ShardFileError::Encode {
                 path: path.clone(),
                 source,
             })?;
-        let Some(mut file) = self.file.take() else {
-            return Err(write(std::io::Error::other("shard already written")));
+        let write = |e: OutputError| ShardFileError::Write {
+            path: path.clone(),
+            source: match e {
+                OutputError::Write { source, .. } | OutputError::Rename { source, .. } => source,
+                other => std::io::Error::other(other.to_string()),
+            },
         };
-        file.write_all(text.as_bytes()).map_err(write)?;
-        file.sync_all().map_err(write)?;
-        drop(file);
-        std::fs::rename(&self.tmp, &self.path).map_err(write)?;
-        self.tmp = PathBuf::new();
+        self.file
+            .write_all(text.as_bytes())
+            .map_err(|e| write(OutputError::write(&path, e)))?;
+        self.file.commit().map_err(write)?;
         Ok(())
-    }
-}
-
-impl Drop for PendingShard {
-    fn drop(&mut self) {
-        if !self.tmp.as_os_str().is_empty() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
     }
 }
 

@@ -24,3 +24,68 @@ pub fn stdout(o: &Output) -> String {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+
+/// A directory of its own for one test in the temporary directory, removed
+/// when dropped (a failing test unwinds through the drop too), so that
+/// `cargo test` leaves nothing behind.
+#[derive(Debug)]
+pub struct TempDir(std::path::PathBuf);
+
+impl TempDir {
+    /// `comcal-TAG-PID` in the temporary directory, empty.
+    pub fn new(tag: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("comcal-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        let _ = std::fs::create_dir_all(&d);
+        Self(d)
+    }
+}
+
+impl std::ops::Deref for TempDir {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl AsRef<std::path::Path> for TempDir {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A file named `name` in a [`TempDir`] of its own, the directory removed
+/// when dropped.
+#[derive(Debug)]
+pub struct TempFile {
+    _dir: TempDir,
+    file: std::path::PathBuf,
+}
+
+impl TempFile {
+    /// `comcal-TAG-NAME-PID/NAME` in the temporary directory.
+    pub fn new(tag: &str, name: &str) -> Self {
+        let dir = TempDir::new(&format!("{tag}-{name}"));
+        let file = dir.join(name);
+        Self { _dir: dir, file }
+    }
+}
+
+impl std::ops::Deref for TempFile {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.file
+    }
+}
+
+impl AsRef<std::path::Path> for TempFile {
+    fn as_ref(&self) -> &std::path::Path {
+        &self.file
+    }
+}
