@@ -4,6 +4,7 @@ use super::error::{err, CliError};
 use super::overrides::DEFAULT_SCENARIO;
 use super::stdout::stdout_closed;
 use crate::montecarlo;
+use crate::output::ScratchDir;
 use crate::replay::replay_file;
 use crate::scenario::Scenario;
 use crate::sil::{self, RunOptions};
@@ -43,9 +44,11 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
         "bench: scenario '{}', seed {}, fsw {}, {duration_s:.0} s per run",
         s.name, s.seed, s.onboard.float
     );
-    let dir = std::env::temp_dir().join(format!("comcal-bench-{}", std::process::id()));
-    std::fs::create_dir_all(&dir)?;
-    let log = dir.join("bench.tlm");
+    // Removed when done, on an error too, and by an interrupted bench.
+    let dir = ScratchDir::create(
+        &std::env::temp_dir().join(format!("comcal-bench-{}", std::process::id())),
+    )?;
+    let log = dir.path().join("bench.tlm");
     let figures: [&dyn Fn() -> Result<(), CliError>; 5] = [
         &|| bench_run(&s),
         &|| bench_pair_and_triangle(&s),
@@ -59,7 +62,7 @@ pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
             break;
         }
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    drop(dir);
     Ok(ExitCode::SUCCESS)
 }
 
