@@ -36,6 +36,7 @@ pub struct DirectionCounts {
 
 /// What a link did, both ways.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct LinkCounts {
     /// Simulator to flight software.
     pub up: DirectionCounts,

@@ -11,6 +11,7 @@ use std::collections::BTreeMap;
 
 /// Beam tilt of each spacecraft, nrad: the worst of its beams.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct TiltPair {
     /// Primary spacecraft.
     pub primary: f64,
@@ -21,6 +22,7 @@ pub struct TiltPair {
 
 /// One beam over a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct BeamReport {
     /// The beam, named by its link: `A->B` is A's telescope towards B (A
     /// the primary, B the secondary, C the tertiary).
@@ -46,6 +48,7 @@ impl BeamReport {
 
 /// One link's relative measure over a run (eqs. 13-15).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct LinkRelative {
     /// The link, `A-B`.
     pub link: String,
@@ -55,6 +58,7 @@ pub struct LinkRelative {
 
 /// One model's estimate in the summary, um.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct ModelSummary {
     /// Estimate, um.
     pub estimate_um: [f64; 3],
@@ -107,6 +111,7 @@ pub struct TruthFooter {
 /// One spacecraft's link over a run: what the link did to the frames,
 /// and what the simulator's side did about it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct LinkSide {
     /// What the link did, both ways (see `crate::link_faults`).
     pub link: crate::link_faults::LinkCounts,
@@ -135,6 +140,7 @@ impl LinkSide {
 
 /// Both spacecraft's links.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct LinkReport {
     /// The calibrating spacecraft's.
     pub primary: LinkSide,
@@ -160,6 +166,7 @@ impl LinkReport {
 
 /// First and last sample time with the beam over theta_max, s.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct OverLimitTimes {
     /// The primary's beam.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -188,6 +195,7 @@ impl OverLimitTimes {
 
 /// One fault the truth flew.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct InjectedFault {
     /// `primary` or `secondary`.
     pub spacecraft: String,
@@ -228,6 +236,7 @@ impl InjectedFault {
 
 /// One fault a flight software reported.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct DetectedFault {
     /// `primary` or `secondary`.
     pub spacecraft: String,
@@ -271,6 +280,7 @@ impl DetectedFault {
 
 /// Faults flown and faults reported.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct FaultReport {
     /// What the truth flew.
     #[serde(default)]
@@ -289,6 +299,7 @@ impl FaultReport {
 
 /// What a run reports (`--json` prints this object).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
 pub struct RunSummary {
     /// How the run ended; only an `ok` run's estimate is valid.
     #[serde(flatten)]
@@ -594,7 +605,7 @@ impl Tally {
 }
 
 /// The beam with the largest tilt ("" for none).
-fn worst_beam(beams: &[BeamReport]) -> String {
+pub fn worst_beam(beams: &[BeamReport]) -> String {
     beams
         .iter()
         .max_by(|a, b| a.max_tilt_nrad.total_cmp(&b.max_tilt_nrad))

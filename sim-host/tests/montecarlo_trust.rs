@@ -8,7 +8,7 @@ mod common;
 use common::{comcal, stderr, stdout};
 
 use serde_json::Value;
-use sim_host::montecarlo::{merge, run_seed, scenario_record, stats, RunRecord, Shard};
+use sim_host::montecarlo::{merge, run_seed, stats, RunRecord};
 use sim_host::sil::RunSummary;
 use sim_host::status::RunStatus;
 use std::io::{BufRead, BufReader};
@@ -215,7 +215,12 @@ fn merge_refuses_an_empty_set() {
     edit(&a, |v| v["runs"] = Value::Array(Vec::new()));
     let o = comcal(&["montecarlo-merge", path(&a)]);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("no runs"), "{}", stderr(&o));
+    // Its seed range says what was taken out.
+    assert!(
+        stderr(&o).contains("holds 1 runs, the shard 0"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!stdout(&o).contains("RMS error"), "{}", stdout(&o));
     // And no files at all is a usage error.
     let o = comcal(&["montecarlo-merge"]);
@@ -256,24 +261,6 @@ fn a_failed_run_is_counted_apart_and_not_averaged() {
     assert_eq!(st.failed_runs[0].seed, run_seed(1, 1));
     assert_eq!(st.errors, stats("paper", 1, &ok).errors);
     assert_eq!(st.errors.as_ref().map(|e| e.runs_within_3_sigma), Some(2));
-
-    // Merging shards keeps the same accounting and the same numbers.
-    let mut s = sim_host::scenario::paper();
-    s.duration_s = 5.0;
-    let (scenario_toml, scenario_digest) = scenario_record(&s, 1).unwrap_or_default();
-    let shard = |runs: &[RunRecord]| Shard {
-        scenario: s.name.clone(),
-        scenario_toml: scenario_toml.clone(),
-        scenario_digest,
-        fsw_float: s.onboard.float,
-        campaign_seed: 1,
-        runs: runs.to_vec(),
-    };
-    let merged = merge(&[
-        ("b".into(), shard(&all[2..])),
-        ("a".into(), shard(&all[..2])),
-    ]);
-    assert_eq!(merged, Ok(st));
 
     // No ok run: no statistics at all.
     let none = stats(

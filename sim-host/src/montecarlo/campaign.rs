@@ -16,6 +16,7 @@ pub fn run_seed(campaign_seed: u64, index: u64) -> u64 {
 
 /// One run's record, enough to merge shards and re-run it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RunRecord {
     /// Index in the campaign.
     pub index: u64,
@@ -33,7 +34,11 @@ pub struct RunRecord {
 /// digests are equal, so duration, offset, thrust noise and float type all
 /// count.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Shard {
+    /// The build that wrote it: shards of different builds may differ in
+    /// their numerics and are not merged.
+    pub build: Build,
     /// Scenario name.
     pub scenario: String,
     /// The scenario as run (`Scenario::to_toml`).
@@ -44,8 +49,43 @@ pub struct Shard {
     pub fsw_float: FswFloat,
     /// Campaign seed.
     pub campaign_seed: u64,
+    /// The run indices asked for, `[A, B)` (`--seed-range A..B`).
+    pub seed_range: [u64; 2],
     /// Runs of this shard.
     pub runs: Vec<RunRecord>,
+}
+
+/// Which comcal wrote a shard.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Build {
+    /// The comcal version (`Cargo.toml`).
+    pub comcal_version: String,
+    /// The git commit it was built from (`unknown` outside a checkout).
+    pub commit: String,
+    /// The version of the flight software's frames.
+    pub protocol_version: u8,
+}
+
+impl Build {
+    /// This binary's.
+    pub fn this() -> Self {
+        Self {
+            comcal_version: env!("CARGO_PKG_VERSION").into(),
+            commit: env!("COMCAL_GIT_COMMIT").into(),
+            protocol_version: protocol::PROTOCOL_VERSION,
+        }
+    }
+}
+
+impl std::fmt::Display for Build {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "comcal {} at commit {}, protocol {}",
+            self.comcal_version, self.commit, self.protocol_version
+        )
+    }
 }
 
 /// A run that produced no valid estimate, and why.
@@ -112,11 +152,13 @@ pub fn campaign(
         })
         .collect();
     Ok(Shard {
+        build: Build::this(),
         scenario: scenario.name.clone(),
         scenario_toml,
         scenario_digest,
         fsw_float: scenario.onboard.float,
         campaign_seed,
+        seed_range: [range.0, range.1],
         runs: runs?,
     })
 }

@@ -5,6 +5,7 @@ use crate::scenario::FswFloat;
 
 use super::campaign::{run_seed, RunRecord, Shard};
 use super::stats::{stats, McStats};
+use super::verify::{check_range, check_run, expected};
 
 /// Why shards cannot be merged. `file` names the shard as given.
 #[derive(Debug, Clone, PartialEq)]
@@ -13,6 +14,36 @@ pub enum MergeError {
     NoShards,
     /// The shards hold no run.
     NoRuns,
+    /// A shard was written by another build than the first shard: its
+    /// numerics may differ.
+    Build {
+        /// The shard.
+        file: String,
+        /// Its build (`Build`'s text).
+        build: String,
+        /// The first shard.
+        first_file: String,
+        /// The first shard's build.
+        first_build: String,
+    },
+    /// A shard contradicts its own records (scenario text, float type,
+    /// seed range).
+    Contradiction {
+        /// The shard.
+        file: String,
+        /// What contradicts what.
+        what: String,
+    },
+    /// A run's summary contradicts itself or its shard: a derived figure
+    /// that is not what its own fields give, or a field not the shard's.
+    Run {
+        /// The shard.
+        file: String,
+        /// The run's index.
+        index: u64,
+        /// What contradicts what, naming the field.
+        what: String,
+    },
     /// A shard's recorded digest is not the digest of its recorded scenario.
     DigestCorrupt {
         /// The shard.
@@ -105,6 +136,9 @@ impl std::fmt::Display for MergeError {
         match self {
             Self::NoShards => f.write_str("montecarlo-merge: no shard files"),
             Self::NoRuns => f.write_str("montecarlo-merge: the shards hold no runs: nothing to merge"),
+            Self::Build { .. } | Self::Contradiction { .. } | Self::Run { .. } => {
+                self.fmt_edited(f)
+            }
             Self::DigestCorrupt {
                 file,
                 recorded,
@@ -176,6 +210,31 @@ impl std::fmt::Display for MergeError {
     }
 }
 
+impl MergeError {
+    /// The refusals of a shard that is not what its build wrote.
+    fn fmt_edited(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Build {
+                file,
+                build,
+                first_file,
+                first_build,
+            } => write!(
+                f,
+                "{file}: written by {build}, {first_file} by {first_build}: shards of different builds may differ in their numerics and are not merged; re-run one with the other's build"
+            ),
+            Self::Contradiction { file, what } => {
+                write!(f, "{file}: {what}: damaged or edited shard")
+            }
+            Self::Run { file, index, what } => write!(
+                f,
+                "{file}: run {index}: {what}: the summary contradicts itself or its shard (damaged or edited)"
+            ),
+            _ => Ok(()),
+        }
+    }
+}
+
 impl std::error::Error for MergeError {}
 
 /// The keys whose values differ between two scenario TOML texts, as
@@ -218,62 +277,91 @@ fn toml_differences(a: &str, b: &str, limit: usize) -> Vec<String> {
     out
 }
 
-/// Merge shards of one campaign, each with the name of its file. Refuses
-/// shards of another scenario (any field, float type included) or campaign
-/// seed, runs whose seed the campaign does not derive, duplicates, gaps and
-/// an empty set; the statistics then equal the unsharded campaign's.
-pub fn merge(shards: &[(String, Shard)]) -> Result<McStats, MergeError> {
-    let (first_file, first) = shards.first().ok_or(MergeError::NoShards)?;
-    let mut runs: Vec<(&str, &RunRecord)> = Vec::new();
-    for (file, s) in shards {
-        let computed = fnv1a64(s.scenario_toml.as_bytes());
-        if computed != s.scenario_digest {
-            return Err(MergeError::DigestCorrupt {
-                file: file.clone(),
-                recorded: s.scenario_digest,
-                computed,
-            });
-        }
-        if s.campaign_seed != first.campaign_seed {
-            return Err(MergeError::CampaignSeed {
-                file: file.clone(),
-                seed: s.campaign_seed,
-                first_file: first_file.clone(),
-                first_seed: first.campaign_seed,
-            });
-        }
-        if s.fsw_float != first.fsw_float {
-            return Err(MergeError::Float {
-                file: file.clone(),
-                float: s.fsw_float,
-                first_file: first_file.clone(),
-                first_float: first.fsw_float,
-            });
-        }
-        if s.scenario_digest != first.scenario_digest || s.scenario != first.scenario {
-            return Err(MergeError::Scenario {
-                file: file.clone(),
-                first_file: first_file.clone(),
-                differences: toml_differences(&first.scenario_toml, &s.scenario_toml, 4),
-            });
-        }
-        for r in &s.runs {
-            let expected = run_seed(s.campaign_seed, r.index);
-            if r.seed != expected || r.summary.seed != expected {
-                return Err(MergeError::ForgedSeed {
-                    file: file.clone(),
-                    index: r.index,
-                    seed: if r.seed == expected {
-                        r.summary.seed
-                    } else {
-                        r.seed
-                    },
-                    expected,
-                });
-            }
-            runs.push((file, r));
-        }
+/// A shard against the first one: the same build, an intact digest, the
+/// same campaign seed, float type and scenario.
+fn belongs(file: &str, s: &Shard, first_file: &str, first: &Shard) -> Result<(), MergeError> {
+    if s.build != first.build {
+        return Err(MergeError::Build {
+            file: file.into(),
+            build: s.build.to_string(),
+            first_file: first_file.into(),
+            first_build: first.build.to_string(),
+        });
     }
+    let computed = fnv1a64(s.scenario_toml.as_bytes());
+    if computed != s.scenario_digest {
+        return Err(MergeError::DigestCorrupt {
+            file: file.into(),
+            recorded: s.scenario_digest,
+            computed,
+        });
+    }
+    if s.campaign_seed != first.campaign_seed {
+        return Err(MergeError::CampaignSeed {
+            file: file.into(),
+            seed: s.campaign_seed,
+            first_file: first_file.into(),
+            first_seed: first.campaign_seed,
+        });
+    }
+    if s.fsw_float != first.fsw_float {
+        return Err(MergeError::Float {
+            file: file.into(),
+            float: s.fsw_float,
+            first_file: first_file.into(),
+            first_float: first.fsw_float,
+        });
+    }
+    if s.scenario_digest != first.scenario_digest || s.scenario != first.scenario {
+        return Err(MergeError::Scenario {
+            file: file.into(),
+            first_file: first_file.into(),
+            differences: toml_differences(&first.scenario_toml, &s.scenario_toml, 4),
+        });
+    }
+    Ok(())
+}
+
+/// A shard's runs, each checked: its seed the campaign's, its summary
+/// consistent with itself and with the shard.
+fn checked_runs<'a>(
+    file: &'a str,
+    s: &'a Shard,
+) -> Result<Vec<(&'a str, &'a RunRecord)>, MergeError> {
+    let contradiction = |what| MergeError::Contradiction {
+        file: file.into(),
+        what,
+    };
+    let want = expected(s).map_err(contradiction)?;
+    check_range(s).map_err(contradiction)?;
+    let mut runs = Vec::new();
+    for r in &s.runs {
+        let expected = run_seed(s.campaign_seed, r.index);
+        if r.seed != expected || r.summary.seed != expected {
+            return Err(MergeError::ForgedSeed {
+                file: file.into(),
+                index: r.index,
+                seed: if r.seed == expected {
+                    r.summary.seed
+                } else {
+                    r.seed
+                },
+                expected,
+            });
+        }
+        check_run(&want, r).map_err(|what| MergeError::Run {
+            file: file.into(),
+            index: r.index,
+            what,
+        })?;
+        runs.push((file, r));
+    }
+    Ok(runs)
+}
+
+/// The runs by index: each index once (so each seed once: every seed is
+/// checked to be its index's), `0..N` without a gap.
+fn in_order(mut runs: Vec<(&str, &RunRecord)>) -> Result<Vec<RunRecord>, MergeError> {
     runs.sort_by_key(|(_, r)| r.index);
     if let Some(w) = runs.windows(2).find(|w| w[0].1.index == w[1].1.index) {
         return Err(MergeError::Duplicate {
@@ -297,6 +385,22 @@ pub fn merge(shards: &[(String, Shard)]) -> Result<McStats, MergeError> {
     if !missing.is_empty() {
         return Err(MergeError::Gap { missing, largest });
     }
-    let runs: Vec<RunRecord> = runs.into_iter().map(|(_, r)| r.clone()).collect();
+    Ok(runs.into_iter().map(|(_, r)| r.clone()).collect())
+}
+
+/// Merge shards of one campaign, each with the name of its file. Refuses
+/// shards of another build, scenario (any field, float type included) or
+/// campaign seed, a shard that contradicts its own records, runs whose
+/// seed the campaign does not derive or whose summary contradicts itself
+/// or its shard, duplicates, gaps and an empty set; the statistics then
+/// equal the unsharded campaign's.
+pub fn merge(shards: &[(String, Shard)]) -> Result<McStats, MergeError> {
+    let (first_file, first) = shards.first().ok_or(MergeError::NoShards)?;
+    let mut runs: Vec<(&str, &RunRecord)> = Vec::new();
+    for (file, s) in shards {
+        belongs(file, s, first_file, first)?;
+        runs.extend(checked_runs(file, s)?);
+    }
+    let runs = in_order(runs)?;
     Ok(stats(&first.scenario, first.campaign_seed, &runs))
 }

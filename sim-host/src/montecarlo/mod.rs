@@ -6,16 +6,20 @@
 //! - `campaign`: run seeds, the records of a shard, the runs;
 //! - `stats`: the statistics over the runs;
 //! - `merge`: shards merged, or refused with why;
-//! - `shard_file`: shard files written and read.
+//! - `shard_file`: shard files written and read;
+//! - `verify`: a shard and its runs checked against themselves.
 
 mod campaign;
 mod merge;
 mod shard_file;
 mod stats;
+mod verify;
 
-pub use campaign::{campaign, parse_range, run_seed, scenario_record, FailedRun, RunRecord, Shard};
+pub use campaign::{
+    campaign, parse_range, run_seed, scenario_record, Build, FailedRun, RunRecord, Shard,
+};
 pub use merge::{merge, MergeError};
-pub use shard_file::{read_shard, PendingShard, ShardFileError};
+pub use shard_file::{missing_key, read_shard, PendingShard, ShardFileError};
 pub use stats::{stats, BeamStats, ErrorStats, FaultStats, McStats, ModelStats};
 
 #[cfg(test)]
@@ -62,11 +66,34 @@ mod tests {
         r
     }
 
-    fn shard(runs: &[RunRecord]) -> Shard {
+    fn scenario() -> crate::scenario::Scenario {
         let mut s = crate::scenario::paper();
         s.duration_s = 5.0;
+        s
+    }
+
+    /// Run `index` of campaign 1 as flown (merge checks every summary
+    /// against itself and its scenario, so made-up ones would not do).
+    fn flown(index: u64) -> RunRecord {
+        let mut s = scenario();
+        s.seed = run_seed(1, index);
+        let summary = crate::sil::run(&s, &crate::sil::RunOptions::default())
+            .map(|r| r.summary)
+            .unwrap_or_default();
+        RunRecord {
+            index,
+            seed: s.seed,
+            summary,
+        }
+    }
+
+    fn shard(runs: &[RunRecord]) -> Shard {
+        let s = scenario();
         let (scenario_toml, scenario_digest) = scenario_record(&s, 1).unwrap_or_default();
+        let first = runs.iter().map(|r| r.index).min().unwrap_or(0);
         Shard {
+            build: Build::this(),
+            seed_range: [first, first + runs.len() as u64],
             scenario: s.name.clone(),
             scenario_toml,
             scenario_digest,
@@ -151,20 +178,20 @@ mod tests {
 
     #[test]
     fn merge_equals_unsharded_and_keeps_the_failure_accounting() {
-        let all = [
-            rec(0, 1.0, 1.0),
-            failed(1, RunStatus::NoEstimate("n".into())),
-            rec(2, 2.0, 1.0),
-            rec(3, -4.0, 1.0),
-        ];
+        let mut all: Vec<RunRecord> = (0..4).map(flown).collect();
+        all[1].summary.status = RunStatus::NoEstimate("n".into());
         let (a, b) = (shard(&all[..2]), shard(&all[2..]));
         assert_eq!(merge(&named(&[b, a])), Ok(stats("paper", 1, &all)));
     }
 
     #[test]
     fn merge_refuses_what_does_not_belong_together() {
-        let all = [rec(0, 1.0, 1.0), rec(1, 2.0, 1.0), rec(2, -4.0, 1.0)];
+        let all: Vec<RunRecord> = (0..3).map(flown).collect();
         let (a, b) = (shard(&all[..2]), shard(&all[2..]));
+        assert_eq!(
+            merge(&named(&[a.clone(), b.clone()])).map(|s| s.runs),
+            Ok(3)
+        );
         assert!(matches!(
             merge(&named(&[a.clone(), a.clone()])),
             Err(MergeError::Duplicate { index: 0, .. })
@@ -174,7 +201,10 @@ mod tests {
             Err(MergeError::Gap { .. })
         ));
         assert_eq!(merge(&[]), Err(MergeError::NoShards));
-        assert_eq!(merge(&named(&[shard(&[])])), Err(MergeError::NoRuns));
+        assert!(matches!(
+            merge(&named(&[shard(&[])])),
+            Err(MergeError::Contradiction { .. })
+        ));
         let mut c = b.clone();
         c.campaign_seed = 2;
         assert!(matches!(

@@ -49,6 +49,19 @@ pub enum ShardFileError {
         /// Why.
         source: serde_json::Error,
     },
+    /// A shard records no build (comcal version, commit, protocol version):
+    /// one from before builds were recorded.
+    UnknownBuild {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A field every shard has is missing.
+    Missing {
+        /// The file.
+        path: PathBuf,
+        /// The field, as a JSON path (`runs[0].summary.faults.injected`).
+        field: String,
+    },
 }
 
 impl std::fmt::Display for ShardFileError {
@@ -76,6 +89,17 @@ impl std::fmt::Display for ShardFileError {
                 "{}: not a shard file of this comcal version: {source}",
                 path.display()
             ),
+            Self::UnknownBuild { path } => write!(
+                f,
+                "{}: records no build (comcal version, commit, protocol version): which build wrote it is unknown, so its numerics cannot be matched; re-run it with this comcal ({})",
+                path.display(),
+                super::Build::this()
+            ),
+            Self::Missing { path, field } => write!(
+                f,
+                "{}: not a shard file of this comcal version: missing field `{field}`",
+                path.display()
+            ),
         }
     }
 }
@@ -87,7 +111,7 @@ impl std::error::Error for ShardFileError {
             | Self::Write { source, .. }
             | Self::Read { source, .. } => Some(source),
             Self::Encode { source, .. } | Self::Parse { source, .. } => Some(source),
-            Self::IsDirectory { .. } => None,
+            Self::IsDirectory { .. } | Self::UnknownBuild { .. } | Self::Missing { .. } => None,
         }
     }
 }
@@ -166,14 +190,55 @@ impl Drop for PendingShard {
     }
 }
 
-/// Read a shard file.
+/// The first key that `written` (a value as comcal writes it) has and
+/// `input` lacks, as a JSON path: a field the typed parse filled in with a
+/// default (an `Option` is `None` when missing) although every file comcal
+/// writes has it.
+pub fn missing_key(input: &serde_json::Value, written: &serde_json::Value) -> Option<String> {
+    use serde_json::Value;
+    let join = |head: String, tail: String| {
+        if tail.starts_with('[') {
+            format!("{head}{tail}")
+        } else {
+            format!("{head}.{tail}")
+        }
+    };
+    match (input, written) {
+        (Value::Object(i), Value::Object(w)) => w.iter().find_map(|(k, wv)| match i.get(k) {
+            None => Some(k.clone()),
+            Some(iv) => missing_key(iv, wv).map(|p| join(k.clone(), p)),
+        }),
+        (Value::Array(i), Value::Array(w)) => i
+            .iter()
+            .zip(w)
+            .enumerate()
+            .find_map(|(n, (iv, wv))| missing_key(iv, wv).map(|p| join(format!("[{n}]"), p))),
+        _ => None,
+    }
+}
+
+/// Read a shard file: strictly (unknown fields and missing ones refused),
+/// and only one that says which build wrote it.
 pub fn read_shard(path: &Path) -> Result<Shard, ShardFileError> {
     let text = std::fs::read_to_string(path).map_err(|source| ShardFileError::Read {
         path: path.into(),
         source,
     })?;
-    serde_json::from_str(&text).map_err(|source| ShardFileError::Parse {
+    let parse = |source| ShardFileError::Parse {
         path: path.into(),
         source,
-    })
+    };
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(parse)?;
+    if value.is_object() && value.get("build").is_none() {
+        return Err(ShardFileError::UnknownBuild { path: path.into() });
+    }
+    let shard: Shard = serde_json::from_str(&text).map_err(parse)?;
+    let written = serde_json::to_value(&shard).map_err(parse)?;
+    if let Some(field) = missing_key(&value, &written) {
+        return Err(ShardFileError::Missing {
+            path: path.into(),
+            field,
+        });
+    }
+    Ok(shard)
 }
