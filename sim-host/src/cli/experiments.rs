@@ -126,14 +126,7 @@ pub fn experiments(req: &ExperimentsRequest) -> Result<ExitCode, CliError> {
 /// `--from-json`: the tables of a finished run formatted again (after a
 /// change of the rendering only); the figures and the JSON stay as they are.
 fn render_again(json: &Path, out: &Path) -> Result<ExitCode, CliError> {
-    let text =
-        std::fs::read_to_string(json).map_err(|e| err(format!("{}: {e}", json.display())))?;
-    let res: Results = serde_json::from_str(&text).map_err(|e| {
-        err(format!(
-            "{}: not a comcal experiments result: {e}",
-            json.display()
-        ))
-    })?;
+    let res = read_results(json)?;
     out_dir(out)?;
     write_atomic(
         &out.join(RESULT_FILES[0]),
@@ -141,6 +134,27 @@ fn render_again(json: &Path, out: &Path) -> Result<ExitCode, CliError> {
     )?;
     println!("{}", render::readme_block(&res));
     Ok(ExitCode::SUCCESS)
+}
+
+/// A `results.json` read strictly (unknown and missing fields refused)
+/// and checked against its own aggregates; exit 2 naming what contradicts
+/// what.
+fn read_results(json: &Path) -> Result<Results, CliError> {
+    let refused = |why: String| err(format!("{}: {why}", json.display()));
+    let text = std::fs::read_to_string(json).map_err(|e| refused(e.to_string()))?;
+    let not_results =
+        |e: serde_json::Error| refused(format!("not a comcal experiments result: {e}"));
+    let value: serde_json::Value = serde_json::from_str(&text).map_err(not_results)?;
+    let res: Results = serde_json::from_str(&text).map_err(not_results)?;
+    let written = serde_json::to_value(&res).map_err(not_results)?;
+    if let Some(field) = crate::montecarlo::missing_key(&value, &written) {
+        return Err(refused(format!(
+            "not a comcal experiments result: missing field `{field}`"
+        )));
+    }
+    experiments::check_results(&res)
+        .map_err(|why| refused(format!("{why}: refused, nothing rendered")))?;
+    Ok(res)
 }
 
 /// The output directory, created if missing; refused if something else is

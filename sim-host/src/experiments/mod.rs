@@ -18,6 +18,9 @@
 
 pub mod catalogue;
 pub mod render;
+mod verify;
+
+pub use verify::check_results;
 
 use crate::bound::rms3;
 use crate::methods::{self, MethodEstimate};
@@ -171,6 +174,7 @@ struct Estimate {
 
 /// A row's statistics over its cell's runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RowStats {
     /// Row label.
     pub label: String,
@@ -218,6 +222,7 @@ pub struct RowStats {
 /// largest rotation over 160 s per waveform, rad, sampled at the step start
 /// and at its middle.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct OpenLoopRow {
     /// Waveform name.
     pub waveform: String,
@@ -229,6 +234,7 @@ pub struct OpenLoopRow {
 
 /// Everything `comcal experiments` computed (`results.json`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Results {
     /// The command that produced it.
     pub command: String,
