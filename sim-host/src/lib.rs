@@ -15,6 +15,7 @@ pub mod replay;
 pub mod report;
 pub mod rng;
 pub mod scenario;
+pub mod seal;
 pub mod sil;
 pub mod status;
 pub mod telemetry;

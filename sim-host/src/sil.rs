@@ -46,6 +46,8 @@ pub struct RunOptions {
     pub record_series: bool,
     /// Called with the fraction done, now and then.
     pub progress: Option<fn(f64)>,
+    /// Close the log with a keyed seal under this key (`crate::seal`).
+    pub seal_key: Option<crate::seal::SealKey>,
 }
 
 /// Run a scenario with the in-process flight software.
@@ -335,7 +337,11 @@ fn open_outputs(
         .collect();
     check_distinct(&[], &outputs)?;
     let log = match &opts.log {
-        Some(p) => Some(LogWriter::new(AtomicFile::create(p)?, &header)?),
+        Some(p) => Some(LogWriter::sealed(
+            AtomicFile::create(p)?,
+            &header,
+            opts.seal_key.as_ref(),
+        )?),
         None => None,
     };
     let csv = match &opts.truth_csv {

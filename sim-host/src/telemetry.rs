@@ -41,7 +41,13 @@
 //! protocol version, 1), so the reader finds it at a frame boundary without
 //! knowing the file length: [`LogReader`] streams a log of any length in
 //! bounded memory.
+//!
+//! A log may end in a keyed seal after its footer (`crate::seal`): an
+//! HMAC-SHA256 over every byte before it, which the CRCs are not. The
+//! reader recognises the record and reports it; only a reader given the
+//! key can check it.
 
+use crate::seal::{is_seal_record, SealKey, Sealer, SEAL_LEN};
 use protocol::{DecodeError, Frame, FrameKind};
 use std::io::{self, Read, Write};
 
@@ -138,11 +144,19 @@ pub struct LogWriter<W: Write> {
     frames_len: u64,
     frames_crc: RunningCrc,
     header_crc: u32,
+    /// The keyed seal, over every byte written, when one was asked for.
+    sealer: Option<Sealer>,
 }
 
 impl<W: Write> LogWriter<W> {
     /// Start a log with its header (the scenario as TOML).
-    pub fn new(mut out: W, header_toml: &str) -> Result<Self, LogError> {
+    pub fn new(out: W, header_toml: &str) -> Result<Self, LogError> {
+        Self::sealed(out, header_toml, None)
+    }
+
+    /// Start a log that [`LogWriter::finish`] closes with a keyed seal
+    /// under `key` (none: no seal, as [`LogWriter::new`]).
+    pub fn sealed(out: W, header_toml: &str, key: Option<&SealKey>) -> Result<Self, LogError> {
         let len = u32::try_from(header_toml.len()).map_err(|_| LogError::BadHeader("too long"))?;
         let mut head = Vec::with_capacity(HEADER_FIXED + header_toml.len() + 4);
         head.extend_from_slice(LOG_MAGIC);
@@ -151,14 +165,24 @@ impl<W: Write> LogWriter<W> {
         head.extend_from_slice(header_toml.as_bytes());
         let header_crc = checksum(&head);
         head.extend_from_slice(&header_crc.to_le_bytes());
-        out.write_all(&head)?;
-        Ok(Self {
+        let mut w = Self {
             out,
             frames: 0,
             frames_len: 0,
             frames_crc: RunningCrc::new(),
             header_crc,
-        })
+            sealer: key.map(Sealer::new),
+        };
+        w.write(&head)?;
+        Ok(w)
+    }
+
+    fn write(&mut self, bytes: &[u8]) -> Result<(), LogError> {
+        if let Some(s) = self.sealer.as_mut() {
+            s.update(bytes);
+        }
+        self.out.write_all(bytes)?;
+        Ok(())
     }
 
     /// Append encoded frames exactly as they crossed the link.
@@ -166,8 +190,7 @@ impl<W: Write> LogWriter<W> {
         self.frames += encoded.iter().filter(|&&b| b == 0).count() as u64;
         self.frames_len += encoded.len() as u64;
         self.frames_crc.update(encoded);
-        self.out.write_all(encoded)?;
-        Ok(())
+        self.write(encoded)
     }
 
     /// Frames written so far.
@@ -189,7 +212,10 @@ impl<W: Write> LogWriter<W> {
         foot.extend_from_slice(footer_json.as_bytes());
         let crc = checksum(&foot);
         foot.extend_from_slice(&crc.to_le_bytes());
-        self.out.write_all(&foot)?;
+        self.write(&foot)?;
+        if let Some(s) = self.sealer.take() {
+            self.out.write_all(&s.record())?;
+        }
         self.out.flush()?;
         Ok(self.out)
     }
@@ -234,8 +260,12 @@ pub struct LogFooter {
     pub stored_crc: u32,
     /// The CRC of the footer bytes as read.
     pub computed_crc: u32,
-    /// Bytes after the footer, which should be none.
+    /// Bytes after the footer, which should be none (a keyed seal record
+    /// is not counted: see `sealed`).
     pub trailing_bytes: u64,
+    /// The footer is followed by a keyed seal record (and nothing else);
+    /// only a reader with the key can say whether it matches.
+    pub sealed: bool,
 }
 
 impl LogFooter {
@@ -415,6 +445,11 @@ impl<R: Read> LogReader<R> {
         Ok(r)
     }
 
+    /// The source, to read what is left of it.
+    pub fn into_inner(self) -> R {
+        self.src
+    }
+
     /// The header.
     pub fn header(&self) -> &LogHeader {
         &self.header
@@ -580,12 +615,23 @@ impl<R: Read> LogReader<R> {
             .ok()
             .map(str::to_string);
         self.pos += total;
-        let mut trailing_bytes = (self.end - self.pos) as u64;
-        self.pos = self.end;
-        while !self.eof {
-            self.fill(1)?;
-            trailing_bytes += (self.end - self.pos) as u64;
+        // The first bytes after the footer are kept: they may be a seal.
+        let mut after = Vec::with_capacity(SEAL_LEN + 1);
+        let mut trailing_bytes = 0u64;
+        loop {
+            let avail = self.avail();
+            let room = (SEAL_LEN + 1).saturating_sub(after.len()).min(avail.len());
+            after.extend_from_slice(avail.get(..room).unwrap_or(&[]));
+            trailing_bytes += avail.len() as u64;
             self.pos = self.end;
+            if self.eof {
+                break;
+            }
+            self.fill(1)?;
+        }
+        let sealed = is_seal_record(&after);
+        if sealed {
+            trailing_bytes = 0;
         }
         Ok(LogItem::Footer(LogFooter {
             offset,
@@ -597,6 +643,7 @@ impl<R: Read> LogReader<R> {
             stored_crc,
             computed_crc,
             trailing_bytes,
+            sealed,
         }))
     }
 }

@@ -2,7 +2,8 @@
 
 use super::error::CliError;
 use super::print::print_summary;
-use crate::replay::{replay_file, ReplayError, MAX_LISTED};
+use crate::replay::{replay_file_sealed, ReplayError, ReplayReport, MAX_LISTED};
+use crate::seal::{SealKey, SealStatus};
 use crate::sil::SimError;
 use crate::status::EXIT_REPLAY_MISMATCH;
 use crate::telemetry::LogError;
@@ -14,17 +15,30 @@ use std::process::ExitCode;
 pub struct ReplayRequest {
     /// Telemetry log written by `comcal run --log`.
     pub file: PathBuf,
-    /// Print the summary as one JSON object on stdout.
+    /// Print the summary as one JSON object on stdout (with a `replay`
+    /// object: the verdict, the seal, the figures not verified).
     #[arg(long)]
     pub json: bool,
+    /// Require the log's keyed seal (written by `comcal run --seal-key`)
+    /// to match under the key in this file: a log without one, edited
+    /// after it was sealed, or sealed with another key is refused.
+    #[arg(long, value_name = "KEYFILE")]
+    pub seal_key: Option<PathBuf>,
 }
 
 /// `comcal replay FILE`: exit 0 only for a log verified in full; 1
-/// ([`EXIT_REPLAY_MISMATCH`]) for any damage, missing part, reordering or
-/// reply not reproduced; 2 for a file that cannot be read or is no v2 log.
+/// ([`EXIT_REPLAY_MISMATCH`]) for any damage, missing part, reordering,
+/// short log, reply not reproduced, or keyed seal missing or not matching
+/// under `--seal-key`; 2 for a file or key file that cannot be read, or a
+/// file that is no v2 log.
 pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
     let (file, json) = (req.file.as_path(), req.json);
-    let r = match replay_file(file) {
+    let key = req
+        .seal_key
+        .as_deref()
+        .map(SealKey::from_file)
+        .transpose()?;
+    let r = match replay_file_sealed(file, key.as_ref()) {
         Ok(r) => r,
         Err(
             e @ ReplayError::Read {
@@ -65,10 +79,15 @@ pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
         );
     }
     if json {
-        println!("{}", serde_json::to_string(&r.summary)?);
+        let mut v = serde_json::to_value(&r.summary)?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("replay".into(), r.json());
+        }
+        println!("{}", serde_json::to_string(&v)?);
     } else {
         print_summary(&r.summary, &r.scenario)?;
     }
+    print_unverified(&r);
     eprintln!(
         "replay: {} frames read, {} replayed, {} replies compared, {} differ{}; {:.0} frames/s",
         r.frames_read,
@@ -86,6 +105,10 @@ pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
             r.link_damaged_frames
         );
     }
+    for f in &r.inert_faults {
+        eprintln!("replay: the header's fault {f}: nothing in the log can show it");
+    }
+    print_seal(r.seal);
     if !r.verified() {
         eprintln!(
             "replay: NOT VERIFIED: {} problem(s) in {}; the summary covers the intact part only",
@@ -95,8 +118,50 @@ pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
         return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
     }
     eprintln!(
-        "replay: verified: header and footer seals, config frame, {} frames in order, every reply bit-identical",
-        r.frames_read
+        "replay: verified: header and footer seals, config frame, {} frames in order covering the header's {:.1} s, every reply bit-identical{}",
+        r.frames_read,
+        r.header_duration_s,
+        if r.seal == SealStatus::Valid {
+            ", keyed seal"
+        } else {
+            ""
+        }
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// The figures of the summary that only the footer gives, with their
+/// values: the frames carry no truth, so replay cannot re-derive them
+/// (it checks the primary's tilt against its recorded sensor, and the
+/// faults flown against the header).
+fn print_unverified(r: &ReplayReport) {
+    let s = &r.summary;
+    eprintln!(
+        "replay: recorded, not verified (the run's truth figures from the footer, which the frames do not carry): \
+         max beam tilt primary {:.2} nrad, secondary {:.2} nrad; samples over limit {}; max relative beam angle {:.2} nrad; \
+         CR bound {} um; {} commands clamped by the truth; secondary link rejected {}; per-beam, per-link and link-noise figures",
+        s.max_tilt_nrad.primary,
+        s.max_tilt_nrad.secondary,
+        s.samples_over_limit,
+        s.max_relative_nrad,
+        super::print::v3(s.bound_um).split_whitespace().collect::<Vec<_>>().join(" "),
+        s.clamped_commands,
+        s.secondary_frames_rejected
+    );
+}
+
+/// What the keyed seal says, when it does not refuse the log.
+fn print_seal(seal: SealStatus) {
+    match seal {
+        SealStatus::Unsealed => eprintln!(
+            "replay: the log is unsealed (no keyed seal): its CRC-32C seals detect damage, not edits"
+        ),
+        SealStatus::NotChecked => eprintln!(
+            "replay: the log carries a keyed seal, not checked (no --seal-key given)"
+        ),
+        SealStatus::Valid => {
+            eprintln!("replay: keyed seal (HMAC-SHA256) matches under the key given")
+        }
+        SealStatus::Missing | SealStatus::Mismatch => {}
+    }
 }

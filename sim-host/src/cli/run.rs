@@ -34,6 +34,12 @@ pub struct RunRequest {
     /// Write the telemetry log (every frame of the primary's link) here.
     #[arg(long, value_name = "FILE")]
     pub log: Option<PathBuf>,
+    /// Close the log with a keyed seal (HMAC-SHA256) under the key in this
+    /// file (its whole content, 1 to 65536 bytes): `comcal replay
+    /// --seal-key` with the same file then tells an edited log from the
+    /// one written.
+    #[arg(long, value_name = "KEYFILE", requires = "log")]
+    pub seal_key: Option<PathBuf>,
     /// Write the truth CSV (one row per control step) here.
     #[arg(long, value_name = "FILE")]
     pub truth_csv: Option<PathBuf>,
@@ -71,6 +77,11 @@ fn bar_tick(fraction: f64) {
 /// `comcal run`.
 pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
     check_run_paths(req)?;
+    let seal_key = req
+        .seal_key
+        .as_deref()
+        .map(crate::seal::SealKey::from_file)
+        .transpose()?;
     let mut s = req.overrides.scenario()?;
     if let Some(seed) = req.seed {
         s.seed = seed;
@@ -85,6 +96,7 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         truth_csv: req.truth_csv.clone(),
         record_series: req.plots.is_some(),
         progress: (!req.quiet).then_some(bar_tick as fn(f64)),
+        seal_key,
     };
     let result = match req.fsw {
         FswSite::InProcess => crate::sil::run(&s, &opts)?,
@@ -106,7 +118,12 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         return Ok(ExitCode::from(status.exit_code()));
     }
     if let Some(p) = &req.log {
-        eprintln!("telemetry log: {}", p.display());
+        let how = if req.seal_key.is_some() {
+            " (keyed seal: HMAC-SHA256)"
+        } else {
+            ""
+        };
+        eprintln!("telemetry log: {}{how}", p.display());
     }
     if let Some(p) = &req.truth_csv {
         eprintln!("truth CSV: {}", p.display());
@@ -163,10 +180,12 @@ fn run_on_qemu(s: &Scenario, opts: &RunOptions, firmware: &Path) -> Result<RunRe
 }
 
 /// Refuse, before anything is simulated, an output of `comcal run` that
-/// names one of its inputs (the scenario file, the firmware) or another of
+/// names one of its inputs (the scenario file, the firmware, the seal key) or another of
 /// its outputs (log, truth CSV, the plot directory and its files).
 pub fn check_run_paths(req: &RunRequest) -> Result<(), OutputError> {
     let mut inputs: Vec<&Path> = scenario_input(&req.overrides).into_iter().collect();
+    // An output over the key file would destroy the key.
+    inputs.extend(req.seal_key.as_deref());
     if req.fsw == FswSite::Qemu {
         inputs.push(&req.firmware);
     }

@@ -2,11 +2,13 @@
 //! and their replies compared.
 
 use super::checker::{differing_fields, seq_of, seq_text, t_ns_of, Checker, Group, Reply};
+use super::figures::{fault_contradictions, PointingWitness};
+use super::noise::{inert_faults, Effect, LinkNoise};
 use super::report::{Damage, ProblemKind, ReplayReport, MAX_LISTED};
 use crate::scenario::Scenario;
 use crate::sil::{FswLink, InProcess, SimError, Tally, TruthFooter};
 use crate::telemetry::{FramesSeen, LogFooter, LogHeader, LogItem, RawFrame};
-use crate::truth::faults::{has_link_noise, restart_times_s, Spacecraft};
+use crate::truth::faults::{restart_times_s, Spacecraft};
 use protocol::units::{NS_PER_S, UM_PER_M};
 use protocol::{ConfigFrame, DecodeError, Frame, FrameKind, SensorFrame};
 use std::time::Instant;
@@ -34,13 +36,22 @@ pub(super) struct Replayer {
     pub(super) footer: Option<LogFooter>,
     pub(super) trailing_partial_bytes: u64,
     /// The header's scenario flies a noisy link on the primary: the log
-    /// records what crossed the flight software's side of it, so frames
-    /// damaged, lost, repeated or overtaken on the link are part of the
-    /// record (the footer's count and checksum still seal it), and the
-    /// replies to a burst of requests follow the whole burst.
-    pub(super) link_noise: bool,
-    /// Frames the link damaged, as recorded (with `link_noise` only).
+    /// records the requests as they reached the flight software, so
+    /// requests damaged, lost, repeated or overtaken on the link are part
+    /// of the record where the link could do it (the footer's count and
+    /// checksum still seal it), and the replies to a burst of requests
+    /// follow the whole burst. Replies are recorded as the flight software
+    /// sent them, before the link: one damaged is damage to the log.
+    pub(super) noise: LinkNoise,
+    /// Frames the link damaged, as recorded (with `noise` only).
     pub(super) link_damaged: u64,
+    /// Damaged frames since the last sensor frame, not yet known to fall
+    /// where the link could damage them: the time after which they came,
+    /// s, the first one's place and what was wrong, and how many.
+    pub(super) pending_damage: Option<(f64, u64, u64, String, u64)>,
+    /// When the replay restarted the flight software, s.
+    pub(super) restarted_at_s: Vec<f64>,
+    pub(super) pointing: PointingWitness,
     /// The primary's restarts the header's scenario flies, s, in order,
     /// still to come; and whether one came since the last config frame.
     pub(super) restarts_s: Vec<f64>,
@@ -66,8 +77,11 @@ impl Replayer {
             last_sensor: None,
             footer: None,
             trailing_partial_bytes: 0,
-            link_noise: has_link_noise(&scenario.truth.faults, Spacecraft::Primary),
+            noise: LinkNoise::of(&scenario.truth.faults, scenario.truth.dt_s),
             link_damaged: 0,
+            pending_damage: None,
+            restarted_at_s: Vec::new(),
+            pointing: PointingWitness::new(scenario),
             restarts_s: restart_times_s(&scenario.truth.faults, Spacecraft::Primary),
             restarted: false,
         }
@@ -76,6 +90,7 @@ impl Replayer {
     /// Only a footer lets the log's own figures be checked; any other end
     /// of the frames section is a problem, named where the log stops.
     pub(super) fn end_of_frames(&mut self, item: LogItem<'_>) {
+        self.settle_damage(f64::INFINITY);
         match item {
             // Frames are `replay_frame`'s; they do not end the section.
             LogItem::Frame(_) => {}
@@ -153,29 +168,64 @@ impl Replayer {
     /// A frame that does not decode is reported and skipped; the group
     /// counts it, since a recorded reply lost to it cannot be matched.
     pub(super) fn damaged_frame(&mut self, f: &RawFrame<'_>, e: &DecodeError) {
-        if self.link_noise {
-            // Damaged on the link, and recorded so: what the flight
-            // software got (the footer's seal says the log is as written).
+        if self.noise.any() {
+            // A request damaged on the link, and recorded so, if the link
+            // could damage one then (known at the next sensor frame). The
+            // group does not count it: no reply is lost to it, since the
+            // log records replies before the link.
             self.link_damaged += 1;
-            self.group.damaged += 1;
             self.tally.reject(&format!("link damage: {e}"));
+            let since_s = self.last_t_ns as f64 * 1e-9;
+            match self.pending_damage.as_mut() {
+                Some(p) => p.4 += 1,
+                None => {
+                    self.pending_damage = Some((since_s, f.offset, f.index, format!("{e}"), 1));
+                }
+            }
             return;
         }
-        self.ck.damaged_frames += 1;
         self.group.damaged += 1;
+        self.tally.reject(&format!("log damage: {e}"));
+        self.log_damage(f.offset, f.index, f.end_offset(), e.to_string(), 1);
+    }
+
+    /// Damage to the log: `count` frames from the one at `offset`.
+    fn log_damage(&mut self, offset: u64, index: u64, end: u64, what: String, count: u64) {
+        self.ck.damaged_frames += count;
         if self.ck.damage.len() < MAX_LISTED {
             self.ck.damage.push(Damage {
-                offset: f.end_offset(),
-                what: e.to_string(),
+                offset: end,
+                what: what.clone(),
             });
         }
-        self.tally.reject(&format!("log damage: {e}"));
+        let more = if count > 1 {
+            format!(", and {} more damaged frames after it", count - 1)
+        } else {
+            String::new()
+        };
         self.ck.problem(
             ProblemKind::DamagedFrame,
-            Some(f.offset),
-            Some(f.index),
-            format!("{e} (frame ending at byte {})", f.end_offset()),
+            Some(offset),
+            Some(index),
+            format!("{what} (frame ending at byte {end}){more}"),
         );
+    }
+
+    /// Damage held back as the link's is the log's if no `link_noise`
+    /// of the header could flip a bit between the sensor frame before it
+    /// and `until_s`.
+    fn settle_damage(&mut self, until_s: f64) {
+        let Some((since_s, offset, index, what, count)) = self.pending_damage.take() else {
+            return;
+        };
+        if self.noise.allows(Effect::Flip, since_s, until_s) {
+            return;
+        }
+        self.link_damaged -= count;
+        let what = format!(
+            "{what}: the header's link_noise could not damage a frame after {since_s:.1} s, so the log was damaged"
+        );
+        self.log_damage(offset, index, offset, what, count);
     }
 
     /// The config frame must open the log and be the one the header's
@@ -222,15 +272,11 @@ impl Replayer {
             );
             self.config_seen = true;
         }
-        if self.link_noise && self.config_seen {
-            // Lost, repeated and overtaken frames are the link's; the
-            // flight software refuses the stale ones itself.
-            if self.last_sensor.is_none_or(|(q, _)| s.seq > q) {
-                self.last_sensor = Some((s.seq, s.t_ns));
-                self.last_t_ns = s.t_ns;
-            }
+        if self.noise.any() && self.config_seen {
+            self.check_noisy_order(f, s);
             return;
         }
+        self.pointing.sensor(s);
         match self.last_sensor {
             Some((q, t)) if s.seq <= q || s.t_ns <= t => self.ck.problem(
                 ProblemKind::OutOfOrder,
@@ -259,6 +305,44 @@ impl Replayer {
         self.last_t_ns = s.t_ns;
     }
 
+    /// Lost, repeated and overtaken frames are the link's where it could
+    /// lose, repeat or hold them back; the flight software refuses the
+    /// stale ones itself.
+    fn check_noisy_order(&mut self, f: &RawFrame<'_>, s: &SensorFrame) {
+        let t_s = s.t_ns as f64 * 1e-9;
+        let damaged_before = self.pending_damage.is_some();
+        self.settle_damage(t_s);
+        let (index, offset) = (Some(f.index), Some(f.offset));
+        let (q, last_s) = match self.last_sensor {
+            Some((q, t)) => (Some(q), t as f64 * 1e-9),
+            None => (None, 0.0),
+        };
+        let expected = q.map_or(0, |q| q.saturating_add(1));
+        let why = if q.is_some_and(|q| s.seq <= q) {
+            (!self.noise.allows(Effect::Repeat, t_s, last_s)).then(|| {
+                "again or out of turn, where the header's link_noise can neither repeat nor hold back a frame"
+            })
+        } else if s.seq > expected {
+            (!self.noise.allows(Effect::Loss, last_s, t_s) && !damaged_before)
+                .then_some("after a gap, where the header's link_noise can lose no frame")
+        } else {
+            None
+        };
+        if let Some(why) = why {
+            self.ck.problem(
+                ProblemKind::OutOfOrder,
+                offset,
+                index,
+                format!("sensor frame seq {} at {t_s:.1} s comes {why}", s.seq),
+            );
+        }
+        if q.is_none_or(|q| s.seq > q) {
+            self.pointing.sensor(s);
+            self.last_sensor = Some((s.seq, s.t_ns));
+            self.last_t_ns = s.t_ns;
+        }
+    }
+
     /// A recorded reply must answer the sensor frame before it. One that
     /// does not is out of order, unless damage just lost the request it
     /// answers: then it cannot be compared and is dropped.
@@ -270,7 +354,7 @@ impl Replayer {
         let req = self.last_sensor;
         let in_order = match req {
             // A burst's replies follow the whole burst.
-            Some((q, _)) if self.link_noise => seq.is_some_and(|r| r <= q),
+            Some((q, _)) if self.noise.any() => seq.is_some_and(|r| r <= q),
             Some((q, t)) => seq == Some(q) && t_ns_of(frame) == Some(t),
             None => false,
         };
@@ -313,7 +397,7 @@ impl Replayer {
     ) -> Result<(), SimError> {
         // Over a noisy link the replies to a burst of requests come after
         // all of them: the group settles once some have been recorded.
-        if !self.link_noise || self.group.seen > 0 {
+        if !self.noise.any() || self.group.seen > 0 {
             self.ck.settle(&mut self.group);
         }
         if let Frame::Sensor(sf) = frame {
@@ -327,6 +411,7 @@ impl Replayer {
                 self.restarts_s.remove(0);
                 self.link.restart()?;
                 self.restarted = true;
+                self.restarted_at_s.push(sf.t_ns as f64 * 1e-9);
             }
         }
         self.tally.frames_sent += 1;
@@ -404,6 +489,17 @@ impl Replayer {
             .as_ref()
             .and_then(|ft| ck.check_footer(ft, &seen, header, &truth_from_header));
         let footer_missing = truth.is_none();
+        if let (Some(t), Some(ft)) = (&truth, &self.footer) {
+            let found = self
+                .pointing
+                .contradictions(t)
+                .into_iter()
+                .chain(fault_contradictions(t, &scenario, &self.restarted_at_s));
+            for why in found {
+                self.ck
+                    .problem(ProblemKind::FooterMismatch, Some(ft.offset), None, why);
+            }
+        }
         let truth = truth.unwrap_or(truth_from_header);
         let dt_ns = (scenario.truth.dt_s * NS_PER_S).round() as u64;
         let sim_s = if self.frames_replayed > 0 {
@@ -411,10 +507,10 @@ impl Replayer {
         } else {
             0.0
         };
+        self.check_duration(&scenario, sim_s);
         let wall_s = started.elapsed().as_secs_f64();
         let summary = self.tally.summary(&scenario, &truth, sim_s, wall_s);
         ReplayReport {
-            scenario,
             summary,
             compared: self.ck.compared,
             mismatches: self.ck.mismatches,
@@ -429,6 +525,38 @@ impl Replayer {
             problems: self.ck.problems,
             problem_count: self.ck.problem_count,
             wall_s,
+            header_duration_s: scenario.duration_s,
+            inert_faults: inert_faults(&scenario.truth.faults, scenario.duration_s),
+            scenario,
+            seal: crate::seal::SealStatus::Unsealed,
         }
+    }
+
+    /// The log must cover its header's duration, step for step: a log cut
+    /// and sealed again, or of a run that stopped early, is short. Over a
+    /// noisy link the last requests may have been lost, where the link
+    /// could lose them.
+    fn check_duration(&mut self, s: &Scenario, sim_s: f64) {
+        let steps = (s.duration_s / s.truth.dt_s).round() as u64;
+        let covered = self.last_sensor.map_or(0, |(q, _)| u64::from(q) + 1);
+        let last_s = self.last_t_ns as f64 * 1e-9;
+        let lost_at_end = self.noise.allows(Effect::Loss, last_s, s.duration_s);
+        if covered == steps || (covered < steps && lost_at_end) {
+            return;
+        }
+        let (what, kind) = if covered < steps {
+            ("short", ProblemKind::Truncated)
+        } else {
+            ("longer than its header", ProblemKind::OutOfOrder)
+        };
+        self.ck.problem(
+            kind,
+            None,
+            None,
+            format!(
+                "the log is {what}: its sensor frames cover {sim_s:.1} s ({covered} steps), its header's scenario runs {:.1} s ({steps} steps)",
+                s.duration_s
+            ),
+        );
     }
 }

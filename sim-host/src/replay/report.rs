@@ -1,6 +1,7 @@
 //! What a replay reports: its problems, the damaged frames, the figures.
 
 use crate::scenario::Scenario;
+use crate::seal::SealStatus;
 use crate::sil::RunSummary;
 
 /// Problems and damaged frames kept in full in a report (all are counted).
@@ -49,6 +50,10 @@ pub enum ProblemKind {
     FooterMismatch,
     /// Bytes after the footer.
     TrailingBytes,
+    /// A seal key was given but the log carries no keyed seal.
+    SealMissing,
+    /// The keyed seal does not match under the key given.
+    SealMismatch,
 }
 
 impl ProblemKind {
@@ -69,6 +74,8 @@ impl ProblemKind {
             Self::FooterChecksum => "footer checksum mismatch",
             Self::FooterMismatch => "footer disagrees with the log",
             Self::TrailingBytes => "trailing bytes",
+            Self::SealMissing => "no keyed seal",
+            Self::SealMismatch => "keyed seal mismatch",
         }
     }
 }
@@ -137,6 +144,15 @@ pub struct ReplayReport {
     pub problem_count: u64,
     /// Wall time, s.
     pub wall_s: f64,
+    /// The duration the header's scenario runs, s (the summary's `sim_s`
+    /// is what the frames cover).
+    pub header_duration_s: f64,
+    /// The primary's link faults of the header that no log of its
+    /// duration can show, described: the log is checked as if they were
+    /// absent.
+    pub inert_faults: Vec<String>,
+    /// What the keyed seal says.
+    pub seal: SealStatus,
 }
 
 impl ReplayReport {
@@ -144,5 +160,36 @@ impl ReplayReport {
     /// least one reply, every one reproduced bit for bit.
     pub fn verified(&self) -> bool {
         self.problem_count == 0 && self.mismatches == 0 && self.compared > 0
+    }
+
+    /// Add a problem found after the frames were replayed.
+    pub(super) fn add_problem(&mut self, kind: ProblemKind, detail: String) {
+        self.problem_count += 1;
+        if self.problems.len() < MAX_LISTED {
+            self.problems.push(Problem {
+                kind,
+                offset: None,
+                frame: None,
+                detail,
+            });
+        }
+    }
+
+    /// The report's own part of `--json`: the verdict, the seal, how much
+    /// of the header's run the log covers, and which summary figures are
+    /// the footer's alone (recorded by the run, not verified).
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::json!({
+            "verified": self.verified(),
+            "problems": self.problem_count,
+            "replies_compared": self.compared,
+            "replies_differing": self.mismatches,
+            "frames_read": self.frames_read,
+            "frames_replayed": self.frames_replayed,
+            "header_duration_s": self.header_duration_s,
+            "seal": self.seal.name(),
+            "inert_faults": self.inert_faults,
+            "recorded_not_verified": super::figures::RECORDED_NOT_VERIFIED,
+        })
     }
 }
