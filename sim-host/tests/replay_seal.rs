@@ -437,3 +437,22 @@ fn a_log_cut_in_half_and_resealed_is_short() {
         "{err}"
     );
 }
+
+#[test]
+fn link_damage_outside_the_headers_noise_window_is_the_logs() {
+    let mut p = parts(noisy_log());
+    let Ok(mut s) = Scenario::from_toml(&p.header) else {
+        unreachable!()
+    };
+    for f in &mut s.truth.faults {
+        f.duration_s = Some(1.0);
+    }
+    p.header = s.to_toml().unwrap_or_default();
+    let Ok(serde_json::Value::Object(mut footer)) = serde_json::from_str(&p.footer) else {
+        unreachable!()
+    };
+    let injected: Vec<InjectedFault> = s.truth.faults.iter().map(InjectedFault::of).collect();
+    footer["faults"]["injected"] = serde_json::json!(injected);
+    p.footer = serde_json::Value::Object(footer).to_string();
+    assert_refused(&resealed(&p), &[], "where the header's link_noise");
+}

@@ -54,6 +54,41 @@ pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
         }
         Err(e) => return Err(e.into()),
     };
+    print_problems(&r);
+    if json {
+        let mut v = serde_json::to_value(&r.summary)?;
+        if let Some(o) = v.as_object_mut() {
+            o.insert("replay".into(), r.json());
+        }
+        println!("{}", serde_json::to_string(&v)?);
+    } else {
+        print_summary(&r.summary, &r.scenario)?;
+    }
+    print_unverified(&r);
+    print_counts(&r);
+    if !r.verified() {
+        eprintln!(
+            "replay: NOT VERIFIED: {} problem(s) in {}; the summary covers the intact part only",
+            r.problem_count.max(1),
+            file.display()
+        );
+        return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
+    }
+    eprintln!(
+        "replay: verified: header and footer seals, config frame, {} frames in order covering the header's {:.1} s, every reply bit-identical{}",
+        r.frames_read,
+        r.header_duration_s,
+        if r.seal == SealStatus::Valid {
+            ", keyed seal"
+        } else {
+            ""
+        }
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Every problem, each with what and where.
+fn print_problems(r: &ReplayReport) {
     for d in &r.damage {
         eprintln!(
             "replay: damaged frame ending at byte {}: {} (skipped)",
@@ -78,16 +113,11 @@ pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
             "replay: no intact truth footer: beam tilt figures and the bound unavailable (shown as 0)"
         );
     }
-    if json {
-        let mut v = serde_json::to_value(&r.summary)?;
-        if let Some(o) = v.as_object_mut() {
-            o.insert("replay".into(), r.json());
-        }
-        println!("{}", serde_json::to_string(&v)?);
-    } else {
-        print_summary(&r.summary, &r.scenario)?;
-    }
-    print_unverified(&r);
+}
+
+/// What was read and compared, the link's damage, the header's faults
+/// that show nothing, and the keyed seal.
+fn print_counts(r: &ReplayReport) {
     eprintln!(
         "replay: {} frames read, {} replayed, {} replies compared, {} differ{}; {:.0} frames/s",
         r.frames_read,
@@ -109,25 +139,6 @@ pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
         eprintln!("replay: the header's fault {f}: nothing in the log can show it");
     }
     print_seal(r.seal);
-    if !r.verified() {
-        eprintln!(
-            "replay: NOT VERIFIED: {} problem(s) in {}; the summary covers the intact part only",
-            r.problem_count.max(1),
-            file.display()
-        );
-        return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
-    }
-    eprintln!(
-        "replay: verified: header and footer seals, config frame, {} frames in order covering the header's {:.1} s, every reply bit-identical{}",
-        r.frames_read,
-        r.header_duration_s,
-        if r.seal == SealStatus::Valid {
-            ", keyed seal"
-        } else {
-            ""
-        }
-    );
-    Ok(ExitCode::SUCCESS)
 }
 
 /// The figures of the summary that only the footer gives, with their
@@ -144,7 +155,10 @@ fn print_unverified(r: &ReplayReport) {
         s.max_tilt_nrad.secondary,
         s.samples_over_limit,
         s.max_relative_nrad,
-        super::print::v3(s.bound_um).split_whitespace().collect::<Vec<_>>().join(" "),
+        format!(
+            "[{:.2}, {:.2}, {:.2}]",
+            s.bound_um[0], s.bound_um[1], s.bound_um[2]
+        ),
         s.clamped_commands,
         s.secondary_frames_rejected
     );

@@ -223,7 +223,7 @@ impl Replayer {
         }
         self.link_damaged -= count;
         let what = format!(
-            "{what}: the header's link_noise could not damage a frame after {since_s:.1} s, so the log was damaged"
+            "{what}: after {since_s:.1} s, where the header's link_noise could not damage a frame, so the log was damaged"
         );
         self.log_damage(offset, index, offset, what, count);
     }
@@ -319,9 +319,9 @@ impl Replayer {
         };
         let expected = q.map_or(0, |q| q.saturating_add(1));
         let why = if q.is_some_and(|q| s.seq <= q) {
-            (!self.noise.allows(Effect::Repeat, t_s, last_s)).then(|| {
-                "again or out of turn, where the header's link_noise can neither repeat nor hold back a frame"
-            })
+            (!self.noise.allows(Effect::Repeat, t_s, last_s)).then_some(
+                "again or out of turn, where the header's link_noise can neither repeat nor hold back a frame",
+            )
         } else if s.seq > expected {
             (!self.noise.allows(Effect::Loss, last_s, t_s) && !damaged_before)
                 .then_some("after a gap, where the header's link_noise can lose no frame")
