@@ -11,12 +11,45 @@ use sim_host::scenario::Scenario;
 use sim_host::telemetry::{checksum, LogWriter, FOOTER_MAGIC, HEADER_FIXED};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::OnceLock;
 
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("comcal-replay-trust-{}", std::process::id()));
+/// A file `name` in a directory of its own, removed with the directory
+/// when dropped (a failing test too), so that no test leaves files behind.
+struct Scratch {
+    dir: PathBuf,
+    file: PathBuf,
+}
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.file
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.file
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
+}
+
+fn tmp(name: &str) -> Scratch {
+    static N: AtomicUsize = AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "comcal-replay-trust-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    ));
     let _ = std::fs::create_dir_all(&dir);
-    dir.join(name)
+    let file = dir.join(name);
+    Scratch { dir, file }
 }
 
 fn path(p: &Path) -> &str {
@@ -332,7 +365,7 @@ fn random_byte_flipped_in_a_frame_is_damage() {
     assert!(err.contains("frames edited, reordered"), "{err}");
 }
 
-fn scenario_file(name: &str) -> (PathBuf, String) {
+fn scenario_file(name: &str) -> (Scratch, String) {
     let o = comcal(&["scenarios", "show", "paper"]);
     let text = String::from_utf8_lossy(&o.stdout).into_owned();
     let p = tmp(name);
