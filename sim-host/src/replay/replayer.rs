@@ -47,8 +47,9 @@ pub(super) struct Replayer {
     pub(super) link_damaged: u64,
     /// Damaged frames since the last sensor frame, not yet known to fall
     /// where the link could damage them: the time after which they came,
-    /// s, the first one's place and what was wrong, and how many.
-    pub(super) pending_damage: Option<(f64, u64, u64, String, u64)>,
+    /// s, the first one's place (offset, index, end offset) and what was
+    /// wrong, and how many.
+    pub(super) pending_damage: Option<(f64, [u64; 3], String, u64)>,
     /// When the replay restarted the flight software, s.
     pub(super) restarted_at_s: Vec<f64>,
     pub(super) pointing: PointingWitness,
@@ -177,9 +178,10 @@ impl Replayer {
             self.tally.reject(&format!("link damage: {e}"));
             let since_s = self.last_t_ns as f64 * 1e-9;
             match self.pending_damage.as_mut() {
-                Some(p) => p.4 += 1,
+                Some(p) => p.3 += 1,
                 None => {
-                    self.pending_damage = Some((since_s, f.offset, f.index, format!("{e}"), 1));
+                    let at = [f.offset, f.index, f.end_offset()];
+                    self.pending_damage = Some((since_s, at, format!("{e}"), 1));
                 }
             }
             return;
@@ -215,7 +217,7 @@ impl Replayer {
     /// of the header could flip a bit between the sensor frame before it
     /// and `until_s`.
     fn settle_damage(&mut self, until_s: f64) {
-        let Some((since_s, offset, index, what, count)) = self.pending_damage.take() else {
+        let Some((since_s, [offset, index, end], what, count)) = self.pending_damage.take() else {
             return;
         };
         if self.noise.allows(Effect::Flip, since_s, until_s) {
@@ -225,7 +227,7 @@ impl Replayer {
         let what = format!(
             "{what}: after {since_s:.1} s, where the header's link_noise could not damage a frame, so the log was damaged"
         );
-        self.log_damage(offset, index, offset, what, count);
+        self.log_damage(offset, index, end, what, count);
     }
 
     /// The config frame must open the log and be the one the header's
