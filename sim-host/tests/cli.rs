@@ -166,6 +166,12 @@ fn replay_matches_the_run_and_reports_damage() {
     assert!(r.status.success(), "{}", stderr(&r));
     assert!(stderr(&r).contains(" 0 differ"), "{}", stderr(&r));
     let mut replayed = json(&r);
+    // Replay adds its own verdict to the run's summary.
+    let verdict = replayed
+        .as_object_mut()
+        .and_then(|o| o.remove("replay"))
+        .unwrap_or_default();
+    assert_eq!(verdict["verified"], true, "{verdict}");
     for v in [&mut ran, &mut replayed] {
         if let Some(o) = v.as_object_mut() {
             o.remove("wall_s");
