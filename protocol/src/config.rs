@@ -172,7 +172,8 @@ pub enum DynOmegaDotSource {
 
 /// Everything the flight software is told beyond the vehicle and its
 /// ephemeris. Units in the field names; the ranges are in
-/// [`crate::ConfigFrame::validate`].
+/// [`crate::ConfigFrame::validate`]. Every key is required in a scenario:
+/// a tuning key left out must not fly as a default nobody chose.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct OnboardTuning {
@@ -186,7 +187,6 @@ pub struct OnboardTuning {
     pub force_excitation: [AxisExcitation; 3],
     /// Excitation windows (a designed maneuver), on top of the channels
     /// above; at most [`MAX_WINDOWS`].
-    #[serde(default)]
     pub windows: Vec<ExcitationWindow, MAX_WINDOWS>,
     /// Time the excitation ends, s (infinite: never). Every channel and
     /// window ramps down over its ramp before it (the simulator sets it to
@@ -262,17 +262,14 @@ pub struct OnboardTuning {
     pub paper_sigma_dyn_m: f64,
     /// Send an estimate frame every this many control steps.
     pub estimate_every_steps: u16,
-    #[serde(default)]
     /// How well the thrusters' directions are known: 1-sigma of each
     /// thruster's misalignment from its catalogued direction, rad (0: the
     /// catalogue is taken as exact). The accelerometer model carries what
     /// it cannot separate from these errors in its covariance.
     pub thruster_misalignment_known_rad: f64,
-    #[serde(default)]
     /// How well the thrusters' scale is known: 1-sigma of each thruster's
     /// relative thrust error (0: exact).
     pub thruster_scale_known: f64,
-    #[serde(default = "default_attitude_disturbance_walk")]
     /// Random-walk density of the rate of change of the disturbance
     /// acceleration that the attitude-response model allows, rad/s^3 per
     /// sqrt(s): the gravity-gradient and solar torques drift slowly and
@@ -281,13 +278,8 @@ pub struct OnboardTuning {
     pub attitude_disturbance_walk_rad_s3_rt_s: f64,
 }
 
-/// Default of [`OnboardTuning::attitude_disturbance_walk_rad_s3_rt_s`]
-/// (what a scenario written before the field existed gets).
+/// The preset's [`OnboardTuning::attitude_disturbance_walk_rad_s3_rt_s`].
 pub const DEFAULT_ATTITUDE_DISTURBANCE_WALK_RAD_S3_RT_S: f64 = 1e-17;
-
-fn default_attitude_disturbance_walk() -> f64 {
-    DEFAULT_ATTITUDE_DISTURBANCE_WALK_RAD_S3_RT_S
-}
 
 /// A channel that does nothing.
 pub const AXIS_OFF: AxisExcitation = AxisExcitation {

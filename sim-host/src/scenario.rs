@@ -63,6 +63,8 @@ pub enum ScenarioError {
         path: String,
         /// The range it must lie in.
         allowed: String,
+        /// The value found, when it helps to see it.
+        got: Option<String>,
     },
     /// The truth models refused their configuration.
     Truth(Box<crate::truth::TruthError>),
@@ -85,7 +87,13 @@ impl std::fmt::Display for ScenarioError {
             Self::Read { path, .. } => write!(f, "scenario file {path}: cannot read it"),
             Self::Parse(_) => f.write_str("scenario file does not match the scenario schema"),
             Self::Write(_) => f.write_str("scenario cannot be written as TOML"),
-            Self::Invalid { path, allowed } => write!(f, "scenario: {path}: must be {allowed}"),
+            Self::Invalid { path, allowed, got } => {
+                write!(f, "scenario: {path}: must be {allowed}")?;
+                match got {
+                    Some(g) => write!(f, ", got {g}"),
+                    None => Ok(()),
+                }
+            }
             Self::Truth(_) => f.write_str("scenario refused by the truth models"),
             Self::Refused { spacecraft, .. } => {
                 write!(f, "scenario refused by the {spacecraft}'s flight software")
@@ -574,6 +582,19 @@ fn table4() -> Vec<Scenario> {
     .collect()
 }
 
+/// The refusal of a file with more excitation windows than the flight
+/// software holds, if that is why `text` did not parse: serde's own error
+/// ("invalid length 7, expected a sequence") does not say the limit.
+fn too_many_windows(text: &str) -> Option<ScenarioError> {
+    let table: toml::Table = toml::from_str(text).ok()?;
+    let n = table.get("onboard")?.get("windows")?.as_array()?.len();
+    (n > protocol::MAX_WINDOWS).then(|| ScenarioError::Invalid {
+        path: "onboard.windows".into(),
+        allowed: format!("at most {} windows", protocol::MAX_WINDOWS),
+        got: Some(n.to_string()),
+    })
+}
+
 impl Scenario {
     /// A built-in by name, or a `.toml` file by path.
     pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
@@ -595,12 +616,41 @@ impl Scenario {
 
     /// Parse TOML.
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
-        toml::from_str(text).map_err(ScenarioError::Parse)
+        toml::from_str(text).map_err(|e| too_many_windows(text).unwrap_or(ScenarioError::Parse(e)))
     }
 
     /// Print as TOML. Infinite times are written as `inf`, which TOML allows.
     pub fn to_toml(&self) -> Result<String, ScenarioError> {
         toml::to_string(self).map_err(ScenarioError::Write)
+    }
+
+    /// Print as TOML with every key, defaults included (`comcal scenarios
+    /// show`); reads back as the same scenario. TOML has no empty value, so
+    /// the optional keys that are absent (no value at all) are named in a
+    /// comment at the top with what their absence means.
+    pub fn to_toml_every_key(&self) -> Result<String, ScenarioError> {
+        let text = crate::truth::config::with_every_key(|| toml::to_string(self))
+            .map_err(ScenarioError::Write)?;
+        let mut absent = Vec::new();
+        if self.truth.tertiary.is_none() {
+            absent.push(
+                "truth.tertiary: a triangle builds its third spacecraft as the secondary"
+                    .to_string(),
+            );
+        }
+        for (i, f) in self.truth.faults.iter().enumerate() {
+            if f.duration_s.is_none() {
+                absent.push(format!(
+                    "truth.faults[{i}].duration_s: the fault lasts to the end of the run"
+                ));
+            }
+        }
+        let mut out = String::new();
+        for a in &absent {
+            out.push_str(&format!("# absent: {a}\n"));
+        }
+        out.push_str(&text);
+        Ok(out)
     }
 
     /// The configuration frame for one spacecraft. The constellation normal
@@ -627,6 +677,7 @@ impl Scenario {
         let missing = || ScenarioError::Invalid {
             path: "truth".into(),
             allowed: format!("a spacecraft {which} in the constellation"),
+            got: None,
         };
         let sc = self.truth.spacecraft(which).ok_or_else(missing)?;
         let plant = world.plant(which).ok_or_else(missing)?;
@@ -649,6 +700,7 @@ impl Scenario {
             heapless::Vec::from_slice(&sc.thrusters).map_err(|_| ScenarioError::Invalid {
                 path: format!("truth.{}.thrusters", crate::truth::craft_name(which)),
                 allowed: "at most 16 thrusters".into(),
+                got: Some(sc.thrusters.len().to_string()),
             })?;
         let tuning = match role {
             Role::Primary => self.onboard.clone(),

@@ -33,7 +33,25 @@ fn bad(path: impl Into<String>, allowed: impl Into<String>) -> ScenarioError {
     ScenarioError::Invalid {
         path: path.into(),
         allowed: allowed.into(),
+        got: None,
     }
+}
+
+/// [`check`] with the value found in the message.
+fn check_got(
+    ok: bool,
+    path: impl Into<String>,
+    allowed: impl Into<String>,
+    got: impl std::fmt::Display,
+) -> Result<(), ScenarioError> {
+    if ok {
+        return Ok(());
+    }
+    Err(ScenarioError::Invalid {
+        path: path.into(),
+        allowed: allowed.into(),
+        got: Some(got.to_string()),
+    })
 }
 
 fn check(ok: bool, path: impl Into<String>, allowed: &str) -> Result<(), ScenarioError> {
@@ -136,6 +154,16 @@ fn validate_run(s: &Scenario) -> Result<(), ScenarioError> {
         "duration_s",
         "finite, > 0 s and at most 30 days",
     )?;
+    // Checked here, before the config frame clamps it to the run's
+    // duration: NaN.min(duration) is the duration, and the frame's own
+    // check would never see the NaN.
+    let end = s.onboard.excitation_end_s;
+    check_got(
+        !end.is_nan() && end >= 0.0,
+        "onboard.excitation_end_s",
+        ">= 0 s (inf: to the end of the run)",
+        end,
+    )?;
     let steps = (s.duration_s / dt).round();
     let every = f64::from(s.onboard.estimate_every_steps.max(1));
     check(
@@ -150,6 +178,19 @@ fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioEr
         is_physical_inertia(&sc.inertia_kg_m2),
         format!("{at}.inertia_kg_m2"),
         "finite, symmetric, positive definite, its diagonal obeying the triangle inequality",
+    )?;
+    // The truth's rigid body is stricter about symmetry than the frame's
+    // check: refused here by name rather than by the truth as a whole.
+    let j = sc.inertia_kg_m2;
+    let largest = j.iter().flatten().fold(0.0_f64, |m, x| m.max(x.abs()));
+    let asym = (0..3)
+        .flat_map(|r| (0..3).map(move |c| (r, c)))
+        .fold(0.0_f64, |m, (r, c)| m.max((j[r][c] - j[c][r]).abs()));
+    check_got(
+        asym <= 1e-12 * largest,
+        format!("{at}.inertia_kg_m2"),
+        "symmetric to 1e-12 of its largest element",
+        format!("an asymmetry of {asym:e} kg m^2"),
     )?;
     check(
         positive(sc.mass_kg) && sc.mass_kg <= 1e5,
@@ -177,6 +218,15 @@ fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioEr
         if let Err((member, allowed)) = protocol::validate::check_thruster(t) {
             return Err(bad(format!("{at}.thrusters[{k}].{member}"), allowed));
         }
+        // The truth pushes along `dir` as written, so it holds it to a
+        // tighter unit length than the frame's check does.
+        let norm = t.dir.iter().map(|x| x * x).sum::<f64>().sqrt();
+        check_got(
+            (norm - 1.0).abs() <= 1e-9,
+            format!("{at}.thrusters[{k}].dir"),
+            "a unit vector, its length within 1e-9 of 1",
+            format!("length {norm}"),
+        )?;
     }
     check(
         protocol::validate::thrust_noise_ok(sc.thrust_noise_n, &sc.thrusters),
@@ -229,6 +279,15 @@ fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
             "finite and >= 0",
         )?;
     }
+    validate_orbit(s)?;
+    validate_srp(&s.truth.srp)
+}
+
+/// Smallest angle of a triangle's spacecraft between its two lines of
+/// sight, rad: the flight software's limit on the second telescope's angle.
+const MIN_LOS_ANGLE_RAD: f64 = protocol::validate::MIN_BEAM2_ANGLE_RAD;
+
+fn validate_orbit(s: &Scenario) -> Result<(), ScenarioError> {
     let o = &s.truth.orbit;
     check(
         o.radius_m.is_finite() && o.radius_m >= MIN_ORBIT_RADIUS_M,
@@ -242,15 +301,43 @@ fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
     ] {
         check(v.is_finite(), format!("truth.orbit.{name}"), "finite")?;
     }
-    check(
-        o.separation_rad.is_finite()
-            && o.separation_rad > 0.0
-            && o.separation_rad < 2.0 * std::f64::consts::PI,
+    let sep = o.separation_rad;
+    let tau = 2.0 * std::f64::consts::PI;
+    check_got(
+        sep.is_finite() && sep > 0.0 && sep < tau && sep.sin().abs() > 1e-6,
         "truth.orbit.separation_rad",
-        "in (0, 2 pi) rad",
+        "in (0, 2 pi) rad and more than 1e-6 rad from pi (the line of sight would cross the orbit's centre)",
+        sep,
     )?;
-    check(o.sh_degree <= 8, "truth.orbit.sh_degree", "0 to 8")?;
-    let srp = &s.truth.srp;
+    if !s.truth.constellation.is_pair() {
+        // On a circle, A and C see their two lines of sight at half the
+        // separation apart and B at pi minus it (a separation past pi is
+        // the mirror image of 2 pi minus it).
+        let (lo, hi) = (
+            2.0 * MIN_LOS_ANGLE_RAD,
+            std::f64::consts::PI - MIN_LOS_ANGLE_RAD,
+        );
+        let folded = sep.min(tau - sep);
+        check_got(
+            (lo..=hi).contains(&folded),
+            "truth.orbit.separation_rad",
+            format!(
+                "in a triangle, {lo:.4} to {hi:.4} rad or {:.4} to {:.4} rad (every spacecraft's two lines of sight at least asin(0.1) from parallel)",
+                tau - hi,
+                tau - lo
+            ),
+            sep,
+        )?;
+    }
+    check_got(
+        o.sh_degree <= 8,
+        "truth.orbit.sh_degree",
+        "0 to 8",
+        o.sh_degree,
+    )
+}
+
+fn validate_srp(srp: &crate::truth::SrpConfig) -> Result<(), ScenarioError> {
     check(
         srp.irradiance_w_m2.is_finite() && srp.irradiance_w_m2 >= 0.0,
         "truth.srp.irradiance_w_m2",
@@ -258,9 +345,25 @@ fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
     )?;
     let sun2: f64 = srp.sun_dir_inertial.iter().map(|x| x * x).sum();
     check(
-        srp.sun_dir_inertial.iter().all(|x| x.is_finite()) && sun2 > 0.0,
+        srp.sun_dir_inertial.iter().all(|x| x.is_finite()) && sun2 > 0.0 && sun2.is_finite(),
         "truth.srp.sun_dir_inertial",
-        "finite and not zero",
+        "finite and not zero (its squared length finite and > 0)",
+    )?;
+    let op = srp.optics;
+    for (name, c) in [("ca", op.ca), ("cs", op.cs), ("cd", op.cd), ("ct", op.ct)] {
+        check_got(
+            c.is_finite() && c >= 0.0,
+            format!("truth.srp.optics.{name}"),
+            "finite and >= 0",
+            c,
+        )?;
+    }
+    let sum = op.ca + op.cs + op.cd + op.ct;
+    check_got(
+        (sum - 1.0).abs() <= 1e-9,
+        "truth.srp.optics",
+        "ca + cs + cd + ct = 1 to within 1e-9 (absorbed, reflected and transmitted fractions, eq. 37)",
+        format!("a sum of {sum}"),
     )
 }
 

@@ -32,6 +32,7 @@ pub struct BenchRequest {
 /// rest.
 pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
     let (duration_s, runs) = (req.duration_s, req.runs);
+    super::montecarlo::check_runs(runs)?;
     let mut s = crate::scenario::Scenario::load(&req.scenario)?;
     if !(duration_s.is_finite() && duration_s > 0.0) {
         return Err(err(format!(

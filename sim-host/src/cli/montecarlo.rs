@@ -11,6 +11,38 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+/// Most runs one `montecarlo` or `bench` call flies: a million runs of the
+/// default scenario take about four days on 2 cores; a campaign beyond it
+/// is sharded with `--seed-range` over several calls.
+pub const MAX_RUNS: u64 = 1_000_000;
+
+/// Refuse a run count outside 1..=[`MAX_RUNS`], naming the flag.
+pub(crate) fn check_runs(runs: u64) -> Result<(), CliError> {
+    if (1..=MAX_RUNS).contains(&runs) {
+        return Ok(());
+    }
+    Err(err(format!(
+        "--runs {runs}: must be 1 to {MAX_RUNS} (the runs of one call)"
+    )))
+}
+
+/// The runs `--seed-range TEXT` (or, without it, `--runs`) names, refused
+/// when empty or above [`MAX_RUNS`].
+pub(crate) fn run_range(seed_range: Option<&str>, runs: u64) -> Result<(u64, u64), CliError> {
+    let Some(text) = seed_range else {
+        check_runs(runs)?;
+        return Ok((0, runs));
+    };
+    let (a, b) = montecarlo::parse_range(text).map_err(err)?;
+    if b - a > MAX_RUNS {
+        return Err(err(format!(
+            "--seed-range {a}..{b}: at most {MAX_RUNS} runs in one call, got {}",
+            b - a
+        )));
+    }
+    Ok((a, b))
+}
+
 /// `comcal montecarlo` arguments, as clap parses them.
 #[derive(clap::Args, Debug, Clone)]
 pub struct McRequest {
@@ -81,15 +113,7 @@ fn report_stats(st: &McStats, json: bool) -> Result<ExitCode, CliError> {
 pub fn montecarlo(req: &McRequest) -> Result<ExitCode, CliError> {
     check_montecarlo_paths(req)?;
     let s = req.overrides.scenario()?;
-    let range = match &req.seed_range {
-        Some(r) => montecarlo::parse_range(r).map_err(err)?,
-        None => {
-            if req.runs == 0 {
-                return Err(err("--runs must be at least 1"));
-            }
-            (0, req.runs)
-        }
-    };
+    let range = run_range(req.seed_range.as_deref(), req.runs)?;
     // The output is checked, and reserved, before anything is simulated.
     let pending = req.out.as_deref().map(PendingShard::reserve).transpose()?;
     eprintln!(

@@ -12,9 +12,9 @@ pub fn list_scenarios() -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `comcal scenarios show NAME`.
+/// `comcal scenarios show NAME`: every key, defaults included.
 pub fn show_scenario(name: &str) -> Result<ExitCode, CliError> {
     let s = Scenario::load(name)?;
-    print!("{}", s.to_toml()?);
+    print!("{}", s.to_toml_every_key()?);
     Ok(ExitCode::SUCCESS)
 }

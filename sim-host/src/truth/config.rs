@@ -50,9 +50,47 @@ pub const MAX_THRUSTER_MISALIGNMENT_RAD: f64 = 0.1;
 /// draw in 44; sane values are orders of magnitude below.
 pub const MAX_THRUSTER_SCALE_SIGMA: f64 = 0.5;
 
+thread_local! {
+    /// Set while [`with_every_key`] runs: the keys written only when they
+    /// differ from their default are written anyway.
+    static EVERY_KEY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Run `f` (a serialization) with every optional key written, defaults
+/// included, for `comcal scenarios show`. The ordinary form leaves them
+/// out at their defaults, so that the telemetry log headers and Monte
+/// Carlo shards written before those keys existed stay byte for byte
+/// what they were.
+pub fn with_every_key<T>(f: impl FnOnce() -> T) -> T {
+    struct Reset(bool);
+    impl Drop for Reset {
+        fn drop(&mut self) {
+            EVERY_KEY.with(|k| k.set(self.0));
+        }
+    }
+    let _reset = Reset(EVERY_KEY.with(|k| k.replace(true)));
+    f()
+}
+
+fn every_key() -> bool {
+    EVERY_KEY.with(std::cell::Cell::get)
+}
+
 // By reference: serde's `skip_serializing_if` passes one.
 fn is_zero(x: &f64) -> bool {
-    *x == 0.0
+    *x == 0.0 && !every_key()
+}
+
+fn omit_pair(c: &Constellation) -> bool {
+    c.is_pair() && !every_key()
+}
+
+fn omit_tracking(t: &SecondTelescope) -> bool {
+    t.is_tracking() && !every_key()
+}
+
+fn omit_no_faults(f: &[super::faults::FaultSpec]) -> bool {
+    f.is_empty() && !every_key()
 }
 
 impl Default for SpacecraftConfig {
@@ -71,6 +109,8 @@ impl Default for SpacecraftConfig {
 }
 
 /// Sensor white-noise levels, 1 sigma per sample at the control rate.
+/// Every key is required: each is the truth's physics, and a key left out
+/// of an edited file must not fly as a default nobody chose.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SensorNoise {
@@ -87,22 +127,17 @@ pub struct SensorNoise {
     /// Probability per sample of an accelerometer glitch (a single-sample
     /// spike on top of the white noise, the outliers of the paper's
     /// figure 13); 0 for none.
-    #[serde(default)]
     pub accel_glitch_rate: f64,
     /// 1-sigma of a glitch on each axis, m/s^2.
-    #[serde(default)]
     pub accel_glitch_m_s2: f64,
     /// Accelerometer bias: 1-sigma per axis of its constant part, drawn
     /// once per run, m/s^2.
-    #[serde(default = "default_accel_bias")]
     pub accel_bias_m_s2: f64,
     /// 1-sigma per axis of the bias's linear drift rate, drawn once per
     /// run, m/s^3.
-    #[serde(default = "default_accel_bias_drift")]
     pub accel_bias_drift_m_s3: f64,
     /// Random-walk density of the bias, m/s^2 per sqrt(s): after a time T
     /// the walk has wandered by this times sqrt(T) on each axis.
-    #[serde(default = "default_accel_bias_walk")]
     pub accel_bias_walk_m_s2_rt_s: f64,
 }
 
@@ -118,16 +153,6 @@ pub const DEFAULT_ACCEL_BIAS_DRIFT_M_S3: f64 = 1e-13;
 /// tenth of the white noise of one sample, but enough over hours that a
 /// bias-plus-linear-drift model stops fitting.
 pub const DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S: f64 = 1e-13;
-
-fn default_accel_bias() -> f64 {
-    DEFAULT_ACCEL_BIAS_M_S2
-}
-fn default_accel_bias_drift() -> f64 {
-    DEFAULT_ACCEL_BIAS_DRIFT_M_S3
-}
-fn default_accel_bias_walk() -> f64 {
-    DEFAULT_ACCEL_BIAS_WALK_M_S2_RT_S
-}
 
 impl Default for SensorNoise {
     fn default() -> Self {
@@ -266,10 +291,10 @@ impl SecondTelescope {
 #[serde(deny_unknown_fields)]
 pub struct TruthConfig {
     /// Two spacecraft or three (see [`Constellation`]).
-    #[serde(default, skip_serializing_if = "Constellation::is_pair")]
+    #[serde(default, skip_serializing_if = "omit_pair")]
     pub constellation: Constellation,
     /// How the second telescopes of a triangle are held.
-    #[serde(default, skip_serializing_if = "SecondTelescope::is_tracking")]
+    #[serde(default, skip_serializing_if = "omit_tracking")]
     pub second_telescope: SecondTelescope,
     /// Control step, s.
     pub dt_s: f64,
@@ -290,7 +315,11 @@ pub struct TruthConfig {
     /// Gravity-gradient torque on or off.
     pub gravity_gradient_torque: bool,
     /// Faults flown (none by default; see [`super::faults`]).
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    #[serde(
+        default,
+        skip_serializing_if = "omit_no_faults",
+        deserialize_with = "super::faults::deserialize_faults"
+    )]
     pub faults: Vec<super::faults::FaultSpec>,
 }
 

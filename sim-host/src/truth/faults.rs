@@ -34,7 +34,7 @@
 //! ```
 
 use rand_distr::StandardNormal;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
 
 use rand::RngExt;
 
@@ -176,8 +176,12 @@ impl FaultKind {
     }
 }
 
-/// One fault of the scenario.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// One fault of the scenario. Its keys are checked against its kind's
+/// before it is read ([`FaultSpec::from_table`]): serde's
+/// `deny_unknown_fields` does not work on an internally tagged, flattened
+/// enum, and a misspelt `duraton_s` would otherwise fly a fault to the end
+/// of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FaultSpec {
     /// What goes wrong (the `kind` key and its own keys).
     #[serde(flatten)]
@@ -191,7 +195,81 @@ pub struct FaultSpec {
     pub duration_s: Option<f64>,
 }
 
+/// What serde reads once the keys are known to be the kind's own.
+#[derive(Deserialize)]
+struct FaultFields {
+    #[serde(flatten)]
+    kind: FaultKind,
+    spacecraft: Spacecraft,
+    start_s: f64,
+    #[serde(default)]
+    duration_s: Option<f64>,
+}
+
+/// Every fault kind, as the scenario writes it.
+pub const FAULT_KINDS: [&str; 6] = [
+    "thruster_stuck_on",
+    "thruster_stuck_off",
+    "thrust_noise_burst",
+    "sensor_dropout",
+    "link_noise",
+    "fsw_restart",
+];
+
+/// The keys a fault of `kind` may carry, `kind` itself first; `None` for
+/// a kind that does not exist.
+pub fn fault_keys(kind: &str) -> Option<Vec<&'static str>> {
+    let own: &[&'static str] = match kind {
+        "thruster_stuck_on" | "thruster_stuck_off" => &["thruster"],
+        "thrust_noise_burst" => &["thruster", "factor"],
+        "sensor_dropout" => &["sensor"],
+        "link_noise" => &["loss", "bit_flip_per_byte", "duplicate", "reorder"],
+        "fsw_restart" => &[],
+        _ => return None,
+    };
+    let mut keys = vec!["kind", "spacecraft"];
+    keys.extend_from_slice(own);
+    keys.extend_from_slice(&["start_s", "duration_s"]);
+    Some(keys)
+}
+
 impl FaultSpec {
+    /// Read one `[[truth.faults]]` table, refusing a key its kind does not
+    /// have (the message names the key, the kind and the keys it has).
+    pub fn from_table(table: toml::Table) -> Result<Self, String> {
+        let kind = match table.get("kind") {
+            Some(toml::Value::String(k)) => k.clone(),
+            Some(other) => return Err(format!("kind = {other}: must be a string")),
+            None => {
+                return Err(format!(
+                    "missing key 'kind' (expected one of: {})",
+                    FAULT_KINDS.join(", ")
+                ))
+            }
+        };
+        let keys = fault_keys(&kind).ok_or_else(|| {
+            format!(
+                "unknown kind '{kind}' (expected one of: {})",
+                FAULT_KINDS.join(", ")
+            )
+        })?;
+        if let Some(k) = table.keys().find(|k| !keys.contains(&k.as_str())) {
+            return Err(format!(
+                "unknown key '{k}' for kind '{kind}' (expected one of: {})",
+                keys.join(", ")
+            ));
+        }
+        let f: FaultFields = toml::Value::Table(table)
+            .try_into()
+            .map_err(|e: toml::de::Error| format!("kind '{kind}': {}", e.message()))?;
+        Ok(Self {
+            kind: f.kind,
+            spacecraft: f.spacecraft,
+            start_s: f.start_s,
+            duration_s: f.duration_s,
+        })
+    }
+
     /// Whether it acts over the step that starts at `t_s`.
     pub fn active(&self, t_s: f64) -> bool {
         t_s >= self.start_s && self.duration_s.is_none_or(|d| t_s < self.start_s + d)
@@ -252,6 +330,28 @@ impl FaultSpec {
         }
         Ok(())
     }
+}
+
+impl<'de> Deserialize<'de> for FaultSpec {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let table = toml::Table::deserialize(d)?;
+        Self::from_table(table).map_err(serde::de::Error::custom)
+    }
+}
+
+/// `[[truth.faults]]` as serde reads it: each table by
+/// [`FaultSpec::from_table`], its error prefixed with its path
+/// (`truth.faults[2]`), which serde's own errors inside a list do not give.
+pub fn deserialize_faults<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<FaultSpec>, D::Error> {
+    let tables = Vec::<toml::Table>::deserialize(d)?;
+    tables
+        .into_iter()
+        .enumerate()
+        .map(|(i, t)| {
+            FaultSpec::from_table(t)
+                .map_err(|e| serde::de::Error::custom(format!("truth.faults[{i}]: {e}")))
+        })
+        .collect()
 }
 
 /// When spacecraft `which`'s flight software restarts (`fsw_restart`), s,
