@@ -28,6 +28,9 @@ pub const MAX_COM_OFFSET_M: f64 = 0.05;
 pub const MAX_DURATION_S: f64 = 30.0 * 86400.0;
 /// Smallest orbit radius, m (above the atmosphere).
 pub const MIN_ORBIT_RADIUS_M: f64 = 7.0e6;
+/// Largest orbit radius, m: ten times TianQin's, and still well inside
+/// the Moon's sphere of influence that the truth does not model.
+pub const MAX_ORBIT_RADIUS_M: f64 = 1.0e9;
 
 fn bad(path: impl Into<String>, allowed: impl Into<String>) -> ScenarioError {
     ScenarioError::Invalid {
@@ -164,6 +167,7 @@ fn validate_run(s: &Scenario) -> Result<(), ScenarioError> {
         ">= 0 s (inf: to the end of the run)",
         end,
     )?;
+    validate_onboard_scales(s)?;
     let steps = (s.duration_s / dt).round();
     let every = f64::from(s.onboard.estimate_every_steps.max(1));
     check(
@@ -171,6 +175,31 @@ fn validate_run(s: &Scenario) -> Result<(), ScenarioError> {
         "duration_s",
         "long enough for one estimate (at least dt_s times onboard.estimate_every_steps)",
     )
+}
+
+/// Upper limits of onboard noise and prior scales that the frame's check
+/// leaves open: at 1e300 the flight software's filter or observer design
+/// fails on an overflow and names no key.
+fn validate_onboard_scales(s: &Scenario) -> Result<(), ScenarioError> {
+    let t = &s.onboard;
+    for (name, v, max) in [
+        (
+            "accel_bias_walk_m_s2_rt_s",
+            t.accel_bias_walk_m_s2_rt_s,
+            1.0,
+        ),
+        ("disturbance_walk_rad_s2", t.disturbance_walk_rad_s2, 1.0),
+        ("prior_sigma_bias_m_s2", t.prior_sigma_bias_m_s2, 1.0),
+        ("prior_sigma_drift_m_s3", t.prior_sigma_drift_m_s3, 1.0),
+    ] {
+        check_got(
+            !(v > max),
+            format!("onboard.{name}"),
+            format!("at most {max} (in its units)"),
+            v,
+        )?;
+    }
+    Ok(())
 }
 
 fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioError> {
@@ -249,14 +278,31 @@ fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioEr
 
 fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
     let n = &s.truth.noise;
-    for (name, v) in [
-        ("gyro_rad_s", n.gyro_rad_s),
-        ("ang_accel_rad_s2", n.ang_accel_rad_s2),
-        ("accel_m_s2", n.accel_m_s2),
-        ("tilt_rad", n.tilt_rad),
-        ("star_rad", n.star_rad),
+    use protocol::validate::{
+        MAX_SENSOR_ACCEL_M_S2, MAX_SENSOR_ANG_ACCEL_RAD_S2, MAX_SENSOR_RATE_RAD_S,
+        MAX_SENSOR_TILT_RAD,
+    };
+    // A noise level above the range of the sensor frame it rides on is no
+    // sensor (and at 1e300 the flight software's observer design fails
+    // without naming the key).
+    for (name, v, max, unit) in [
+        ("gyro_rad_s", n.gyro_rad_s, MAX_SENSOR_RATE_RAD_S, "rad/s"),
+        (
+            "ang_accel_rad_s2",
+            n.ang_accel_rad_s2,
+            MAX_SENSOR_ANG_ACCEL_RAD_S2,
+            "rad/s^2",
+        ),
+        ("accel_m_s2", n.accel_m_s2, MAX_SENSOR_ACCEL_M_S2, "m/s^2"),
+        ("tilt_rad", n.tilt_rad, MAX_SENSOR_TILT_RAD, "rad"),
+        ("star_rad", n.star_rad, MAX_SENSOR_TILT_RAD, "rad"),
     ] {
-        check(positive(v), format!("truth.noise.{name}"), "finite and > 0")?;
+        check_got(
+            positive(v) && v <= max,
+            format!("truth.noise.{name}"),
+            format!("finite, > 0 and at most {max} {unit}"),
+            v,
+        )?;
     }
     check(
         (0.0..=1.0).contains(&n.accel_glitch_rate),
@@ -289,20 +335,28 @@ const MIN_LOS_ANGLE_RAD: f64 = protocol::validate::MIN_BEAM2_ANGLE_RAD;
 
 fn validate_orbit(s: &Scenario) -> Result<(), ScenarioError> {
     let o = &s.truth.orbit;
-    check(
-        o.radius_m.is_finite() && o.radius_m >= MIN_ORBIT_RADIUS_M,
+    check_got(
+        o.radius_m.is_finite() && (MIN_ORBIT_RADIUS_M..=MAX_ORBIT_RADIUS_M).contains(&o.radius_m),
         "truth.orbit.radius_m",
-        "finite and at least 7e6 m",
+        "finite, 7e6 m to 1e9 m",
+        o.radius_m,
     )?;
+    // Beyond a turn or two the sine and cosine of a finite angle lose
+    // their digits (at 1e300 rad the plane normal is no unit vector).
+    let tau = 2.0 * std::f64::consts::PI;
     for (name, v) in [
         ("inclination_rad", o.inclination_rad),
         ("raan_rad", o.raan_rad),
         ("arg_lat_primary_rad", o.arg_lat_primary_rad),
     ] {
-        check(v.is_finite(), format!("truth.orbit.{name}"), "finite")?;
+        check_got(
+            v.is_finite() && v.abs() <= tau,
+            format!("truth.orbit.{name}"),
+            "finite and within [-2 pi, 2 pi] rad",
+            v,
+        )?;
     }
     let sep = o.separation_rad;
-    let tau = 2.0 * std::f64::consts::PI;
     check_got(
         sep.is_finite() && sep > 0.0 && sep < tau && sep.sin().abs() > 1e-6,
         "truth.orbit.separation_rad",

@@ -415,3 +415,114 @@ fn montecarlo_refuses_an_empty_seed_range() {
         &["--seed-range 5..5 is empty"],
     );
 }
+
+/// Every float leaf of `v` with its table path (array elements under
+/// their array's path).
+fn float_leaves(v: &toml::Value, path: &str, out: &mut Vec<(String, Vec<String>)>) {
+    fn walk(v: &toml::Value, path: &str, at: &[String], out: &mut Vec<(String, Vec<String>)>) {
+        match v {
+            toml::Value::Float(_) => out.push((path.to_string(), at.to_vec())),
+            toml::Value::Table(t) => {
+                for (k, x) in t {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    let mut a = at.to_vec();
+                    a.push(k.clone());
+                    walk(x, &p, &a, out);
+                }
+            }
+            toml::Value::Array(items) => {
+                for (i, x) in items.iter().enumerate() {
+                    let mut a = at.to_vec();
+                    a.push(i.to_string());
+                    walk(x, &format!("{path}[{i}]"), &a, out);
+                }
+            }
+            _ => {}
+        }
+    }
+    walk(v, path, &[], out);
+}
+
+fn set_leaf(v: &mut toml::Value, at: &[String], x: f64) {
+    let mut cur = v;
+    for k in at {
+        let next = match cur {
+            toml::Value::Table(t) => t.get_mut(k),
+            toml::Value::Array(a) => k.parse::<usize>().ok().and_then(|i| a.get_mut(i)),
+            _ => None,
+        };
+        let Some(n) = next else { return };
+        cur = n;
+    }
+    *cur = toml::Value::Float(x);
+}
+
+fn error_chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(&format!(": {c}"));
+        cause = c.source();
+    }
+    text
+}
+
+/// A bad value in every float key of these built-ins: each refusal names
+/// the key (its own name, or for an array element its array's) by path.
+#[test]
+fn a_bad_value_in_any_float_key_is_refused_by_its_name() {
+    let mut unnamed = Vec::new();
+    for name in [
+        "paper-triangle",
+        "fault-link-noise",
+        "dual-channel",
+        "paper-literal",
+    ] {
+        let Some(s) = builtins().into_iter().find(|s| s.name == name) else {
+            unreachable!("{name} is built in")
+        };
+        let Ok(value) = toml::Value::try_from(&s) else {
+            unreachable!("{name} is a TOML value")
+        };
+        let mut leaves = Vec::new();
+        float_leaves(&value, "", &mut leaves);
+        for (path, at) in leaves {
+            // The key's own name: the last segment that is not an index.
+            let key = at
+                .iter()
+                .rev()
+                .find(|k| k.parse::<usize>().is_err())
+                .cloned()
+                .unwrap_or_default();
+            for bad in [f64::NAN, -1.0, 1e300, f64::NEG_INFINITY] {
+                let mut v = value.clone();
+                set_leaf(&mut v, &at, bad);
+                let Ok(text) = toml::to_string(&v) else {
+                    continue;
+                };
+                let result = Scenario::from_toml(&text).and_then(|s| s.validate());
+                if let Err(e) = result {
+                    let msg = error_chain(&e);
+                    // Or its array element (a window's period_s too long
+                    // for its stop_s names the window's stop_s).
+                    let element = path.rfind(']').map_or("", |i| &path[..=i]);
+                    let named =
+                        msg.contains(&key) || (!element.is_empty() && msg.contains(element));
+                    if !named {
+                        unnamed.push(format!("{name}: {path} = {bad}: {msg}"));
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        unnamed.is_empty(),
+        "{} unnamed:\n{}",
+        unnamed.len(),
+        unnamed.join("\n")
+    );
+}
