@@ -193,7 +193,7 @@ fn validate_onboard_scales(s: &Scenario) -> Result<(), ScenarioError> {
         ("prior_sigma_drift_m_s3", t.prior_sigma_drift_m_s3, 1.0),
     ] {
         check_got(
-            !(v > max),
+            v <= max || v.is_nan(),
             format!("onboard.{name}"),
             format!("at most {max} (in its units)"),
             v,
