@@ -638,6 +638,11 @@ impl Scenario {
                     .to_string(),
             );
         }
+        // Not `faults = []`: a `[[truth.faults]]` table appended to the
+        // printed file would then be a duplicate key.
+        if self.truth.faults.is_empty() {
+            absent.push("truth.faults: no faults ([[truth.faults]] tables add them)".to_string());
+        }
         for (i, f) in self.truth.faults.iter().enumerate() {
             if f.duration_s.is_none() {
                 absent.push(format!(

@@ -180,12 +180,11 @@ fn every_required_key_left_out_is_refused_by_name() {
 
 /// The optional keys `scenarios show` writes at their defaults: each may
 /// be left out and the scenario is the same.
-const OPTIONAL: [&str; 5] = [
+const OPTIONAL: [&str; 4] = [
     "constellation",
     "second_telescope",
     "thruster_misalignment_rad",
     "thruster_scale_sigma",
-    "faults",
 ];
 
 fn show(name: &str) -> String {
@@ -199,16 +198,32 @@ fn show_prints_every_key_and_reads_back_the_same_for_every_builtin() {
     for s in builtins() {
         let text = show(&s.name);
         for key in OPTIONAL {
-            let printed = text.contains(&format!("\n{key} = "))
-                || (key == "faults" && text.contains("[[truth.faults]]"));
-            assert!(printed, "{}: {key} not printed", s.name);
+            assert!(
+                text.contains(&format!("\n{key} = ")),
+                "{}: {key} not printed",
+                s.name
+            );
         }
+        assert!(
+            text.contains("[[truth.faults]]") || text.contains("# absent: truth.faults: no faults"),
+            "{}: faults not printed",
+            s.name
+        );
         assert_eq!(
             Scenario::from_toml(&text).ok().as_ref(),
             Some(&s),
             "{}",
             s.name
         );
+    }
+}
+
+#[test]
+fn a_fault_appended_to_the_printed_scenario_loads() {
+    let text = format!("{}\n[[truth.faults]]\n{STUCK_ON}", show("paper"));
+    match Scenario::from_toml(&text) {
+        Ok(s) => assert_eq!(s.truth.faults.len(), 1),
+        Err(e) => unreachable!("{e}"),
     }
 }
 

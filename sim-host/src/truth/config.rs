@@ -89,10 +89,6 @@ fn omit_tracking(t: &SecondTelescope) -> bool {
     t.is_tracking() && !every_key()
 }
 
-fn omit_no_faults(f: &[super::faults::FaultSpec]) -> bool {
-    f.is_empty() && !every_key()
-}
-
 impl Default for SpacecraftConfig {
     fn default() -> Self {
         Self {
@@ -317,7 +313,7 @@ pub struct TruthConfig {
     /// Faults flown (none by default; see [`super::faults`]).
     #[serde(
         default,
-        skip_serializing_if = "omit_no_faults",
+        skip_serializing_if = "Vec::is_empty",
         deserialize_with = "super::faults::deserialize_faults"
     )]
     pub faults: Vec<super::faults::FaultSpec>,
