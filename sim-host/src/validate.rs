@@ -28,12 +28,33 @@ pub const MAX_COM_OFFSET_M: f64 = 0.05;
 pub const MAX_DURATION_S: f64 = 30.0 * 86400.0;
 /// Smallest orbit radius, m (above the atmosphere).
 pub const MIN_ORBIT_RADIUS_M: f64 = 7.0e6;
+/// Largest orbit radius, m: ten times TianQin's, and still well inside
+/// the Moon's sphere of influence that the truth does not model.
+pub const MAX_ORBIT_RADIUS_M: f64 = 1.0e9;
 
 fn bad(path: impl Into<String>, allowed: impl Into<String>) -> ScenarioError {
     ScenarioError::Invalid {
         path: path.into(),
         allowed: allowed.into(),
+        got: None,
     }
+}
+
+/// [`check`] with the value found in the message.
+fn check_got(
+    ok: bool,
+    path: impl Into<String>,
+    allowed: impl Into<String>,
+    got: impl std::fmt::Display,
+) -> Result<(), ScenarioError> {
+    if ok {
+        return Ok(());
+    }
+    Err(ScenarioError::Invalid {
+        path: path.into(),
+        allowed: allowed.into(),
+        got: Some(got.to_string()),
+    })
 }
 
 fn check(ok: bool, path: impl Into<String>, allowed: &str) -> Result<(), ScenarioError> {
@@ -136,6 +157,17 @@ fn validate_run(s: &Scenario) -> Result<(), ScenarioError> {
         "duration_s",
         "finite, > 0 s and at most 30 days",
     )?;
+    // Checked here, before the config frame clamps it to the run's
+    // duration: NaN.min(duration) is the duration, and the frame's own
+    // check would never see the NaN.
+    let end = s.onboard.excitation_end_s;
+    check_got(
+        !end.is_nan() && end >= 0.0,
+        "onboard.excitation_end_s",
+        ">= 0 s (inf: to the end of the run)",
+        end,
+    )?;
+    validate_onboard_scales(s)?;
     let steps = (s.duration_s / dt).round();
     let every = f64::from(s.onboard.estimate_every_steps.max(1));
     check(
@@ -145,11 +177,49 @@ fn validate_run(s: &Scenario) -> Result<(), ScenarioError> {
     )
 }
 
+/// Upper limits of onboard noise and prior scales that the frame's check
+/// leaves open: at 1e300 the flight software's filter or observer design
+/// fails on an overflow and names no key.
+fn validate_onboard_scales(s: &Scenario) -> Result<(), ScenarioError> {
+    let t = &s.onboard;
+    for (name, v, max) in [
+        (
+            "accel_bias_walk_m_s2_rt_s",
+            t.accel_bias_walk_m_s2_rt_s,
+            1.0,
+        ),
+        ("disturbance_walk_rad_s2", t.disturbance_walk_rad_s2, 1.0),
+        ("prior_sigma_bias_m_s2", t.prior_sigma_bias_m_s2, 1.0),
+        ("prior_sigma_drift_m_s3", t.prior_sigma_drift_m_s3, 1.0),
+    ] {
+        check_got(
+            v <= max || v.is_nan(),
+            format!("onboard.{name}"),
+            format!("at most {max} (in its units)"),
+            v,
+        )?;
+    }
+    Ok(())
+}
+
 fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioError> {
     check(
         is_physical_inertia(&sc.inertia_kg_m2),
         format!("{at}.inertia_kg_m2"),
         "finite, symmetric, positive definite, its diagonal obeying the triangle inequality",
+    )?;
+    // The truth's rigid body is stricter about symmetry than the frame's
+    // check: refused here by name rather than by the truth as a whole.
+    let j = sc.inertia_kg_m2;
+    let largest = j.iter().flatten().fold(0.0_f64, |m, x| m.max(x.abs()));
+    let asym = (0..3)
+        .flat_map(|r| (0..3).map(move |c| (r, c)))
+        .fold(0.0_f64, |m, (r, c)| m.max((j[r][c] - j[c][r]).abs()));
+    check_got(
+        asym <= 1e-12 * largest,
+        format!("{at}.inertia_kg_m2"),
+        "symmetric to 1e-12 of its largest element",
+        format!("an asymmetry of {asym:e} kg m^2"),
     )?;
     check(
         positive(sc.mass_kg) && sc.mass_kg <= 1e5,
@@ -177,6 +247,15 @@ fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioEr
         if let Err((member, allowed)) = protocol::validate::check_thruster(t) {
             return Err(bad(format!("{at}.thrusters[{k}].{member}"), allowed));
         }
+        // The truth pushes along `dir` as written, so it holds it to a
+        // tighter unit length than the frame's check does.
+        let norm = t.dir.iter().map(|x| x * x).sum::<f64>().sqrt();
+        check_got(
+            (norm - 1.0).abs() <= 1e-9,
+            format!("{at}.thrusters[{k}].dir"),
+            "a unit vector, its length within 1e-9 of 1",
+            format!("length {norm}"),
+        )?;
     }
     check(
         protocol::validate::thrust_noise_ok(sc.thrust_noise_n, &sc.thrusters),
@@ -199,14 +278,31 @@ fn validate_spacecraft(at: &str, sc: &SpacecraftConfig) -> Result<(), ScenarioEr
 
 fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
     let n = &s.truth.noise;
-    for (name, v) in [
-        ("gyro_rad_s", n.gyro_rad_s),
-        ("ang_accel_rad_s2", n.ang_accel_rad_s2),
-        ("accel_m_s2", n.accel_m_s2),
-        ("tilt_rad", n.tilt_rad),
-        ("star_rad", n.star_rad),
+    use protocol::validate::{
+        MAX_SENSOR_ACCEL_M_S2, MAX_SENSOR_ANG_ACCEL_RAD_S2, MAX_SENSOR_RATE_RAD_S,
+        MAX_SENSOR_TILT_RAD,
+    };
+    // A noise level above the range of the sensor frame it rides on is no
+    // sensor (and at 1e300 the flight software's observer design fails
+    // without naming the key).
+    for (name, v, max, unit) in [
+        ("gyro_rad_s", n.gyro_rad_s, MAX_SENSOR_RATE_RAD_S, "rad/s"),
+        (
+            "ang_accel_rad_s2",
+            n.ang_accel_rad_s2,
+            MAX_SENSOR_ANG_ACCEL_RAD_S2,
+            "rad/s^2",
+        ),
+        ("accel_m_s2", n.accel_m_s2, MAX_SENSOR_ACCEL_M_S2, "m/s^2"),
+        ("tilt_rad", n.tilt_rad, MAX_SENSOR_TILT_RAD, "rad"),
+        ("star_rad", n.star_rad, MAX_SENSOR_TILT_RAD, "rad"),
     ] {
-        check(positive(v), format!("truth.noise.{name}"), "finite and > 0")?;
+        check_got(
+            positive(v) && v <= max,
+            format!("truth.noise.{name}"),
+            format!("finite, > 0 and at most {max} {unit}"),
+            v,
+        )?;
     }
     check(
         (0.0..=1.0).contains(&n.accel_glitch_rate),
@@ -229,28 +325,73 @@ fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
             "finite and >= 0",
         )?;
     }
+    validate_orbit(s)?;
+    validate_srp(&s.truth.srp)
+}
+
+/// Smallest angle of a triangle's spacecraft between its two lines of
+/// sight, rad: the flight software's limit on the second telescope's angle.
+const MIN_LOS_ANGLE_RAD: f64 = protocol::validate::MIN_BEAM2_ANGLE_RAD;
+
+fn validate_orbit(s: &Scenario) -> Result<(), ScenarioError> {
     let o = &s.truth.orbit;
-    check(
-        o.radius_m.is_finite() && o.radius_m >= MIN_ORBIT_RADIUS_M,
+    check_got(
+        o.radius_m.is_finite() && (MIN_ORBIT_RADIUS_M..=MAX_ORBIT_RADIUS_M).contains(&o.radius_m),
         "truth.orbit.radius_m",
-        "finite and at least 7e6 m",
+        "finite, 7e6 m to 1e9 m",
+        o.radius_m,
     )?;
+    // Beyond a turn or two the sine and cosine of a finite angle lose
+    // their digits (at 1e300 rad the plane normal is no unit vector).
+    let tau = 2.0 * std::f64::consts::PI;
     for (name, v) in [
         ("inclination_rad", o.inclination_rad),
         ("raan_rad", o.raan_rad),
         ("arg_lat_primary_rad", o.arg_lat_primary_rad),
     ] {
-        check(v.is_finite(), format!("truth.orbit.{name}"), "finite")?;
+        check_got(
+            v.is_finite() && v.abs() <= tau,
+            format!("truth.orbit.{name}"),
+            "finite and within [-2 pi, 2 pi] rad",
+            v,
+        )?;
     }
-    check(
-        o.separation_rad.is_finite()
-            && o.separation_rad > 0.0
-            && o.separation_rad < 2.0 * std::f64::consts::PI,
+    let sep = o.separation_rad;
+    check_got(
+        sep.is_finite() && sep > 0.0 && sep < tau && sep.sin().abs() > 1e-6,
         "truth.orbit.separation_rad",
-        "in (0, 2 pi) rad",
+        "in (0, 2 pi) rad and more than 1e-6 rad from pi (the line of sight would cross the orbit's centre)",
+        sep,
     )?;
-    check(o.sh_degree <= 8, "truth.orbit.sh_degree", "0 to 8")?;
-    let srp = &s.truth.srp;
+    if !s.truth.constellation.is_pair() {
+        // On a circle, A and C see their two lines of sight at half the
+        // separation apart and B at pi minus it (a separation past pi is
+        // the mirror image of 2 pi minus it).
+        let (lo, hi) = (
+            2.0 * MIN_LOS_ANGLE_RAD,
+            std::f64::consts::PI - MIN_LOS_ANGLE_RAD,
+        );
+        let folded = sep.min(tau - sep);
+        check_got(
+            (lo..=hi).contains(&folded),
+            "truth.orbit.separation_rad",
+            format!(
+                "in a triangle, {lo:.4} to {hi:.4} rad or {:.4} to {:.4} rad (every spacecraft's two lines of sight at least asin(0.1) from parallel)",
+                tau - hi,
+                tau - lo
+            ),
+            sep,
+        )?;
+    }
+    check_got(
+        o.sh_degree <= 8,
+        "truth.orbit.sh_degree",
+        "0 to 8",
+        o.sh_degree,
+    )
+}
+
+fn validate_srp(srp: &crate::truth::SrpConfig) -> Result<(), ScenarioError> {
     check(
         srp.irradiance_w_m2.is_finite() && srp.irradiance_w_m2 >= 0.0,
         "truth.srp.irradiance_w_m2",
@@ -258,9 +399,25 @@ fn validate_environment(s: &Scenario) -> Result<(), ScenarioError> {
     )?;
     let sun2: f64 = srp.sun_dir_inertial.iter().map(|x| x * x).sum();
     check(
-        srp.sun_dir_inertial.iter().all(|x| x.is_finite()) && sun2 > 0.0,
+        srp.sun_dir_inertial.iter().all(|x| x.is_finite()) && sun2 > 0.0 && sun2.is_finite(),
         "truth.srp.sun_dir_inertial",
-        "finite and not zero",
+        "finite and not zero (its squared length finite and > 0)",
+    )?;
+    let op = srp.optics;
+    for (name, c) in [("ca", op.ca), ("cs", op.cs), ("cd", op.cd), ("ct", op.ct)] {
+        check_got(
+            c.is_finite() && c >= 0.0,
+            format!("truth.srp.optics.{name}"),
+            "finite and >= 0",
+            c,
+        )?;
+    }
+    let sum = op.ca + op.cs + op.cd + op.ct;
+    check_got(
+        (sum - 1.0).abs() <= 1e-9,
+        "truth.srp.optics",
+        "ca + cs + cd + ct = 1 to within 1e-9 (absorbed, reflected and transmitted fractions, eq. 37)",
+        format!("a sum of {sum}"),
     )
 }
 
