@@ -1,6 +1,7 @@
 //! comcal simulator library: truth models, sensors, and the software-in-the-loop driver.
 pub mod bound;
 pub mod cli;
+mod config_frame;
 pub mod design;
 pub mod error;
 pub mod experiments;
