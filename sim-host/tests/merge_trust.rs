@@ -3,7 +3,7 @@
 //! every refusal is exit 2 naming the shard, the run and the field.
 
 mod common;
-use common::{comcal, stderr, stdout};
+use common::{comcal, edit_json as edit, merge_refused as refused, stderr};
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
@@ -47,35 +47,6 @@ fn shard(file: &Path, range: &str) {
         path(file),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-}
-
-/// Read a shard as JSON, change it, write it back.
-fn edit(file: &Path, f: impl FnOnce(&mut Value)) {
-    let mut v: Value = std::fs::read_to_string(file)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(Value::Null);
-    f(&mut v);
-    let _ = std::fs::write(file, v.to_string());
-}
-
-/// Merging `files` is exit 2, with no statistics, and a message naming
-/// `file` and saying each of `what`.
-fn refused(files: &[&Path], file: &Path, what: &[&str]) {
-    let args = [
-        &["montecarlo-merge"][..],
-        &files.iter().map(|f| path(f)).collect::<Vec<_>>(),
-    ]
-    .concat();
-    let o = comcal(&args);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(path(file)), "names {}: {err}", file.display());
-    for w in what {
-        assert!(err.contains(w), "says '{w}': {err}");
-    }
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(stdout(&o).is_empty(), "no statistics: {}", stdout(&o));
 }
 
 /// One shard of runs 0..2, edited by `f`, is refused saying `what`.

@@ -5,7 +5,7 @@
 //! standard output ends without a panic.
 
 mod common;
-use common::{comcal, stderr, stdout, TempDir};
+use common::{comcal, edit_json as edit, stderr, stdout, TempDir};
 
 use serde_json::Value;
 use sim_host::montecarlo::{merge, run_seed, stats, RunRecord};
@@ -54,28 +54,7 @@ fn shard(file: &Path, range: &str, extra: &[&str]) {
 /// Merge `files`; assert it is refused with exit 2 and a message naming
 /// `file` and containing `what`, with no statistics printed.
 fn refused(files: &[&Path], file: &Path, what: &str) {
-    let args = [
-        &["montecarlo-merge"][..],
-        &files.iter().map(|f| path(f)).collect::<Vec<_>>(),
-    ]
-    .concat();
-    let o = comcal(&args);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-    assert!(err.contains(path(file)), "names {}: {err}", file.display());
-    assert!(err.contains(what), "says '{what}': {err}");
-    assert!(!err.contains("panicked"), "{err}");
-    assert!(stdout(&o).is_empty(), "no statistics: {}", stdout(&o));
-}
-
-/// Read a shard file as JSON, change it, write it back.
-fn edit(file: &Path, f: impl FnOnce(&mut Value)) {
-    let mut v: Value = std::fs::read_to_string(file)
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(Value::Null);
-    f(&mut v);
-    let _ = std::fs::write(file, v.to_string());
+    common::merge_refused(files, file, &[what]);
 }
 
 #[test]

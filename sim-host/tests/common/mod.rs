@@ -2,6 +2,7 @@
 //! output. Each test binary uses a part of it.
 #![allow(dead_code)]
 
+use std::path::Path;
 use std::process::{Command, Output};
 
 /// Run `comcal` with these arguments and wait for it.
@@ -88,4 +89,33 @@ impl AsRef<std::path::Path> for TempFile {
     fn as_ref(&self) -> &std::path::Path {
         &self.file
     }
+}
+
+/// Read a JSON file (a Monte Carlo shard), change it, write it back: an
+/// edit as a user or a forger would make it.
+pub fn edit_json(file: &Path, f: impl FnOnce(&mut serde_json::Value)) {
+    let mut v: serde_json::Value = std::fs::read_to_string(file)
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(serde_json::Value::Null);
+    f(&mut v);
+    let _ = std::fs::write(file, v.to_string());
+}
+
+/// Merging `files` is exit 2, with no statistics, and a message naming
+/// `file` and saying each of `what`.
+pub fn merge_refused(files: &[&Path], file: &Path, what: &[&str]) {
+    let name = |p: &Path| p.to_str().unwrap_or_default().to_string();
+    let mut args = vec!["montecarlo-merge".to_string()];
+    args.extend(files.iter().map(|f| name(f)));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = comcal(&args);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(&name(file)), "names {}: {err}", file.display());
+    for w in what {
+        assert!(err.contains(w), "says '{w}': {err}");
+    }
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(stdout(&o).is_empty(), "no statistics: {}", stdout(&o));
 }
