@@ -6,7 +6,6 @@ use nalgebra::{RealField, Vector2, Vector3};
 
 use super::control::AxisLoop;
 use super::mpc::{self, AxisModel, MAX_HORIZON};
-use super::Maneuver;
 use crate::math::lit;
 
 /// The guard's state.
@@ -15,13 +14,19 @@ pub(super) struct Guard<T: RealField + Copy> {
     pub(super) theta_max: T,
     pub(super) rho: T,
     /// Capture bandwidth of pitch and yaw, rad/s: the configured one, or
-    /// less where the thrusters cannot give it ([`Maneuver::capture_rates`]).
+    /// less where the thrusters cannot give it (`setup::capture_rates`).
     pub(super) capture: [T; 2],
     /// The same for roll, used with a second telescope only.
     pub(super) capture_roll: T,
     pub(super) horizon: usize,
     pub(super) tail: usize,
     pub(super) mpc_enabled: bool,
+    /// Hold pointing only: nothing to guard.
+    pub(super) hold_only: bool,
+    /// Control step, s.
+    pub(super) dt_s: f64,
+    /// The second telescope's `cos a`, `sin a` (`None`: one telescope).
+    pub(super) beam2_f64: Option<(f64, f64)>,
     pub(super) plan_cache: PlanCache<T>,
 }
 
@@ -43,7 +48,25 @@ pub(super) struct PlanCache<T: RealField + Copy> {
     pub(super) t_s: Option<f64>,
 }
 
-impl<T: RealField + Copy> Maneuver<T> {
+impl<T: RealField + Copy> PlanCache<T> {
+    /// An empty cache (built at the first guarded step).
+    pub(super) fn empty() -> Self {
+        Self {
+            ring: [Vector2::zeros(); MAX_HORIZON],
+            roll_ring: [T::zero(); MAX_HORIZON],
+            head: 0,
+            t_s: None,
+        }
+    }
+}
+
+impl<T: RealField + Copy> Guard<T> {
+    /// The plan moved in time (a late start, a step flown with nothing):
+    /// the cache is rebuilt at the next guarded step.
+    pub(super) fn forget_plan(&mut self) {
+        self.plan_cache.t_s = None;
+    }
+
     /// The planned pitch/yaw excitation of the step the cache was last
     /// brought to, in time order: `first` (the sample applied this step),
     /// then the ring from sample 1 on.
@@ -52,27 +75,22 @@ impl<T: RealField + Copy> Maneuver<T> {
         first: Vector2<T>,
         horizon: usize,
     ) -> impl Iterator<Item = Vector2<T>> + '_ {
-        let ring = self.guard.plan_cache.ring.get(..horizon).unwrap_or(&[]);
-        let (older, newer) = ring.split_at(self.guard.plan_cache.head.min(ring.len()));
+        let ring = self.plan_cache.ring.get(..horizon).unwrap_or(&[]);
+        let (older, newer) = ring.split_at(self.plan_cache.head.min(ring.len()));
         core::iter::once(first)
             .chain(newer.iter().chain(older.iter()).skip(1).copied())
             .take(horizon)
     }
 
-    /// [`Maneuver::cached_plan`] for roll (kept with a second telescope
+    /// [`Guard::cached_plan`] for roll (kept with a second telescope
     /// only).
     pub(super) fn cached_roll_plan(
         &self,
         first: T,
         horizon: usize,
     ) -> impl Iterator<Item = T> + '_ {
-        let ring = self
-            .guard
-            .plan_cache
-            .roll_ring
-            .get(..horizon)
-            .unwrap_or(&[]);
-        let (older, newer) = ring.split_at(self.guard.plan_cache.head.min(ring.len()));
+        let ring = self.plan_cache.roll_ring.get(..horizon).unwrap_or(&[]);
+        let (older, newer) = ring.split_at(self.plan_cache.head.min(ring.len()));
         core::iter::once(first)
             .chain(newer.iter().chain(older.iter()).skip(1).copied())
             .take(horizon)
@@ -80,43 +98,44 @@ impl<T: RealField + Copy> Maneuver<T> {
 
     /// Bring the plan cache to the step at `t_s`: shift by one sample when
     /// `t_s` is the previous step plus `dt` (to 1e-6 dt), else rebuild.
-    pub(super) fn refresh_plan(&mut self, t_s: f64) {
-        let h = self.guard.horizon.min(MAX_HORIZON);
+    /// `alpha` is the excitation acceleration held over the step starting
+    /// at a time, rad/s^2 (the maneuver's plan as flown).
+    pub(super) fn refresh_plan(&mut self, t_s: f64, alpha: &impl Fn(f64) -> Vector3<T>) {
+        let h = self.horizon.min(MAX_HORIZON);
         if h == 0 {
             return;
         }
         let dt = self.dt_s;
         let next = self
-            .guard
             .plan_cache
             .t_s
             .is_some_and(|tp| libm::fabs(t_s - (tp + dt)) <= 1e-6 * dt);
         if next {
             // The slot of the old sample 0 takes the new last sample.
-            let slot = self.guard.plan_cache.head;
-            let a = self.excitation_alpha(t_s + dt * (h - 1) as f64);
-            if let Some(r) = self.guard.plan_cache.ring.get_mut(slot) {
+            let slot = self.plan_cache.head;
+            let a = alpha(t_s + dt * (h - 1) as f64);
+            if let Some(r) = self.plan_cache.ring.get_mut(slot) {
                 *r = Vector2::new(a.y, a.z);
             }
             if self.beam2_f64.is_some() {
-                if let Some(r) = self.guard.plan_cache.roll_ring.get_mut(slot) {
+                if let Some(r) = self.plan_cache.roll_ring.get_mut(slot) {
                     *r = a.x;
                 }
             }
-            self.guard.plan_cache.head = if slot + 1 >= h { 0 } else { slot + 1 };
+            self.plan_cache.head = if slot + 1 >= h { 0 } else { slot + 1 };
         } else {
             for j in 0..h {
-                let a = self.excitation_alpha(t_s + dt * j as f64);
-                if let Some(r) = self.guard.plan_cache.ring.get_mut(j) {
+                let a = alpha(t_s + dt * j as f64);
+                if let Some(r) = self.plan_cache.ring.get_mut(j) {
                     *r = Vector2::new(a.y, a.z);
                 }
-                if let Some(r) = self.guard.plan_cache.roll_ring.get_mut(j) {
+                if let Some(r) = self.plan_cache.roll_ring.get_mut(j) {
                     *r = a.x;
                 }
             }
-            self.guard.plan_cache.head = 0;
+            self.plan_cache.head = 0;
         }
-        self.guard.plan_cache.t_s = Some(t_s);
+        self.plan_cache.t_s = Some(t_s);
     }
 
     /// The second telescope for the guard, in `T`.
@@ -134,11 +153,12 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// references a hold never moves off zero is zero too) that only an
     /// estimate frame carries, and a hold sends none; it cost the holding
     /// spacecraft as much as the calibrating one every step.
-    pub(super) fn guard_decision(
+    pub(super) fn decision(
         &mut self,
         next: &[AxisLoop<T>; 3],
         alpha_exc: &Vector3<T>,
         t_s: f64,
+        alpha: &impl Fn(f64) -> Vector3<T>,
     ) -> mpc::MpcDecision<T> {
         let full = if self.hold_only { T::zero() } else { T::one() };
         let mut decision = mpc::MpcDecision {
@@ -149,72 +169,47 @@ impl<T: RealField + Copy> Maneuver<T> {
             stopped: false,
         };
         if let (Some(beam2), true) = (self.beam2(), self.guarded()) {
-            self.refresh_plan(t_s);
-            let model = Self::axis_models(next);
+            self.refresh_plan(t_s, alpha);
+            let model = axis_models(next);
             let plan = self
-                .cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.guard.horizon)
-                .zip(self.cached_roll_plan(alpha_exc.x, self.guard.horizon))
+                .cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.horizon)
+                .zip(self.cached_roll_plan(alpha_exc.x, self.horizon))
                 .map(|(pyz, px)| Vector3::new(px, pyz.x, pyz.y));
-            let [cy, cz] = self.guard.capture;
+            let [cy, cz] = self.capture;
             return guard_two_beams(
                 beam2,
                 &model,
                 plan,
-                self.guard.tail,
+                self.tail,
                 lit(self.dt_s),
-                [self.guard.capture_roll, cy, cz],
-                self.guard.rho,
-                self.guard.theta_max,
+                [self.capture_roll, cy, cz],
+                self.rho,
+                self.theta_max,
             );
         }
-        if self.guard.mpc_enabled && !self.hold_only {
-            self.refresh_plan(t_s);
-            let model = Self::pitch_yaw_models(next);
+        if self.mpc_enabled && !self.hold_only {
+            self.refresh_plan(t_s, alpha);
+            let model = pitch_yaw_models(next);
             // Sample 0 is the excitation applied this step; the rest come
             // from the ring in time order.
-            let plan = self.cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.guard.horizon);
+            let plan = self.cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.horizon);
             decision = mpc::guard_iter(
                 mpc::OneBeam,
                 &model,
                 plan,
-                self.guard.tail,
+                self.tail,
                 lit(self.dt_s),
-                self.guard.capture,
-                self.guard.rho,
-                self.guard.theta_max,
+                self.capture,
+                self.rho,
+                self.theta_max,
             );
         }
         decision
     }
 
-    /// Whether a guard ran this step (see [`Maneuver::guard_decision`]).
+    /// Whether a guard ran this step (see [`Guard::decision`]).
     pub(super) fn guarded(&self) -> bool {
-        self.guard.mpc_enabled && !self.hold_only
-    }
-
-    /// The MPC predicts from a loop as it stands after this step's
-    /// measurement update, so that its prediction starts where the
-    /// controller does.
-    pub(super) fn axis_model(a: &AxisLoop<T>) -> AxisModel<T> {
-        AxisModel {
-            theta: a.theta,
-            omega: a.omega,
-            theta_ref: a.theta_ref,
-            omega_ref: a.omega_ref,
-            kp: a.kp,
-            kd: a.kd,
-        }
-    }
-
-    /// [`Maneuver::pitch_yaw_models`] with roll first, for two telescopes.
-    pub(super) fn axis_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 3] {
-        next.each_ref().map(Self::axis_model)
-    }
-
-    /// Pitch and yaw's models, for one telescope.
-    pub(super) fn pitch_yaw_models(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 2] {
-        let [_, pitch, yaw] = next;
-        [Self::axis_model(pitch), Self::axis_model(yaw)]
+        self.mpc_enabled && !self.hold_only
     }
 
     /// The excitation fed forward and driving the references: pitch and
@@ -222,7 +217,7 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// no admissible scale; with one telescope roll is outside the cone and
     /// keeps its full excitation (none when holding), with two it tilts the
     /// second beam and is scaled and captured like the others.
-    pub(super) fn guarded_excitation(
+    pub(super) fn excitation(
         &self,
         next: &[AxisLoop<T>; 3],
         alpha_exc: &Vector3<T>,
@@ -237,8 +232,8 @@ impl<T: RealField + Copy> Maneuver<T> {
         };
         let (ey, ez) = if decision.stopped {
             (
-                next[1].capture_accel(self.guard.capture[0]),
-                next[2].capture_accel(self.guard.capture[1]),
+                next[1].capture_accel(self.capture[0]),
+                next[2].capture_accel(self.capture[1]),
             )
         } else {
             (alpha_exc.y * sy, alpha_exc.z * sz)
@@ -246,7 +241,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         let ex = match self.beam2_f64 {
             None => alpha_exc.x * roll_scale,
             Some(_) if self.hold_only => T::zero(),
-            Some(_) if decision.stopped => next[0].capture_accel(self.guard.capture_roll),
+            Some(_) if decision.stopped => next[0].capture_accel(self.capture_roll),
             Some(_) => alpha_exc.x * decision.roll_scale,
         };
         Vector3::new(ex, ey, ez)
@@ -255,27 +250,53 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// The MPC decision of the step at `t_s` and the excitation it lets
     /// through; a pause (not holding) stops the excitation whatever the
     /// guard found.
-    pub(super) fn guarded_step(
+    pub(super) fn step(
         &mut self,
         next: &[AxisLoop<T>; 3],
         pause: bool,
         t_s: f64,
+        alpha: &impl Fn(f64) -> Vector3<T>,
     ) -> (mpc::MpcDecision<T>, Vector3<T>) {
         let alpha_exc = if self.hold_only || pause {
             Vector3::zeros()
         } else {
-            self.excitation_alpha(t_s)
+            alpha(t_s)
         };
-        let mut decision = self.guard_decision(next, &alpha_exc, t_s);
+        let mut decision = self.decision(next, &alpha_exc, t_s, alpha);
         if pause && !self.hold_only {
             decision.stopped = true;
             decision.scale = T::zero();
             decision.axis_scale = [T::zero(); 2];
             decision.roll_scale = T::zero();
         }
-        let exc = self.guarded_excitation(next, &alpha_exc, &decision, pause);
+        let exc = self.excitation(next, &alpha_exc, &decision, pause);
         (decision, exc)
     }
+}
+
+/// The MPC predicts from a loop as it stands after this step's
+/// measurement update, so that its prediction starts where the
+/// controller does.
+fn axis_model<T: RealField + Copy>(a: &AxisLoop<T>) -> AxisModel<T> {
+    AxisModel {
+        theta: a.theta,
+        omega: a.omega,
+        theta_ref: a.theta_ref,
+        omega_ref: a.omega_ref,
+        kp: a.kp,
+        kd: a.kd,
+    }
+}
+
+/// [`pitch_yaw_models`] with roll first, for two telescopes.
+fn axis_models<T: RealField + Copy>(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 3] {
+    next.each_ref().map(axis_model)
+}
+
+/// Pitch and yaw's models, for one telescope.
+fn pitch_yaw_models<T: RealField + Copy>(next: &[AxisLoop<T>; 3]) -> [AxisModel<T>; 2] {
+    let [_, pitch, yaw] = next;
+    [axis_model(pitch), axis_model(yaw)]
 }
 
 /// The guard over two beams, out of line (as it was before the guard was
@@ -308,7 +329,9 @@ fn guard_two_beams<T: RealField + Copy, I: IntoIterator<Item = Vector3<T>>>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::maneuver::{Channel, ExcitationPlan, ManeuverConfig, ManeuverError, Waveform};
+    use crate::maneuver::{
+        Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, Waveform,
+    };
 
     #[test]
     fn cached_plan_is_the_plan_recomputed_from_scratch() -> Result<(), ManeuverError> {
@@ -329,18 +352,21 @@ mod tests {
         ];
         let mut m = Maneuver::<f64>::new(&ManeuverConfig::paper(plan))?;
         let h = m.guard.horizon;
+        // The plan alone, from a copy: the guard's cache is what changes.
+        let flown = m.clone();
+        let alpha = |t: f64| flown.excitation_alpha(t);
         assert!(h > 2);
         let times = (0..200)
             .map(|k| f64::from(k) * 0.1)
             .chain([50.0, 50.1, 50.2]);
         for t in times {
-            m.refresh_plan(t);
-            let a0 = m.excitation_alpha(t);
+            m.guard.refresh_plan(t, &alpha);
+            let a0 = alpha(t);
             let got: heapless::Vec<Vector2<f64>, MAX_HORIZON> =
-                m.cached_plan(Vector2::new(a0.y, a0.z), h).collect();
+                m.guard.cached_plan(Vector2::new(a0.y, a0.z), h).collect();
             assert_eq!(got.len(), h);
             for (j, g) in got.iter().enumerate() {
-                let a = m.excitation_alpha(t + 0.1 * j as f64);
+                let a = alpha(t + 0.1 * j as f64);
                 let want = Vector2::new(a.y, a.z);
                 assert!(
                     (g - want).norm() <= 1e-9 * want.norm() + 1e-30,

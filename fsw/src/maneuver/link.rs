@@ -3,11 +3,12 @@
 //! delay a step flown with nothing leaves, and a configuration that
 //! arrives while its plan already runs.
 
-use nalgebra::{RealField, Vector3};
+use nalgebra::{Matrix3, RealField, Vector3};
 
-use super::allocation::Allocation;
+use super::allocation::{Allocation, MAX_THRUSTERS};
 use super::control::AxisLoop;
-use super::{Maneuver, ManeuverInput, Waveform, MAX_THRUSTERS};
+use super::excitation::{ExcitationPlan, Waveform};
+use super::interface::ManeuverInput;
 use crate::math::lit;
 
 /// How long a maneuver configured mid-plan (after a restart, its state
@@ -36,8 +37,23 @@ pub(super) struct LinkRecovery<T: RealField + Copy> {
     /// How far the plan runs behind the clock, s: a step the thrusters
     /// flew with nothing (its command and the plan for it lost on the
     /// link) skipped that step's excitation, and the plan resumes where it
-    /// stopped (see [`Maneuver::catch_up`]).
+    /// stopped (see [`LinkRecovery::catch_up`]).
     pub(super) plan_delay_s: f64,
+    /// Control step, s.
+    pub(super) dt_s: f64,
+}
+
+/// The link's part of a step ([`LinkRecovery::catch_up_link`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct CatchUp<T: RealField + Copy> {
+    /// What flew over the interval this sample closes, when it was not
+    /// the command.
+    pub(super) flew: Option<Planned<T>>,
+    /// Until when pitch and yaw are to close at the recovery bandwidth,
+    /// s (set once the guard has run).
+    pub(super) recover_until_s: Option<f64>,
+    /// The plan was put behind: the guard's plan cache is stale.
+    pub(super) plan_moved: bool,
 }
 
 /// What a step commanded, or planned for the step after it.
@@ -95,27 +111,37 @@ pub fn missed_steps(t_last_s: f64, t_s: f64, dt_s: f64) -> u32 {
     }
 }
 
-impl<T: RealField + Copy> Maneuver<T> {
+impl<T: RealField + Copy> LinkRecovery<T> {
+    /// Nothing lost yet, nothing to recover from, for control step `dt_s`.
+    pub(super) fn new(dt_s: f64) -> Self {
+        Self {
+            last_step: None,
+            recover_until_s: None,
+            plan_delay_s: 0.0,
+            dt_s,
+        }
+    }
+
     /// A configuration that arrives while its plan already runs (the
     /// first sensor frame is later than a channel's start: a restart lost
     /// the state) holds first: every channel opens again at a whole period
     /// [`RESTART_SETTLE_S`] or more later ([`ExcitationPlan::start_no_earlier_than`]),
-    /// and meanwhile pitch and yaw close at [`RECOVERY_BANDWIDTH_RAD_S`]:
+    /// and meanwhile pitch and yaw close at [`super::RECOVERY_BANDWIDTH_RAD_S`]:
     /// the observers start from rest while the body still moves with the
     /// excitation it was flying, and at the nominal bandwidth that rate
     /// carried the beam to 24 nrad.
     /// A function of the first sample's time only, so that a first step
-    /// that fails and the one after it open the plan alike.
-    pub(super) fn open_plan_late(&mut self, t0_s: f64) {
-        let running = self
-            .cfg_plan
+    /// that fails and the one after it open the plan alike. Returns
+    /// whether `plan` moved (the guard's plan cache is stale then).
+    pub(super) fn open_plan_late(&mut self, plan: &mut ExcitationPlan, t0_s: f64) -> bool {
+        let running = plan
             .shapes()
             .any(|(_, c)| c.waveform != Waveform::Off && c.start_s < t0_s);
         if running {
-            self.cfg_plan.start_no_earlier_than(t0_s + RESTART_SETTLE_S);
-            self.guard.plan_cache.t_s = None;
-            self.link.recover_until_s = Some(t0_s + RESTART_SETTLE_S);
+            plan.start_no_earlier_than(t0_s + RESTART_SETTLE_S);
+            self.recover_until_s = Some(t0_s + RESTART_SETTLE_S);
         }
+        running
     }
 
     /// Make the observers follow what the thrusters flew since the last
@@ -135,7 +161,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         skipped: &mut u32,
     ) -> Option<Planned<T>> {
         use protocol::Flown;
-        let last = self.link.last_step?;
+        let last = self.last_step?;
         let nothing = Planned {
             applied_rad_s2: last.free_rad_s2,
             exc_rad_s2: Vector3::zeros(),
@@ -192,16 +218,13 @@ impl<T: RealField + Copy> Maneuver<T> {
     }
 
     /// The link's part of a step: carry the observers over what the
-    /// thrusters flew since the last sample ([`Maneuver::catch_up`]), and
-    /// put the plan behind by the steps flown with nothing. Returns what
-    /// flew over the interval this sample closes when it was not the
-    /// command, and until when pitch and yaw are to close at the recovery
-    /// bandwidth (set by the caller once the guard has run).
+    /// thrusters flew since the last sample ([`LinkRecovery::catch_up`]),
+    /// and put the plan behind by the steps flown with nothing.
     pub(super) fn catch_up_link(
         &mut self,
         next: &mut [AxisLoop<T>; 3],
         input: &ManeuverInput,
-    ) -> (Option<Planned<T>>, Option<f64>) {
+    ) -> CatchUp<T> {
         let mut skipped = 0u32;
         let flew = self.catch_up(next, input.t_s, &input.flown, &mut skipped);
         // Steps flown with nothing put the plan behind by as much: the
@@ -209,10 +232,9 @@ impl<T: RealField + Copy> Maneuver<T> {
         // up where it stopped, so no half of a couple goes missing (at the
         // loop's bandwidth alone that half, 2e-8 rad/s, carried the beam
         // 85 nrad out).
-        let plan_delay_s = self.link.plan_delay_s + f64::from(skipped) * self.dt_s;
+        let plan_delay_s = self.plan_delay_s + f64::from(skipped) * self.dt_s;
         let recover_until_s = if skipped > 0 {
-            self.link.plan_delay_s = plan_delay_s;
-            self.guard.plan_cache.t_s = None;
+            self.plan_delay_s = plan_delay_s;
             // A half of a couple the thrusters did not fly leaves the body
             // a rate off the plan (2e-8 rad/s), and when more than one
             // frame went missing in a row the flight software can only
@@ -220,23 +242,29 @@ impl<T: RealField + Copy> Maneuver<T> {
             // loop takes out what it got wrong before it carries the beam
             // out (at 0.4 rad/s, 86 nrad after five bad steps in 0.7 s).
             let until = input.t_s + LINK_RECOVERY_S;
-            Some(self.link.recover_until_s.map_or(until, |t| t.max(until)))
+            Some(self.recover_until_s.map_or(until, |t| t.max(until)))
         } else {
-            self.link.recover_until_s
+            self.recover_until_s
         };
-        (flew, recover_until_s)
+        CatchUp {
+            flew,
+            recover_until_s,
+            plan_moved: skipped > 0,
+        }
     }
 
     /// Keep what the step at `t_s` commanded and planned for the step
-    /// after, for the next sample to follow what really flew.
+    /// after, for the next sample to follow what really flew (`j_inv`:
+    /// the inverse inertia, for the acceleration with no thrust).
     pub(super) fn remember_step(
         &mut self,
+        j_inv: &Matrix3<T>,
         t_s: f64,
         commanded: Planned<T>,
         next: Planned<T>,
         gyro_torque: Vector3<T>,
     ) {
-        let alt = self.link.last_step.and_then(|l| {
+        let alt = self.last_step.and_then(|l| {
             let consecutive = missed_steps(l.t_s, t_s, self.dt_s) == 0 && t_s > l.t_s;
             if consecutive {
                 l.next
@@ -244,12 +272,12 @@ impl<T: RealField + Copy> Maneuver<T> {
                 None
             }
         });
-        self.link.last_step = Some(LastStep {
+        self.last_step = Some(LastStep {
             t_s,
             commanded,
             alt,
             next: Some(next),
-            free_rad_s2: -(self.j_inv * gyro_torque),
+            free_rad_s2: -(*j_inv * gyro_torque),
         });
     }
 }

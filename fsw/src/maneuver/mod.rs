@@ -18,7 +18,10 @@
 //! configuration), `link` (link recovery), `observers` (the attitude
 //! observers and their history), `fault` (the response to the fault
 //! monitor), `guard` (driving the MPC guard) and `predict` (the command
-//! for the step after).
+//! for the step after). Each job's methods are on its own state and take
+//! what they need of the rest as arguments; what they all share (the
+//! configuration, a step's input and output, the errors) is the leaf
+//! `interface`. No job imports this module.
 
 pub mod allocation;
 pub mod control;
@@ -29,6 +32,7 @@ pub mod pointing;
 
 mod fault;
 mod guard;
+mod interface;
 mod link;
 mod observers;
 mod predict;
@@ -42,183 +46,17 @@ pub use allocation::{
 };
 use control::{roll_error_rad, AxisLoop};
 pub use excitation::{Channel, ExcitationPlan, Waveform};
-use fault::{allocate_around_stuck, in_force};
+use fault::{allocate_around_stuck, in_force, FaultResponse};
 pub use fault::{RECOVERY_BANDWIDTH_RAD_S, RECOVERY_S};
-use heapless::Vec;
+use guard::{Guard, PlanCache};
+use interface::thrusts_f64;
+pub use interface::{ManeuverConfig, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand};
 pub use link::missed_steps;
-use link::Planned;
-use observers::ObserverStep;
+use link::{LinkRecovery, Planned};
 pub use observers::RESUME_SETTLE_S;
-pub use predict::NextCommand;
-use predict::{next_output, NextInputs};
-
-/// Configuration of the maneuver (SI units, f64 at this boundary).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ManeuverConfig {
-    /// Control step, s.
-    pub dt_s: f64,
-    /// Inertia about the nominal COM, body, kg m^2.
-    pub inertia_kg_m2: [[f64; 3]; 3],
-    /// Thruster layout.
-    pub thrusters: Vec<ThrusterSpec, MAX_THRUSTERS>,
-    /// Excitation plan (torque channels about X, Y, Z; force channels).
-    pub plan: ExcitationPlan,
-    /// Pointing cone half-angle, rad.
-    pub theta_max_rad: f64,
-    /// Constellation-plane normal, inertial (unit).
-    pub plane_normal_inertial: [f64; 3],
-    /// Orbital rate about the plane normal (LOS rotation rate), rad/s.
-    pub orbit_rate_rad_s: f64,
-    /// Controller natural frequency per axis (roll, pitch, yaw), rad/s.
-    pub natural_freq_rad_s: [f64; 3],
-    /// Controller damping ratio.
-    pub damping: f64,
-    /// Tilt-sensor white noise per sample, rad (observer design).
-    pub tilt_noise_rad: f64,
-    /// Star-tracker roll noise per sample, rad (observer design).
-    pub star_noise_rad: f64,
-    /// Thrust-noise torque per sample, N m (observer design).
-    pub torque_noise_nm: f64,
-    /// Disturbance-acceleration random walk per sample, rad/s^2 (sets the
-    /// speed of the integral action).
-    pub bias_walk_rad_s2: f64,
-    /// Initial estimate of the constant disturbance torque (for example the
-    /// modelled gravity-gradient torque), body, N m; the integral action
-    /// starts from it instead of from zero (it converges in about 30 s
-    /// either way, but an unmodelled 4e-7 N m holds yaw about 4 nrad off
-    /// meanwhile).
-    pub initial_disturbance_nm: [f64; 3],
-    /// MPC on (off: the excitation is applied at full scale, unguarded).
-    pub mpc_enabled: bool,
-    /// MPC horizon, s (at most 64 steps).
-    pub mpc_horizon_s: f64,
-    /// MPC stop tail (prediction after the horizon with the reference
-    /// dropped), s (at most 160 steps).
-    pub mpc_tail_s: f64,
-    /// Noise margin kept inside the cone, rad.
-    pub mpc_margin_rad: f64,
-    /// Bandwidth of the capture reference used when excitation stops
-    /// (critically damped, fed forward), rad/s.
-    pub mpc_capture_rad_s: f64,
-    /// Hold pointing only (the secondary): no excitation.
-    pub hold_only: bool,
-    /// The thruster fault monitor's configuration ([`fdir`]).
-    pub monitor: fdir::MonitorConfig,
-    /// A second telescope: its line of sight in the body X-Y plane at this
-    /// angle from +X about +Z, rad (`|sin a| >= 0.1`); `None` for one. With
-    /// it roll tilts a beam, so roll is measured by the two tilts instead of
-    /// the star tracker (its observer designed for their noise, its
-    /// bandwidth `natural_freq_rad_s[0]`, which the configuration frame sets
-    /// to the control bandwidth then) and guarded by the MPC like pitch and
-    /// yaw.
-    pub beam2_azimuth_rad: Option<f64>,
-}
-
-/// One control step's input (sensor frame), f64 at the boundary.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ManeuverInput {
-    /// Sample time since scenario start, s.
-    pub t_s: f64,
-    /// Gyro, body, rad/s (checked only: too noisy for a nrad loop).
-    pub gyro_rad_s: [f64; 3],
-    /// Beam tilt about body Y and Z, rad.
-    pub tilt_rad: [f64; 2],
-    /// Star tracker, scalar last, body to inertial.
-    pub star_q_bn: [f64; 4],
-    /// The tilt sample is valid (false: pitch and yaw propagate only, and
-    /// the excitation pauses until [`RESUME_SETTLE_S`] after it is back).
-    pub valid: bool,
-    /// The star-tracker sample is valid (false: roll propagates only, with
-    /// one telescope; with two it is not the roll sensor).
-    pub star_valid: bool,
-    /// The second telescope's tilt about its own y and z axes, rad (zero
-    /// with one telescope).
-    pub tilt2_rad: [f64; 2],
-    /// The second telescope's tilt sample is valid (with two telescopes,
-    /// false: roll propagates only, and the excitation pauses as for the
-    /// first; ignored with one).
-    pub tilt2_valid: bool,
-    /// Accelerometer, body, m/s^2 (mean over the step that just ended):
-    /// the thruster fault monitor's input.
-    pub accel_m_s2: [f64; 3],
-    /// The accelerometer sample is valid.
-    pub accel_valid: bool,
-    /// What the thrusters flew over the step this sample closes and the
-    /// ones before it, newest first.
-    pub flown: [protocol::Flown; protocol::FLOWN_HISTORY],
-}
-
-/// One control step's output (command frame), f64 at the boundary.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ManeuverOutput {
-    /// Per-thruster force, N (first `n_thrusters` used).
-    pub thrust_n: [f64; MAX_THRUSTERS],
-    /// Number of thrusters in the layout.
-    pub n_thrusters: u8,
-    /// Torque the thrusters produce about the nominal COM, body, N m
-    /// (excitation plus control: what the estimator should use).
-    pub torque_cmd_nm: [f64; 3],
-    /// Net force the thrusters produce, body, N.
-    pub force_cmd_n: [f64; 3],
-    /// Thrusters commanded above zero.
-    pub n_firing: u8,
-    /// Scale applied to the pitch/yaw excitation, in [0, 1] (with a second
-    /// telescope, the smallest of roll, pitch and yaw).
-    pub excitation_scale: f64,
-    /// The scale of each axis' excitation (roll, pitch, yaw); roll's is 1
-    /// with one telescope unless holding or paused (it is not guarded).
-    pub axis_scale: [f64; 3],
-    /// Predicted distance to the cone edge over the MPC horizon and its stop
-    /// tail, rad (NaN when no guard ran: the MPC is off, or the maneuver
-    /// only holds).
-    pub predicted_margin_rad: f64,
-    /// The allocation had to scale the wanted wrench down.
-    pub saturated: bool,
-    /// No admissible excitation, a sensor dropout or a thruster fault:
-    /// pitch/yaw excitation stopped this step.
-    pub excitation_stopped: bool,
-    /// The thruster fault this step detected (once).
-    pub new_fault: Option<fdir::Detection>,
-    /// A thruster fault was detected at this step or before: the
-    /// excitation is off for good.
-    pub fault_hold: bool,
-    /// The command for the step after, should its own not come.
-    pub next: Option<NextCommand>,
-}
-
-/// Maneuver failures.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum ManeuverError {
-    /// A configuration value is out of range or non-finite.
-    BadConfig,
-    /// The inertia matrix is not invertible.
-    SingularInertia,
-    /// The observer gain design did not converge.
-    ObserverDesign,
-    /// An input value is non-finite or the quaternion is zero.
-    BadInput,
-    /// Thruster allocation failed.
-    Allocation(AllocationError),
-}
-
-impl core::fmt::Display for ManeuverError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            Self::BadConfig => f.write_str("maneuver configuration out of range or not finite"),
-            Self::SingularInertia => f.write_str("inertia not invertible"),
-            Self::ObserverDesign => f.write_str("observer gain design did not converge"),
-            Self::BadInput => f.write_str("maneuver input not finite or zero quaternion"),
-            Self::Allocation(e) => write!(f, "{e}"),
-        }
-    }
-}
-
-impl From<AllocationError> for ManeuverError {
-    fn from(e: AllocationError) -> Self {
-        ManeuverError::Allocation(e)
-    }
-}
+use observers::{ObserverStep, Observers};
+use predict::{next_output, CommandPrediction, NextInputs};
+use setup::Prepared;
 
 /// The onboard maneuver: one `step` per control period.
 #[derive(Debug, Clone)]
@@ -231,9 +69,8 @@ pub struct Maneuver<T: RealField + Copy> {
     n_inertial: Vector3<T>,
     orbit_rate: T,
     dt_s: f64,
-    /// The second telescope's `cos a`, `sin a` (`None`: one telescope),
-    /// in f64 for the roll measurement made at the boundary
-    /// ([`Maneuver::beam2`] gives them in `T` for the guard).
+    /// The second telescope's `cos a`, `sin a` (`None`: one telescope):
+    /// with it roll recovers like pitch and yaw.
     beam2_f64: Option<(f64, f64)>,
     hold_only: bool,
     damping: f64,
@@ -241,17 +78,82 @@ pub struct Maneuver<T: RealField + Copy> {
     /// for these weights only).
     weights: [f64; 3],
     warm: WarmStart<T>,
-    guard: guard::Guard<T>,
-    link: link::LinkRecovery<T>,
-    fault: fault::FaultResponse<T>,
-    obs: observers::Observers<T>,
-    predict: predict::CommandPrediction<T>,
+    guard: Guard<T>,
+    link: LinkRecovery<T>,
+    fault: FaultResponse<T>,
+    obs: Observers<T>,
+    predict: CommandPrediction<T>,
+}
+
+/// Excitation acceleration held over the step starting at `t_s`, rad/s^2,
+/// of the plan `plan` run `plan_delay_s` behind the clock: the torque
+/// over the inertia (`j_inv` its inverse). The waveform is sampled at the
+/// middle of the step: a left-point zero-order hold of a cosine carries a
+/// constant rate error `a(0) dt / 2` (1e-8 rad/s for the 2e-4 N m roll
+/// cosine: 40 urad in 4000 s), the midpoint hold has none.
+fn excitation_alpha_at<T: RealField + Copy>(
+    j_inv: &Matrix3<T>,
+    plan: &ExcitationPlan,
+    plan_delay_s: f64,
+    dt_s: f64,
+    t_s: f64,
+) -> Vector3<T> {
+    *j_inv * vec3_from_f64::<T>(plan.torque_nm(t_s - plan_delay_s + 0.5 * dt_s))
 }
 
 impl<T: RealField + Copy> Maneuver<T> {
     /// Build from the configuration.
     pub fn new(cfg: &ManeuverConfig) -> Result<Self, ManeuverError> {
         Self::prepare(cfg).map(|p| Self::from_prepared(cfg, p))
+    }
+
+    /// Everything of [`Maneuver::new`] that can fail
+    /// ([`setup::prepare`]); [`Maneuver::from_prepared`] cannot.
+    pub(crate) fn prepare(cfg: &ManeuverConfig) -> Result<Prepared<T>, ManeuverError> {
+        setup::prepare(cfg)
+    }
+
+    /// The maneuver from what [`Maneuver::prepare`] found for `cfg`.
+    // Always inlined: built where the caller puts it (the configuration's
+    // slot). Out of line, its 8 KB result was a temporary of the
+    // configuration's frame on the target (`.ci/fsw-cost`, f32, with
+    // `Link::push` also put back out of line: the configuring stack 60.0 KB
+    // before, 52.7 KB after).
+    #[inline(always)]
+    pub(crate) fn from_prepared(cfg: &ManeuverConfig, p: Prepared<T>) -> Self {
+        let beam2_f64 = setup::beam2_trig(cfg);
+        Self {
+            cfg_plan: cfg.plan,
+            j: p.jf.map(lit),
+            j_inv: p.jf_inv.map(lit),
+            alloc: p.alloc,
+            axes: p.axes,
+            n_inertial: vec3_from_f64(cfg.plane_normal_inertial) / lit::<T>(p.nn),
+            orbit_rate: lit(cfg.orbit_rate_rad_s),
+            dt_s: cfg.dt_s,
+            beam2_f64,
+            hold_only: cfg.hold_only,
+            damping: cfg.damping,
+            weights: [0.0; 3],
+            warm: WarmStart::default(),
+            guard: Guard {
+                theta_max: lit(cfg.theta_max_rad),
+                rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
+                capture: p.capture.map(lit),
+                capture_roll: lit(p.capture_roll),
+                horizon: p.h,
+                tail: p.tl,
+                mpc_enabled: cfg.mpc_enabled,
+                hold_only: cfg.hold_only,
+                dt_s: cfg.dt_s,
+                beam2_f64,
+                plan_cache: PlanCache::empty(),
+            },
+            link: LinkRecovery::new(cfg.dt_s),
+            fault: FaultResponse::new(p.monitor),
+            obs: Observers::new(cfg.dt_s, beam2_f64),
+            predict: CommandPrediction::new(),
+        }
     }
 
     /// Estimated attitude error from the LOS frame (roll, pitch, yaw), rad.
@@ -266,17 +168,30 @@ impl<T: RealField + Copy> Maneuver<T> {
         vec3_to_f64(&(self.j * b))
     }
 
-    /// Excitation acceleration held over the step starting at `t_s`. The
-    /// waveform is sampled at the middle of the step: a left-point
-    /// zero-order hold of a cosine carries a constant rate error `a(0) dt /
-    /// 2` (1e-8 rad/s for the 2e-4 N m roll cosine: 40 urad in 4000 s), the
-    /// midpoint hold has none.
+    /// Excitation acceleration held over the step starting at `t_s`
+    /// ([`excitation_alpha_at`]).
     fn excitation_alpha(&self, t_s: f64) -> Vector3<T> {
-        self.j_inv
-            * vec3_from_f64::<T>(
-                self.cfg_plan
-                    .torque_nm(t_s - self.link.plan_delay_s + 0.5 * self.dt_s),
-            )
+        excitation_alpha_at(
+            &self.j_inv,
+            &self.cfg_plan,
+            self.link.plan_delay_s,
+            self.dt_s,
+            t_s,
+        )
+    }
+
+    /// The guard's part of the step at `t_s` ([`Guard::step`]), with the
+    /// plan as flown.
+    fn guarded_step(
+        &mut self,
+        next: &[AxisLoop<T>; 3],
+        pause: bool,
+        t_s: f64,
+    ) -> (mpc::MpcDecision<T>, Vector3<T>) {
+        let (j_inv, plan) = (&self.j_inv, &self.cfg_plan);
+        let (plan_delay_s, dt_s) = (self.link.plan_delay_s, self.dt_s);
+        let alpha = |t: f64| excitation_alpha_at(j_inv, plan, plan_delay_s, dt_s, t);
+        self.guard.step(next, pause, t_s, &alpha)
     }
 
     /// One control step. On error nothing changes (but for the plan
@@ -284,8 +199,9 @@ impl<T: RealField + Copy> Maneuver<T> {
     pub fn step(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
         // A function of the first sample's time alone, so it stays when
         // the step fails (the next first step then finds nothing to open).
-        if self.link.last_step.is_none() {
-            self.open_plan_late(input.t_s);
+        if self.link.last_step.is_none() && self.link.open_plan_late(&mut self.cfg_plan, input.t_s)
+        {
+            self.guard.forget_plan();
         }
         // What a step sets before it can fail goes back when it does.
         let (delay_s, recover_until_s) = (self.link.plan_delay_s, self.link.recover_until_s);
@@ -294,7 +210,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             self.link.recover_until_s = recover_until_s;
             if self.link.plan_delay_s != delay_s {
                 self.link.plan_delay_s = delay_s;
-                self.guard.plan_cache.t_s = None;
+                self.guard.forget_plan();
             }
         }
         out
@@ -305,15 +221,27 @@ impl<T: RealField + Copy> Maneuver<T> {
         let (uq, star_roll) = self.attitude(&input.star_q_bn)?;
         // Work on a copy so that an error leaves the state untouched.
         let mut next = self.axes;
-        let (flew, recover_until_s) = self.catch_up_link(&mut next, input);
-        let sensed = self.observe(&mut next, star_roll, input);
+        let caught = self.link.catch_up_link(&mut next, input);
+        if caught.plan_moved {
+            self.guard.forget_plan();
+        }
+        let recover_until_s = caught.recover_until_s;
+        let sensed = self.obs.observe(&mut next, star_roll, input);
         // The fault response below changes the allocator, so a fault is
         // acted on only once this step cannot fail any more; the monitor
         // works on a copy until then.
-        let (monitor, new_fault) = self.monitor_step(input, flew.as_ref(), sensed.innovation);
+        let (monitor, new_fault) = self.fault.monitor_step(
+            input,
+            caught.flew.as_ref(),
+            sensed.innovation,
+            &self.alloc,
+            &self.j_inv,
+        );
         if let Some(d) = new_fault {
             let departure_n = monitor.last_departure_n();
-            self.replay_observers(&mut next, &d, &sensed.meas_rad, sensed.valid, &departure_n);
+            let (alloc, j_inv) = (&self.alloc, &self.j_inv);
+            self.obs
+                .replay(&mut next, &d, &sensed, &departure_n, alloc, j_inv);
         }
         let fault_t_s = monitor.detected_t_s();
         // Excitation pauses without the attitude sensors and stops for good
@@ -342,13 +270,14 @@ impl<T: RealField + Copy> Maneuver<T> {
                 stuck,
             },
         )?;
-        self.record_history(history_step);
+        self.obs.record(history_step);
         self.axes = next;
         self.fault.monitor = monitor;
         self.obs.paused_until_s = sensed.paused_until_s;
         let commanded = Planned::of(applied, exc, &al);
-        self.remember_step(input.t_s, commanded, planned_next, gyro_torque);
-        self.keep_fault_response(realloc, &al);
+        self.link
+            .remember_step(&self.j_inv, input.t_s, commanded, planned_next, gyro_torque);
+        self.fault.keep(&mut self.alloc, realloc, &al);
         let mut out = self.output(&al, &decision);
         out.next = Some(next_output(&al_next));
         out.new_fault = new_fault;
@@ -358,7 +287,7 @@ impl<T: RealField + Copy> Maneuver<T> {
 
     /// This step's thrusts for the wanted wrench `(force, torque)`, with
     /// the noise weights of its windows and the allocator a new fault
-    /// leaves, built aside ([`Maneuver::fault_allocator`]) and returned
+    /// leaves, built aside ([`FaultResponse::fault_allocator`]) and returned
     /// for the caller to keep once the step cannot fail any more.
     fn allocate_step(
         &mut self,
@@ -369,7 +298,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         self.set_weights(t_s);
         // Only a new fault changes the allocator; it is built aside so that
         // an error leaves the old one in place.
-        let realloc = self.fault_allocator(new_fault)?;
+        let realloc = self.fault.fault_allocator(&self.alloc, new_fault)?;
         // A kept basis may fire the failed thruster (the warm start is a
         // memo: resetting it changes no answer).
         if new_fault.is_some() {
@@ -384,7 +313,30 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// costs and the thrusters it was found with only.
     fn forget_warm_starts(&mut self) {
         self.warm = WarmStart::default();
-        *self.predict.warm_next.get_mut() = WarmStart::default();
+        self.predict.forget();
+    }
+
+    /// The command for the step after this one, should its own not come:
+    /// the plan's excitation at `t_s` and the feedback on the state the
+    /// observers predict for then, allocated like this step's.
+    fn next_command(
+        &self,
+        predicted: &[AxisLoop<T>; 3],
+        n: &NextInputs<'_, T>,
+    ) -> Result<(Planned<T>, allocation::Allocation<T>), ManeuverError> {
+        let alpha_exc = if self.hold_only || n.pause {
+            Vector3::zeros()
+        } else {
+            self.excitation_alpha(n.t_s)
+        };
+        let exc = self
+            .guard
+            .excitation(predicted, &alpha_exc, n.decision, n.pause);
+        let (wanted_force, wanted_torque) =
+            self.wanted_wrench(predicted, &exc, n.pause, n.fault_t_s, n.t_s, n.gyro_torque);
+        let al = self.predict.allocate(n, &wanted_force, &wanted_torque)?;
+        let planned = Planned::of(self.j_inv * (al.torque_nm - n.gyro_torque), exc, &al);
+        Ok((planned, al))
     }
 
     /// The wrench wanted of the thrusters (force, torque about the nominal
@@ -506,7 +458,7 @@ impl<T: RealField + Copy> Maneuver<T> {
     }
 
     /// The force excitation is sampled at mid-step, like the torque one
-    /// ([`Maneuver::excitation_alpha`]), and is off when holding.
+    /// ([`excitation_alpha_at`]), and is off when holding.
     fn planned_force(&self, t_s: f64) -> Vector3<T> {
         if self.hold_only {
             Vector3::zeros()
@@ -528,7 +480,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         decision: &mpc::MpcDecision<T>,
     ) -> ManeuverOutput {
         let thrust_n = thrusts_f64(&al.forces_n);
-        let margin = if self.guarded() {
+        let margin = if self.guard.guarded() {
             to_f64(decision.predicted_margin_rad)
         } else {
             f64::NAN
@@ -553,13 +505,4 @@ impl<T: RealField + Copy> Maneuver<T> {
             next: None,
         }
     }
-}
-
-/// Per-thruster forces at the f64 boundary.
-fn thrusts_f64<T: RealField + Copy>(forces_n: &[T; MAX_THRUSTERS]) -> [f64; MAX_THRUSTERS] {
-    let mut thrust_n = [0.0; MAX_THRUSTERS];
-    for (o, f) in thrust_n.iter_mut().zip(forces_n.iter()) {
-        *o = to_f64(*f);
-    }
-    thrust_n
 }

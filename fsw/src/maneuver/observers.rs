@@ -3,10 +3,12 @@
 //! tilt dropout starts, and the history kept to run them again once a
 //! thruster fault is isolated.
 
-use nalgebra::{RealField, Vector2, Vector3};
+use nalgebra::{Matrix3, RealField, Vector2, Vector3};
 
+use super::allocation::Allocator;
 use super::control::{self, AxisLoop};
-use super::{fdir, Maneuver, ManeuverInput};
+use super::fdir;
+use super::interface::ManeuverInput;
 use crate::math::lit;
 
 /// How long the excitation stays paused after the tilt sensor is back, s:
@@ -41,6 +43,11 @@ pub(super) struct Observers<T: RealField + Copy> {
     /// The last [`HISTORY`] samples, oldest overwritten first.
     pub(super) history: [ObserverStep<T>; HISTORY],
     pub(super) history_head: usize,
+    /// Control step, s.
+    pub(super) dt_s: f64,
+    /// The second telescope's `cos a`, `sin a` (`None`: one telescope):
+    /// with it roll is measured by the two tilts.
+    pub(super) beam2_f64: Option<(f64, f64)>,
 }
 
 /// What the attitude observers did at one sample, kept so that once a
@@ -96,28 +103,40 @@ impl<T: RealField + Copy> ObserverStep<T> {
     }
 }
 
-impl<T: RealField + Copy> Maneuver<T> {
-    /// Roll is observed by its sensor (the star tracker, or with a second
-    /// telescope the two tilts: [`Maneuver::roll_measurement`]), pitch and
-    /// yaw by the beam tilt (far finer, and what the cone is about).
-    /// Each only with its sensor valid. Returns the pitch and yaw
-    /// innovations (the fault monitor's torque evidence; zero without a
-    /// tilt sample).
-    pub(super) fn update_observers(
-        next: &mut [AxisLoop<T>; 3],
-        roll: T,
-        roll_valid: bool,
-        input: &ManeuverInput,
-    ) -> Vector2<T> {
-        let [ax, ay, az] = next;
-        let [tilt_y, tilt_z] = input.tilt_rad;
-        if roll_valid {
-            ax.update(roll);
-        }
-        if input.valid {
-            Vector2::new(ay.update(lit(tilt_y)), az.update(lit(tilt_z)))
-        } else {
-            Vector2::zeros()
+/// Roll is observed by its sensor (the star tracker, or with a second
+/// telescope the two tilts: [`Observers::roll_measurement`]), pitch and
+/// yaw by the beam tilt (far finer, and what the cone is about).
+/// Each only with its sensor valid. Returns the pitch and yaw
+/// innovations (the fault monitor's torque evidence; zero without a
+/// tilt sample).
+fn update_observers<T: RealField + Copy>(
+    next: &mut [AxisLoop<T>; 3],
+    roll: T,
+    roll_valid: bool,
+    input: &ManeuverInput,
+) -> Vector2<T> {
+    let [ax, ay, az] = next;
+    let [tilt_y, tilt_z] = input.tilt_rad;
+    if roll_valid {
+        ax.update(roll);
+    }
+    if input.valid {
+        Vector2::new(ay.update(lit(tilt_y)), az.update(lit(tilt_z)))
+    } else {
+        Vector2::zeros()
+    }
+}
+
+impl<T: RealField + Copy> Observers<T> {
+    /// No history, no pause, for control step `dt_s` and the second
+    /// telescope `beam2_f64` (`cos a`, `sin a`), if any.
+    pub(super) fn new(dt_s: f64, beam2_f64: Option<(f64, f64)>) -> Self {
+        Self {
+            paused_until_s: None,
+            history: [ObserverStep::empty(); HISTORY],
+            history_head: 0,
+            dt_s,
+            beam2_f64,
         }
     }
 
@@ -148,48 +167,47 @@ impl<T: RealField + Copy> Maneuver<T> {
         input.valid && (self.beam2_f64.is_none() || input.tilt2_valid)
     }
 
-    pub(super) fn record_history(&mut self, step: ObserverStep<T>) {
-        if let Some(slot) = self.obs.history.get_mut(self.obs.history_head) {
+    pub(super) fn record(&mut self, step: ObserverStep<T>) {
+        if let Some(slot) = self.history.get_mut(self.history_head) {
             *slot = step;
         }
-        self.obs.history_head = (self.obs.history_head + 1) % HISTORY;
+        self.history_head = (self.history_head + 1) % HISTORY;
     }
 
     /// Run the observers again from the sample before the fault's onset to
-    /// this one (`meas_rad`, `departure_n`), with the torque of the
+    /// this one (`sensed`, `departure_n`), with the torque of the
     /// isolated thruster in each step's applied acceleration: the force
     /// the monitor saw over the step along the thruster's direction, times
-    /// its torque arm. Only the angle, rate and disturbance states change
-    /// (the references follow the excitation, which the fault did not
-    /// touch). Nothing happens when the history does not reach back far
-    /// enough, or the fault names no thruster.
-    pub(super) fn replay_observers(
+    /// its torque arm (from `alloc`, the layout before the fault, and
+    /// `j_inv`, the inverse inertia). Only the angle, rate and disturbance
+    /// states change (the references follow the excitation, which the
+    /// fault did not touch). Nothing happens when the history does not
+    /// reach back far enough, or the fault names no thruster.
+    pub(super) fn replay(
         &self,
         next: &mut [AxisLoop<T>; 3],
         d: &fdir::Detection,
-        meas_rad: &Vector3<T>,
-        valid: [bool; 2],
+        sensed: &Sensed<T>,
         departure_n: &Vector3<T>,
+        alloc: &Allocator<T>,
+        j_inv: &Matrix3<T>,
     ) {
-        let Some((u, tau)) = d
-            .thruster
-            .and_then(|k| self.alloc.unit_wrench(usize::from(k)))
-        else {
+        let (meas_rad, valid) = (&sensed.meas_rad, sensed.valid);
+        let Some((u, tau)) = d.thruster.and_then(|k| alloc.unit_wrench(usize::from(k))) else {
             return;
         };
-        let fault_alpha = |departure: &Vector3<T>| self.j_inv * tau * departure.dot(&u);
+        let fault_alpha = |departure: &Vector3<T>| *j_inv * tau * departure.dot(&u);
         // The sample before the onset, oldest first from there.
         let half = 0.5 * self.dt_s;
         let Some(start) = (0..HISTORY).find(|&i| {
-            let j = (self.obs.history_head + i) % HISTORY;
-            self.obs
-                .history
+            let j = (self.history_head + i) % HISTORY;
+            self.history
                 .get(j)
                 .is_some_and(|h| (h.t_s - (d.onset_t_s - self.dt_s)).abs() < half)
         }) else {
             return;
         };
-        let entry = |i: usize| self.obs.history.get((self.obs.history_head + i) % HISTORY);
+        let entry = |i: usize| self.history.get((self.history_head + i) % HISTORY);
         let Some(first) = entry(start) else {
             return;
         };
@@ -238,9 +256,9 @@ impl<T: RealField + Copy> Maneuver<T> {
         input: &ManeuverInput,
     ) -> Sensed<T> {
         let (roll, roll_valid) = self.roll_measurement(star_roll, input);
-        let innovation = Self::update_observers(next, roll, roll_valid, input);
+        let innovation = update_observers(next, roll, roll_valid, input);
         let paused_until_s = if self.tilts_valid(input) {
-            self.obs.paused_until_s
+            self.paused_until_s
         } else {
             Some(input.t_s + RESUME_SETTLE_S)
         };
