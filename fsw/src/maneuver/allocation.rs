@@ -29,27 +29,21 @@ use nalgebra::{RealField, SMatrix, Vector3};
 
 use crate::math::{lit, vec3_from_f64};
 
+mod error;
 mod inverse;
 mod simplex;
+pub use error::AllocationError;
 use inverse::{add_scaled, try_inverse6};
 use simplex::{
-    basic_solution, drive_out_artificials, run_simplex, set_phase2_objective, simplex_eps,
+    basic_solution, drive_out_artificials, run_simplex, set_phase2_objective, simplex_eps, Layout,
+    ART0, COLS, ROWS, SLACK0, WR,
 };
 
 /// Largest number of thrusters.
 /// Most thrusters a layout may have (the protocol's limit).
 pub const MAX_THRUSTERS: usize = protocol::MAX_THRUSTERS;
-/// Wrench rows.
-const WR: usize = 6;
-/// Tableau rows: the wrench, then one upper-bound row `x_k + s_k = u_k` per
-/// thruster.
-const ROWS: usize = WR + MAX_THRUSTERS;
-/// Columns: thrusts, bound slacks, wrench artificials, right-hand side.
-const SLACK0: usize = MAX_THRUSTERS;
-const ART0: usize = 2 * MAX_THRUSTERS;
-const COLS: usize = ART0 + WR + 1;
-const RHS: usize = COLS - 1;
-const ITER_BUDGET: usize = 160;
+// The warm start's basis inverse is over the wrench rows.
+const _: () = assert!(inverse::N == WR);
 /// Commands below this are zeroed, N. A thruster commanded at all fires
 /// with its full thrust noise, and the simplex leaves rounding residues
 /// (about 1e-20 N) on degenerate basic thrusters: measured on the paper
@@ -69,20 +63,6 @@ pub use protocol::ThrusterSpec;
 
 /// The default (benchmark) layout: the paper's, written once in protocol.
 pub use protocol::paper_thruster_layout as default_layout;
-
-/// Allocation failures.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-#[non_exhaustive]
-pub enum AllocationError {
-    /// No thrusters, too many, or a non-finite / non-positive spec.
-    BadLayout,
-    /// The wanted wrench is non-finite.
-    NonFinite,
-    /// The layout cannot produce this wrench direction with push-only thrust.
-    Infeasible,
-    /// The simplex did not finish within its iteration budget.
-    IterationBudget,
-}
 
 /// Result of one allocation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -643,6 +623,16 @@ impl<T: RealField + Copy> Allocator<T> {
         Some(x)
     }
 
+    /// What the simplex builds its tableau from, lent.
+    fn layout(&self) -> Layout<'_, T> {
+        Layout {
+            b: &self.b,
+            max_n: &self.max_n,
+            f_ref: self.f_ref,
+            count: self.count,
+        }
+    }
+
     /// Two-phase simplex, Bland's rule: `min sum x s.t. B x = lambda rhs,
     /// 0 <= x (<= u when `bounded`)`.
     fn min_thrust(
@@ -655,7 +645,8 @@ impl<T: RealField + Copy> Allocator<T> {
         let eps = simplex_eps::<T>();
         let mut tab = [[T::zero(); COLS]; ROWS + 1];
         let mut basis = [0usize; ROWS];
-        self.phase1(&mut tab, &mut basis, rhs, lambda, bounded)?;
+        self.layout()
+            .phase1(&mut tab, &mut basis, rhs, lambda, bounded)?;
         drive_out_artificials(&mut tab, &mut basis, bounded, eps, n);
         // Phase 2: minimise the cost.
         set_phase2_objective(&mut tab, &basis, &self.cost, n);
@@ -672,32 +663,16 @@ impl<T: RealField + Copy> Allocator<T> {
     fn feasible(&self, rhs: &[T; WR], lambda: T) -> Result<bool, AllocationError> {
         let mut tab = [[T::zero(); COLS]; ROWS + 1];
         let mut basis = [0usize; ROWS];
-        match self.phase1(&mut tab, &mut basis, rhs, lambda, true) {
+        match self
+            .layout()
+            .phase1(&mut tab, &mut basis, rhs, lambda, true)
+        {
             Ok(()) => Ok(true),
             Err(AllocationError::Infeasible) => Ok(false),
             Err(e) => Err(e),
         }
     }
 }
-
-impl core::fmt::Display for AllocationError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        match self {
-            Self::BadLayout => f.write_str(
-                "allocation: no thrusters, more than 16, or a non-finite or non-positive thruster",
-            ),
-            Self::NonFinite => f.write_str("allocation: wanted wrench not finite"),
-            Self::Infeasible => f.write_str(
-                "allocation: the layout cannot make this wrench direction with push-only thrust",
-            ),
-            Self::IterationBudget => {
-                f.write_str("allocation: simplex did not finish within its iteration budget")
-            }
-        }
-    }
-}
-
-impl core::error::Error for AllocationError {}
 
 #[cfg(test)]
 mod tests {

@@ -10,8 +10,8 @@
 
 use nalgebra::{ArrayStorage, RealField, SMatrix};
 
-/// Size of the basis matrix (the wrench rows).
-const N: usize = super::WR;
+/// Size of the basis matrix: the six wrench rows (force, torque).
+pub(super) const N: usize = 6;
 
 /// A matrix by columns, `m[col][row]`, as nalgebra stores it.
 type Columns<T> = [[T; N]; N];

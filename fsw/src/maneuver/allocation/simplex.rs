@@ -2,13 +2,35 @@
 //! (Bland's rule, a fixed iteration budget): the tableau, its rows and
 //! objectives, and the pivots.
 
-use nalgebra::RealField;
+use nalgebra::{RealField, SMatrix};
 
-use super::ITER_BUDGET;
-use super::{AllocationError, Allocator, ART0, COLS, MAX_THRUSTERS, RHS, ROWS, SLACK0, WR};
+use super::error::AllocationError;
 use crate::math::lit;
+use protocol::MAX_THRUSTERS;
 
-impl<T: RealField + Copy> Allocator<T> {
+/// Wrench rows.
+pub(super) const WR: usize = 6;
+/// Tableau rows: the wrench, then one upper-bound row `x_k + s_k = u_k` per
+/// thruster.
+pub(super) const ROWS: usize = WR + MAX_THRUSTERS;
+/// Columns: thrusts, bound slacks, wrench artificials, right-hand side.
+pub(super) const SLACK0: usize = MAX_THRUSTERS;
+pub(super) const ART0: usize = 2 * MAX_THRUSTERS;
+pub(super) const COLS: usize = ART0 + WR + 1;
+pub(super) const RHS: usize = COLS - 1;
+const ITER_BUDGET: usize = 160;
+
+/// What the tableau is built from: the layout's columns `[dir; r x dir]`
+/// per unit force, its upper bounds, N, the largest of them (the unit of
+/// the scaled wrench), N, and its number of thrusters.
+pub(super) struct Layout<'a, T: RealField + Copy> {
+    pub(super) b: &'a SMatrix<T, WR, MAX_THRUSTERS>,
+    pub(super) max_n: &'a [T; MAX_THRUSTERS],
+    pub(super) f_ref: T,
+    pub(super) count: usize,
+}
+
+impl<T: RealField + Copy> Layout<'_, T> {
     /// Phase 1 into the zeroed `tab`: the sum of the artificials
     /// minimised from the initial basis; [`AllocationError::Infeasible`]
     /// when it stays above the tolerance.
