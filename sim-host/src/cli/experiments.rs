@@ -160,7 +160,7 @@ fn read_results(json: &Path) -> Result<Results, CliError> {
             "not a comcal experiments result: missing field `{field}`"
         )));
     }
-    experiments::check_results(&res)
+    experiments::verify::check_results(&res)
         .map_err(|why| refused(format!("{why}: refused, nothing rendered")))?;
     Ok(res)
 }

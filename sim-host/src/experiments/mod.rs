@@ -18,9 +18,7 @@
 
 pub mod catalogue;
 pub mod render;
-mod verify;
-
-pub use verify::check_results;
+pub mod verify;
 
 use crate::bound::rms3;
 use crate::methods::{self, MethodEstimate};

@@ -94,7 +94,7 @@ impl std::fmt::Display for ShardFileError {
                 f,
                 "{}: records no build (comcal version, commit, protocol version): which build wrote it is unknown, so its numerics cannot be matched; re-run it with this comcal ({})",
                 path.display(),
-                super::Build::this()
+                super::campaign::Build::this()
             ),
             Self::Missing { path, field } => write!(
                 f,
