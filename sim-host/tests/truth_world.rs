@@ -96,7 +96,8 @@ fn csv_has_the_issue_columns_and_one_value_per_column() {
     let header = String::from_utf8(h).unwrap_or_default();
     let cols: Vec<&str> = header.trim().split(',').collect();
     let want = "t_s,q1,q2,q3,q4,wx,wy,wz,tau_x,tau_y,tau_z,f_x,f_y,f_z,tilt_nrad,\
-s_q1,s_q2,s_q3,s_q4,s_wx,s_wy,s_wz,s_tau_x,s_tau_y,s_tau_z,s_f_x,s_f_y,s_f_z,s_tilt_nrad";
+s_q1,s_q2,s_q3,s_q4,s_wx,s_wy,s_wz,s_tau_x,s_tau_y,s_tau_z,s_f_x,s_f_y,s_f_z,s_tilt_nrad,\
+x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,s_x_m,s_y_m,s_z_m,s_vx_m_s,s_vy_m_s,s_vz_m_s";
     assert_eq!(header.trim(), want);
     let Ok(mut w) = World::new(&TruthConfig::default(), 1) else {
         panic!()

@@ -1,5 +1,12 @@
 //! The truth CSV: one row per control step, both spacecraft (column order:
 //! docs/design.md, "Truth CSV").
+//!
+//! Positions and velocities are of each spacecraft's true COM in the
+//! truth's inertial frame: origin at the Earth's centre, axes those of the
+//! equatorial frame the orbit elements are given in (`OrbitConfig`; the
+//! Earth-fixed frame turns about its Z at `EARTH_ROTATION_RAD_S` from
+//! GMST = 0 at t = 0, with no precession or nutation), so that an
+//! independent propagator can fly the same orbit from any row.
 
 use std::io::Write;
 
@@ -27,7 +34,15 @@ pub struct TruthRowSc {
     pub f_n: [f64; 3],
     /// Beam angle from the LOS, nrad.
     pub tilt_nrad: f64,
+    /// Position of the true COM, inertial (module doc), m.
+    pub r_m: [f64; 3],
+    /// Its velocity, inertial, m/s.
+    pub v_m_s: [f64; 3],
 }
+
+/// The orbit columns, per spacecraft, after every attitude column (so
+/// that a reader of the earlier 29 columns by position still reads them).
+const ORBIT_FIELDS: [&str; 6] = ["x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s"];
 
 const CSV_FIELDS: [&str; 15] = [
     "q1",
@@ -55,6 +70,11 @@ pub fn write_truth_csv_header<W: Write>(w: &mut W) -> std::io::Result<()> {
             cols.push(format!("{prefix}{f}"));
         }
     }
+    for prefix in ["", "s_"] {
+        for f in ORBIT_FIELDS {
+            cols.push(format!("{prefix}{f}"));
+        }
+    }
     writeln!(w, "{}", cols.join(","))
 }
 
@@ -72,6 +92,11 @@ impl TruthRow {
                 write!(w, ",{x:e}")?;
             }
             write!(w, ",{:e}", sc.tilt_nrad)?;
+        }
+        for sc in &self.sc {
+            for x in sc.r_m.iter().chain(&sc.v_m_s) {
+                write!(w, ",{x:e}")?;
+            }
         }
         writeln!(w)
     }

@@ -644,6 +644,8 @@ impl World {
                     tau_nm: c.loads.total_torque_nm,
                     f_n: c.loads.total_force_n,
                     tilt_nrad: tilt[i] * NRAD_PER_RAD,
+                    r_m: c.state.orbit.r_m.into(),
+                    v_m_s: c.state.orbit.v_m_s.into(),
                 }
             }),
         }
