@@ -7,6 +7,14 @@
 //! answers with a command frame and, when due, an estimate frame. [`Link`]
 //! puts the wire codec around it, so the simulator (in process) and the
 //! firmware (over a UART) run byte for byte the same code.
+//!
+//! [`Onboard::estimation_only`] (and [`Link::estimation_only`]) is the same
+//! loop on the ground, on recorded telemetry: the maneuver does not run,
+//! and each sensor frame is followed by the command frame that answered it
+//! in flight, which is what the estimator then takes as flown over the
+//! step after it. On a recording of this flight software the estimates are
+//! bit for bit the ones it sent in flight (but for their pointing margin,
+//! which only the maneuver predicts: `+inf`, "none", as with the MPC off).
 
 use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config, UnflyableConfig};
 use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, EstimatorInput};
@@ -19,6 +27,8 @@ use protocol::{
     command_flags, health, valid, CommandFrame, ConfigError, ConfigFrame, EstimateFrame,
     FaultFrame, Frame, FrameKind, Mode, ModelEstimate, Role, SensorFrame, StreamDecoder,
 };
+
+mod recorded;
 
 /// Why a frame could not be acted on. The onboard state is unchanged by a
 /// frame that returns an error.
@@ -43,6 +53,10 @@ pub enum OnboardError {
     /// or a frame overtaken on the link. It is not acted on and not
     /// answered (its number was answered already, or is past).
     StaleSequence,
+    /// In estimation-only mode, a command frame that does not answer the
+    /// sensor frame just taken (none taken since the last command, or
+    /// another sequence number).
+    CommandOutOfStep,
 }
 
 impl core::fmt::Display for OnboardError {
@@ -56,6 +70,9 @@ impl core::fmt::Display for OnboardError {
             Self::Estimator(e) => write!(f, "estimator: {e}"),
             Self::TimeNotIncreasing => f.write_str("sensor time not increasing"),
             Self::StaleSequence => f.write_str("sensor frame duplicated or out of order"),
+            Self::CommandOutOfStep => {
+                f.write_str("command frame answers no sensor frame just taken (estimation-only)")
+            }
         }
     }
 }
@@ -138,12 +155,18 @@ struct Active<T: RealField + Copy> {
     min_margin_rad: f64,
     plan_scale: f64,
     thruster_dirs: heapless::Vec<[f64; 3], MAX_THRUSTERS>,
+    /// Estimation-only: a sensor frame was taken and its command has not
+    /// come yet.
+    command_due: bool,
 }
 
 /// The onboard loop.
 #[derive(Debug, Clone, Default)]
 pub struct Onboard<T: RealField + Copy> {
     active: Option<Active<T>>,
+    /// The maneuver does not run; recorded command frames say what flew
+    /// (module doc).
+    estimation_only: bool,
 }
 
 /// Say in the command whether an estimate frame, a fault frame, or both
@@ -170,7 +193,21 @@ fn wire_estimate(m: &estimation::ModelEstimate) -> ModelEstimate {
 impl<T: RealField + Copy> Onboard<T> {
     /// Not configured: every sensor frame is answered by an idle command.
     pub const fn new() -> Self {
-        Self { active: None }
+        Self {
+            active: None,
+            estimation_only: false,
+        }
+    }
+
+    /// The estimator alone, on recorded telemetry: configuration, then
+    /// each sensor frame followed by the command frame that answered it
+    /// (module doc). Sensor frames get no reply; a command frame is
+    /// answered by the estimate frame when one is due.
+    pub const fn estimation_only() -> Self {
+        Self {
+            active: None,
+            estimation_only: true,
+        }
     }
 
     /// The current estimate, if this is a configured primary.
@@ -185,6 +222,8 @@ impl<T: RealField + Copy> Onboard<T> {
     pub fn handle(&mut self, frame: &Frame) -> Result<Replies, OnboardError> {
         match frame {
             Frame::Config(c) => self.configure(c).map(|()| Replies::default()),
+            Frame::Sensor(s) if self.estimation_only => self.sense_recorded(s),
+            Frame::Command(c) if self.estimation_only => self.take_command(c),
             Frame::Sensor(s) => self.sense(s).map(mark_estimate_follows),
             other => Err(OnboardError::UnexpectedFrame(other.kind())),
         }
@@ -243,6 +282,7 @@ impl<T: RealField + Copy> Onboard<T> {
             min_margin_rad: f64::INFINITY,
             plan_scale,
             thruster_dirs: thruster_dirs(c),
+            command_due: false,
         });
         if c.role == Role::Primary {
             if let Err(e) = Estimator::new_in(&mut a.estimator, &estimator_config(c)) {
@@ -329,7 +369,7 @@ impl<T: RealField + Copy> Onboard<T> {
             a.sticky_health |= health::EXCITATION_STOPPED;
         }
         let command = command_frame(s, a.role, &out, excitation_scale, flags);
-        let estimate = Self::due_estimate(a, s, excitation_scale);
+        let estimate = Self::due_estimate(a, s.seq, s.t_ns, excitation_scale);
         Ok(Replies {
             command: Some(command),
             estimate,
@@ -393,7 +433,8 @@ impl<T: RealField + Copy> Onboard<T> {
     /// since the last estimate, so they are read and reset here.
     fn due_estimate(
         a: &mut Active<T>,
-        s: &SensorFrame,
+        seq: u32,
+        t_ns: u64,
         excitation_scale: f64,
     ) -> Option<EstimateFrame> {
         let est = a.estimator.as_ref()?;
@@ -411,8 +452,8 @@ impl<T: RealField + Copy> Onboard<T> {
             (e.accel, e.dynamics)
         };
         let estimate = EstimateFrame {
-            seq: s.seq,
-            t_ns: s.t_ns,
+            seq,
+            t_ns,
             accel: wire_estimate(&accel),
             dynamics: wire_estimate(&dynamics),
             fused: wire_estimate(&e.fused),
@@ -605,10 +646,20 @@ struct Responder<T: RealField + Copy> {
 impl<T: RealField + Copy> Link<T> {
     /// A link to an unconfigured onboard loop.
     pub const fn new() -> Self {
+        Self::around(Onboard::new())
+    }
+
+    /// A link to an unconfigured estimation-only loop
+    /// ([`Onboard::estimation_only`]).
+    pub const fn estimation_only() -> Self {
+        Self::around(Onboard::estimation_only())
+    }
+
+    const fn around(onboard: Onboard<T>) -> Self {
         Self {
             decoder: StreamDecoder::new(),
             responder: Responder {
-                onboard: Onboard::new(),
+                onboard,
                 counters: LinkCounters {
                     frames_in: 0,
                     decode_errors: 0,

@@ -5,6 +5,7 @@ mod config_frame;
 pub mod design;
 pub mod error;
 pub mod experiments;
+pub mod ground;
 pub mod link;
 pub mod link_faults;
 pub mod methods;

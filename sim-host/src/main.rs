@@ -29,6 +29,10 @@ enum Command {
     /// Re-run the flight software from a telemetry log and check that every
     /// reply is bit-identical to the recorded one.
     Replay(cli::ReplayRequest),
+    /// Estimate the COM offset from a telemetry CSV (`run
+    /// --export-telemetry`): the flight software's estimator on its frames,
+    /// and the host methods beside it.
+    Estimate(cli::EstimateRequest),
     /// Run many seeds in parallel and print error statistics.
     Montecarlo(cli::McRequest),
     /// Merge Monte Carlo shard files (`montecarlo --out`) into one result.
@@ -99,6 +103,7 @@ fn main() -> ExitCode {
             what: Some(ScenarioCmd::Show { name }),
         } => cli::show_scenario(&name),
         Command::Replay(req) => cli::replay(&req),
+        Command::Estimate(req) => cli::estimate_cmd(&req),
         Command::Montecarlo(req) => cli::montecarlo(&req),
         Command::MontecarloMerge(req) => cli::merge(&req),
         Command::Bench(req) => cli::bench(&req),

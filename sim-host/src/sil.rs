@@ -48,6 +48,9 @@ pub struct RunOptions {
     pub progress: Option<fn(f64)>,
     /// Close the log with a keyed seal under this key (`crate::seal`).
     pub seal_key: Option<crate::seal::SealKey>,
+    /// Telemetry CSV of what every flight software took and commanded
+    /// (`crate::ground`).
+    pub export_telemetry: Option<PathBuf>,
 }
 
 /// Run a scenario with the in-process flight software.
@@ -149,6 +152,7 @@ struct RunState {
     series: Option<RunSeries>,
     non_finite: Option<String>,
     bound: CrBound,
+    export: Option<crate::ground::Export>,
 }
 
 /// Run a scenario that has NOT been validated: what the run's own checks
@@ -189,6 +193,9 @@ pub fn simulate<L: FswLink>(
         config_bytes,
         (log, csv),
     )?;
+    if let Some(p) = &opts.export_telemetry {
+        st.export = Some(crate::ground::Export::create(p, s)?);
+    }
     let progress_every = (steps / 200).max(1);
     // The pointing now: computed once per step, after it, for the footer
     // and for the next step's sensors.
@@ -317,6 +324,7 @@ impl RunState {
             }),
             non_finite: None,
             bound: CrBound::new(BoundModel::primary(&s.truth))?,
+            export: None,
         })
     }
 }
@@ -333,6 +341,7 @@ fn open_outputs(
         .log
         .iter()
         .chain(&opts.truth_csv)
+        .chain(&opts.export_telemetry)
         .map(|p| p.as_path())
         .collect();
     check_distinct(&[], &outputs)?;
@@ -429,6 +438,9 @@ impl RunState {
         if let Some(w) = self.csv.take() {
             w.commit()?;
         }
+        if let Some(x) = self.export.take() {
+            x.commit()?;
+        }
         let wall_s = started.elapsed().as_secs_f64();
         let mut summary = self.tally.summary(s, &self.truth, sim_s, wall_s);
         if let Some(why) = self.non_finite.take() {
@@ -503,6 +515,9 @@ impl RunState {
         };
         if ch.is_clean() {
             link.exchange(self.wire.bytes(), &mut self.reply)?;
+            if let Some(x) = self.export.as_mut() {
+                x.exchange(i, self.wire.bytes(), &self.reply)?;
+            }
             if i == 0 {
                 if let Some(l) = self.log.as_mut() {
                     l.frames(self.wire.bytes())?;
@@ -518,6 +533,9 @@ impl RunState {
             link.exchange(&self.delivered, &mut self.raw_reply)?;
         }
         ch.downlink(t_s, &self.raw_reply, &mut self.reply);
+        if let Some(x) = self.export.as_mut() {
+            x.exchange(i, &self.delivered, &self.raw_reply)?;
+        }
         if i == 0 {
             if let Some(l) = self.log.as_mut() {
                 l.frames(&self.delivered)?;

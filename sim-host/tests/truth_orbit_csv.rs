@@ -4,6 +4,8 @@
 //! (radius, speed and energy conserved) at the analytic argument of
 //! latitude.
 
+#![allow(clippy::panic)] // test failures report through panic
+
 use sim_host::truth::gravity::EGM96_GM_M3_S2;
 use sim_host::truth::orbit::circular_state;
 use sim_host::truth::{write_truth_csv_header, TruthConfig, World};

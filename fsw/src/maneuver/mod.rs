@@ -266,6 +266,26 @@ impl<T: RealField + Copy> Maneuver<T> {
         vec3_to_f64(&(self.j * b))
     }
 
+    /// The net force (N), torque about the nominal COM (N m) and firing
+    /// count of per-thruster commands (N) this maneuver did not compute
+    /// (a recorded command, `Onboard::estimation_only`), in the float type
+    /// and by the sum its own allocation reports them with: for a command
+    /// it did compute they are bit for bit the ones it reported.
+    pub fn commanded_wrench(&self, thrust_n: &[f64; MAX_THRUSTERS]) -> ([f64; 3], [f64; 3], u8) {
+        let forces_n = thrust_n.map(lit::<T>);
+        let (force, torque) = self.alloc.wrench(&forces_n);
+        let firing = forces_n
+            .iter()
+            .take(self.alloc.count())
+            .filter(|f| **f > T::zero())
+            .count();
+        (
+            vec3_to_f64(&force),
+            vec3_to_f64(&torque),
+            u8::try_from(firing).unwrap_or(u8::MAX),
+        )
+    }
+
     /// Excitation acceleration held over the step starting at `t_s`. The
     /// waveform is sampled at the middle of the step: a left-point
     /// zero-order hold of a cosine carries a constant rate error `a(0) dt /

@@ -2,7 +2,7 @@
 //! (the command tree is in `main.rs`): the handlers
 //! of `run` ([`run`]), `scenarios` ([`scenarios`]), `replay` ([`replay`]),
 //! `montecarlo` and `montecarlo-merge` ([`montecarlo`]), `design` ([`design`]),
-//! `experiments` ([`experiments`]) and `bench` ([`bench`]); the printed summaries ([`print`]); the figures
+//! `experiments` ([`experiments`]), `bench` ([`bench`]) and `estimate` ([`estimate`]); the printed summaries ([`print`]); the figures
 //! ([`figures`]). What they share is in
 //! [`overrides`] (the scenario overrides), [`stdout`] (standard output that
 //! survives a closed pipe), [`error`] and [`progress`] (the progress bar).
@@ -13,6 +13,7 @@ pub mod stdout;
 pub mod bench;
 pub mod design;
 pub mod error;
+pub mod estimate;
 pub mod experiments;
 pub mod figures;
 pub mod montecarlo;
@@ -26,6 +27,7 @@ pub mod scenarios;
 pub use bench::{bench, BenchRequest};
 pub use design::{run_design, DesignArgs};
 pub use error::CliError;
+pub use estimate::{estimate_cmd, EstimateRequest};
 pub use experiments::{experiments, ExperimentsRequest};
 pub use figures::{run_without_outlier_removal, write_plots, PLOT_FILES};
 pub use montecarlo::{check_montecarlo_paths, merge, montecarlo, McRequest, MergeRequest};

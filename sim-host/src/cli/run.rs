@@ -43,6 +43,18 @@ pub struct RunRequest {
     /// Write the truth CSV (one row per control step) here.
     #[arg(long, value_name = "FILE")]
     pub truth_csv: Option<PathBuf>,
+    /// Write the telemetry CSV (docs/telemetry-format.md) here: every
+    /// sensor frame each flight software took, full precision, with the
+    /// command that answered it, and the scenario; `comcal estimate FILE`
+    /// reads it.
+    #[arg(long, value_name = "FILE")]
+    pub export_telemetry: Option<PathBuf>,
+    /// Write the estimate's history here as CSV: per estimate frame (every
+    /// 1 s by default) the estimate and 1-sigma (um), each model's test
+    /// ratio and gate counts, the predicted margin and each beam's largest
+    /// true tilt since the row before (nrad).
+    #[arg(long, value_name = "FILE.csv")]
+    pub timeseries: Option<PathBuf>,
     /// Print the summary as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
@@ -94,9 +106,10 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
     let opts = RunOptions {
         log: req.log.clone(),
         truth_csv: req.truth_csv.clone(),
-        record_series: req.plots.is_some(),
+        record_series: req.plots.is_some() || req.timeseries.is_some(),
         progress: (!req.quiet).then_some(bar_tick as fn(f64)),
         seal_key,
+        export_telemetry: req.export_telemetry.clone(),
     };
     let result = match req.fsw {
         FswSite::InProcess => crate::sil::run(&s, &opts)?,
@@ -128,6 +141,13 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
     if let Some(p) = &req.truth_csv {
         eprintln!("truth CSV: {}", p.display());
     }
+    if let Some(p) = &req.export_telemetry {
+        eprintln!("telemetry CSV: {}", p.display());
+    }
+    if let (Some(p), Some(series)) = (&req.timeseries, &result.series) {
+        crate::ground::timeseries::write_timeseries(p, &series.estimates, &truth_tilts(series))?;
+        eprintln!("time series: {}", p.display());
+    }
     if let Some(dir) = &req.plots {
         // Figure 13 needs a second run, with the outlier test off.
         eprintln!("figure 13: running the scenario again without outlier removal");
@@ -138,6 +158,25 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Every beam's true tilt per step, for the time series.
+fn truth_tilts(series: &crate::report::RunSeries) -> crate::ground::timeseries::TiltSeries {
+    let n = series.beam_names.len();
+    crate::ground::timeseries::TiltSeries {
+        kind: "truth",
+        names: series
+            .beam_names
+            .iter()
+            .map(|b| crate::ground::timeseries::beam_column(b))
+            .collect(),
+        samples: series
+            .t_s
+            .iter()
+            .zip(&series.beam_tilt_nrad)
+            .map(|(t, b)| (*t, b.iter().take(n).copied().collect()))
+            .collect(),
+    }
 }
 
 /// The run with the primary's flight software as firmware under QEMU
@@ -190,6 +229,12 @@ pub fn check_run_paths(req: &RunRequest) -> Result<(), OutputError> {
     if let Some(p) = &req.truth_csv {
         check_output("--truth-csv", p)?;
     }
+    if let Some(p) = &req.export_telemetry {
+        check_output("--export-telemetry", p)?;
+    }
+    if let Some(p) = &req.timeseries {
+        check_output("--timeseries", p)?;
+    }
     if let Some(d) = &req.plots {
         check_output_dir("--plots", d, &PLOT_FILES)?;
     }
@@ -204,11 +249,17 @@ pub fn check_run_paths(req: &RunRequest) -> Result<(), OutputError> {
         .iter()
         .flat_map(|d| PLOT_FILES.iter().map(move |f| d.join(f)))
         .collect();
-    let outputs: Vec<&Path> = [&req.log, &req.truth_csv, &req.plots]
-        .into_iter()
-        .flatten()
-        .map(PathBuf::as_path)
-        .chain(plot_files.iter().map(PathBuf::as_path))
-        .collect();
+    let outputs: Vec<&Path> = [
+        &req.log,
+        &req.truth_csv,
+        &req.export_telemetry,
+        &req.timeseries,
+        &req.plots,
+    ]
+    .into_iter()
+    .flatten()
+    .map(PathBuf::as_path)
+    .chain(plot_files.iter().map(PathBuf::as_path))
+    .collect();
     check_distinct(&inputs, &outputs)
 }

@@ -1,0 +1,270 @@
+//! `comcal estimate`: the flight software's estimator on a telemetry CSV,
+//! through the same encoded frames as in flight, and the host methods
+//! (batch least squares, Kalman filter with RTS smoother) beside it.
+//!
+//! The flight software is [`fsw::Link::estimation_only`]: it takes the
+//! configuration frame the run derived from the scenario, then each of the
+//! primary's sensor frames followed by the command frame that answered it,
+//! encoded as on the wire; the maneuver does not run, the recorded
+//! commands say what flew. The host methods take the same rows, paired as
+//! `methods::samples_from_log` pairs a log's frames.
+
+use super::read::{Row, Telemetry};
+use crate::error::SimError;
+use crate::experiments::BATCH_REJECTION_SIGNIFICANCE;
+use crate::link::Wire;
+use crate::methods::{
+    batch_ls, ekf_rts, thrust_loads, MethodEstimate, MethodModel, MethodSample, OmegaDotSource,
+};
+use crate::report::{RunSummary, Tally, TruthFooter};
+use crate::scenario::FswFloat;
+use crate::truth::World;
+use protocol::{Frame, StreamDecoder};
+use std::time::Instant;
+
+/// A host method run beside the flight software's estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HostMethod {
+    /// Batch least squares, angular acceleration from the commanded torque.
+    BatchTorque,
+    /// Batch least squares, measured angular acceleration.
+    BatchMeasured,
+    /// Kalman filter, RTS smoother, chi-square elimination.
+    EkfRts,
+}
+
+impl HostMethod {
+    /// Every method, in the order printed.
+    pub const ALL: [HostMethod; 3] = [Self::BatchTorque, Self::BatchMeasured, Self::EkfRts];
+
+    /// Its key in the JSON.
+    pub fn key(self) -> &'static str {
+        match self {
+            Self::BatchTorque => "batch_ls_commanded_torque",
+            Self::BatchMeasured => "batch_ls_measured",
+            Self::EkfRts => "ekf_rts",
+        }
+    }
+
+    /// What it is, for a reader.
+    pub fn title(self) -> &'static str {
+        match self {
+            Self::BatchTorque => {
+                "batch least squares (angular acceleration from the commanded torque)"
+            }
+            Self::BatchMeasured => "batch least squares (measured angular acceleration)",
+            Self::EkfRts => "Kalman filter + RTS smoother + chi-square elimination",
+        }
+    }
+
+    fn run(self, samples: &[MethodSample], model: &MethodModel) -> Result<MethodEstimate, String> {
+        let batch = |source| batch_ls::BatchOptions {
+            source,
+            rejection_significance: Some(BATCH_REJECTION_SIGNIFICANCE),
+            ..batch_ls::BatchOptions::default()
+        };
+        let r = match self {
+            Self::BatchTorque => {
+                batch_ls::estimate(samples, model, &batch(OmegaDotSource::EulerFromTorque))
+            }
+            Self::BatchMeasured => {
+                batch_ls::estimate(samples, model, &batch(OmegaDotSource::Measured))
+            }
+            Self::EkfRts => ekf_rts::estimate(
+                samples,
+                model,
+                &ekf_rts::EkfOptions {
+                    source: OmegaDotSource::EulerFromTorque,
+                    ..ekf_rts::EkfOptions::default()
+                },
+            ),
+        };
+        r.map_err(|e| e.to_string())
+    }
+}
+
+/// What `comcal estimate` found.
+#[derive(Debug, Clone)]
+pub struct GroundEstimate {
+    /// The summary as a run's, from the flight software's frames (its
+    /// truth figures zero: see [`GroundEstimate::truth_known`]).
+    pub summary: RunSummary,
+    /// Whether the file carried the true offset (else the error is unknown).
+    pub truth_known: bool,
+    /// Every estimate frame the flight software sent.
+    pub estimates: Vec<protocol::EstimateFrame>,
+    /// The primary's measured beam tilts per row: time (s), tilt of its
+    /// first and second telescope (nrad, NaN where it has none or the
+    /// sample is not valid).
+    pub sensor_tilt_nrad: Vec<(f64, [f64; 2])>,
+    /// Each host method's estimate, or why it failed.
+    pub methods: Vec<(HostMethod, Result<MethodEstimate, String>)>,
+    /// Rows of the primary.
+    pub primary_rows: usize,
+}
+
+/// The flight software's link in estimation-only mode, of the scenario's
+/// float type.
+enum GroundLink {
+    F32(Box<fsw::Link<f32>>),
+    F64(Box<fsw::Link<f64>>),
+}
+
+impl GroundLink {
+    fn new(float: FswFloat) -> Self {
+        match float {
+            FswFloat::F32 => Self::F32(Box::new(fsw::Link::estimation_only())),
+            FswFloat::F64 => Self::F64(Box::new(fsw::Link::estimation_only())),
+        }
+    }
+
+    fn push(&mut self, bytes: &[u8], out: &mut [u8]) -> usize {
+        match self {
+            Self::F32(l) => l.push(bytes, out),
+            Self::F64(l) => l.push(bytes, out),
+        }
+    }
+
+    fn counters(&self) -> fsw::LinkCounters {
+        match self {
+            Self::F32(l) => l.counters(),
+            Self::F64(l) => l.counters(),
+        }
+    }
+
+    fn last_error(&self) -> Option<fsw::OnboardError> {
+        match self {
+            Self::F32(l) => l.last_error(),
+            Self::F64(l) => l.last_error(),
+        }
+    }
+}
+
+/// Run the estimation-only flight software and the host methods on `t`.
+pub fn estimate(t: &Telemetry) -> Result<GroundEstimate, SimError> {
+    let started = Instant::now();
+    let s = &t.scenario;
+    let world = World::new(&s.truth, s.seed)?;
+    let mut link = GroundLink::new(s.onboard.float);
+    let mut wire = Wire::new();
+    let mut out = vec![0u8; fsw::MAX_REPLY_BYTES];
+    let mut dec = StreamDecoder::new();
+    let mut tally = Tally::new(true);
+    let bytes = wire.encode(&Frame::Config(s.config_frame_for(0, &world)?))?;
+    link.push(bytes, &mut out);
+    tally.frames_sent += 1;
+    let primary: Vec<&Row> = t.rows.iter().filter(|r| r.craft == 0).collect();
+    let mut sensor_tilt_nrad = Vec::with_capacity(primary.len());
+    for r in &primary {
+        let bytes = wire.encode(&Frame::Sensor(r.sensor))?;
+        let n = link.push(bytes, &mut out);
+        tally.frames_sent += 1;
+        refused(&link, n, r)?;
+        sensor_tilt_nrad.push((r.sensor.t_ns as f64 * 1e-9, measured_tilt_nrad(&r.sensor)));
+        let Some(c) = &r.command else { continue };
+        // The recorded command is the run's: counted as the run counted it.
+        let _ = tally.received(&Ok(Frame::Command(c.clone())));
+        let bytes = wire.encode(&Frame::Command(c.clone()))?;
+        let n = link.push(bytes, &mut out);
+        tally.frames_sent += 1;
+        dec.push_each(out.get(..n).unwrap_or(&[]), |f| {
+            let _ = tally.received(f);
+        });
+        if link.counters().refused > 0 {
+            return Err(refusal(&link, r));
+        }
+    }
+    // The last frame opens one more step, which the run flew too.
+    let dt_ns = (s.truth.dt_s * protocol::units::NS_PER_S).round() as u64;
+    let sim_s = primary
+        .last()
+        .map_or(0.0, |r| (r.sensor.t_ns + dt_ns) as f64 * 1e-9);
+    let truth = TruthFooter {
+        truth_um: t.truth_um.unwrap_or_default(),
+        ..TruthFooter::default()
+    };
+    let summary = tally.summary(s, &truth, sim_s, started.elapsed().as_secs_f64());
+    let samples = method_samples(s, &primary);
+    let model = MethodModel::from_scenario(s);
+    let methods = HostMethod::ALL
+        .iter()
+        .map(|m| (*m, m.run(&samples, &model)))
+        .collect();
+    Ok(GroundEstimate {
+        summary,
+        truth_known: t.truth_um.is_some(),
+        estimates: tally.estimates.take().unwrap_or_default(),
+        sensor_tilt_nrad,
+        methods,
+        primary_rows: primary.len(),
+    })
+}
+
+/// A sensor frame is answered only when refused (estimation-only mode
+/// answers commands, not sensor frames).
+fn refused(link: &GroundLink, reply_len: usize, r: &Row) -> Result<(), SimError> {
+    if reply_len > 0 || link.counters().refused > 0 {
+        return Err(refusal(link, r));
+    }
+    Ok(())
+}
+
+fn refusal(link: &GroundLink, r: &Row) -> SimError {
+    let why = link
+        .last_error()
+        .map_or_else(|| "refused".to_string(), |e| e.to_string());
+    SimError::Link(
+        format!(
+            "the flight software refused the frames of line {}: {why}",
+            r.line
+        )
+        .into(),
+    )
+}
+
+/// The primary's measured tilts, nrad: the magnitude of each telescope's
+/// two-axis sample, NaN where it is not valid.
+fn measured_tilt_nrad(s: &protocol::SensorFrame) -> [f64; 2] {
+    let mag = |t: [f64; 2], ok: bool| {
+        if ok {
+            t[0].hypot(t[1]) * protocol::units::NRAD_PER_RAD
+        } else {
+            f64::NAN
+        }
+    };
+    [
+        mag(s.tilt_rad, s.valid & protocol::valid::TILT != 0),
+        mag(s.tilt2_rad, s.valid & protocol::valid::TILT2 != 0),
+    ]
+}
+
+/// The host methods' samples: each sensor frame pairs with the command
+/// held over the step it closes, the last one received before it (zero
+/// thrust for the first), as `methods::samples_from_log` pairs them.
+fn method_samples(s: &crate::scenario::Scenario, rows: &[&Row]) -> Vec<MethodSample> {
+    let layout = &s.truth.primary.thrusters;
+    let mut held_n = vec![0.0; layout.len()];
+    let mut prev_gyro: Option<[f64; 3]> = None;
+    let mut samples = Vec::with_capacity(rows.len());
+    for r in rows {
+        let (force, torque, firing) = thrust_loads(layout, &held_n);
+        let sf = &r.sensor;
+        samples.push(MethodSample {
+            t_s: sf.t_ns as f64 * 1e-9,
+            gyro_rad_s: sf.gyro_rad_s,
+            gyro_start_rad_s: prev_gyro.unwrap_or(sf.gyro_rad_s),
+            ang_accel_rad_s2: sf.ang_accel_rad_s2,
+            accel_m_s2: sf.accel_m_s2,
+            torque_cmd_nm: torque,
+            force_cmd_n: force,
+            firing_axes: firing,
+        });
+        prev_gyro = Some(sf.gyro_rad_s);
+        if let Some(c) = &r.command {
+            for (i, h) in held_n.iter_mut().enumerate() {
+                *h = c.thrust_n.get(i).copied().unwrap_or(0.0);
+            }
+        }
+    }
+    samples
+}

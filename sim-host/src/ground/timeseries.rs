@@ -1,0 +1,115 @@
+//! `--timeseries FILE.csv` (docs/telemetry-format.md, "Time series"): one
+//! row per estimate frame: the fused estimate and each model's, their
+//! 1-sigma, each model's innovation test ratio and gate counts, the
+//! guard's smallest predicted margin since the frame before, and the
+//! largest tilt of every beam over the steps since the row before (truth
+//! tilts from `run`, the primary's measured tilts from `replay` and
+//! `estimate`, which have no truth).
+
+use crate::output::{AtomicFile, OutputError};
+use protocol::units::{NRAD_PER_RAD, UM_PER_M};
+use protocol::EstimateFrame;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Per step, the tilt of each beam, nrad.
+#[derive(Debug, Clone, Default)]
+pub struct TiltSeries {
+    /// `truth` or `measured`: the columns' prefix.
+    pub kind: &'static str,
+    /// Each beam's name in the columns (`A_B`: A's telescope towards B).
+    pub names: Vec<String>,
+    /// Time (s) and each beam's tilt (nrad; NaN: no sample).
+    pub samples: Vec<(f64, Vec<f64>)>,
+}
+
+/// The columns: the estimate's, then one per beam.
+pub fn header(tilt: &TiltSeries) -> Vec<String> {
+    let mut c = vec!["t_s".to_string()];
+    for model in ["fused", "accel", "dyn"] {
+        for what in ["estimate", "sigma"] {
+            for axis in ["x", "y", "z"] {
+                c.push(format!("{model}_{what}_{axis}_um"));
+            }
+        }
+    }
+    c.extend(
+        [
+            "accel_nis_over_gate",
+            "dyn_nis_over_gate",
+            "accel_updates",
+            "accel_outliers",
+            "dyn_outliers",
+            "margin_nrad",
+            "excitation_scale",
+            "health",
+        ]
+        .map(String::from),
+    );
+    for n in &tilt.names {
+        c.push(format!("{}_tilt_max_{n}_nrad", tilt.kind));
+    }
+    c
+}
+
+/// Write the time series of `estimates` and `tilt` to `path`, whole or
+/// not at all.
+pub fn write_timeseries(
+    path: &Path,
+    estimates: &[EstimateFrame],
+    tilt: &TiltSeries,
+) -> Result<PathBuf, OutputError> {
+    let mut f = AtomicFile::create(path)?;
+    let werr = |e| OutputError::write(path, e);
+    writeln!(f, "{}", header(tilt).join(",")).map_err(werr)?;
+    let mut samples = tilt.samples.iter().peekable();
+    for e in estimates {
+        let t_s = e.t_ns as f64 * 1e-9;
+        let mut worst = vec![f64::NAN; tilt.names.len()];
+        // The beams' largest tilt over the steps up to this frame's time.
+        while let Some((_, v)) = samples.next_if(|(ts, _)| *ts <= t_s + 1e-9) {
+            for (w, x) in worst.iter_mut().zip(v) {
+                // NaN is "no sample yet": any sample replaces it.
+                if !x.is_nan() && (w.is_nan() || *x > *w) {
+                    *w = *x;
+                }
+            }
+        }
+        writeln!(f, "{}", row(e, &worst)).map_err(werr)?;
+    }
+    f.commit()
+}
+
+/// Empty for a value the frame does not know (a margin no MPC predicted,
+/// a tilt no sample gave).
+fn cell(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:e}")
+    } else {
+        String::new()
+    }
+}
+
+fn row(e: &EstimateFrame, worst: &[f64]) -> String {
+    let mut c = vec![format!("{:e}", e.t_ns as f64 * 1e-9)];
+    for m in [&e.fused, &e.accel, &e.dynamics] {
+        for v in m.d_m.iter().chain(&m.sigma_m) {
+            c.push(format!("{:e}", v * UM_PER_M));
+        }
+    }
+    c.push(format!("{:e}", e.test_ratio_accel));
+    c.push(format!("{:e}", e.test_ratio_dyn));
+    c.push(e.updates_accel.to_string());
+    c.push(e.outliers_accel.to_string());
+    c.push(e.outliers_dyn.to_string());
+    c.push(cell(e.pointing_margin_rad * NRAD_PER_RAD));
+    c.push(format!("{:e}", e.excitation_scale));
+    c.push(e.health.to_string());
+    c.extend(worst.iter().map(|x| cell(*x)));
+    c.join(",")
+}
+
+/// A beam's name as a column takes it: `A->B` becomes `A_B`.
+pub fn beam_column(name: &str) -> String {
+    name.replace("->", "_")
+}
