@@ -3,7 +3,7 @@
 
 use super::error::CliError;
 use super::print::v3;
-use crate::ground::timeseries::{write_timeseries, TiltSeries};
+use crate::ground::timeseries::write_timeseries;
 use crate::ground::{estimate, read_telemetry, GroundEstimate, Telemetry};
 use crate::output::{check_distinct, check_output};
 use std::path::PathBuf;
@@ -74,27 +74,12 @@ pub fn estimate_cmd(req: &EstimateRequest) -> Result<ExitCode, CliError> {
         return Ok(ExitCode::from(status.exit_code()));
     }
     if let Some(p) = &req.timeseries {
-        let tilt = measured_tilts(&g, &t);
+        let two = t.scenario.truth.constellation.craft_count() > 2;
+        let tilt = crate::ground::timeseries::measured(&g.sensor_tilt_nrad, two);
         write_timeseries(p, &g.estimates, &tilt)?;
         eprintln!("time series: {}", p.display());
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// The primary's measured tilts: its first telescope, and its second in a
-/// triangle.
-fn measured_tilts(g: &GroundEstimate, t: &Telemetry) -> TiltSeries {
-    let two = t.scenario.truth.constellation.craft_count() > 2;
-    let names = if two { vec!["1", "2"] } else { vec!["1"] };
-    TiltSeries {
-        kind: "measured",
-        names: names.iter().map(|n| format!("primary_{n}")).collect(),
-        samples: g
-            .sensor_tilt_nrad
-            .iter()
-            .map(|(ts, v)| (*ts, v.iter().take(names.len()).copied().collect()))
-            .collect(),
-    }
 }
 
 /// The run's summary object less what only the truth knows, with the

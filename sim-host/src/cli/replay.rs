@@ -24,6 +24,12 @@ pub struct ReplayRequest {
     /// after it was sealed, or sealed with another key is refused.
     #[arg(long, value_name = "KEYFILE")]
     pub seal_key: Option<PathBuf>,
+    /// Write the estimate's history here as CSV once the log is verified:
+    /// per estimate frame the estimate and 1-sigma (um), each model's test
+    /// ratio and gate counts, the predicted margin and the primary's
+    /// largest measured tilt since the row before (nrad).
+    #[arg(long, value_name = "FILE.csv")]
+    pub timeseries: Option<PathBuf>,
 }
 
 /// `comcal replay FILE`: exit 0 only for a log verified in full; 1
@@ -33,6 +39,10 @@ pub struct ReplayRequest {
 /// file that is no v2 log.
 pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
     let (file, json) = (req.file.as_path(), req.json);
+    if let Some(p) = &req.timeseries {
+        crate::output::check_output("--timeseries", p)?;
+        crate::output::check_distinct(&[file], &[p.as_path()])?;
+    }
     let key = req
         .seal_key
         .as_deref()
@@ -72,7 +82,15 @@ pub fn replay(req: &ReplayRequest) -> Result<ExitCode, CliError> {
             r.problem_count.max(1),
             file.display()
         );
+        if req.timeseries.is_some() {
+            eprintln!("replay: no time series written: the log is not verified");
+        }
         return Ok(ExitCode::from(EXIT_REPLAY_MISMATCH));
+    }
+    if let Some(p) = &req.timeseries {
+        let (estimates, tilt) = crate::ground::log_series::series_from_log(file)?;
+        crate::ground::timeseries::write_timeseries(p, &estimates, &tilt)?;
+        eprintln!("time series: {}", p.display());
     }
     eprintln!(
         "replay: verified: header and footer seals, config frame, {} frames in order covering the header's {:.1} s, every reply bit-identical{}",

@@ -160,7 +160,10 @@ pub fn estimate(t: &Telemetry) -> Result<GroundEstimate, SimError> {
         let n = link.push(bytes, &mut out);
         tally.frames_sent += 1;
         refused(&link, n, r)?;
-        sensor_tilt_nrad.push((r.sensor.t_ns as f64 * 1e-9, measured_tilt_nrad(&r.sensor)));
+        sensor_tilt_nrad.push((
+            r.sensor.t_ns as f64 * 1e-9,
+            super::timeseries::measured_tilt_nrad(&r.sensor),
+        ));
         let Some(c) = &r.command else { continue };
         // The recorded command is the run's: counted as the run counted it.
         let _ = tally.received(&Ok(Frame::Command(c.clone())));
@@ -220,22 +223,6 @@ fn refusal(link: &GroundLink, r: &Row) -> SimError {
         )
         .into(),
     )
-}
-
-/// The primary's measured tilts, nrad: the magnitude of each telescope's
-/// two-axis sample, NaN where it is not valid.
-fn measured_tilt_nrad(s: &protocol::SensorFrame) -> [f64; 2] {
-    let mag = |t: [f64; 2], ok: bool| {
-        if ok {
-            t[0].hypot(t[1]) * protocol::units::NRAD_PER_RAD
-        } else {
-            f64::NAN
-        }
-    };
-    [
-        mag(s.tilt_rad, s.valid & protocol::valid::TILT != 0),
-        mag(s.tilt2_rad, s.valid & protocol::valid::TILT2 != 0),
-    ]
 }
 
 /// The host methods' samples: each sensor frame pairs with the command

@@ -10,11 +10,13 @@
 //!   value it refuses.
 //! - [`estimate`]: the estimation-only flight software on the file, through
 //!   encoded frames, and the host methods beside it.
-//! - [`timeseries`]: the estimate's history as CSV.
+//! - [`timeseries`]: the estimate's history as CSV; [`log_series`]: that
+//!   of a telemetry log (`comcal replay --timeseries`).
 
 pub mod estimate;
 pub mod export;
 pub mod format;
+pub mod log_series;
 pub mod read;
 pub mod timeseries;
 

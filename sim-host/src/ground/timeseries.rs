@@ -113,3 +113,34 @@ fn row(e: &EstimateFrame, worst: &[f64]) -> String {
 pub fn beam_column(name: &str) -> String {
     name.replace("->", "_")
 }
+
+/// The primary's measured tilts, nrad: the magnitude of each telescope's
+/// two-axis sample, NaN where it is not valid.
+pub fn measured_tilt_nrad(s: &protocol::SensorFrame) -> [f64; 2] {
+    let mag = |t: [f64; 2], ok: bool| {
+        if ok {
+            t[0].hypot(t[1]) * protocol::units::NRAD_PER_RAD
+        } else {
+            f64::NAN
+        }
+    };
+    [
+        mag(s.tilt_rad, s.valid & protocol::valid::TILT != 0),
+        mag(s.tilt2_rad, s.valid & protocol::valid::TILT2 != 0),
+    ]
+}
+
+/// The primary's measured tilts per sensor frame (time, s; each
+/// telescope's tilt, nrad) as a series: its first telescope, and its
+/// second when it has one (`two`, a triangle).
+pub fn measured(samples: &[(f64, [f64; 2])], two: bool) -> TiltSeries {
+    let names = if two { vec!["1", "2"] } else { vec!["1"] };
+    TiltSeries {
+        kind: "measured",
+        names: names.iter().map(|n| format!("primary_{n}")).collect(),
+        samples: samples
+            .iter()
+            .map(|(ts, v)| (*ts, v.iter().take(names.len()).copied().collect()))
+            .collect(),
+    }
+}
