@@ -108,6 +108,19 @@ fn estimate_without_the_truth_line_reports_no_error() {
     assert!(s.contains("fused estimate") && !s.contains("error "), "{s}");
 }
 
+#[test]
+fn estimate_reproduces_the_run_across_a_flight_software_restart() {
+    // The restart at 1800 s shows in the file as commands asking for the
+    // configuration; the ground flight software restarts there too.
+    let d = TempDir::new("ground-restart");
+    let (run, est) = round_trip(
+        &d,
+        &["--scenario", "fault-fsw-restart", "--duration", "1850"],
+    );
+    assert_same_estimate(&run, &est);
+    assert_eq!(run["frames_rejected"], est["frames_rejected"]);
+}
+
 /// A 60 s run's telemetry CSV, as text.
 fn exported(d: &TempDir) -> String {
     let csv = d.join("t.csv");

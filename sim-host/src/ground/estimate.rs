@@ -145,38 +145,25 @@ pub fn estimate(t: &Telemetry) -> Result<GroundEstimate, SimError> {
     let started = Instant::now();
     let s = &t.scenario;
     let world = World::new(&s.truth, s.seed)?;
-    let mut link = GroundLink::new(s.onboard.float);
-    let mut wire = Wire::new();
-    let mut out = vec![0u8; fsw::MAX_REPLY_BYTES];
-    let mut dec = StreamDecoder::new();
-    let mut tally = Tally::new(true);
-    let bytes = wire.encode(&Frame::Config(s.config_frame_for(0, &world)?))?;
-    link.push(bytes, &mut out);
-    tally.frames_sent += 1;
+    let config = Frame::Config(s.config_frame_for(0, &world)?);
+    let mut g = Ground {
+        link: GroundLink::new(s.onboard.float),
+        configured: false,
+        wire: Wire::new(),
+        out: vec![0u8; fsw::MAX_REPLY_BYTES],
+        dec: StreamDecoder::new(),
+        tally: Tally::new(true),
+    };
     let primary: Vec<&Row> = t.rows.iter().filter(|r| r.craft == 0).collect();
     let mut sensor_tilt_nrad = Vec::with_capacity(primary.len());
     for r in &primary {
-        let bytes = wire.encode(&Frame::Sensor(r.sensor))?;
-        let n = link.push(bytes, &mut out);
-        tally.frames_sent += 1;
-        refused(&link, n, r)?;
+        g.row(r, &config, s.onboard.float)?;
         sensor_tilt_nrad.push((
             r.sensor.t_ns as f64 * 1e-9,
             super::timeseries::measured_tilt_nrad(&r.sensor),
         ));
-        let Some(c) = &r.command else { continue };
-        // The recorded command is the run's: counted as the run counted it.
-        let _ = tally.received(&Ok(Frame::Command(c.clone())));
-        let bytes = wire.encode(&Frame::Command(c.clone()))?;
-        let n = link.push(bytes, &mut out);
-        tally.frames_sent += 1;
-        dec.push_each(out.get(..n).unwrap_or(&[]), |f| {
-            let _ = tally.received(f);
-        });
-        if link.counters().refused > 0 {
-            return Err(refusal(&link, r));
-        }
     }
+    let mut tally = g.tally;
     // The last frame opens one more step, which the run flew too.
     let dt_ns = (s.truth.dt_s * protocol::units::NS_PER_S).round() as u64;
     let sim_s = primary
@@ -201,6 +188,68 @@ pub fn estimate(t: &Telemetry) -> Result<GroundEstimate, SimError> {
         methods,
         primary_rows: primary.len(),
     })
+}
+
+/// The estimation-only flight software as `estimate` drives it.
+struct Ground {
+    link: GroundLink,
+    /// Whether it has its configuration (not before the first row, nor
+    /// after a restart until the flight software took its own again).
+    configured: bool,
+    wire: Wire,
+    out: Vec<u8>,
+    dec: StreamDecoder,
+    tally: Tally,
+}
+
+impl Ground {
+    /// One row: its sensor frame, then the command that answered it. A
+    /// command asking for the configuration (`CONFIG_NEEDED`) says the
+    /// flight software had lost it (a restart) and took nothing of the
+    /// row: the ground one restarts too, and is configured again before
+    /// the first row the flight software took after it.
+    fn row(&mut self, r: &Row, config: &Frame, float: FswFloat) -> Result<(), SimError> {
+        let lost = r
+            .command
+            .as_ref()
+            .is_some_and(|c| c.flags & protocol::command_flags::CONFIG_NEEDED != 0);
+        if lost {
+            if self.configured {
+                self.link = GroundLink::new(float);
+                self.configured = false;
+            }
+            if let Some(c) = &r.command {
+                let _ = self.tally.received(&Ok(Frame::Command(c.clone())));
+            }
+            return Ok(());
+        }
+        if !self.configured {
+            let bytes = self.wire.encode(config)?;
+            self.link.push(bytes, &mut self.out);
+            self.tally.frames_sent += 1;
+            self.configured = true;
+        }
+        let bytes = self.wire.encode(&Frame::Sensor(r.sensor))?;
+        let n = self.link.push(bytes, &mut self.out);
+        self.tally.frames_sent += 1;
+        refused(&self.link, n, r)?;
+        let Some(c) = &r.command else {
+            return Ok(());
+        };
+        // The recorded command is the run's: counted as the run counted it.
+        let _ = self.tally.received(&Ok(Frame::Command(c.clone())));
+        let bytes = self.wire.encode(&Frame::Command(c.clone()))?;
+        let n = self.link.push(bytes, &mut self.out);
+        self.tally.frames_sent += 1;
+        let tally = &mut self.tally;
+        self.dec.push_each(self.out.get(..n).unwrap_or(&[]), |f| {
+            let _ = tally.received(f);
+        });
+        if self.link.counters().refused > 0 {
+            return Err(refusal(&self.link, r));
+        }
+        Ok(())
+    }
 }
 
 /// A sensor frame is answered only when refused (estimation-only mode
