@@ -215,7 +215,7 @@ fn a_missing_or_misnamed_column_is_named_with_its_unit() {
     );
     refused(
         &d,
-        &text.replacen("# comcal telemetry v1", "t_s,x", 1),
+        &text.replacen("# comcal-telemetry v1", "t_s,x", 1),
         &["line 1:", "not a comcal telemetry CSV"],
     );
 }

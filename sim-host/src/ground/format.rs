@@ -8,7 +8,7 @@
 use protocol::{Flown, Mode};
 
 /// First line of every telemetry CSV (the version of this format).
-pub const MAGIC: &str = "# comcal telemetry v1";
+pub const MAGIC: &str = "# comcal-telemetry v1";
 /// Prefix of the comment lines that hold the scenario as TOML.
 pub const SCENARIO_PREFIX: &str = "# scenario: ";
 /// Prefix of the comment line with the true COM offset, um (simulator
