@@ -458,10 +458,6 @@ fn fly(
 
 type HostResult = Result<Estimate, String>;
 
-/// Significance of the batch least squares' residual rejection (the
-/// 3-sigma equivalent of 3 dof).
-pub const BATCH_REJECTION_SIGNIFICANCE: f64 = 0.0027;
-
 /// The host-side methods `rows` ask for, on one recorded log.
 fn host_methods(log: &Path, sum: &RunSummary, rows: &[RowSpec]) -> BTreeMap<Source, HostResult> {
     use methods::{batch_ls, ekf_rts, MethodModel, OmegaDotSource};
@@ -488,7 +484,7 @@ fn host_methods(log: &Path, sum: &RunSummary, rows: &[RowSpec]) -> BTreeMap<Sour
                 let model = MethodModel::from_scenario(s);
                 let batch = |source| batch_ls::BatchOptions {
                     source,
-                    rejection_significance: Some(BATCH_REJECTION_SIGNIFICANCE),
+                    rejection_significance: Some(methods::BATCH_REJECTION_SIGNIFICANCE),
                     ..batch_ls::BatchOptions::default()
                 };
                 let e = match spec.source {

@@ -38,6 +38,10 @@ use protocol::units::UM_PER_M;
 use protocol::{Frame, ThrusterSpec};
 use std::path::Path;
 
+/// Significance of the batch least squares' residual rejection (the
+/// 3-sigma equivalent of 3 dof).
+pub const BATCH_REJECTION_SIGNIFICANCE: f64 = 0.0027;
+
 /// Internal acceleration units per m/s^2 (unit 1e-10 m/s^2).
 pub const ACC_UNITS_PER_M_S2: f64 = 1e10;
 /// Seconds per internal time unit (ks).
