@@ -1,6 +1,8 @@
 //! Embeds the git commit the binary is built from (`COMCAL_GIT_COMMIT`),
 //! so a Monte Carlo shard can say which build wrote it; "unknown" outside
-//! a git checkout (a source tarball, a registry download).
+//! a git checkout (a source tarball, a registry download); and the
+//! version `comcal --version` prints, that commit and whether the tree
+//! differed from it when the script ran (`COMCAL_VERSION_LONG`).
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -41,5 +43,13 @@ fn main() {
     }
     // A ref that `git pack-refs` moved lives there instead.
     watch("packed-refs");
+    // The index changes on every add, commit and checkout: watched so that
+    // "dirty" follows them (an edit not yet added is seen at the next
+    // build that reruns this script for another reason).
+    watch("index");
     println!("cargo:rustc-env=COMCAL_GIT_COMMIT={commit}");
+    let dirty = git(&["status", "--porcelain", "--untracked-files=no"]).is_some();
+    let version = std::env::var("CARGO_PKG_VERSION").unwrap_or_default();
+    let state = if dirty { ", dirty" } else { "" };
+    println!("cargo:rustc-env=COMCAL_VERSION_LONG={version} (commit {commit}{state})");
 }

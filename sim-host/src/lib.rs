@@ -19,6 +19,7 @@ pub mod scenario;
 pub mod seal;
 pub mod sil;
 pub mod status;
+pub mod suggest;
 pub mod telemetry;
 pub mod truth;
 pub mod validate;

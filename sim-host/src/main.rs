@@ -10,7 +10,7 @@ use std::process::ExitCode;
 /// link stays within 10 nrad: two-spacecraft truth, flight software driven
 /// through encoded frames, telemetry record and bit-exact replay.
 #[derive(Parser, Debug)]
-#[command(name = "comcal", version)]
+#[command(name = "comcal", version = env!("COMCAL_VERSION_LONG"))]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -52,8 +52,10 @@ enum Command {
 enum ScenarioCmd {
     /// Print one scenario as TOML (what `--scenario FILE.toml` reads back).
     Show {
-        /// Built-in scenario name.
+        /// Built-in scenario name, or a scenario .toml file.
         name: String,
+        #[command(flatten)]
+        set: cli::SetArgs,
     },
 }
 
@@ -96,8 +98,8 @@ fn main() -> ExitCode {
         Command::Run(req) => cli::run(&req),
         Command::Scenarios { what: None } => cli::list_scenarios(),
         Command::Scenarios {
-            what: Some(ScenarioCmd::Show { name }),
-        } => cli::show_scenario(&name),
+            what: Some(ScenarioCmd::Show { name, set }),
+        } => cli::show_scenario(&name, &set),
         Command::Replay(req) => cli::replay(&req),
         Command::Montecarlo(req) => cli::montecarlo(&req),
         Command::MontecarloMerge(req) => cli::merge(&req),

@@ -14,6 +14,8 @@ use protocol::{
 };
 use serde::{Deserialize, Serialize};
 
+pub mod text;
+
 /// Float type the flight software runs in: the wire's type.
 pub use protocol::FloatType as FswFloat;
 
@@ -80,10 +82,14 @@ pub enum ScenarioError {
 impl std::fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Self::Unknown(n) => write!(
-                f,
-                "no built-in scenario '{n}' (see `comcal scenarios`); a file must end in .toml"
-            ),
+            Self::Unknown(n) => {
+                let names: Vec<String> = builtins().into_iter().map(|s| s.name).collect();
+                let hint = crate::suggest::suggestion(n, names.iter().map(String::as_str));
+                write!(
+                    f,
+                    "no built-in scenario '{n}' (see `comcal scenarios`; a file must end in .toml){hint}"
+                )
+            }
             Self::Read { path, .. } => write!(f, "scenario file {path}: cannot read it"),
             Self::Parse(_) => f.write_str("scenario file does not match the scenario schema"),
             Self::Write(_) => f.write_str("scenario cannot be written as TOML"),
@@ -700,14 +706,19 @@ impl Scenario {
                     path: name_or_path.into(),
                     source,
                 })?;
-            let s = Self::from_toml(&text)?;
+            let s = match toml::from_str::<toml::Table>(&text) {
+                Ok(t) if t.contains_key("extends") => {
+                    let dir = std::path::Path::new(name_or_path)
+                        .parent()
+                        .unwrap_or(std::path::Path::new("."));
+                    text::from_table(&text::resolve_extends(t, dir, 0)?)?
+                }
+                _ => Self::from_toml(&text)?,
+            };
             s.validate()?;
             return Ok(s);
         }
-        builtins()
-            .into_iter()
-            .find(|s| s.name == name_or_path)
-            .ok_or_else(|| ScenarioError::Unknown(name_or_path.into()))
+        text::builtin(name_or_path)
     }
 
     /// Parse TOML.

@@ -25,6 +25,8 @@ pub struct BenchRequest {
     /// Monte Carlo runs to time.
     #[arg(long, default_value_t = 8)]
     pub runs: u64,
+    #[command(flatten)]
+    pub set: super::overrides::SetArgs,
 }
 
 /// `comcal bench`: the performance figures, on `req.scenario` (by default
@@ -34,7 +36,9 @@ pub struct BenchRequest {
 pub fn bench(req: &BenchRequest) -> Result<ExitCode, CliError> {
     let (duration_s, runs) = (req.duration_s, req.runs);
     super::montecarlo::check_runs(runs)?;
-    let mut s = crate::scenario::Scenario::load(&req.scenario)?;
+    let mut s = req
+        .set
+        .apply(&crate::scenario::Scenario::load(&req.scenario)?)?;
     if !(duration_s.is_finite() && duration_s > 0.0) {
         return Err(err(format!(
             "--duration {duration_s}: must be a positive number of seconds"

@@ -29,7 +29,7 @@ pub use error::CliError;
 pub use experiments::{experiments, ExperimentsRequest};
 pub use figures::{run_without_outlier_removal, write_plots, PLOT_FILES};
 pub use montecarlo::{check_montecarlo_paths, merge, montecarlo, McRequest, MergeRequest};
-pub use overrides::{FloatArg, Overrides};
+pub use overrides::{FloatArg, Overrides, SetArgs};
 pub use print::print_summary;
 pub use replay::{replay, ReplayRequest};
 pub use run::{check_run_paths, run, FswSite, RunRequest};

@@ -2,7 +2,8 @@
 //! clap straight into [`Overrides`].
 
 use super::error::{err, CliError};
-use crate::scenario::{FswFloat, Scenario};
+use crate::scenario::text::{apply, every_key_table, from_table, Setting};
+use crate::scenario::{FswFloat, Scenario, ScenarioError};
 use protocol::units::{M_PER_UM, N_PER_UN};
 use std::path::Path;
 
@@ -45,12 +46,65 @@ pub struct Overrides {
     /// Float type of the flight software.
     #[arg(long, value_name = "f32|f64")]
     pub float: Option<FloatArg>,
+    #[command(flatten)]
+    pub set: SetArgs,
+}
+
+/// `--set key.path=value`, for every command that takes a scenario.
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct SetArgs {
+    /// Set one scenario key, as `comcal scenarios show` names it (a dotted
+    /// path, array elements as name[i]), to a TOML value: e.g. --set
+    /// truth.primary.thrust_noise_n=3e-7, --set onboard.float=f32. Repeatable;
+    /// applied in order, before the options above; checked as in a file.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub settings: Vec<Setting>,
+}
+
+impl SetArgs {
+    /// `s` with the settings applied and validated; a refusal names the
+    /// `--set` it comes from.
+    pub fn apply(&self, s: &Scenario) -> Result<Scenario, CliError> {
+        if self.settings.is_empty() {
+            return Ok(s.clone());
+        }
+        let named = |t: &Setting, e: ScenarioError| -> CliError {
+            // The cause (serde's, quoting the line) joined in: a new
+            // error would drop it.
+            let cause = std::error::Error::source(&e).map_or(String::new(), |c| format!(": {c}"));
+            err(format!("--set {}={}: {e}{cause}", t.path, t.value))
+        };
+        let mut table = every_key_table(s)?;
+        let mut out = s.clone();
+        for t in &self.settings {
+            // Parsed after each, so a value serde refuses (an unknown
+            // enum word) is pinned on its own --set.
+            apply(&mut table, t).map_err(|e| named(t, e))?;
+            out = from_table(&table).map_err(|e| named(t, e))?;
+        }
+        out.validate().map_err(|e| {
+            let path = match &e {
+                ScenarioError::Invalid { path, .. } => path.clone(),
+                _ => String::new(),
+            };
+            match self
+                .settings
+                .iter()
+                .rev()
+                .find(|t| path == t.path || path.starts_with(&format!("{}.", t.path)))
+            {
+                Some(t) => named(t, e),
+                None => e.into(),
+            }
+        })?;
+        Ok(out)
+    }
 }
 
 impl Overrides {
     /// The scenario with the overrides applied and validated.
     pub fn scenario(&self) -> Result<Scenario, CliError> {
-        let mut s = Scenario::load(&self.scenario)?;
+        let mut s = self.set.apply(&Scenario::load(&self.scenario)?)?;
         if let Some(d) = self.duration_s {
             if !(d.is_finite() && d > 0.0) {
                 return Err(err(format!(

@@ -1,6 +1,7 @@
 //! `comcal scenarios` and `comcal scenarios show NAME`.
 
 use super::error::CliError;
+use super::overrides::SetArgs;
 use crate::scenario::{builtins, Scenario};
 use std::process::ExitCode;
 
@@ -13,8 +14,8 @@ pub fn list_scenarios() -> Result<ExitCode, CliError> {
 }
 
 /// `comcal scenarios show NAME`: every key, defaults included.
-pub fn show_scenario(name: &str) -> Result<ExitCode, CliError> {
-    let s = Scenario::load(name)?;
+pub fn show_scenario(name: &str, set: &SetArgs) -> Result<ExitCode, CliError> {
+    let s = set.apply(&Scenario::load(name)?)?;
     print!("{}", s.to_toml_every_key()?);
     Ok(ExitCode::SUCCESS)
 }

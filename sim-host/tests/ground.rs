@@ -1,0 +1,188 @@
+//! Scenarios a user can read and change on the command line: `--set`,
+//! `extends`, "did you mean", `--version`, `--json` listings.
+
+mod common;
+use common::{comcal, stderr, stdout, TempDir};
+
+fn path(p: &std::path::Path) -> &str {
+    p.to_str().unwrap_or_default()
+}
+
+fn json(o: &std::process::Output) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_default();
+    // Timing is the only thing two identical runs differ in.
+    if let Some(m) = v.as_object_mut() {
+        m.remove("wall_s");
+        m.remove("sim_wall_ratio");
+    }
+    v
+}
+
+fn refused(args: &[&str], want: &[&str]) {
+    let o = comcal(args);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+    for w in want {
+        assert!(
+            stderr(&o).contains(w),
+            "{args:?}: no '{w}' in {}",
+            stderr(&o)
+        );
+    }
+}
+
+#[test]
+fn set_changes_the_key_it_names() {
+    let o = comcal(&[
+        "scenarios",
+        "show",
+        "optimal",
+        "--set",
+        "truth.noise.accel_m_s2=2e-12",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("accel_m_s2 = 0.000000000002\n"),
+        "{}",
+        stdout(&o)
+    );
+    let o = comcal(&[
+        "scenarios",
+        "show",
+        "paper",
+        "--set",
+        "onboard.float=f32",
+        "--set",
+        "truth.primary.thrusters[3].max_n=2e-4",
+        "--set",
+        "seed=9",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let shown = stdout(&o);
+    assert!(shown.contains("float = \"f32\""), "{shown}");
+    assert!(shown.contains("\nseed = 9\n"), "{shown}");
+    assert_eq!(shown.matches("max_n = 0.0002\n").count(), 1, "{shown}");
+}
+
+#[test]
+fn set_refuses_unknown_keys_wrong_types_and_ranges_by_name() {
+    let show = |set: &'static str| ["scenarios", "show", "optimal", "--set", set];
+    refused(
+        &show("truth.nois.accel_m_s2=1"),
+        &["truth.nois", "did you mean 'noise'?"],
+    );
+    refused(
+        &show("truth.noise.accel_m_s=1e-12"),
+        &["'accel_m_s'", "did you mean 'accel_m_s2'?"],
+    );
+    refused(
+        &show("truth.noise.accel_m_s2=abc"),
+        &["must be a number", "\"abc\""],
+    );
+    refused(
+        &show("truth.noise.accel_m_s2=-1"),
+        &[
+            "--set truth.noise.accel_m_s2=-1",
+            "at most 1 m/s^2",
+            "got -1",
+        ],
+    );
+    refused(
+        &show("onboard.float=f33"),
+        &["onboard.float", "expected `f32` or `f64`"],
+    );
+    refused(&show("truth.primary.thrusters[20].max_n=1"), &["0 to 11"]);
+    refused(&show("truth=1"), &["a single value"]);
+    refused(&show("novalue"), &["expected key.path=value"]);
+    refused(
+        &["run", "--duration", "10", "--set", "onboard.damping=5"],
+        &["onboard.damping", "at most 2"],
+    );
+    refused(
+        &["bench", "--set", "truth.dt_s=1"],
+        &["truth.dt_s", "0.2 s"],
+    );
+}
+
+#[test]
+fn a_file_extending_optimal_flies_as_optimal_with_the_same_set() {
+    let dir = TempDir::new("extends");
+    let file = dir.join("quiet.toml");
+    let _ = std::fs::write(
+        &file,
+        "extends = \"optimal\"\n[truth.noise]\naccel_m_s2 = 2e-12\n",
+    );
+    let run = |args: &[&str]| {
+        let mut a = vec!["run", "--duration", "200", "--json", "--quiet"];
+        a.extend_from_slice(args);
+        let o = comcal(&a);
+        assert!(o.status.success(), "{}", stderr(&o));
+        json(&o)
+    };
+    let from_file = run(&["--scenario", path(&file)]);
+    let from_set = run(&["--set", "truth.noise.accel_m_s2=2e-12"]);
+    let plain = run(&[]);
+    assert_eq!(from_file, from_set);
+    assert_ne!(from_file, plain, "the setting changed nothing");
+
+    // A chain: a file extending that file.
+    let chained = dir.join("seeded.toml");
+    let _ = std::fs::write(&chained, "extends = \"quiet.toml\"\nseed = 7\n");
+    let o = comcal(&["scenarios", "show", path(&chained)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("\nseed = 7\n") && stdout(&o).contains("accel_m_s2 = 0.000000000002\n")
+    );
+
+    let bad = dir.join("bad.toml");
+    let _ = std::fs::write(&bad, "extends = \"optimla\"\n");
+    refused(
+        &["scenarios", "show", path(&bad)],
+        &["did you mean 'optimal'?"],
+    );
+    let _ = std::fs::write(&bad, "extends = \"bad.toml\"\n");
+    refused(&["scenarios", "show", path(&bad)], &["extends", "a cycle?"]);
+    let _ = std::fs::write(
+        &bad,
+        "extends = \"optimal\"\n[truth.noise]\naccel_m_s2 = \"x\"\n",
+    );
+    refused(
+        &["scenarios", "show", path(&bad)],
+        &["truth.noise.accel_m_s2", "must be a number"],
+    );
+}
+
+#[test]
+fn mistyped_scenario_names_get_a_suggestion() {
+    refused(
+        &["scenarios", "show", "optimla"],
+        &["'optimla'", "did you mean 'optimal'?"],
+    );
+    refused(&["run", "--scenario", "papr"], &["did you mean 'paper'?"]);
+    refused(
+        &["montecarlo", "--scenario", "conign", "--runs", "1"],
+        &["did you mean 'coning'?"],
+    );
+    let o = comcal(&["run", "--scenario", "zzzzzzzzzz"]);
+    assert!(!stderr(&o).contains("did you mean"), "{}", stderr(&o));
+}
+
+#[test]
+fn version_names_the_commit() {
+    let o = comcal(&["--version"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    let commit = text
+        .split("(commit ")
+        .nth(1)
+        .and_then(|r| r.split([',', ')']).next())
+        .unwrap_or_default();
+    assert!(
+        text.starts_with(&format!("comcal {} ", env!("CARGO_PKG_VERSION"))),
+        "{text}"
+    );
+    assert!(
+        commit == "unknown"
+            || (commit.len() == 40 && commit.chars().all(|c| c.is_ascii_hexdigit())),
+        "{text}"
+    );
+}
