@@ -12,6 +12,7 @@ pub mod montecarlo;
 pub mod output;
 pub mod plots;
 pub mod qemu;
+pub mod reference;
 pub mod replay;
 pub mod report;
 pub mod rng;

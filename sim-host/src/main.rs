@@ -25,6 +25,10 @@ enum Command {
     Scenarios {
         #[command(subcommand)]
         what: Option<ScenarioCmd>,
+        /// The list as one JSON array (name, description, kind, duration_s,
+        /// seed, constellation, fsw_float, fault_kinds).
+        #[arg(long)]
+        json: bool,
     },
     /// Re-run the flight software from a telemetry log and check that every
     /// reply is bit-identical to the recorded one.
@@ -57,6 +61,9 @@ enum ScenarioCmd {
         #[command(flatten)]
         set: cli::SetArgs,
     },
+    /// Print every scenario key (unit, type, range, default, meaning) as
+    /// Markdown, generated from the validation: docs/scenario-reference.md.
+    Reference,
 }
 
 /// On SIGINT or SIGTERM: remove every temporary the run created, say so,
@@ -96,10 +103,15 @@ fn main() -> ExitCode {
     }
     let result = match args.command {
         Command::Run(req) => cli::run(&req),
-        Command::Scenarios { what: None } => cli::list_scenarios(),
+        Command::Scenarios { what: None, json } => cli::list_scenarios(json),
         Command::Scenarios {
             what: Some(ScenarioCmd::Show { name, set }),
+            ..
         } => cli::show_scenario(&name, &set),
+        Command::Scenarios {
+            what: Some(ScenarioCmd::Reference),
+            ..
+        } => cli::scenario_reference(),
         Command::Replay(req) => cli::replay(&req),
         Command::Montecarlo(req) => cli::montecarlo(&req),
         Command::MontecarloMerge(req) => cli::merge(&req),

@@ -186,3 +186,63 @@ fn version_names_the_commit() {
         "{text}"
     );
 }
+
+#[test]
+fn scenarios_json_lists_every_built_in() {
+    let o = comcal(&["scenarios", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let list: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap_or_default();
+    let text = stdout(&comcal(&["scenarios"]));
+    assert_eq!(list.len(), text.lines().count());
+    for (entry, line) in list.iter().zip(text.lines()) {
+        let name = entry["name"].as_str().unwrap_or_default();
+        assert!(line.starts_with(&format!("{name} ")), "{line} / {entry}");
+        assert!(
+            entry["duration_s"].as_f64().is_some_and(|d| d > 0.0),
+            "{entry}"
+        );
+        let kind = entry["kind"].as_str().unwrap_or_default();
+        assert!(
+            ["fault", "designed", "table", "maneuver"].contains(&kind),
+            "{entry}"
+        );
+        assert_eq!(kind == "fault", name.starts_with("fault-"), "{entry}");
+    }
+    let optimal = list
+        .iter()
+        .find(|e| e["name"] == "optimal")
+        .cloned()
+        .unwrap_or_default();
+    assert_eq!(optimal["kind"], "designed");
+    assert_eq!(optimal["constellation"], "pair");
+}
+
+#[test]
+fn the_scenario_reference_is_current() {
+    let o = comcal(&["scenarios", "reference"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/scenario-reference.md");
+    let committed = std::fs::read_to_string(page).unwrap_or_default();
+    let generated = stdout(&o);
+    let first_difference = committed
+        .lines()
+        .zip(generated.lines())
+        .position(|(a, b)| a != b)
+        .map_or(String::new(), |i| format!(" (first at line {})", i + 1));
+    assert!(
+        committed == generated,
+        "docs/scenario-reference.md is not what the validation says{first_difference}; \
+         regenerate it: cargo run -p sim-host -- scenarios reference > docs/scenario-reference.md"
+    );
+    // Every key scenarios show prints has its row.
+    for line in stdout(&comcal(&["scenarios", "show", "optimal"])).lines() {
+        if let Some((key, _)) = line.split_once(" = ") {
+            assert!(
+                generated.contains(&format!(".{key}` |"))
+                    || generated.contains(&format!("| `{key}` |")),
+                "{key}"
+            );
+        }
+    }
+    assert!(generated.contains("| `truth.noise.accel_m_s2` | m/s^2 | number | finite, > 0 and at most 1 m/s^2 | required |"));
+}

@@ -33,5 +33,5 @@ pub use overrides::{FloatArg, Overrides, SetArgs};
 pub use print::print_summary;
 pub use replay::{replay, ReplayRequest};
 pub use run::{check_run_paths, run, FswSite, RunRequest};
-pub use scenarios::{list_scenarios, show_scenario};
+pub use scenarios::{list_scenarios, scenario_reference, show_scenario};
 pub use stdout::{out, stdout_closed, StdoutError};
