@@ -246,3 +246,52 @@ fn the_scenario_reference_is_current() {
     }
     assert!(generated.contains("| `truth.noise.accel_m_s2` | m/s^2 | number | finite, > 0 and at most 1 m/s^2 | required |"));
 }
+
+#[test]
+fn experiments_json_names_what_it_wrote_and_quick_figures_say_so() {
+    let dir = TempDir::new("experiments-json");
+    let out = dir.join("out");
+    let o = comcal(&[
+        "experiments",
+        "--quick",
+        "--quiet",
+        "--json",
+        "--out",
+        path(&out),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap_or_default();
+    assert_eq!(v["quick"], true, "{v}");
+    let files: Vec<&str> = v["files"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|f| f.as_str()).collect())
+        .unwrap_or_default();
+    assert_eq!(files.len(), 7, "{v}");
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap_or_default();
+        assert!(!text.is_empty(), "{f} missing");
+        if f.ends_with(".svg") {
+            assert!(text.contains("quick run: not an accuracy claim"), "{f}");
+        }
+    }
+    let fig14 = files.iter().find(|f| f.ends_with("fig14_models.svg"));
+    let fig14 = std::fs::read_to_string(fig14.copied().unwrap_or_default()).unwrap_or_default();
+    assert!(
+        fig14.contains("fused (coincides with"),
+        "figure 14 hides the fused line"
+    );
+    let headline = v["headline"].as_array().cloned().unwrap_or_default();
+    assert!(!headline.is_empty(), "{v}");
+    for h in &headline {
+        assert!(
+            h["rms_error_um"].as_f64().is_some_and(f64::is_finite),
+            "{h}"
+        );
+        assert!(
+            h["command"]
+                .as_str()
+                .is_some_and(|c| c.starts_with("comcal montecarlo")),
+            "{h}"
+        );
+    }
+}

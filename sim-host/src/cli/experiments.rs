@@ -33,6 +33,10 @@ pub struct ExperimentsRequest {
     /// again from this results.json, after a change of the tables' layout.
     #[arg(long, value_name = "FILE")]
     pub from_json: Option<PathBuf>,
+    /// Print what was written as one JSON object (out, quick, files,
+    /// headline figures with units) instead of the README block.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// The files written into the output directory besides the figures.
@@ -65,7 +69,7 @@ pub fn commit() -> String {
 /// figures into `req.out` (each file appears only when complete).
 pub fn experiments(req: &ExperimentsRequest) -> Result<ExitCode, CliError> {
     if let Some(json) = &req.from_json {
-        return render_again(json, &req.out);
+        return render_again(json, &req.out, req.json);
     }
     let plan = if req.quick {
         Plan::quick(req.seed)
@@ -120,6 +124,12 @@ pub fn experiments(req: &ExperimentsRequest) -> Result<ExitCode, CliError> {
         &req.out.join(RESULT_FILES[0]),
         render::results_md(&results).as_bytes(),
     )?;
+    let mut written: Vec<PathBuf> = RESULT_FILES.iter().map(|f| req.out.join(f)).collect();
+    written.extend(figures.iter().cloned());
+    if req.json {
+        println!("{}", written_json(&req.out, &results, &written));
+        return Ok(ExitCode::SUCCESS);
+    }
     println!("{}", render::readme_block(&results));
     println!(
         "wrote {} and {} figures into {}",
@@ -130,9 +140,24 @@ pub fn experiments(req: &ExperimentsRequest) -> Result<ExitCode, CliError> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `experiments --json`: the directory, whether it was a quick run, every
+/// file written and the headline figures.
+fn written_json(out: &Path, res: &Results, files: &[PathBuf]) -> serde_json::Value {
+    serde_json::json!({
+        "out": out.display().to_string(),
+        "quick": res.quick,
+        "campaign_seed": res.campaign_seed,
+        "runs_per_cell": res.runs_per_cell,
+        "duration_s": res.duration_s,
+        "commit": res.commit,
+        "files": files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>(),
+        "headline": render::headline_json(res),
+    })
+}
+
 /// `--from-json`: the tables of a finished run formatted again (after a
 /// change of the rendering only); the figures and the JSON stay as they are.
-fn render_again(json: &Path, out: &Path) -> Result<ExitCode, CliError> {
+fn render_again(json: &Path, out: &Path, as_json: bool) -> Result<ExitCode, CliError> {
     let res = read_results(json)?;
     out_dir(out)?;
     check_output_dir("--out", out, &RESULT_FILES[..1])?;
@@ -140,6 +165,10 @@ fn render_again(json: &Path, out: &Path) -> Result<ExitCode, CliError> {
         &out.join(RESULT_FILES[0]),
         render::results_md(&res).as_bytes(),
     )?;
+    if as_json {
+        println!("{}", written_json(out, &res, &[out.join(RESULT_FILES[0])]));
+        return Ok(ExitCode::SUCCESS);
+    }
     println!("{}", render::readme_block(&res));
     Ok(ExitCode::SUCCESS)
 }
@@ -185,6 +214,10 @@ fn tempdir(out: &Path) -> Result<ScratchDir, CliError> {
     ScratchDir::create(&p).map_err(|e| err(format!("{}: {e}", p.display())))
 }
 
+/// What every figure of a `--quick` run says after its title: a few
+/// seeds of short runs measure nothing to quote.
+pub const QUICK_NOTE: &str = "quick run: not an accuracy claim";
+
 /// The figures: 11-14 on the first seed of Table 5's telemetry, and
 /// accuracy against thrust noise from Table 3.
 fn write_figures(
@@ -210,9 +243,14 @@ fn write_figures(
     tick();
     let without = super::figures::run_without_outlier_removal(&s)?;
     tick();
-    let mut files = super::figures::write_plots(dir, &s, &r, &without)?;
+    let note = plan.quick.then_some(QUICK_NOTE);
+    let mut files = super::figures::write_plots_noted(dir, &s, &r, &without, note)?;
     let p = dir.join(render::FIGURES[4].0);
-    draw(&p, &[accuracy_panel(res)])?;
+    let mut panel = accuracy_panel(res);
+    if let Some(n) = note {
+        panel.title = format!("{} ({n})", panel.title);
+    }
+    draw(&p, &[panel])?;
     files.push(p);
     Ok(files)
 }

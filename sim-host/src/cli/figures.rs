@@ -45,6 +45,18 @@ pub fn write_plots(
     r: &RunResult,
     without_outlier_removal: &[EstimateFrame],
 ) -> Result<Vec<PathBuf>, CliError> {
+    write_plots_noted(dir, s, r, without_outlier_removal, None)
+}
+
+/// [`write_plots`] with `note` after every panel's title (a quick run's
+/// "not an accuracy claim").
+pub fn write_plots_noted(
+    dir: &Path,
+    s: &Scenario,
+    r: &RunResult,
+    without_outlier_removal: &[EstimateFrame],
+    note: Option<&str>,
+) -> Result<Vec<PathBuf>, CliError> {
     std::fs::create_dir_all(dir).map_err(|e| err(format!("{}: {e}", dir.display())))?;
     let Some(series) = &r.series else {
         return Ok(Vec::new());
@@ -62,7 +74,12 @@ pub fn write_plots(
         (PLOT_FILES[3], fig14(&est, truth)),
     ];
     let mut out = Vec::new();
-    for (name, panels) in files {
+    for (name, mut panels) in files {
+        if let Some(n) = note {
+            for panel in &mut panels {
+                panel.title = format!("{} ({n})", panel.title);
+            }
+        }
         let p = dir.join(name);
         draw(&p, &panels)?;
         out.push(p);

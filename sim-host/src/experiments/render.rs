@@ -140,14 +140,10 @@ fn mc_command(res: &Results, scenario: &str) -> String {
     c
 }
 
-/// The headline: the paper's figure, comcal's, the bound, the command.
-fn headline(out: &mut String, res: &Results) {
-    let _ = writeln!(out, "### Headline\n");
-    let _ = writeln!(
-        out,
-        "| at 0.3 uN thrust noise, d = 200 um | paper | comcal RMS error (um) | bound RMS (um) | within 3 sigma | worst tilt primary / secondary (nrad) | command |\n| --- | --- | --- | --- | --- | --- | --- |"
-    );
-    let rows = [
+/// The headline's rows: what, its row (if the plan ran it) and the
+/// paper's figure for it.
+pub fn headline_rows(res: &Results) -> [(&'static str, Option<&RowStats>, &'static str); 5] {
+    [
         (
             "designed maneuver, comcal estimator",
             res.rows.iter().find(|r| {
@@ -185,8 +181,41 @@ fn headline(out: &mut String, res: &Results) {
             res.row(Table::Table5, labels::PAPER_LITERAL),
             "15 um (its Table 5)",
         ),
-    ];
-    for (what, r, paper) in rows {
+    ]
+}
+
+/// The headline as `experiments --json` prints it: per row what it is,
+/// the paper's figure, comcal's figures with units, and the command that
+/// repeats it.
+pub fn headline_json(res: &Results) -> Vec<serde_json::Value> {
+    headline_rows(res)
+        .into_iter()
+        .filter_map(|(what, r, paper)| {
+            let r = r.filter(|r| r.runs_ok > 0)?;
+            Some(serde_json::json!({
+                "what": what,
+                "paper": paper,
+                "scenario": r.scenario,
+                "rms_error_um": r.rms_error_um,
+                "bound_rms_um": r.bound_rms_um,
+                "within_3_sigma": r.within_3_sigma,
+                "runs_ok": r.runs_ok,
+                "max_tilt_primary_nrad": r.max_tilt_nrad.primary,
+                "max_tilt_secondary_nrad": r.max_tilt_nrad.secondary,
+                "command": mc_command(res, &r.scenario),
+            }))
+        })
+        .collect()
+}
+
+/// The headline: the paper's figure, comcal's, the bound, the command.
+fn headline(out: &mut String, res: &Results) {
+    let _ = writeln!(out, "### Headline\n");
+    let _ = writeln!(
+        out,
+        "| at 0.3 uN thrust noise, d = 200 um | paper | comcal RMS error (um) | bound RMS (um) | within 3 sigma | worst tilt primary / secondary (nrad) | command |\n| --- | --- | --- | --- | --- | --- | --- |"
+    );
+    for (what, r, paper) in headline_rows(res) {
         if let Some(r) = r.filter(|r| r.runs_ok > 0) {
             let _ = writeln!(
                 out,
