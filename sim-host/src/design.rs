@@ -110,6 +110,9 @@ pub struct DesignRequest {
     /// The constellation flown: a triangle's maneuver must keep the
     /// primary's second beam in the cone too.
     pub constellation: crate::truth::Constellation,
+    /// The scenario the design starts from, before the fields above are
+    /// set in it (`design --set`); none: the paper's.
+    pub base: Option<Scenario>,
 }
 
 impl DesignRequest {
@@ -123,6 +126,7 @@ impl DesignRequest {
             seed: 2026,
             name: "designed".into(),
             constellation: crate::truth::Constellation::Pair,
+            base: None,
         }
     }
 }
@@ -267,7 +271,7 @@ fn probe_force(base: &Scenario) -> Result<ForceProbe, SimError> {
 /// offset at this thrust noise, the onboard tuning scaled to the noise as
 /// in table 3, no excitation.
 pub fn base_scenario(req: &DesignRequest) -> Scenario {
-    let mut s = scenario::paper();
+    let mut s = req.base.clone().unwrap_or_else(scenario::paper);
     s.name = req.name.clone();
     s.seed = req.seed;
     s.duration_s = req.duration_s;

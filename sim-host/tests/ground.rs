@@ -101,6 +101,20 @@ fn set_refuses_unknown_keys_wrong_types_and_ranges_by_name() {
         &["bench", "--set", "truth.dt_s=1"],
         &["truth.dt_s", "0.2 s"],
     );
+    refused(
+        &[
+            "montecarlo",
+            "--runs",
+            "1",
+            "--set",
+            "onboard.mpc_horizon_steps=0",
+        ],
+        &["--set onboard.mpc_horizon_steps=0", "1 to 64 control steps"],
+    );
+    refused(
+        &["design", "--quiet", "--set", "truth.nois.accel_m_s2=1"],
+        &["did you mean 'noise'?"],
+    );
 }
 
 #[test]

@@ -67,6 +67,10 @@ pub struct DesignArgs {
     /// every spacecraft must stay in the cone.
     #[arg(long)]
     pub triangle: bool,
+    /// Keys of the paper's scenario the design starts from (the options
+    /// above are set after them and win).
+    #[command(flatten)]
+    pub set: super::overrides::SetArgs,
 }
 
 fn check(a: &DesignArgs) -> Result<DesignRequest, CliError> {
@@ -106,6 +110,11 @@ fn check(a: &DesignArgs) -> Result<DesignRequest, CliError> {
             crate::truth::Constellation::Triangle
         } else {
             crate::truth::Constellation::Pair
+        },
+        base: if a.set.settings.is_empty() {
+            None
+        } else {
+            Some(a.set.apply(&crate::scenario::paper())?)
         },
     })
 }
