@@ -21,7 +21,8 @@ enum Command {
     /// Run one calibration and print its summary (estimate, truth, error,
     /// 1-sigma in um; beam tilt in nrad; frames; timing).
     Run(cli::RunRequest),
-    /// List the built-in scenarios, or print one as TOML (`show NAME`).
+    /// List the built-in scenarios, print one as TOML (`show NAME`), or
+    /// every key with its unit and range (`reference`).
     Scenarios {
         #[command(subcommand)]
         what: Option<ScenarioCmd>,

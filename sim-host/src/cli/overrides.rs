@@ -56,7 +56,8 @@ pub struct SetArgs {
     /// Set one scenario key, as `comcal scenarios show` names it (a dotted
     /// path, array elements as name[i]), to a TOML value: e.g. --set
     /// truth.primary.thrust_noise_n=3e-7, --set onboard.float=f32. Repeatable;
-    /// applied in order, before the options above; checked as in a file.
+    /// applied in order, before the command's own options (which win);
+    /// checked as in a file. Every key: docs/scenario-reference.md.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub settings: Vec<Setting>,
 }
