@@ -10,7 +10,7 @@ use std::process::ExitCode;
 /// link stays within 10 nrad: two-spacecraft truth, flight software driven
 /// through encoded frames, telemetry record and bit-exact replay.
 #[derive(Parser, Debug)]
-#[command(name = "comcal", version)]
+#[command(name = "comcal", version = env!("COMCAL_VERSION_LONG"))]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -21,10 +21,15 @@ enum Command {
     /// Run one calibration and print its summary (estimate, truth, error,
     /// 1-sigma in um; beam tilt in nrad; frames; timing).
     Run(cli::RunRequest),
-    /// List the built-in scenarios, or print one as TOML (`show NAME`).
+    /// List the built-in scenarios, print one as TOML (`show NAME`), or
+    /// every key with its unit and range (`reference`).
     Scenarios {
         #[command(subcommand)]
         what: Option<ScenarioCmd>,
+        /// The list as one JSON array (name, description, kind, duration_s,
+        /// seed, constellation, fsw_float, fault_kinds).
+        #[arg(long)]
+        json: bool,
     },
     /// Re-run the flight software from a telemetry log and check that every
     /// reply is bit-identical to the recorded one.
@@ -56,9 +61,14 @@ enum Command {
 enum ScenarioCmd {
     /// Print one scenario as TOML (what `--scenario FILE.toml` reads back).
     Show {
-        /// Built-in scenario name.
+        /// Built-in scenario name, or a scenario .toml file.
         name: String,
+        #[command(flatten)]
+        set: cli::SetArgs,
     },
+    /// Print every scenario key (unit, type, range, default, meaning) as
+    /// Markdown, generated from the validation: docs/scenario-reference.md.
+    Reference,
 }
 
 /// On SIGINT or SIGTERM: remove every temporary the run created, say so,
@@ -98,10 +108,15 @@ fn main() -> ExitCode {
     }
     let result = match args.command {
         Command::Run(req) => cli::run(&req),
-        Command::Scenarios { what: None } => cli::list_scenarios(),
+        Command::Scenarios { what: None, json } => cli::list_scenarios(json),
         Command::Scenarios {
-            what: Some(ScenarioCmd::Show { name }),
-        } => cli::show_scenario(&name),
+            what: Some(ScenarioCmd::Show { name, set }),
+            ..
+        } => cli::show_scenario(&name, &set),
+        Command::Scenarios {
+            what: Some(ScenarioCmd::Reference),
+            ..
+        } => cli::scenario_reference(),
         Command::Replay(req) => cli::replay(&req),
         Command::Estimate(req) => cli::estimate_cmd(&req),
         Command::Montecarlo(req) => cli::montecarlo(&req),
