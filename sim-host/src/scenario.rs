@@ -698,29 +698,6 @@ fn too_many_windows(text: &str) -> Option<ScenarioError> {
 }
 
 impl Scenario {
-    /// A built-in by name, or a `.toml` file by path.
-    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
-        if name_or_path.ends_with(".toml") {
-            let text =
-                std::fs::read_to_string(name_or_path).map_err(|source| ScenarioError::Read {
-                    path: name_or_path.into(),
-                    source,
-                })?;
-            let s = match toml::from_str::<toml::Table>(&text) {
-                Ok(t) if t.contains_key("extends") => {
-                    let dir = std::path::Path::new(name_or_path)
-                        .parent()
-                        .unwrap_or(std::path::Path::new("."));
-                    text::from_table(&text::resolve_extends(t, dir, 0)?)?
-                }
-                _ => Self::from_toml(&text)?,
-            };
-            s.validate()?;
-            return Ok(s);
-        }
-        text::builtin(name_or_path)
-    }
-
     /// Parse TOML.
     pub fn from_toml(text: &str) -> Result<Self, ScenarioError> {
         toml::from_str(text).map_err(|e| too_many_windows(text).unwrap_or(ScenarioError::Parse(e)))

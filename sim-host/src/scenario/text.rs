@@ -15,6 +15,31 @@ use toml::{Table, Value};
 /// that extends a built-in is two; a cycle ends here, named.
 pub const MAX_EXTENDS_DEPTH: usize = 8;
 
+impl Scenario {
+    /// A built-in by name, or a `.toml` file by path.
+    pub fn load(name_or_path: &str) -> Result<Self, ScenarioError> {
+        if name_or_path.ends_with(".toml") {
+            let text =
+                std::fs::read_to_string(name_or_path).map_err(|source| ScenarioError::Read {
+                    path: name_or_path.into(),
+                    source,
+                })?;
+            let s = match toml::from_str::<toml::Table>(&text) {
+                Ok(t) if t.contains_key("extends") => {
+                    let dir = std::path::Path::new(name_or_path)
+                        .parent()
+                        .unwrap_or(std::path::Path::new("."));
+                    from_table(&resolve_extends(t, dir, 0)?)?
+                }
+                _ => Scenario::from_toml(&text)?,
+            };
+            s.validate()?;
+            return Ok(s);
+        }
+        builtin(name_or_path)
+    }
+}
+
 /// The built-in called `name` (its refusal names the nearest).
 pub fn builtin(name: &str) -> Result<Scenario, ScenarioError> {
     if let Some(s) = builtins().into_iter().find(|s| s.name == name) {
