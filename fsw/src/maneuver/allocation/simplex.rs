@@ -34,6 +34,10 @@ impl<T: RealField + Copy> Layout<'_, T> {
     /// Phase 1 into the zeroed `tab`: the sum of the artificials
     /// minimised from the initial basis; [`AllocationError::Infeasible`]
     /// when it stays above the tolerance.
+    // Always inlined, as it was as an `Allocator` method: out of line
+    // behind the `Layout` the allocator lends it, the configuring stack
+    // grew (f64: 84,880 B inlined, 87,872 B not; f32: 53,772 B, 55,100 B).
+    #[inline(always)]
     pub(super) fn phase1(
         &self,
         tab: &mut Tableau<T>,
