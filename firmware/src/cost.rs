@@ -72,6 +72,9 @@ fn calibration_loop() {
     }
 }
 
+/// Ticks since `t0`, modulo the counter's 24 bits: an interval longer than
+/// 2^24 ticks (671 M instructions at QEMU's 40 a tick) would read short.
+/// The longest measured is the configuration, 50 M at its goal.
 fn ticks_since(t0: u32) -> u32 {
     t0.wrapping_sub(now()) & SYST_MASK
 }
@@ -87,6 +90,9 @@ pub struct Meter {
     /// control steps' own mark is measured apart.
     setup_high_water: Option<(usize, bool)>,
     frame_ticks: u64,
+    /// Ticks of the frames before the first control step (the
+    /// configuration: how long a restarted flight software is blind).
+    configure_ticks: u64,
     steps: u32,
     sum_ticks: u64,
     max_ticks: u32,
@@ -111,6 +117,7 @@ impl Meter {
             paint_bottom,
             setup_high_water: None,
             frame_ticks: 0,
+            configure_ticks: 0,
             steps: 0,
             sum_ticks: 0,
             max_ticks: 0,
@@ -137,6 +144,7 @@ impl Meter {
         // steps; every sensor frame is answered.
         if !replied {
             if self.steps == 0 {
+                self.configure_ticks += u64::from(ticks);
                 // Before the first control step: the configuration. Painted
                 // again, the steps measure their own mark.
                 let hw = high_water(self.stack_top, self.paint_bottom);
@@ -170,7 +178,7 @@ impl Meter {
         };
         let at_least = |clipped: bool| if clipped { ">=" } else { "" };
         hprintln!(
-            "cost: steps {} instructions/step mean {} max {} min {} stack high-water {}{} bytes configuring {}{} stepping {}{}",
+            "cost: steps {} instructions/step mean {} max {} min {} stack high-water {}{} bytes configuring {}{} stepping {}{} configure-instructions {}",
             self.steps,
             mean,
             self.instructions(u64::from(self.max_ticks)),
@@ -180,7 +188,8 @@ impl Meter {
             at_least(setup.1),
             setup.0,
             at_least(stepping.1),
-            stepping.0
+            stepping.0,
+            self.instructions(self.configure_ticks)
         );
     }
 }

@@ -306,7 +306,8 @@ fn fsw_cost_figures() {
         println!(
             "FSW-COST {float} steps {} instructions_per_step_mean {} instructions_per_step_max {} \
              instructions_per_step_min {} stack_high_water_bytes {}{} \
-             stack_high_water_configuring_bytes {} stack_high_water_stepping_bytes {}",
+             stack_high_water_configuring_bytes {} stack_high_water_stepping_bytes {} \
+             configure_instructions {}",
             c.steps,
             c.instructions_mean,
             c.instructions_max,
@@ -314,7 +315,8 @@ fn fsw_cost_figures() {
             if c.stack_clipped { ">=" } else { "" },
             c.stack_bytes,
             part(c.stack_configuring_bytes),
-            part(c.stack_stepping_bytes)
+            part(c.stack_stepping_bytes),
+            part(c.configure_instructions)
         );
     }
 }

@@ -36,6 +36,10 @@ pub struct CostFigures {
     pub stack_configuring_bytes: Option<u64>,
     /// See `stack_configuring_bytes`.
     pub stack_stepping_bytes: Option<u64>,
+    /// Instructions of the frames before the first control step (the
+    /// configuration, and so a restart's recovery); `None` from a firmware
+    /// that does not report it.
+    pub configure_instructions: Option<u64>,
 }
 
 /// The last report line of a `cost` build's semihosting output.
@@ -62,6 +66,7 @@ pub fn parse_cost(console: &str) -> Option<CostFigures> {
         stack_clipped: clipped,
         stack_configuring_bytes: part("configuring"),
         stack_stepping_bytes: part("stepping"),
+        configure_instructions: num("configure-instructions"),
     })
 }
 
@@ -132,7 +137,7 @@ mod tests {
     fn the_last_report_is_read_with_its_parts_of_the_stack() {
         let console = "cost: calibration 50000 ticks per 1000002 instructions\n\
             cost: steps 100 instructions/step mean 5 max 9 min 1 stack high-water 700 bytes configuring 700 stepping 400\n\
-            cost: steps 200 instructions/step mean 6 max 10 min 1 stack high-water 800 bytes configuring 700 stepping >=800\n";
+            cost: steps 200 instructions/step mean 6 max 10 min 1 stack high-water 800 bytes configuring 700 stepping >=800 configure-instructions 123456789\n";
         let c = parse_cost(console);
         assert!(c.is_some());
         let Some(c) = c else { return };
@@ -143,6 +148,7 @@ mod tests {
         assert_eq!((c.stack_bytes, c.stack_clipped), (800, false));
         assert_eq!(c.stack_configuring_bytes, Some(700));
         assert_eq!(c.stack_stepping_bytes, Some(800));
+        assert_eq!(c.configure_instructions, Some(123_456_789));
     }
 
     #[test]
@@ -157,5 +163,6 @@ mod tests {
             (c.stack_configuring_bytes, c.stack_stepping_bytes),
             (None, None)
         );
+        assert_eq!(c.configure_instructions, None);
     }
 }
