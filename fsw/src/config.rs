@@ -297,21 +297,33 @@ pub fn fit_plan_to_thrusters(m: &mut ManeuverConfig, share: f64) -> Result<f64, 
 
 /// The largest scale of the peak box `peak` (torque N m, force N) whose
 /// every corner is within `share` of the thrusters' capability.
+///
+/// The same answer as allocating all 64 sign combinations in full, for
+/// less: a channel with no peak has no sign to flip (its two corners are
+/// the same wrench), so only the corners of the channels with a peak are
+/// tried, and a corner is first asked only whether it fits (phase 1 of the
+/// simplex), which makes its scale 1; the full allocation, with its
+/// bisection towards the largest feasible fraction, runs only for a corner
+/// that does not. The one difference: a corner that fits but whose
+/// minimum-thrust solve would have run out of its iteration budget no
+/// longer refuses the plan.
 fn corner_scale(
     alloc: &crate::maneuver::Allocator<f64>,
     peak: &[f64; 6],
     share: f64,
 ) -> Result<f64, UnflyableConfig> {
-    let mut worst = 1.0_f64;
+    let refused = |_| UnflyableConfig("excitation plan not allocatable");
     let p = |i: usize| peak.get(i).copied().unwrap_or(0.0) / share;
-    for corner in 0u32..64 {
+    let signed: u32 = (0..6).filter(|&i| p(i) != 0.0).map(|i| 1 << i).sum();
+    let mut worst = 1.0_f64;
+    for corner in (0u32..64).filter(|c| c & !signed == 0) {
         let sign = |bit: u32| if corner & (1 << bit) == 0 { 1.0 } else { -1.0 };
         let t = nalgebra::Vector3::new(sign(0) * p(0), sign(1) * p(1), sign(2) * p(2));
         let f = nalgebra::Vector3::new(sign(3) * p(3), sign(4) * p(4), sign(5) * p(5));
-        let a = alloc
-            .allocate(&f, &t)
-            .map_err(|_| UnflyableConfig("excitation plan not allocatable"))?;
-        worst = worst.min(a.scale);
+        if alloc.fits(&f, &t).map_err(refused)? {
+            continue;
+        }
+        worst = worst.min(alloc.allocate(&f, &t).map_err(refused)?.scale);
     }
     Ok(worst)
 }
@@ -342,4 +354,70 @@ pub fn check_authority(alloc: &crate::maneuver::Allocator<f64>) -> Result<(), Un
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maneuver::Allocator;
+
+    /// The plan fit as it was: every one of the 64 corners allocated in
+    /// full.
+    fn corner_scale_all_64(alloc: &Allocator<f64>, peak: &[f64; 6], share: f64) -> Option<f64> {
+        let mut worst = 1.0_f64;
+        let p = |i: usize| peak.get(i).copied().unwrap_or(0.0) / share;
+        for corner in 0u32..64 {
+            let sign = |bit: u32| if corner & (1 << bit) == 0 { 1.0 } else { -1.0 };
+            let t = nalgebra::Vector3::new(sign(0) * p(0), sign(1) * p(1), sign(2) * p(2));
+            let f = nalgebra::Vector3::new(sign(3) * p(3), sign(4) * p(4), sign(5) * p(5));
+            worst = worst.min(alloc.allocate(&f, &t).ok()?.scale);
+        }
+        Some(worst)
+    }
+
+    /// The corners tried only where a channel has a peak, and allocated in
+    /// full only where they do not fit, give the scale of all 64 allocated
+    /// in full, to the bit: peak boxes that fit and that do not, with
+    /// channels off, on the paper's layout.
+    #[test]
+    fn the_plan_fit_gives_the_scale_of_all_64_corners_allocated() {
+        let frame = ConfigFrame::paper(Role::Primary);
+        let alloc = Allocator::<f64>::new(&frame.thrusters);
+        assert!(alloc.is_ok());
+        let Ok(alloc) = alloc else { return };
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut fitted, mut cut) = (0, 0);
+        for _ in 0..200 {
+            let mut peak = [0.0; 6];
+            for (i, v) in peak.iter_mut().enumerate() {
+                if next() < 0.4 {
+                    continue;
+                }
+                // Torques up to 2e-3 N m, forces up to 2e-4 N: some boxes
+                // within the layout's capability, some beyond it.
+                let top = if i < 3 { 2e-3 } else { 2e-4 };
+                *v = top * libm::pow(10.0, -3.0 * next());
+            }
+            let share = 0.5 + 0.5 * next();
+            let old = corner_scale_all_64(&alloc, &peak, share);
+            let new = corner_scale(&alloc, &peak, share).ok();
+            assert_eq!(
+                old.map(f64::to_bits),
+                new.map(f64::to_bits),
+                "{peak:?} {share}"
+            );
+            match new {
+                Some(s) if s < 1.0 => cut += 1,
+                Some(_) => fitted += 1,
+                None => {}
+            }
+        }
+        assert!(fitted > 20 && cut > 20, "fitted {fitted}, cut {cut}");
+    }
 }

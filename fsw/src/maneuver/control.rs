@@ -48,8 +48,16 @@ use crate::math::lit;
 /// Steady-state Kalman gain `[k_theta, k_omega, k_bias]` of the three-state
 /// per-axis model (`F` constant-acceleration with a constant bias, white
 /// acceleration noise `sigma_alpha` per sample, bias random walk
-/// `sigma_bias` per sample, angle noise `sigma_meas`), by Riccati iteration in
-/// f64 (done once at start-up). `None` if it does not converge.
+/// `sigma_bias` per sample, angle noise `sigma_meas`), in f64 (done once at
+/// configuration): `K = P H^T / (H P H^T + r)` from the predicted
+/// covariance `P` of [`dare_predicted_covariance`]. `None` if that finds no
+/// stabilising solution.
+///
+/// No closed form: the acceleration noise enters through `[dt^2/2, dt, 0]`
+/// and the bias walk through the third state, a process noise of rank two,
+/// where the closed forms of the alpha-beta-gamma filters hold for one
+/// noise (the Wiener-process acceleration); so the Riccati equation is
+/// solved by doubling, as for any size.
 pub fn steady_kalman_gain(
     dt_s: f64,
     sigma_alpha: f64,
@@ -63,27 +71,68 @@ pub fn steady_kalman_gain(
         + Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, sigma_bias * sigma_bias));
     let h = RowVector3::new(1.0, 0.0, 0.0);
     let r = sigma_meas * sigma_meas;
-    // Start from a wide prior scaled to the problem.
-    let mut p = Matrix3::from_diagonal(&Vector3::new(r * 1e4, r * 1e2, r));
-    let mut k_prev = Vector3::zeros();
-    for it in 0..200_000 {
-        let pp = f * p * f.transpose() + q;
-        let s = (h * pp * h.transpose()).x + r;
-        if !(s.is_finite() && s > 0.0) {
+    let p = dare_predicted_covariance(&f, &q, &h, r)?;
+    let s = (h * p * h.transpose()).x + r;
+    let k = p * h.transpose() / s;
+    (s.is_finite() && s > 0.0 && k.iter().all(|v| v.is_finite())).then_some([k.x, k.y, k.z])
+}
+
+/// Doublings [`dare_predicted_covariance`] may take: `k` of them stand for
+/// `2^k` steps of the Riccati recursion, so 64 are far beyond any observer
+/// that settles at all (the slowest here, a bias pole at 0.9999 a step,
+/// converges in about 20).
+const MAX_DOUBLINGS: usize = 64;
+
+/// The predicted (a priori) steady-state covariance of a filter with one
+/// measurement, the stabilising solution of the discrete algebraic
+/// Riccati equation
+/// `P = F P F^T - F P H^T (H P H^T + r)^-1 H P F^T + Q`,
+/// by the structure-preserving doubling algorithm (Chu, Fan, Lin and Wang
+/// 2004) on its dual control form `X = A^T X (I + G X)^-1 A + Q` with
+/// `A = F^T`, `G = H^T H / r`:
+/// `W = I + G_k H_k`, `A_k+1 = A_k W^-1 A_k`,
+/// `G_k+1 = G_k + A_k W^-1 G_k A_k^T`, `H_k+1 = H_k + A_k^T H_k W^-1 A_k`,
+/// from `A_0 = A`, `G_0 = G`, `H_0 = Q`; `H_k` is the `2^k`-th iterate of
+/// the Riccati recursion from `P = 0`, so it converges quadratically where
+/// the fixed-point recursion converges at the square of the slowest
+/// closed-loop pole a step (a bias pole at 0.997 took tens of thousands of
+/// iterations to 1e-12). Stops when a doubling moves no element of `H` by
+/// more than 1e-15 of its largest; `None` if it does not within
+/// [`MAX_DOUBLINGS`], or meets a singular `W` or a non-finite value.
+pub fn dare_predicted_covariance<const N: usize>(
+    f: &nalgebra::SMatrix<f64, N, N>,
+    q: &nalgebra::SMatrix<f64, N, N>,
+    h: &nalgebra::SMatrix<f64, 1, N>,
+    r: f64,
+) -> Option<nalgebra::SMatrix<f64, N, N>>
+where
+    nalgebra::Const<N>: nalgebra::DimMin<nalgebra::Const<N>, Output = nalgebra::Const<N>>,
+{
+    use nalgebra::SMatrix;
+    if !(r.is_finite() && r > 0.0) {
+        return None;
+    }
+    let mut a = f.transpose();
+    let mut g = h.transpose() * h / r;
+    let mut x = *q;
+    for _ in 0..MAX_DOUBLINGS {
+        let w = SMatrix::<f64, N, N>::identity() + g * x;
+        let lu = w.lu();
+        let w_inv_a = lu.solve(&a)?;
+        let w_inv_g = lu.solve(&g)?;
+        let x_next = x + a.transpose() * x * w_inv_a;
+        let g_next = g + a * w_inv_g * a.transpose();
+        a *= w_inv_a;
+        let x_next = (x_next + x_next.transpose()) * 0.5;
+        g = (g_next + g_next.transpose()) * 0.5;
+        if !x_next.iter().chain(g.iter()).all(|v| v.is_finite()) {
             return None;
         }
-        let k = pp * h.transpose() / s;
-        p = (Matrix3::identity() - k * h) * pp;
-        p = (p + p.transpose()) * 0.5;
-        let dk = (k - k_prev).abs();
-        let converged = dk
-            .iter()
-            .zip(k.iter())
-            .all(|(d, kv)| *d <= 1e-12 * kv.abs().max(1e-300));
-        if it > 100 && converged {
-            return Some([k.x, k.y, k.z]);
+        let step = (x_next - x).amax();
+        x = x_next;
+        if step <= 1e-15 * x.amax() {
+            return Some(x);
         }
-        k_prev = k;
     }
     None
 }
@@ -209,6 +258,175 @@ pub fn roll_from_tilts_rad(tilt_y_rad: f64, tilt2_y_rad: f64, cos_a: f64, sin_a:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Riccati recursion the gain was designed by until the doubling,
+    /// from the same wide prior: stopped as it was when a step moved the
+    /// gain by less than 1e-12 of itself (`to_fixed_point` false; up to
+    /// 200,000 steps), or run on until a step no longer changes the
+    /// covariance (up to 4,000,000).
+    fn gain_by_iteration(
+        dt_s: f64,
+        sa: f64,
+        sb: f64,
+        sm: f64,
+        to_fixed_point: bool,
+    ) -> Option<[f64; 3]> {
+        use nalgebra::{Matrix3, RowVector3};
+        let f = Matrix3::new(1.0, dt_s, 0.5 * dt_s * dt_s, 0.0, 1.0, dt_s, 0.0, 0.0, 1.0);
+        let g = Vector3::new(0.5 * dt_s * dt_s, dt_s, 0.0);
+        let q = g * g.transpose() * (sa * sa)
+            + Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, sb * sb));
+        let h = RowVector3::new(1.0, 0.0, 0.0);
+        let r = sm * sm;
+        let mut p = Matrix3::from_diagonal(&Vector3::new(r * 1e4, r * 1e2, r));
+        let mut k_prev = Vector3::zeros();
+        let steps = if to_fixed_point { 4_000_000 } else { 200_000 };
+        for it in 0..steps {
+            let pp = f * p * f.transpose() + q;
+            let s = (h * pp * h.transpose()).x + r;
+            let k = pp * h.transpose() / s;
+            let p_prev = p;
+            p = (Matrix3::identity() - k * h) * pp;
+            p = (p + p.transpose()) * 0.5;
+            if to_fixed_point && p == p_prev {
+                return Some([k.x, k.y, k.z]);
+            }
+            let converged = !to_fixed_point
+                && (k - k_prev)
+                    .iter()
+                    .zip(k.iter())
+                    .all(|(d, kv)| d.abs() <= 1e-12 * kv.abs().max(1e-300));
+            if it > 100 && converged {
+                return Some([k.x, k.y, k.z]);
+            }
+            k_prev = k;
+        }
+        None
+    }
+
+    /// The doubling's gain is the fixed point of the Riccati recursion, on
+    /// the noises the flight software designs for (pitch and yaw on the
+    /// tilts, roll on the star tracker or on two tilts; the paper's thrust
+    /// noise and three times it; bias walks from 1e-13 to 1e-11), to 1e-12.
+    /// The recursion as it was stopped (a step moving the gain by less than
+    /// 1e-12 of itself) was up to 5e-8 short of it on the star tracker's
+    /// slow bias pole, and closer on the tilts': the doubling's gain is the
+    /// more accurate, and moves the flight's last bits.
+    #[test]
+    fn the_doubling_gives_the_gain_the_riccati_iteration_converges_to() {
+        let mut worst_as_stopped = 0.0_f64;
+        for sa in [2.3e-10, 4.2e-10, 7e-10] {
+            for sb in [1e-13, 1e-12, 1e-11] {
+                for sm in [0.5e-9, 0.65e-9, 5e-6] {
+                    let fixed = gain_by_iteration(0.1, sa, sb, sm, true);
+                    let stopped = gain_by_iteration(0.1, sa, sb, sm, false);
+                    let new = steady_kalman_gain(0.1, sa, sb, sm);
+                    assert!(
+                        fixed.is_some() && stopped.is_some() && new.is_some(),
+                        "{sa} {sb} {sm}: {fixed:?} {stopped:?} {new:?}"
+                    );
+                    let (Some(fixed), Some(stopped), Some(new)) = (fixed, stopped, new) else {
+                        continue;
+                    };
+                    for ((f, s), n) in fixed.iter().zip(stopped.iter()).zip(new.iter()) {
+                        assert!(
+                            (f - n).abs() <= 1e-12 * f.abs(),
+                            "{sa} {sb} {sm}: {fixed:?} {new:?}"
+                        );
+                        worst_as_stopped = worst_as_stopped.max((s - n).abs() / f.abs());
+                    }
+                }
+            }
+        }
+        assert!(worst_as_stopped < 1e-6, "{worst_as_stopped}");
+    }
+
+    /// Scalar: `x = a^2 x r / (x + r) + q`, whose positive root is
+    /// `(b + sqrt(b^2 + 4 q r)) / 2` with `b = q - (1 - a^2) r`: a random
+    /// walk (a = 1), a stable and an unstable state.
+    #[test]
+    fn the_doubling_solves_the_scalar_riccati_equation_in_closed_form() {
+        for (a, q, r) in [
+            (1.0, 1e-4, 1.0),
+            (0.9, 2.0, 0.5),
+            (1.2, 1e-20, 2.5e-19),
+            (1.0, 1e-24, 2.5e-19),
+        ] {
+            let p = dare_predicted_covariance(
+                &nalgebra::SMatrix::<f64, 1, 1>::new(a),
+                &nalgebra::SMatrix::<f64, 1, 1>::new(q),
+                &nalgebra::SMatrix::<f64, 1, 1>::new(1.0),
+                r,
+            );
+            let b = q - (1.0 - a * a) * r;
+            let want = 0.5 * (b + (b * b + 4.0 * q * r).sqrt());
+            let got = p.map_or(f64::NAN, |p| p.x);
+            assert!(
+                (got - want).abs() <= 1e-13 * want,
+                "a {a} q {q} r {r}: {got} vs {want}"
+            );
+        }
+    }
+
+    /// Two states, position and velocity with white acceleration noise
+    /// (`Q = g g^T sigma_w^2`, `g = [T^2/2, T]`) and position noise
+    /// `sigma_v`: the steady-state alpha-beta filter's gains in closed form
+    /// from the tracking index `l = sigma_w T^2 / sigma_v` (Kalata; Bar-Shalom,
+    /// Li and Kirubarajan, *Estimation with Applications to Tracking and
+    /// Navigation*, sec. 6.5): `alpha = -(l^2 + 8 l - (l + 4) sqrt(l^2 +
+    /// 8 l)) / 8`, `beta = (l^2 + 4 l - l sqrt(l^2 + 8 l)) / 4`, and
+    /// `K = [alpha, beta / T]`.
+    #[test]
+    fn the_doubling_gives_the_alpha_beta_filter_of_the_closed_form() {
+        use nalgebra::{Matrix2, RowVector2, Vector2};
+        for (t, sw, sv) in [
+            (0.1, 3.3e-10, 0.5e-9),
+            (1.0, 1.0, 1.0),
+            (0.5, 0.01, 3.0),
+            (0.1, 1e-6, 5e-6),
+        ] {
+            let f = Matrix2::new(1.0, t, 0.0, 1.0);
+            let g = Vector2::new(0.5 * t * t, t);
+            let q = g * g.transpose() * (sw * sw);
+            let h = RowVector2::new(1.0, 0.0);
+            let p = dare_predicted_covariance(&f, &q, &h, sv * sv);
+            assert!(p.is_some(), "{t} {sw} {sv}");
+            let Some(p) = p else { continue };
+            let k = p * h.transpose() / ((h * p * h.transpose()).x + sv * sv);
+            let l = sw * t * t / sv;
+            let root = (l * l + 8.0 * l).sqrt();
+            let alpha = -(l * l + 8.0 * l - (l + 4.0) * root) / 8.0;
+            let beta = (l * l + 4.0 * l - l * root) / 4.0;
+            assert!(
+                (k.x - alpha).abs() <= 1e-9 * alpha,
+                "{t} {sw} {sv}: alpha {} vs {alpha}",
+                k.x
+            );
+            assert!(
+                (k.y - beta / t).abs() <= 1e-9 * beta / t,
+                "{t} {sw} {sv}: beta/T {} vs {}",
+                k.y,
+                beta / t
+            );
+        }
+    }
+
+    /// No stabilising solution to find: a state no measurement sees
+    /// that the noise drives and that grows (`F = diag(1, 1.1)`, `H = [1
+    /// 0]`) is refused, not answered with a number.
+    #[test]
+    fn an_undetectable_growing_state_has_no_gain() {
+        use nalgebra::{Matrix2, RowVector2};
+        let p = dare_predicted_covariance(
+            &Matrix2::new(1.0, 0.0, 0.0, 1.1),
+            &Matrix2::identity(),
+            &RowVector2::new(1.0, 0.0),
+            1.0,
+        );
+        assert!(p.is_none(), "{p:?}");
+        assert!(steady_kalman_gain(0.1, 3.3e-10, 1e-12, 0.0).is_none());
+        assert!(steady_kalman_gain(0.1, 3.3e-10, 1e-12, f64::NAN).is_none());
+    }
 
     #[test]
     fn kalman_gain_converges_and_is_stable() {
