@@ -116,10 +116,11 @@ where
     let mut g = h.transpose() * h / r;
     let mut x = *q;
     for _ in 0..MAX_DOUBLINGS {
-        let w = SMatrix::<f64, N, N>::identity() + g * x;
-        let lu = w.lu();
-        let w_inv_a = lu.solve(&a)?;
-        let w_inv_g = lu.solve(&g)?;
+        // The inverse (closed form up to 4 x 4), not an LU solve: nalgebra's
+        // LU keeps a panic path in the firmware (`.ci/no-panic`).
+        let w_inv = (SMatrix::<f64, N, N>::identity() + g * x).try_inverse()?;
+        let w_inv_a = w_inv * a;
+        let w_inv_g = w_inv * g;
         let x_next = x + a.transpose() * x * w_inv_a;
         let g_next = g + a * w_inv_g * a.transpose();
         a *= w_inv_a;
