@@ -569,10 +569,16 @@ fn predict(
     info.map(|i| 1.0 / i.sqrt())
 }
 
-/// Every schedule of one or two admissible phases, with and without a
-/// share for the net-force channel (if its probe stayed within the tilt
-/// limit), best first.
-fn schedules(probes: &[Probe], force: &ForceProbe, req: &DesignRequest) -> Vec<Schedule> {
+/// The best of every schedule of one or two admissible phases, with and
+/// without a share for the net-force channel (if its probe stayed within
+/// the tilt limit): the `MAX_VERIFY` best, best first, and the best that
+/// gives the net-force channel a share.
+///
+/// Every schedule is ranked as it is enumerated and only those two are
+/// kept: 330 admissible phases make 6.2 million schedules, which held as a
+/// list to sort took 1.9 GB. Ties keep the enumeration order, as the
+/// stable sort of the whole list did.
+fn schedules(probes: &[Probe], force: &ForceProbe, req: &DesignRequest) -> Ranked {
     let limit = req.tilt_limit_rad * NRAD_PER_RAD;
     let ok: Vec<&Probe> = probes.iter().filter(|p| p.max_tilt_nrad <= limit).collect();
     let excitation_s = req.duration_s - EXCITATION_START_S;
@@ -581,15 +587,15 @@ fn schedules(probes: &[Probe], force: &ForceProbe, req: &DesignRequest) -> Vec<S
     } else {
         vec![0.0]
     };
-    let mut out = Vec::new();
-    let mut push = |ps: Vec<&Probe>, fr: Vec<f64>| {
+    let mut ranked = Ranked::default();
+    let mut push = |ps: &[&Probe], fr: &[f64]| {
         for g in &shares {
-            let pred = predict(&ps, &fr, (force, *g), excitation_s);
+            let pred = predict(ps, fr, (force, *g), excitation_s);
             let rms = crate::bound::rms3(pred);
             if rms.is_finite() {
-                out.push(Schedule {
+                ranked.offer(rms, *g > 0.0, || Schedule {
                     phases: ps.iter().map(|p| p.phase).collect(),
-                    fractions: fr.clone(),
+                    fractions: fr.to_vec(),
                     force_fraction: *g,
                     predicted_um: pred,
                     predicted_rms_um: rms,
@@ -598,17 +604,49 @@ fn schedules(probes: &[Probe], force: &ForceProbe, req: &DesignRequest) -> Vec<S
         }
     };
     for (i, a) in ok.iter().enumerate() {
-        push(vec![a], vec![1.0]);
+        push(&[a], &[1.0]);
         for b in ok.iter().skip(i + 1) {
             for k in 1..FRACTION_STEP {
                 let f = f64::from(k) / f64::from(FRACTION_STEP);
-                push(vec![a, b], vec![f, 1.0 - f]);
+                push(&[a, b], &[f, 1.0 - f]);
             }
         }
     }
-    // Ties (there are none in practice) keep the enumeration order.
-    out.sort_by(|x, y| x.predicted_rms_um.total_cmp(&y.predicted_rms_um));
-    out
+    ranked
+}
+
+/// The schedules [`schedules`] keeps of all it ranks.
+#[derive(Debug, Default)]
+struct Ranked {
+    /// The `MAX_VERIFY` best, best first.
+    best: Vec<Schedule>,
+    /// The best with a share for the net-force channel.
+    best_shared: Option<Schedule>,
+}
+
+impl Ranked {
+    /// Rank a schedule of RMS bound `rms_um` (um), built by `make` only
+    /// when it is kept. Offered in enumeration order, so a schedule tying
+    /// one kept goes after it.
+    fn offer(&mut self, rms_um: f64, shared: bool, make: impl FnOnce() -> Schedule) {
+        let beats = |kept: &Schedule| rms_um.total_cmp(&kept.predicted_rms_um).is_lt();
+        let into_best = self.best.len() < MAX_VERIFY || self.best.last().is_some_and(beats);
+        let into_shared = shared && self.best_shared.as_ref().is_none_or(beats);
+        if !(into_best || into_shared) {
+            return;
+        }
+        let sched = make();
+        if into_shared {
+            self.best_shared = Some(sched.clone());
+        }
+        if into_best {
+            let at = self
+                .best
+                .partition_point(|kept| !rms_um.total_cmp(&kept.predicted_rms_um).is_lt());
+            self.best.insert(at, sched);
+            self.best.truncate(MAX_VERIFY);
+        }
+    }
 }
 
 /// The scenario flying `sched`.
@@ -667,9 +705,8 @@ pub fn design(
     let force_probe = probe_force(&base)?;
     let limit = req.tilt_limit_rad * NRAD_PER_RAD;
     let admissible = probes.iter().filter(|p| p.max_tilt_nrad <= limit).count();
-    let ranked = schedules(&probes, &force_probe, req);
-    let best_shared = ranked.iter().find(|s| s.force_fraction > 0.0).cloned();
-    for sched in ranked.into_iter().take(MAX_VERIFY) {
+    let Ranked { best, best_shared } = schedules(&probes, &force_probe, req);
+    for sched in best {
         let description = format!(
             "Designed by `comcal design` for {:.1} uN thrust noise, {:.0} s{}: predicted bound {:.1} um RMS",
             req.thrust_noise_n * UN_PER_N,
@@ -728,6 +765,73 @@ mod tests {
             })
             .map(|p| p.amplitude_nm)
             .collect()
+    }
+
+    /// Keeping the best schedules as they are ranked picks what sorting
+    /// the whole list picked: the four best in order and the best shared,
+    /// ties (duplicate probes, so many) in enumeration order.
+    #[test]
+    fn ranking_as_enumerated_keeps_what_the_full_sort_kept() {
+        let req = DesignRequest::new(3e-7);
+        let force = ForceProbe {
+            info_per_s: [2e-7, 3e-7, 1e-7],
+            alone_um: [0.0; 3],
+            max_tilt_nrad: 1.0,
+        };
+        let probes: Vec<Probe> = (0..24u32)
+            .map(|i| {
+                let r = f64::from((i * 7919) % 11 + 1);
+                Probe {
+                    phase: Phase {
+                        amplitude_nm: [f64::from(i), 0.0, 0.0],
+                        cone_period_s: 0.4,
+                        roll_period_s: 4.0,
+                        noise_weights: [0.0; 3],
+                        share: 0.9,
+                    },
+                    info_per_s: [1e-6 * r, 1e-6 * (12.0 - r), 1e-6 * (r % 3.0 + 1.0)],
+                    max_tilt_nrad: if i % 5 == 4 { 9.0 } else { 1.0 },
+                }
+            })
+            .collect();
+        // The former way: every schedule listed, then sorted stably.
+        let ok: Vec<&Probe> = probes.iter().filter(|p| p.max_tilt_nrad <= 8.0).collect();
+        let excitation_s = req.duration_s - EXCITATION_START_S;
+        let mut all = Vec::new();
+        let mut push = |ps: &[&Probe], fr: &[f64]| {
+            for g in std::iter::once(0.0).chain(FORCE_FRACTIONS) {
+                let pred = predict(ps, fr, (&force, g), excitation_s);
+                let ids: Vec<f64> = ps.iter().map(|p| p.phase.amplitude_nm[0]).collect();
+                all.push((crate::bound::rms3(pred), g, ids, fr.to_vec(), pred));
+            }
+        };
+        for (i, a) in ok.iter().enumerate() {
+            push(&[a], &[1.0]);
+            for b in ok.iter().skip(i + 1) {
+                for k in 1..FRACTION_STEP {
+                    let f = f64::from(k) / f64::from(FRACTION_STEP);
+                    push(&[a, b], &[f, 1.0 - f]);
+                }
+            }
+        }
+        all.sort_by(|x, y| x.0.total_cmp(&y.0));
+        let key = |s: &Schedule| {
+            let ids: Vec<f64> = s.phases.iter().map(|p| p.amplitude_nm[0]).collect();
+            (
+                s.predicted_rms_um,
+                s.force_fraction,
+                ids,
+                s.fractions.clone(),
+                s.predicted_um,
+            )
+        };
+        let ranked = schedules(&probes, &force, &req);
+        let got: Vec<_> = ranked.best.iter().map(key).collect();
+        assert_eq!(got, all.get(..MAX_VERIFY).unwrap_or_default().to_vec());
+        // Ties there are, so the order among them is tested.
+        assert!(all.windows(2).any(|w| w[0].0 == w[1].0 && w[0].2 != w[1].2));
+        let shared = all.iter().find(|s| s.1 > 0.0).cloned();
+        assert_eq!(ranked.best_shared.as_ref().map(key), shared);
     }
 
     #[test]
