@@ -47,7 +47,7 @@ impl StreamDecoder {
 
     /// Feed bytes and hand every frame they complete (or its error) to
     /// `each`, in order; bytes after the last delimiter wait for the next
-    /// call. Each frame is decoded where `each` reads it: a `Frame` is as
+    /// call. The delimiter is found a word at a time ([`crate::cobs_fast::first_zero`]). Each frame is decoded where `each` reads it: a `Frame` is as
     /// large as its largest kind (a config frame, about 2 KiB), and
     /// returning one by value moved all of it at every level, for a sensor
     /// frame of 160 bytes too. Runs up to each delimiter are copied in one
@@ -57,7 +57,7 @@ impl StreamDecoder {
         mut bytes: &[u8],
         mut each: impl FnMut(&Result<Frame, DecodeError>),
     ) {
-        while let Some(at) = bytes.iter().position(|&b| b == 0) {
+        while let Some(at) = crate::cobs_fast::first_zero(bytes) {
             let (run, rest) = bytes.split_at(at);
             bytes = rest.get(1..).unwrap_or(&[]);
             // One frame's room for both paths (a second on the target's

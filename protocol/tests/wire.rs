@@ -538,6 +538,25 @@ proptest! {
         prop_assert_eq!(&copy[..data.len()], &data[..]);
     }
 
+    /// Long runs (a zero about every 300 bytes, so blocks of 254 and runs
+    /// across them) encode as the `cobs` crate's and decode back, and the
+    /// word-wide zero search finds what the byte-wise one finds, at any
+    /// offset into the data.
+    #[test]
+    fn block_cobs_long_runs_and_the_zero_search(
+        data in prop::collection::vec(prop_oneof![1 => Just(0u8), 300 => 1..=255u8], 0..1500),
+        skip in 0..16usize,
+    ) {
+        let mut ours = vec![0u8; protocol::cobs_fast::max_encoded_len(data.len())];
+        let n = protocol::cobs_fast::encode(&data, &mut ours).unwrap_or(usize::MAX);
+        prop_assert_eq!(&ours[..n.min(ours.len())], &cobs::encode_vec(&data)[..]);
+        let mut copy = vec![0u8; n];
+        prop_assert_eq!(protocol::cobs_fast::decode(&ours[..n], &mut copy), Some(data.len()));
+        prop_assert_eq!(&copy[..data.len()], &data[..]);
+        let tail = &data[skip.min(data.len())..];
+        prop_assert_eq!(protocol::cobs_fast::first_zero(tail), tail.iter().position(|&b| b == 0));
+    }
+
     /// Garbage never panics the decoder and never decodes past its input.
     #[test]
     fn block_cobs_decode_rejects_or_shrinks(mut data in prop::collection::vec(any::<u8>(), 0..600)) {
