@@ -18,12 +18,84 @@ pub const fn max_encoded_len(len: usize) -> usize {
 /// Encode `src` into `dst`; returns the encoded length, or `None` when `dst`
 /// is too small. The encoding contains no zero byte.
 ///
+/// Where every run between zeros is shorter than a full block (a frame's
+/// runs are a few bytes: 258 runs in the 773 bytes of a control step), the
+/// encoding is `src` shifted by one with each zero replaced by its run's
+/// code: one copy, then a code written at each zero, the zeros found a word
+/// at a time ([`zero_mask`]). Otherwise block by block ([`encode_blocks`]).
+pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
+    let n = src.len();
+    dst.get_mut(1..n + 1)?.copy_from_slice(src);
+    // Where the code of the run being read goes; each zero's encoded
+    // position is the next code's.
+    let mut code_at = 0usize;
+    let mut words = src.chunks_exact(8);
+    let mut base = 0usize;
+    for w in &mut words {
+        let Ok(word) = <[u8; 8]>::try_from(w) else {
+            return encode_blocks(src, dst);
+        };
+        let mut mask = zero_mask(u64::from_le_bytes(word));
+        while mask != 0 {
+            let next = base + (mask.trailing_zeros() / 8) as usize + 1;
+            if !close_run(dst, code_at, next, MID_RUN_CODE_MAX) {
+                return encode_blocks(src, dst);
+            }
+            code_at = next;
+            mask &= mask - 1;
+        }
+        base += 8;
+    }
+    for (i, &b) in words.remainder().iter().enumerate() {
+        if b == 0 {
+            let next = base + i + 1;
+            if !close_run(dst, code_at, next, MID_RUN_CODE_MAX) {
+                return encode_blocks(src, dst);
+            }
+            code_at = next;
+        }
+    }
+    // A full block at the very end is closed with 0xff, as one here.
+    if !close_run(dst, code_at, n + 1, 0xff) {
+        return encode_blocks(src, dst);
+    }
+    Some(n + 1)
+}
+
+/// Largest code of a run that a zero ends: a run of 254 before a zero is
+/// a full block (0xff) and an empty one, not one code.
+const MID_RUN_CODE_MAX: usize = 0xfe;
+
+/// Write at `code_at` the code of the run ending at `next_code_at` (the
+/// encoded position of the zero that ends it, or one past the end), if
+/// it is at most `max_code`; false (nothing written) for a longer run,
+/// which only the block-by-block encoding can take.
+#[inline]
+fn close_run(dst: &mut [u8], code_at: usize, next_code_at: usize, max_code: usize) -> bool {
+    let code = next_code_at - code_at;
+    match (u8::try_from(code), dst.get_mut(code_at)) {
+        (Ok(c), Some(slot)) if code <= max_code => {
+            *slot = c;
+            true
+        }
+        _ => false,
+    }
+}
+
+/// The high bit of each zero byte of `x`, exactly (no carry crosses a
+/// byte: `(x & 0x7f..7f) + 0x7f..7f` stays under 0x100 in each).
+#[inline]
+fn zero_mask(x: u64) -> u64 {
+    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    !(((x & LOW7).wrapping_add(LOW7)) | x | LOW7)
+}
+
 /// Block by block: each block's zero is found eight bytes at a time
 /// ([`first_zero`]) and the run before it copied whole, a short run byte
 /// by byte (a command's zero thrusts make many runs of none). A block
 /// with no zero in its 254 bytes is closed with no implied zero, and a
 /// full block at the very end needs no empty block after it.
-pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
+fn encode_blocks(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     let mut rest = src;
     let mut out = 0usize;
     loop {
@@ -140,12 +212,42 @@ const SHORT_RUN: usize = 16;
 /// too small. The same decoding as [`decode_in_place`] of a copy of `src`,
 /// without the copy: a streaming decoder that sees a whole frame in its
 /// input decodes it straight into its buffer. A zero anywhere is refused
-/// by one word-wide search first, so the code chain is then followed by
-/// copying each run, with no test per byte.
+/// by one word-wide search first. With no full block (no 0xff code: a
+/// frame's runs are short) the decoding is `src` less its first byte with
+/// each later code replaced by a zero: one copy, then the code chain
+/// followed, a zero written at each code; otherwise run by run.
 pub fn decode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     if first_zero(src).is_some() {
         return None;
     }
+    let n = src.len();
+    let (Some(body), Some(out)) = (src.get(1..), dst.get_mut(..n.saturating_sub(1))) else {
+        return if n == 0 {
+            Some(0)
+        } else {
+            decode_runs(src, dst)
+        };
+    };
+    out.copy_from_slice(body);
+    let mut read = 0usize;
+    loop {
+        let code = usize::from(*src.get(read)?);
+        if code == 0xff {
+            return decode_runs(src, dst);
+        }
+        let end = read + code;
+        if end >= n {
+            return (end == n).then_some(n - 1);
+        }
+        *out.get_mut(end - 1)? = 0;
+        read = end;
+    }
+}
+
+/// [`decode`] run by run, for an encoding with full blocks (or a `dst`
+/// shorter than `src`): each run copied, a zero after each but a full
+/// block's. `src` holds no zero (the caller checked).
+fn decode_runs(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     let n = src.len();
     let (mut read, mut write) = (0usize, 0usize);
     while read < n {

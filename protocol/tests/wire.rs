@@ -163,11 +163,21 @@ fn block_cobs_edge_cases() {
         vec![1, 0],
         long[..254].to_vec(),
         long[..255].to_vec(),
+        [&long[..253], &[0]].concat(),
+        [&long[..254], &[0]].concat(),
+        [&long[..254], &[0, 7]].concat(),
+        [&[0], &long[..254]].concat(),
         long.clone(),
     ] {
         let mut out = vec![0u8; max_encoded_len(data.len())];
         let n = encode(&data, &mut out).unwrap_or(usize::MAX);
         assert_eq!(out[..n], cobs::encode_vec(&data)[..], "{data:?}");
+        let mut copy = vec![0u8; n];
+        assert_eq!(
+            protocol::cobs_fast::decode(&out[..n], &mut copy),
+            Some(data.len())
+        );
+        assert_eq!(copy[..data.len()], data[..]);
         let mut back = out[..n].to_vec();
         assert_eq!(decode_in_place(&mut back), Some(data.len()));
         assert_eq!(back[..data.len()], data[..]);
