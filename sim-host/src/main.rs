@@ -33,8 +33,10 @@ enum Command {
     Montecarlo(cli::McRequest),
     /// Merge Monte Carlo shard files (`montecarlo --out`) into one result.
     MontecarloMerge(cli::MergeRequest),
-    /// Measure the simulated/wall ratio, Monte Carlo runs per second and
-    /// replay frames per second.
+    /// Measure, in CPU time, a run, Monte Carlo runs per CPU-second and
+    /// replay frames per CPU-second, each beside its goal (`--design`: the
+    /// design's CPU time and peak memory); name the callgrind command that
+    /// counts the instructions per control step.
     Bench(cli::BenchRequest),
     /// Design the excitation: probe square-couple phases on each thruster
     /// group, rank one- and two-phase schedules by their predicted

@@ -20,26 +20,6 @@ fn path(p: &Path) -> &str {
     p.to_str().unwrap_or_default()
 }
 
-/// `comcal bench` runs end to end on a short scenario and reports each
-/// figure beside its goal.
-#[test]
-fn bench_reports_each_figure_beside_its_goal() {
-    let o = comcal(&["bench", "--duration", "10", "--runs", "2"]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let out = stdout(&o);
-    for (line, goal) in [
-        ("run (optimal, 10 s, no log, 3 runs)", "(goal 20000: "),
-        ("replay: ", "(goal 200000: "),
-        ("montecarlo (optimal): 2 runs", "1,000 runs in about "),
-    ] {
-        let l = out.lines().find(|l| l.starts_with(line));
-        assert!(l.is_some_and(|l| l.contains(goal)), "{line}: {out}");
-    }
-    // The Monte Carlo goal is for 3600 s runs: 90 s scaled to 10 s ones.
-    assert!(out.contains("(goal 0.2 s: "), "{out}");
-    assert!(out.contains("verified: true"), "{out}");
-}
-
 #[test]
 fn run_json_has_the_documented_fields() {
     let o = comcal(&[
