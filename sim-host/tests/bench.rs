@@ -77,3 +77,42 @@ fn bench_json_has_every_figure_and_goal() {
     assert_eq!(v["replay"]["verified"], true, "{v}");
     assert!(v["design"].is_null(), "not timed without --design: {v}");
 }
+
+/// The process CPU time counts work done, on this thread and on rayon's,
+/// and not time spent asleep. In a test binary of its own but for the
+/// CLI tests above, whose work is in child processes: the library's tests
+/// run beside each other in one process and would add their own time.
+#[test]
+fn cpu_time_counts_work_not_sleep() {
+    use sim_host::cli::bench::{cpu_time_s, peak_resident_mb};
+    let Some(t0) = cpu_time_s() else {
+        // Not Linux: `bench` refuses to run, which the tests above see.
+        return;
+    };
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let slept = cpu_time_s().unwrap_or(f64::NAN) - t0;
+    assert!(slept < 0.1, "sleeping took {slept} CPU-s");
+    // A fixed amount of work, not a wall time: on a loaded machine a
+    // spinning thread gets only a share of its wall time.
+    let spin = || {
+        let mut x = 1u64;
+        for _ in 0..200_000_000u64 {
+            x = std::hint::black_box(x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1));
+        }
+        x
+    };
+    let t1 = cpu_time_s().unwrap_or(f64::NAN);
+    let wall = std::time::Instant::now();
+    // On rayon's pool, as bench's work is: its threads outlive the work,
+    // so their time is still counted after it.
+    let _ = rayon::join(spin, spin);
+    let worked = cpu_time_s().unwrap_or(f64::NAN) - t1;
+    let wall_s = wall.elapsed().as_secs_f64();
+    // 4e8 dependent multiplies and adds: well over 0.05 s of CPU on any
+    // machine, and never more than two threads' wall time.
+    assert!(
+        worked > 0.05 && worked <= 2.0 * wall_s + 0.05,
+        "spinning took {worked} CPU-s in {wall_s} s wall"
+    );
+    assert!(peak_resident_mb().is_some_and(|mb| mb > 1.0));
+}

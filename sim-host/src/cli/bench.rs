@@ -167,7 +167,7 @@ pub fn cpu_time_s() -> Option<f64> {
 }
 
 /// Peak resident memory of this process so far, MB (`VmHWM`), if known.
-fn peak_resident_mb() -> Option<f64> {
+pub fn peak_resident_mb() -> Option<f64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
@@ -374,42 +374,4 @@ fn least_and_median(v: &mut [f64]) -> (f64, f64) {
     let least = v.first().copied().unwrap_or(f64::NAN);
     let median = v.get(v.len() / 2).copied().unwrap_or(f64::NAN);
     (least, median)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The process CPU time counts work done, on this thread and on
-    /// rayon's, and not time spent asleep.
-    #[test]
-    fn cpu_time_counts_work_not_sleep() {
-        let Some(t0) = cpu_time_s() else {
-            // Not Linux: `bench` refuses to run, which the CLI tests see.
-            return;
-        };
-        std::thread::sleep(std::time::Duration::from_millis(300));
-        let slept = cpu_time_s().unwrap_or(f64::NAN) - t0;
-        assert!(slept < 0.1, "sleeping took {slept} CPU-s");
-        let spin = |ms: u128| {
-            let t = Instant::now();
-            let mut x = 1u64;
-            while t.elapsed().as_millis() < ms {
-                x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-            }
-            x
-        };
-        let t1 = cpu_time_s().unwrap_or(f64::NAN);
-        // On rayon's pool, as bench's work is: its threads outlive the
-        // work, so their time is still counted after it.
-        let _ = rayon::join(|| spin(300), || spin(300));
-        let worked = cpu_time_s().unwrap_or(f64::NAN) - t1;
-        // Two threads of 0.3 s each, on a machine that may be shared (a
-        // spinning thread descheduled gets less than its wall time).
-        assert!(
-            worked > 0.15 && worked < 0.7,
-            "spinning took {worked} CPU-s"
-        );
-        assert!(peak_resident_mb().is_some_and(|mb| mb > 1.0));
-    }
 }
