@@ -25,16 +25,14 @@ pub const fn max_encoded_len(len: usize) -> usize {
 /// at a time ([`zero_mask`]). Otherwise block by block ([`encode_blocks`]).
 pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     let n = src.len();
-    dst.get_mut(1..n + 1)?.copy_from_slice(src);
+    copy_into(dst.get_mut(1..n + 1)?, src);
     // Where the code of the run being read goes; each zero's encoded
     // position is the next code's.
     let mut code_at = 0usize;
-    let mut words = src.chunks_exact(8);
+    // Words read by `get`, not `chunks_exact`, whose zero-size check the
+    // flight build kept as a panic.
     let mut base = 0usize;
-    for w in &mut words {
-        let Ok(word) = <[u8; 8]>::try_from(w) else {
-            return encode_blocks(src, dst);
-        };
+    while let Some(Ok(word)) = src.get(base..base + 8).map(<[u8; 8]>::try_from) {
         let mut mask = zero_mask(u64::from_le_bytes(word));
         while mask != 0 {
             let next = base + (mask.trailing_zeros() / 8) as usize + 1;
@@ -46,7 +44,7 @@ pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
         }
         base += 8;
     }
-    for (i, &b) in words.remainder().iter().enumerate() {
+    for (i, &b) in src.get(base..).unwrap_or(&[]).iter().enumerate() {
         if b == 0 {
             let next = base + i + 1;
             if !close_run(dst, code_at, next, MID_RUN_CODE_MAX) {
@@ -130,7 +128,18 @@ fn copy_run(run: &[u8], out: &mut [u8]) {
             *o = b;
         }
     } else {
-        out.copy_from_slice(run);
+        copy_into(out, run);
+    }
+}
+
+/// `out.copy_from_slice(src)` for slices of one length, with no panic
+/// path: the lengths are equal at every call, but the optimiser cannot
+/// always see it, and the flight build must link no panic (a zipped copy
+/// compiles to the same `memcpy`).
+#[inline]
+fn copy_into(out: &mut [u8], src: &[u8]) {
+    for (o, &b) in out.iter_mut().zip(src) {
+        *o = b;
     }
 }
 
@@ -143,14 +152,10 @@ fn copy_run(run: &[u8], out: &mut [u8]) {
 pub fn first_zero(bytes: &[u8]) -> Option<usize> {
     const LO: u64 = 0x0101_0101_0101_0101;
     const HI: u64 = 0x8080_8080_8080_8080;
-    let mut words = bytes.chunks_exact(8);
+    // Words read by `get`, not `chunks_exact`, whose zero-size check the
+    // flight build kept as a panic.
     let mut at = 0usize;
-    for w in &mut words {
-        // Always eight bytes (`chunks_exact`); the fallback is the
-        // byte-wise search, never taken.
-        let Ok(word) = <[u8; 8]>::try_from(w) else {
-            return w.iter().position(|&b| b == 0).map(|i| at + i);
-        };
+    while let Some(Ok(word)) = bytes.get(at..at + 8).map(<[u8; 8]>::try_from) {
         let x = u64::from_le_bytes(word);
         let mask = x.wrapping_sub(LO) & !x & HI;
         if mask != 0 {
@@ -158,8 +163,8 @@ pub fn first_zero(bytes: &[u8]) -> Option<usize> {
         }
         at += 8;
     }
-    words
-        .remainder()
+    bytes
+        .get(at..)?
         .iter()
         .position(|&b| b == 0)
         .map(|i| at + i)
@@ -228,7 +233,7 @@ pub fn decode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
             decode_runs(src, dst)
         };
     };
-    out.copy_from_slice(body);
+    copy_into(out, body);
     let mut read = 0usize;
     loop {
         let code = usize::from(*src.get(read)?);

@@ -57,8 +57,11 @@ impl StreamDecoder {
         mut bytes: &[u8],
         mut each: impl FnMut(&Result<Frame, DecodeError>),
     ) {
-        while let Some(at) = crate::cobs_fast::first_zero(bytes) {
-            let (run, rest) = bytes.split_at(at);
+        // `split_at_checked`: the optimiser cannot see that the zero found
+        // lies within `bytes`, and the flight build must keep no panic.
+        while let Some((run, rest)) =
+            crate::cobs_fast::first_zero(bytes).and_then(|at| bytes.split_at_checked(at))
+        {
             bytes = rest.get(1..).unwrap_or(&[]);
             // One frame's room for both paths (a second on the target's
             // stack was 2 KiB more RAM): a whole frame in the input with
