@@ -3,8 +3,10 @@
 //!
 //! The link carries every frame four times per control step in
 //! software-in-the-loop (encode and decode on each side). Encoding is one
-//! tight pass; decoding copies each run between zeros, a long run in one
-//! piece, a short one (a command's zero thrusts make many) byte by byte.
+//! block at a time (each block's zero found a word at a time, the run
+//! before it copied); decoding copies each run between zeros, a long run
+//! in one piece, a short one (a command's zero thrusts make many) byte by
+//! byte.
 //! The output is the same standard COBS (no trailing delimiter here); a
 //! property test checks both directions against the `cobs` crate.
 
@@ -16,38 +18,156 @@ pub const fn max_encoded_len(len: usize) -> usize {
 /// Encode `src` into `dst`; returns the encoded length, or `None` when `dst`
 /// is too small. The encoding contains no zero byte.
 ///
-/// One pass, byte by byte: a frame's runs between zeros are short (every
-/// thruster commanded to 0.0 is eight zero bytes), so finding each run and
-/// then copying it cost more per run than the bytes it moved.
+/// Where every run between zeros is shorter than a full block (a frame's
+/// runs are a few bytes: 258 runs in the 773 bytes of a control step), the
+/// encoding is `src` shifted by one with each zero replaced by its run's
+/// code: one copy, then a code written at each zero, the zeros found a word
+/// at a time ([`zero_mask`]). Otherwise block by block ([`encode_blocks`]).
 pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
-    // Where the code of the block being filled goes, and that code (the
-    // block's length plus one).
+    let n = src.len();
+    copy_into(dst.get_mut(1..n + 1)?, src);
+    // Where the code of the run being read goes; each zero's encoded
+    // position is the next code's.
     let mut code_at = 0usize;
-    let mut code: u8 = 1;
-    let mut out = 1usize;
-    for &b in src {
-        if code == 0xff {
-            // A full 254-byte block with more input after it: closed with
-            // no implied zero (a full block at the very end needs no
-            // empty block after it).
-            *dst.get_mut(code_at)? = code;
-            code_at = out;
-            out += 1;
-            code = 1;
+    // Words read by `get`, not `chunks_exact`, whose zero-size check the
+    // flight build kept as a panic.
+    let mut base = 0usize;
+    while let Some(Ok(word)) = src.get(base..base + 8).map(<[u8; 8]>::try_from) {
+        let mut mask = zero_mask(u64::from_le_bytes(word));
+        while mask != 0 {
+            let next = base + (mask.trailing_zeros() / 8) as usize + 1;
+            if !close_run(dst, code_at, next, MID_RUN_CODE_MAX) {
+                return encode_blocks(src, dst);
+            }
+            code_at = next;
+            mask &= mask - 1;
         }
+        base += 8;
+    }
+    for (i, &b) in src.get(base..).unwrap_or(&[]).iter().enumerate() {
         if b == 0 {
-            *dst.get_mut(code_at)? = code;
-            code_at = out;
-            out += 1;
-            code = 1;
-        } else {
-            *dst.get_mut(out)? = b;
-            out += 1;
-            code += 1;
+            let next = base + i + 1;
+            if !close_run(dst, code_at, next, MID_RUN_CODE_MAX) {
+                return encode_blocks(src, dst);
+            }
+            code_at = next;
         }
     }
-    *dst.get_mut(code_at)? = code;
-    Some(out)
+    // A full block at the very end is closed with 0xff, as one here.
+    if !close_run(dst, code_at, n + 1, 0xff) {
+        return encode_blocks(src, dst);
+    }
+    Some(n + 1)
+}
+
+/// Largest code of a run that a zero ends: a run of 254 before a zero is
+/// a full block (0xff) and an empty one, not one code.
+const MID_RUN_CODE_MAX: usize = 0xfe;
+
+/// Write at `code_at` the code of the run ending at `next_code_at` (the
+/// encoded position of the zero that ends it, or one past the end), if
+/// it is at most `max_code`; false (nothing written) for a longer run,
+/// which only the block-by-block encoding can take.
+#[inline]
+fn close_run(dst: &mut [u8], code_at: usize, next_code_at: usize, max_code: usize) -> bool {
+    let code = next_code_at - code_at;
+    match (u8::try_from(code), dst.get_mut(code_at)) {
+        (Ok(c), Some(slot)) if code <= max_code => {
+            *slot = c;
+            true
+        }
+        _ => false,
+    }
+}
+
+/// The high bit of each zero byte of `x`, exactly (no carry crosses a
+/// byte: `(x & 0x7f..7f) + 0x7f..7f` stays under 0x100 in each).
+#[inline]
+fn zero_mask(x: u64) -> u64 {
+    const LOW7: u64 = 0x7f7f_7f7f_7f7f_7f7f;
+    !(((x & LOW7).wrapping_add(LOW7)) | x | LOW7)
+}
+
+/// Block by block: each block's zero is found eight bytes at a time
+/// ([`first_zero`]) and the run before it copied whole, a short run byte
+/// by byte (a command's zero thrusts make many runs of none). A block
+/// with no zero in its 254 bytes is closed with no implied zero, and a
+/// full block at the very end needs no empty block after it.
+fn encode_blocks(src: &[u8], dst: &mut [u8]) -> Option<usize> {
+    let mut rest = src;
+    let mut out = 0usize;
+    loop {
+        let limit = rest.len().min(FULL_BLOCK);
+        let block = rest.get(..limit)?;
+        let (run, zero_found) = match first_zero(block) {
+            Some(at) => (block.get(..at)?, true),
+            None => (block, false),
+        };
+        *dst.get_mut(out)? = u8::try_from(run.len() + 1).ok()?;
+        copy_run(run, dst.get_mut(out + 1..out + 1 + run.len())?);
+        out += 1 + run.len();
+        if zero_found {
+            rest = rest.get(run.len() + 1..)?;
+        } else if run.len() == FULL_BLOCK && rest.len() > FULL_BLOCK {
+            rest = rest.get(FULL_BLOCK..)?;
+        } else {
+            return Some(out);
+        }
+    }
+}
+
+/// Data bytes of a block whose code is 0xff (no zero implied after it).
+const FULL_BLOCK: usize = 254;
+
+/// Copy `run` into `out` (of its length): a short run byte by byte, as a
+/// call to the copy costs more than its few bytes.
+#[inline]
+fn copy_run(run: &[u8], out: &mut [u8]) {
+    if run.len() < SHORT_RUN {
+        for (o, &b) in out.iter_mut().zip(run) {
+            *o = b;
+        }
+    } else {
+        copy_into(out, run);
+    }
+}
+
+/// `out.copy_from_slice(src)` for slices of one length, with no panic
+/// path: the lengths are equal at every call, but the optimiser cannot
+/// always see it, and the flight build must link no panic (a zipped copy
+/// compiles to the same `memcpy`).
+#[inline]
+fn copy_into(out: &mut [u8], src: &[u8]) {
+    for (o, &b) in out.iter_mut().zip(src) {
+        *o = b;
+    }
+}
+
+/// Index of the first zero byte of `bytes`, eight bytes at a time: a word
+/// has a zero byte where `(x - 0x01..01) & !x & 0x80..80` has its high
+/// bit, and the lowest such bit is exact (the borrow can only mark bytes
+/// above a true zero). The byte-by-byte search took 7.9 instructions per
+/// byte of a link that moves 773 bytes a control step.
+#[inline]
+pub fn first_zero(bytes: &[u8]) -> Option<usize> {
+    const LO: u64 = 0x0101_0101_0101_0101;
+    const HI: u64 = 0x8080_8080_8080_8080;
+    // Words read by `get`, not `chunks_exact`, whose zero-size check the
+    // flight build kept as a panic.
+    let mut at = 0usize;
+    while let Some(Ok(word)) = bytes.get(at..at + 8).map(<[u8; 8]>::try_from) {
+        let x = u64::from_le_bytes(word);
+        let mask = x.wrapping_sub(LO) & !x & HI;
+        if mask != 0 {
+            return Some(at + (mask.trailing_zeros() / 8) as usize);
+        }
+        at += 8;
+    }
+    bytes
+        .get(at..)?
+        .iter()
+        .position(|&b| b == 0)
+        .map(|i| at + i)
 }
 
 /// Decode `buf` in place (no delimiter in it); returns the decoded length,
@@ -96,35 +216,53 @@ const SHORT_RUN: usize = 16;
 /// or `None` for an invalid encoding (as [`decode_in_place`]) or a `dst`
 /// too small. The same decoding as [`decode_in_place`] of a copy of `src`,
 /// without the copy: a streaming decoder that sees a whole frame in its
-/// input decodes it straight into its buffer.
+/// input decodes it straight into its buffer. A zero anywhere is refused
+/// by one word-wide search first. With no full block (no 0xff code: a
+/// frame's runs are short) the decoding is `src` less its first byte with
+/// each later code replaced by a zero: one copy, then the code chain
+/// followed, a zero written at each code; otherwise run by run.
 pub fn decode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
+    if first_zero(src).is_some() {
+        return None;
+    }
+    let n = src.len();
+    let (Some(body), Some(out)) = (src.get(1..), dst.get_mut(..n.saturating_sub(1))) else {
+        return if n == 0 {
+            Some(0)
+        } else {
+            decode_runs(src, dst)
+        };
+    };
+    copy_into(out, body);
+    let mut read = 0usize;
+    loop {
+        let code = usize::from(*src.get(read)?);
+        if code == 0xff {
+            return decode_runs(src, dst);
+        }
+        let end = read + code;
+        if end >= n {
+            return (end == n).then_some(n - 1);
+        }
+        *out.get_mut(end - 1)? = 0;
+        read = end;
+    }
+}
+
+/// [`decode`] run by run, for an encoding with full blocks (or a `dst`
+/// shorter than `src`): each run copied, a zero after each but a full
+/// block's. `src` holds no zero (the caller checked).
+fn decode_runs(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     let n = src.len();
     let (mut read, mut write) = (0usize, 0usize);
     while read < n {
         let code = usize::from(*src.get(read)?);
-        if code == 0 {
-            return None;
-        }
-        let start = read + 1;
         let end = read + code;
         if end > n {
             return None;
         }
-        let run = src.get(start..end)?;
-        let out = dst.get_mut(write..write + run.len())?;
-        if run.len() < SHORT_RUN {
-            for (o, &b) in out.iter_mut().zip(run) {
-                if b == 0 {
-                    return None;
-                }
-                *o = b;
-            }
-        } else {
-            if run.contains(&0) {
-                return None;
-            }
-            out.copy_from_slice(run);
-        }
+        let run = src.get(read + 1..end)?;
+        copy_run(run, dst.get_mut(write..write + run.len())?);
         write += code - 1;
         read = end;
         if code < 255 && read < n {

@@ -47,7 +47,7 @@ impl StreamDecoder {
 
     /// Feed bytes and hand every frame they complete (or its error) to
     /// `each`, in order; bytes after the last delimiter wait for the next
-    /// call. Each frame is decoded where `each` reads it: a `Frame` is as
+    /// call. The delimiter is found a word at a time ([`crate::cobs_fast::first_zero`]). Each frame is decoded where `each` reads it: a `Frame` is as
     /// large as its largest kind (a config frame, about 2 KiB), and
     /// returning one by value moved all of it at every level, for a sensor
     /// frame of 160 bytes too. Runs up to each delimiter are copied in one
@@ -57,8 +57,11 @@ impl StreamDecoder {
         mut bytes: &[u8],
         mut each: impl FnMut(&Result<Frame, DecodeError>),
     ) {
-        while let Some(at) = bytes.iter().position(|&b| b == 0) {
-            let (run, rest) = bytes.split_at(at);
+        // `split_at_checked`: the optimiser cannot see that the zero found
+        // lies within `bytes`, and the flight build must keep no panic.
+        while let Some((run, rest)) =
+            crate::cobs_fast::first_zero(bytes).and_then(|at| bytes.split_at_checked(at))
+        {
             bytes = rest.get(1..).unwrap_or(&[]);
             // One frame's room for both paths (a second on the target's
             // stack was 2 KiB more RAM): a whole frame in the input with

@@ -163,11 +163,21 @@ fn block_cobs_edge_cases() {
         vec![1, 0],
         long[..254].to_vec(),
         long[..255].to_vec(),
+        [&long[..253], &[0]].concat(),
+        [&long[..254], &[0]].concat(),
+        [&long[..254], &[0, 7]].concat(),
+        [&[0], &long[..254]].concat(),
         long.clone(),
     ] {
         let mut out = vec![0u8; max_encoded_len(data.len())];
         let n = encode(&data, &mut out).unwrap_or(usize::MAX);
         assert_eq!(out[..n], cobs::encode_vec(&data)[..], "{data:?}");
+        let mut copy = vec![0u8; n];
+        assert_eq!(
+            protocol::cobs_fast::decode(&out[..n], &mut copy),
+            Some(data.len())
+        );
+        assert_eq!(copy[..data.len()], data[..]);
         let mut back = out[..n].to_vec();
         assert_eq!(decode_in_place(&mut back), Some(data.len()));
         assert_eq!(back[..data.len()], data[..]);
@@ -536,6 +546,25 @@ proptest! {
         let mut copy = vec![0u8; ours.len()];
         prop_assert_eq!(protocol::cobs_fast::decode(&ours, &mut copy), Some(data.len()));
         prop_assert_eq!(&copy[..data.len()], &data[..]);
+    }
+
+    /// Long runs (a zero about every 300 bytes, so blocks of 254 and runs
+    /// across them) encode as the `cobs` crate's and decode back, and the
+    /// word-wide zero search finds what the byte-wise one finds, at any
+    /// offset into the data.
+    #[test]
+    fn block_cobs_long_runs_and_the_zero_search(
+        data in prop::collection::vec(prop_oneof![1 => Just(0u8), 300 => 1..=255u8], 0..1500),
+        skip in 0..16usize,
+    ) {
+        let mut ours = vec![0u8; protocol::cobs_fast::max_encoded_len(data.len())];
+        let n = protocol::cobs_fast::encode(&data, &mut ours).unwrap_or(usize::MAX);
+        prop_assert_eq!(&ours[..n.min(ours.len())], &cobs::encode_vec(&data)[..]);
+        let mut copy = vec![0u8; n];
+        prop_assert_eq!(protocol::cobs_fast::decode(&ours[..n], &mut copy), Some(data.len()));
+        prop_assert_eq!(&copy[..data.len()], &data[..]);
+        let tail = &data[skip.min(data.len())..];
+        prop_assert_eq!(protocol::cobs_fast::first_zero(tail), tail.iter().position(|&b| b == 0));
     }
 
     /// Garbage never panics the decoder and never decodes past its input.
