@@ -95,8 +95,8 @@ fn saturation_scales_the_wrench_and_is_reported() -> Result<(), AllocationError>
 /// unbounded solution leaves, at most 2^-12): the wrench fits just below
 /// it and no longer a little above it; the wrench produced is that
 /// fraction of the one wanted, in its direction, within the bounds.
-/// (Just below: the bisection judges `lambda w` with the feasibility
-/// tolerance of `w`, which `fits` of the scaled wrench scales down too.)
+/// (Just below: phase 1 accepts a residual relative to the wrench it is
+/// asked for, in the bisection's probes as in `fits`.)
 #[test]
 fn saturated_scale_is_the_largest_feasible_fraction() -> Result<(), AllocationError> {
     let a = Allocator::<f64>::new(&default_layout())?;
@@ -269,5 +269,120 @@ fn no_thruster_fires_for_a_residue() -> Result<(), AllocationError> {
             assert!(*fk == 0.0 || *fk >= min, "residue command {fk} N");
         }
     }
+    Ok(())
+}
+
+/// How far f32 and f64 may disagree on where a wrench stops fitting,
+/// relative to its size. Phase 1 of the simplex accepts a residual of
+/// `sqrt(eps)` (3.5e-4 in f32, 1.5e-8 in f64) times one plus the wrench's
+/// sum of components (in units of the largest thrust); near the edge that
+/// is up to about four times the same share of the size (1.3e-3 at worst
+/// over the 300 wrenches below).
+const F32_EDGE_TOL: f64 = 2e-3;
+
+/// The largest pure couple about body `axis` (sign `sign`) the layout could
+/// make if nothing had to cancel: every thruster whose torque about the
+/// axis has that sign at full thrust, N m. An upper bound from the geometry
+/// alone, no simplex; in the paper layout it is reached (3e-4 N m about X:
+/// two 1 m couples and two 0.5 m ones, all cancelling in force and in the
+/// other torques), which the f64 allocator confirms below.
+fn geometric_couple_bound_nm(layout: &[ThrusterSpec], axis: usize, sign: f64) -> f64 {
+    layout
+        .iter()
+        .map(|s| {
+            let d = Vector3::from(s.dir).normalize();
+            let tau = Vector3::from(s.r_m).cross(&d)[axis] * sign;
+            tau.max(0.0) * s.max_n
+        })
+        .sum()
+}
+
+/// A bisection probe of a wrench far beyond capability is judged with the
+/// tolerance of the fraction probed, not of the whole wrench: in f32 the
+/// allocator once scaled a 10 N m couple about X to 2.64e-3 N m, nine
+/// times the paper layout's 3e-4 N m, and the capture search built on it
+/// overstated the authority as much. Both widths, every axis and sign,
+/// wrenches from 3 to 30,000 times capability.
+#[test]
+fn saturation_never_exceeds_the_largest_couple() -> Result<(), AllocationError> {
+    let layout = default_layout();
+    let a64 = Allocator::<f64>::new(&layout)?;
+    let a32 = Allocator::<f32>::new(&layout)?;
+    let zero = Vector3::zeros();
+    for axis in 0..3 {
+        for sign in [1.0, -1.0] {
+            let bound = geometric_couple_bound_nm(&layout, axis, sign);
+            let couple = |size: f64| {
+                let mut t = Vector3::zeros();
+                t[axis] = sign * size;
+                t
+            };
+            // Reached: the geometric bound is the largest couple.
+            assert!(a64.fits(&zero, &couple(bound * (1.0 - 1e-6)))?);
+            assert!(!a64.fits(&zero, &couple(bound * (1.0 + 1e-6)))?);
+            assert!(a32.fits(&zero.cast(), &couple(bound * (1.0 - F32_EDGE_TOL)).cast())?);
+            assert!(!a32.fits(&zero.cast(), &couple(bound * (1.0 + F32_EDGE_TOL)).cast())?);
+            assert!(!a32.fits(&zero.cast(), &couple(2.64e-3).cast())?);
+            for size in [1e-3, 1e-2, 1.0, 10.0] {
+                let s64 = a64.allocate(&zero, &couple(size))?.scale * size;
+                let s32 = f64::from(a32.allocate(&zero.cast(), &couple(size).cast())?.scale) * size;
+                assert!(
+                    s64 <= bound * (1.0 + 1e-6) && s32 <= bound * (1.0 + F32_EDGE_TOL),
+                    "axis {axis} sign {sign} size {size} N m: scaled to f64 {s64:e}, \
+                     f32 {s32:e} N m, largest {bound:e} N m"
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// f32 and f64 agree on feasibility to `F32_EDGE_TOL` of the wrench
+/// near the edge of capability. For random wrenches (force and torque
+/// together) each width finds the largest feasible size by its own
+/// bisection on `fits`; the f32 edge is within the tolerance of the f64
+/// one, and the f32 saturation of a wrench 3 to 1000 times beyond (the
+/// bisection probes of the allocator) never scales it past the f64 edge by
+/// more than it.
+#[test]
+fn f32_and_f64_agree_on_feasibility_near_the_edge() -> Result<(), AllocationError> {
+    let layout = default_layout();
+    let a64 = Allocator::<f64>::new(&layout)?;
+    let a32 = Allocator::<f32>::new(&layout)?;
+    let mut rng = Pcg64::seed_from_u64(0xed9e);
+    let (mut worst_edge, mut worst_scale) = (0.0_f64, f64::NEG_INFINITY);
+    for _ in 0..300 {
+        // Shape only, sized below: forces up to 1 N, torques up to 1 N m.
+        let f = rand_vec(&mut rng, 1.0);
+        let t = rand_vec(&mut rng, 1.0);
+        let edge_of = |fits: &dyn Fn(f64) -> Result<bool, AllocationError>| {
+            let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+            for _ in 0..50 {
+                let mid = 0.5 * (lo + hi);
+                if fits(mid)? {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            Ok::<f64, AllocationError>(lo)
+        };
+        let e64 = edge_of(&|k| a64.fits(&(f * k), &(t * k)))?;
+        let e32 = edge_of(&|k| a32.fits(&(f * k).cast(), &(t * k).cast()))?;
+        worst_edge = worst_edge.max((e32 / e64 - 1.0).abs());
+        for beyond in [3.0, 30.0, 1000.0] {
+            let k = e64 * beyond;
+            let s32 = f64::from(a32.allocate(&(f * k).cast(), &(t * k).cast())?.scale);
+            worst_scale = worst_scale.max(s32 * k / e64 - 1.0);
+        }
+    }
+    assert!(
+        worst_edge <= F32_EDGE_TOL,
+        "f32 edge off the f64 one by {worst_edge:e}"
+    );
+    assert!(
+        worst_scale <= F32_EDGE_TOL,
+        "f32 saturation past the f64 edge by {worst_scale:e}"
+    );
     Ok(())
 }

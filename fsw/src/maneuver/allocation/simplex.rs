@@ -56,7 +56,13 @@ impl<T: RealField + Copy> Layout<'_, T> {
             .and_then(|r| r.get(RHS))
             .copied()
             .unwrap_or(T::zero());
-        let scale_b = rhs.iter().fold(T::one(), |a, v| a + v.abs());
+        // Relative to the wrench asked of this phase 1, `lambda rhs`, not
+        // to `rhs`: a bisection probe at a small fraction of a wrench far
+        // beyond capability was judged with the tolerance of the whole
+        // wrench, and in f32 (eps 3.5e-6) a 10 N m probe of the paper
+        // layout then accepted 2.64e-3 N m about X, whose largest couple
+        // is 3e-4 N m. `lambda = 1` (every `fits`) is unchanged to the bit.
+        let scale_b = rhs.iter().fold(T::one(), |a, v| a + (*v * lambda).abs());
         if resid > eps * lit::<T>(100.0) * scale_b {
             return Err(AllocationError::Infeasible);
         }
