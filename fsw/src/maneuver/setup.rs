@@ -11,7 +11,7 @@ use super::excitation::ExcitationPlan;
 use super::fdir;
 use super::interface::{ManeuverConfig, ManeuverError};
 use super::mpc::{MAX_HORIZON, MAX_TAIL};
-use crate::math::{all_finite, lit};
+use crate::math::{all_finite, lit, to_f64};
 
 /// What [`prepare`] found: the parts of a maneuver whose building can
 /// fail.
@@ -49,7 +49,7 @@ pub(super) fn prepare<T: RealField + Copy>(
     let monitor =
         fdir::ThrusterMonitor::new(&cfg.monitor, &alloc).ok_or(ManeuverError::BadConfig)?;
     let axes = axis_loops(cfg, &jf, &jf_inv)?;
-    let [capture_roll, capture_y, capture_z] = capture_rates(cfg, &jf)?;
+    let [capture_roll, capture_y, capture_z] = capture_rates(cfg, &jf, &alloc)?;
     let capture = [capture_y, capture_z];
     Ok(Prepared {
         h,
@@ -77,26 +77,33 @@ const CAPTURE_AUTHORITY_SHARE: f64 = 0.8;
 /// must stay within the axis' authority, so `ws^2 rho + 2 ws omega_max
 /// <= share * authority` caps `ws`. A stop check that assumed more
 /// capture than the thrusters make would accept plans it cannot stop.
-// One allocator for the three axes: one per axis cost 0.5 KB more of
-// the configuring stack on the target (f32).
-fn capture_rates(cfg: &ManeuverConfig, jf: &Matrix3<f64>) -> Result<[f64; 3], ManeuverError> {
-    let alloc = Allocator::<f64>::new(&cfg.thrusters)?;
+///
+/// The authority is searched with the maneuver's own allocator, in the
+/// flight width: the f32 firmware then links no f64 simplex for it, and
+/// its 160 probes (pitch and yaw, both signs, 40 halvings) in soft double
+/// were 84 M of the 106 M instructions of a configuration. f64 is the
+/// same computation as before (the same layout gives the same allocator).
+fn capture_rates<T: RealField + Copy>(
+    cfg: &ManeuverConfig,
+    jf: &Matrix3<f64>,
+    alloc: &Allocator<T>,
+) -> Result<[f64; 3], ManeuverError> {
     let rho = cfg.theta_max_rad - cfg.mpc_margin_rad;
     let roll = match beam2_trig(cfg) {
-        Some(trig) => capture_rate(cfg, jf, &alloc, 0, roll_cone_rad(rho, trig))?,
+        Some(trig) => capture_rate(cfg, jf, alloc, 0, roll_cone_rad(rho, trig))?,
         None => cfg.mpc_capture_rad_s,
     };
     Ok([
         roll,
-        capture_rate(cfg, jf, &alloc, 1, rho)?,
-        capture_rate(cfg, jf, &alloc, 2, rho)?,
+        capture_rate(cfg, jf, alloc, 1, rho)?,
+        capture_rate(cfg, jf, alloc, 2, rho)?,
     ])
 }
 
-fn capture_rate(
+fn capture_rate<T: RealField + Copy>(
     cfg: &ManeuverConfig,
     jf: &Matrix3<f64>,
-    alloc: &Allocator<f64>,
+    alloc: &Allocator<T>,
     axis: usize,
     rho: f64,
 ) -> Result<f64, ManeuverError> {
@@ -139,11 +146,18 @@ fn peak_reference_rate(plan: &ExcitationPlan, axis: usize, j_kg_m2: f64, rho: f6
 
 /// The largest pure couple about body `axis` in both signs, N m, by
 /// bisection on its size (the allocator's own answer beyond capability
-/// is a lower bound, not the largest).
-fn couple_authority_nm(alloc: &Allocator<f64>, axis: usize) -> Result<f64, ManeuverError> {
+/// is a lower bound, not the largest). In f32 the halvings stop where no
+/// float is left between the bounds (after about 24 of the 40; f64 never
+/// gets there: its 40 halvings of `[lo, 4 lo]` leave about 2^-38 lo,
+/// some 2^14 ulps).
+fn couple_authority_nm<T: RealField + Copy>(
+    alloc: &Allocator<T>,
+    axis: usize,
+) -> Result<f64, ManeuverError> {
+    let ten_nm = lit::<T>(10.0);
     let mut worst = f64::INFINITY;
-    for sign in [1.0, -1.0] {
-        let torque = |size: f64| {
+    for sign in [T::one(), -T::one()] {
+        let torque = |size: T| {
             let mut t = Vector3::zeros();
             if let Some(v) = t.get_mut(axis) {
                 *v = sign * size;
@@ -151,18 +165,21 @@ fn couple_authority_nm(alloc: &Allocator<f64>, axis: usize) -> Result<f64, Maneu
             t
         };
         // Start from what the allocator finds for a far larger probe.
-        let probe = alloc.allocate(&Vector3::zeros(), &torque(10.0))?;
-        let (mut lo, mut hi) = (probe.scale * 10.0, 10.0_f64);
-        hi = hi.min(4.0 * lo.max(f64::MIN_POSITIVE));
+        let probe = alloc.allocate(&Vector3::zeros(), &torque(ten_nm))?;
+        let (mut lo, mut hi) = (probe.scale * ten_nm, ten_nm);
+        hi = hi.min(lit::<T>(4.0) * lo.max(lit(f64::MIN_POSITIVE)));
         for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
+            let mid = (lo + hi) * lit::<T>(0.5);
+            if mid <= lo || mid >= hi {
+                break;
+            }
             if alloc.fits(&Vector3::zeros(), &torque(mid))? {
                 lo = mid;
             } else {
                 hi = mid;
             }
         }
-        worst = worst.min(lo);
+        worst = worst.min(to_f64(lo));
     }
     Ok(worst)
 }
@@ -277,4 +294,76 @@ fn axis_loops<T: RealField + Copy>(
         ax.bias = lit(*b);
     }
     Ok(axes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maneuver::allocation::default_layout;
+
+    /// Every thruster whose torque about `axis` has the sign `sign`, at full
+    /// thrust, N m: an upper bound from the geometry alone, which the paper
+    /// layout reaches about every axis (couples that cancel in force and
+    /// in the other torques: 3e-4, 3e-4 and 4e-4 N m).
+    fn geometric_bound_nm(axis: usize, sign: f64) -> f64 {
+        default_layout()
+            .iter()
+            .map(|s| {
+                let d = Vector3::from(s.dir).normalize();
+                let tau = Vector3::from(s.r_m).cross(&d).get(axis).copied();
+                (tau.unwrap_or(0.0) * sign).max(0.0) * s.max_n
+            })
+            .sum()
+    }
+
+    /// The capture search finds the largest couple in the flight width:
+    /// f64 to 1e-6, f32 to 2e-3 (phase 1's tolerance, see the allocation
+    /// tests). f32 once found 2.64e-3 N m about X, 8.8 times it.
+    #[test]
+    fn couple_authority_is_the_largest_couple_in_both_widths() -> Result<(), ManeuverError> {
+        let a64 = Allocator::<f64>::new(&default_layout()).map_err(ManeuverError::from)?;
+        let a32 = Allocator::<f32>::new(&default_layout()).map_err(ManeuverError::from)?;
+        for axis in 0..3 {
+            let bound = geometric_bound_nm(axis, 1.0).min(geometric_bound_nm(axis, -1.0));
+            let (c64, c32) = (
+                couple_authority_nm(&a64, axis)?,
+                couple_authority_nm(&a32, axis)?,
+            );
+            assert!(
+                (c64 / bound - 1.0).abs() <= 1e-6 && (c32 / bound - 1.0).abs() <= 2e-3,
+                "axis {axis}: f64 {c64:e}, f32 {c32:e}, largest {bound:e} N m"
+            );
+        }
+        Ok(())
+    }
+
+    /// The capture rates the thrusters allow, uncapped (a configured
+    /// capture far above them), are the analytic `sqrt(rho a) / rho` with
+    /// `a = 0.8 authority / J` for a plan with no reference rate, in both
+    /// widths.
+    #[test]
+    fn capture_rates_agree_across_widths() -> Result<(), ManeuverError> {
+        let mut cfg = ManeuverConfig::paper(super::super::excitation::ExcitationPlan::NONE);
+        cfg.mpc_capture_rad_s = 1e3;
+        let jf = inertia_f64(&cfg);
+        let rho = cfg.theta_max_rad - cfg.mpc_margin_rad;
+        let a64 = Allocator::<f64>::new(&cfg.thrusters).map_err(ManeuverError::from)?;
+        let a32 = Allocator::<f32>::new(&cfg.thrusters).map_err(ManeuverError::from)?;
+        let r64 = capture_rates(&cfg, &jf, &a64)?;
+        let r32 = capture_rates(&cfg, &jf, &a32)?;
+        for axis in 1..3 {
+            let bound = geometric_bound_nm(axis, 1.0).min(geometric_bound_nm(axis, -1.0));
+            let jkk = jf.get((axis, axis)).copied().unwrap_or(f64::NAN);
+            let a = CAPTURE_AUTHORITY_SHARE * bound / jkk;
+            let want = libm::sqrt(rho * a) / rho;
+            let at = |r: &[f64; 3]| r.get(axis).copied().unwrap_or(f64::NAN);
+            let (w64, w32) = (at(&r64), at(&r32));
+            // The rate goes as the square root of the authority.
+            assert!(
+                (w64 / want - 1.0).abs() <= 1e-6 && (w32 / want - 1.0).abs() <= 1e-3,
+                "axis {axis}: f64 {w64:e}, f32 {w32:e}, analytic {want:e} rad/s"
+            );
+        }
+        Ok(())
+    }
 }
