@@ -140,20 +140,7 @@ fn print_estimate(g: &GroundEstimate, t: &Telemetry) -> Result<(), CliError> {
     if g.truth_known {
         println!("  RMS error        {:.2} um", r.rms_error_um);
     }
-    println!(
-        "  accelerometer model  estimate {}  1-sigma {}",
-        v3(r.accel_model.estimate_um),
-        v3(r.accel_model.sigma_um)
-    );
-    println!(
-        "  dynamics model       estimate {}  1-sigma {}",
-        v3(r.dynamics_model.estimate_um),
-        v3(r.dynamics_model.sigma_um)
-    );
-    println!(
-        "  accelerometer samples accepted {}, outliers rejected {} (accel) {} (dynamics)",
-        r.updates_accel, r.outliers_accel, r.outliers_dyn
-    );
+    super::print::print_models(r)?;
     if !r.innovations_fit {
         println!(
             "  WARNING: the filter's innovations stopped fitting: {:.1}% of the samples rejected over one window; the estimate and its sigma are suspect",

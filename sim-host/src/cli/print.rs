@@ -25,17 +25,9 @@ pub fn print_summary(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
     Ok(())
 }
 
-/// The COM estimate: fused, truth, error, sigma, bound, each model, the
-/// samples the gate took, and a warning when the innovations stopped
-/// fitting.
-fn print_estimate(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
-    println!("COM offset (body X, Y, Z), um:");
-    println!("  fused estimate   {}", v3(r.estimate_um));
-    println!("  truth            {}", v3(r.truth_um));
-    println!("  error            {}", v3(r.error_um));
-    println!("  1-sigma          {}", v3(r.sigma_um));
-    print_bound(r)?;
-    println!("  RMS error        {:.2} um", r.rms_error_um);
+/// Each model's estimate and sigma and the samples the gate took (`run`
+/// and `estimate` print the same lines).
+pub(super) fn print_models(r: &RunSummary) -> Result<(), StdoutError> {
     println!(
         "  accelerometer model  estimate {}  1-sigma {}",
         v3(r.accel_model.estimate_um),
@@ -50,6 +42,21 @@ fn print_estimate(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
         "  accelerometer samples accepted {}, outliers rejected {} (accel) {} (dynamics)",
         r.updates_accel, r.outliers_accel, r.outliers_dyn
     );
+    Ok(())
+}
+
+/// The COM estimate: fused, truth, error, sigma, bound, each model, the
+/// samples the gate took, and a warning when the innovations stopped
+/// fitting.
+fn print_estimate(r: &RunSummary, s: &Scenario) -> Result<(), StdoutError> {
+    println!("COM offset (body X, Y, Z), um:");
+    println!("  fused estimate   {}", v3(r.estimate_um));
+    println!("  truth            {}", v3(r.truth_um));
+    println!("  error            {}", v3(r.error_um));
+    println!("  1-sigma          {}", v3(r.sigma_um));
+    print_bound(r)?;
+    println!("  RMS error        {:.2} um", r.rms_error_um);
+    print_models(r)?;
     if !r.innovations_fit {
         println!(
             "  WARNING: the filter's innovations stopped fitting: {:.1}% of the samples rejected over one window (gate significance {:.1}%); the estimate and its sigma are suspect",
