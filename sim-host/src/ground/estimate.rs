@@ -13,7 +13,7 @@ use super::read::{Row, Telemetry};
 use crate::error::SimError;
 use crate::link::Wire;
 use crate::methods::{
-    batch_ls, ekf_rts, thrust_loads, MethodEstimate, MethodModel, MethodSample, OmegaDotSource,
+    batch_ls, ekf_rts, MethodEstimate, MethodModel, MethodSample, OmegaDotSource, SampleSeries,
     BATCH_REJECTION_SIGNIFICANCE,
 };
 use crate::report::{RunSummary, Tally, TruthFooter};
@@ -278,29 +278,12 @@ fn refusal(link: &GroundLink, r: &Row) -> SimError {
 /// held over the step it closes, the last one received before it (zero
 /// thrust for the first), as `methods::samples_from_log` pairs them.
 fn method_samples(s: &crate::scenario::Scenario, rows: &[&Row]) -> Vec<MethodSample> {
-    let layout = &s.truth.primary.thrusters;
-    let mut held_n = vec![0.0; layout.len()];
-    let mut prev_gyro: Option<[f64; 3]> = None;
-    let mut samples = Vec::with_capacity(rows.len());
+    let mut series = SampleSeries::new(s.truth.primary.thrusters.clone());
     for r in rows {
-        let (force, torque, firing) = thrust_loads(layout, &held_n);
-        let sf = &r.sensor;
-        samples.push(MethodSample {
-            t_s: sf.t_ns as f64 * 1e-9,
-            gyro_rad_s: sf.gyro_rad_s,
-            gyro_start_rad_s: prev_gyro.unwrap_or(sf.gyro_rad_s),
-            ang_accel_rad_s2: sf.ang_accel_rad_s2,
-            accel_m_s2: sf.accel_m_s2,
-            torque_cmd_nm: torque,
-            force_cmd_n: force,
-            firing_axes: firing,
-        });
-        prev_gyro = Some(sf.gyro_rad_s);
+        series.sensor(&r.sensor);
         if let Some(c) = &r.command {
-            for (i, h) in held_n.iter_mut().enumerate() {
-                *h = c.thrust_n.get(i).copied().unwrap_or(0.0);
-            }
+            series.command(&c.thrust_n);
         }
     }
-    samples
+    series.samples
 }

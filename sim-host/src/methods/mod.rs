@@ -531,6 +531,60 @@ pub fn thrust_loads(layout: &[ThrusterSpec], thrust_n: &[f64]) -> ([f64; 3], [f6
     (force.into(), torque.into(), firing)
 }
 
+/// The host methods' samples as a run's sensor and command frames come:
+/// each sensor frame a sample under the command in force over the step it
+/// averages (the one answering the frame before), each command the loads of
+/// the steps after it (`samples_from_log`, and `comcal estimate` on a
+/// telemetry CSV).
+#[derive(Debug)]
+pub struct SampleSeries {
+    layout: Vec<ThrusterSpec>,
+    held_n: Vec<f64>,
+    loads: ([f64; 3], [f64; 3], [f64; 3]),
+    prev_gyro: Option<[f64; 3]>,
+    /// The samples so far, in frame order.
+    pub samples: Vec<MethodSample>,
+}
+
+impl SampleSeries {
+    /// No command yet: every thruster off.
+    pub fn new(layout: Vec<ThrusterSpec>) -> Self {
+        let held_n = vec![0.0; layout.len()];
+        let loads = thrust_loads(&layout, &held_n);
+        Self {
+            layout,
+            held_n,
+            loads,
+            prev_gyro: None,
+            samples: Vec::new(),
+        }
+    }
+
+    /// A sensor frame: one sample.
+    pub fn sensor(&mut self, sf: &protocol::SensorFrame) {
+        let (force, torque, firing) = self.loads;
+        self.samples.push(MethodSample {
+            t_s: sf.t_ns as f64 * 1e-9,
+            gyro_rad_s: sf.gyro_rad_s,
+            gyro_start_rad_s: self.prev_gyro.unwrap_or(sf.gyro_rad_s),
+            ang_accel_rad_s2: sf.ang_accel_rad_s2,
+            accel_m_s2: sf.accel_m_s2,
+            torque_cmd_nm: torque,
+            force_cmd_n: force,
+            firing_axes: firing,
+        });
+        self.prev_gyro = Some(sf.gyro_rad_s);
+    }
+
+    /// A command (per-thruster thrust, N): in force from the next sample on.
+    pub fn command(&mut self, thrust_n: &[f64]) {
+        for (i, h) in self.held_n.iter_mut().enumerate() {
+            *h = thrust_n.get(i).copied().unwrap_or(0.0);
+        }
+        self.loads = thrust_loads(&self.layout, &self.held_n);
+    }
+}
+
 /// Read a comcal telemetry log and rebuild one [`MethodSample`] per sensor
 /// frame of the primary.
 ///
@@ -555,12 +609,7 @@ pub fn samples_from_log(path: &Path) -> Result<(Scenario, Vec<MethodSample>), Me
         return Err(MethodError::BadLog("header CRC fails".into()));
     }
     let scenario = Scenario::from_toml(&reader.header().toml).map_err(MethodError::Scenario)?;
-    let layout = scenario.truth.primary.thrusters.clone();
-    let mut held_n = vec![0.0; layout.len()];
-    // The command in force over the step the next sensor frame averages.
-    let mut loads = thrust_loads(&layout, &held_n);
-    let mut samples = Vec::new();
-    let mut prev_gyro: Option<[f64; 3]> = None;
+    let mut series = SampleSeries::new(scenario.truth.primary.thrusters.clone());
     let mut after_sensor = false;
     let mut footer_ok = false;
     while let Some(item) = reader.next_item()? {
@@ -571,29 +620,10 @@ pub fn samples_from_log(path: &Path) -> Result<(Scenario, Vec<MethodSample>), Me
                 })?;
                 match frame {
                     Frame::Sensor(sf) => {
-                        // The command answering the previous frame now
-                        // holds over the step this frame begins.
-                        let (force, torque, firing) = loads;
-                        let t_s = sf.t_ns as f64 * 1e-9;
-                        samples.push(MethodSample {
-                            t_s,
-                            gyro_rad_s: sf.gyro_rad_s,
-                            gyro_start_rad_s: prev_gyro.unwrap_or(sf.gyro_rad_s),
-                            ang_accel_rad_s2: sf.ang_accel_rad_s2,
-                            accel_m_s2: sf.accel_m_s2,
-                            torque_cmd_nm: torque,
-                            force_cmd_n: force,
-                            firing_axes: firing,
-                        });
-                        prev_gyro = Some(sf.gyro_rad_s);
+                        series.sensor(&sf);
                         after_sensor = true;
                     }
-                    Frame::Command(c) if after_sensor => {
-                        for (i, h) in held_n.iter_mut().enumerate() {
-                            *h = c.thrust_n.get(i).copied().unwrap_or(0.0);
-                        }
-                        loads = thrust_loads(&layout, &held_n);
-                    }
+                    Frame::Command(c) if after_sensor => series.command(&c.thrust_n),
                     Frame::Command(_) | Frame::Estimate(_) | Frame::Config(_) | Frame::Fault(_) => {
                     }
                 }
@@ -624,7 +654,7 @@ pub fn samples_from_log(path: &Path) -> Result<(Scenario, Vec<MethodSample>), Me
     if !footer_ok {
         return Err(MethodError::BadLog("no footer".into()));
     }
-    Ok((scenario, samples))
+    Ok((scenario, series.samples))
 }
 
 /// Synthetic samples with a known answer, for the tests of both methods.
