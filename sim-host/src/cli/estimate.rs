@@ -2,6 +2,7 @@
 //! methods on a telemetry CSV (docs/telemetry-format.md).
 
 use super::error::CliError;
+use super::overrides::FloatArg;
 use super::print::v3;
 use crate::ground::timeseries::write_timeseries;
 use crate::ground::{estimate, read_telemetry, GroundEstimate, Telemetry};
@@ -25,6 +26,11 @@ pub struct EstimateRequest {
     /// and the primary's largest measured tilt since the row before (nrad).
     #[arg(long, value_name = "FILE.csv")]
     pub timeseries: Option<PathBuf>,
+    /// Run the flight software's estimator in this float type instead of
+    /// the one the telemetry was flown with: the same samples through both
+    /// precisions, so the difference is what the precision costs.
+    #[arg(long, value_name = "f32|f64")]
+    pub float: Option<FloatArg>,
 }
 
 /// Summary keys that only the truth knows: left out of `estimate --json`
@@ -51,9 +57,13 @@ pub fn estimate_cmd(req: &EstimateRequest) -> Result<ExitCode, CliError> {
         check_output("--timeseries", p)?;
         check_distinct(&[req.file.as_path()], &[p.as_path()])?;
     }
-    let t = read_telemetry(&req.file)?;
+    let mut t = read_telemetry(&req.file)?;
+    let flown = t.scenario.onboard.float;
+    if let Some(f) = req.float {
+        t.scenario.onboard.float = f.into();
+    }
     eprintln!(
-        "comcal estimate: {}, scenario '{}', fsw {}, {} rows",
+        "comcal estimate: {}, scenario '{}', fsw {} (flown {flown}), {} rows",
         req.file.display(),
         t.scenario.name,
         t.scenario.onboard.float,
@@ -62,7 +72,7 @@ pub fn estimate_cmd(req: &EstimateRequest) -> Result<ExitCode, CliError> {
     let g = estimate(&t)?;
     let status = &g.summary.status;
     if req.json {
-        println!("{}", serde_json::to_string(&json(&g, &req.file)?)?);
+        println!("{}", serde_json::to_string(&estimate_json(&g, &req.file)?)?);
     } else if status.is_ok() {
         print_estimate(&g, &t)?;
     }
@@ -84,7 +94,10 @@ pub fn estimate_cmd(req: &EstimateRequest) -> Result<ExitCode, CliError> {
 
 /// The run's summary object less what only the truth knows, with the
 /// host methods beside it.
-fn json(g: &GroundEstimate, file: &std::path::Path) -> Result<serde_json::Value, CliError> {
+pub fn estimate_json(
+    g: &GroundEstimate,
+    file: &std::path::Path,
+) -> Result<serde_json::Value, CliError> {
     let mut v = serde_json::to_value(&g.summary)?;
     if let Some(o) = v.as_object_mut() {
         for k in TRUTH_ONLY {

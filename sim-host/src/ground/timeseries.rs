@@ -62,7 +62,17 @@ pub fn write_timeseries(
     let mut f = AtomicFile::create(path)?;
     let werr = |e| OutputError::write(path, e);
     writeln!(f, "{}", header(tilt).join(",")).map_err(werr)?;
+    for (e, worst) in estimates.iter().zip(worst_tilts(estimates, tilt)) {
+        writeln!(f, "{}", row(e, &worst)).map_err(werr)?;
+    }
+    f.commit()
+}
+
+/// Per estimate frame, each beam's largest tilt over the steps since the
+/// frame before (NaN: no sample yet).
+fn worst_tilts(estimates: &[EstimateFrame], tilt: &TiltSeries) -> Vec<Vec<f64>> {
     let mut samples = tilt.samples.iter().peekable();
+    let mut out = Vec::with_capacity(estimates.len());
     for e in estimates {
         let t_s = e.t_ns as f64 * 1e-9;
         let mut worst = vec![f64::NAN; tilt.names.len()];
@@ -75,9 +85,54 @@ pub fn write_timeseries(
                 }
             }
         }
-        writeln!(f, "{}", row(e, &worst)).map_err(werr)?;
+        out.push(worst);
     }
-    f.commit()
+    out
+}
+
+/// The time series as columns, named as [`header`] names them, with the
+/// values [`write_timeseries`] writes (NaN where its cell is empty): the
+/// Python package's `timeseries`.
+pub fn columns(estimates: &[EstimateFrame], tilt: &TiltSeries) -> Vec<(String, Vec<f64>)> {
+    let rows: Vec<Vec<f64>> = estimates
+        .iter()
+        .zip(worst_tilts(estimates, tilt))
+        .map(|(e, worst)| {
+            let mut c = vec![e.t_ns as f64 * 1e-9];
+            for m in [&e.fused, &e.accel, &e.dynamics] {
+                c.extend(m.d_m.iter().chain(&m.sigma_m).map(|v| v * UM_PER_M));
+            }
+            c.extend([
+                e.test_ratio_accel,
+                e.test_ratio_dyn,
+                f64::from(e.updates_accel),
+                f64::from(e.outliers_accel),
+                f64::from(e.outliers_dyn),
+                finite_or_nan(e.pointing_margin_rad * NRAD_PER_RAD),
+                e.excitation_scale,
+                f64::from(e.health),
+            ]);
+            c.extend(worst.iter().map(|x| finite_or_nan(*x)));
+            c
+        })
+        .collect();
+    header(tilt)
+        .into_iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let col = rows.iter().map(|r| r.get(k).copied().unwrap_or(f64::NAN));
+            (name, col.collect())
+        })
+        .collect()
+}
+
+/// What an empty CSV cell stands for, as a number.
+fn finite_or_nan(x: f64) -> f64 {
+    if x.is_finite() {
+        x
+    } else {
+        f64::NAN
+    }
 }
 
 /// Empty for a value the frame does not know (a margin no MPC predicted,
