@@ -15,12 +15,24 @@
 //! walks. For a linear-Gaussian model that bound is the Kalman covariance,
 //! so a covariance-only recursion computes it; no state is estimated.
 //!
+//! Beside it, the attitude-response channel (`response`): what the beam
+//! tilts tell of `d` through the torque `F_net x d` of a net force about
+//! the true COM. The two are fused by their informations on `l`
+//! ([`CrBound::sigma_l_um`]).
+//!
 //! It is written apart from the onboard filter on purpose (own scaling,
 //! own regressor, own noise model from the truth's configuration), so that
 //! an error in one does not show up in both.
 
-use crate::truth::{ThrusterSpec, TruthConfig};
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+mod linalg;
+mod model;
+mod response;
+
+use linalg::joseph_covariance_n;
+pub use linalg::skew;
+pub use model::{BoundError, BoundModel, BoundPrior};
 // `l` is carried in um.
 use protocol::units::UM_PER_M;
 
@@ -38,154 +50,6 @@ type Cov = SMatrix<f64, 9, 9>;
 /// One scalar measurement's row of `H`.
 type Row = SVector<f64, 9>;
 
-/// Why the bound cannot be computed or extended.
-#[derive(Debug, Clone, PartialEq)]
-#[non_exhaustive]
-pub enum BoundError {
-    /// A model value is out of range (the field is named).
-    InvalidModel(&'static str),
-    /// A step carries a NaN or an infinity (nothing was changed).
-    NonFiniteInput,
-    /// A step's time is not after the previous one's (nothing was changed).
-    TimeNotIncreasing,
-    /// A thrust vector whose length is not the layout's.
-    ThrustLength {
-        /// Thrusters in the layout.
-        expected: usize,
-        /// Commands given.
-        got: usize,
-    },
-    /// The covariance went non-finite at this sample time, s (nothing was
-    /// changed).
-    NonFiniteCovariance {
-        /// Sample time, s.
-        t_s: f64,
-    },
-}
-
-impl std::fmt::Display for BoundError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Self::InvalidModel(field) => write!(f, "bound model: {field} out of range"),
-            Self::NonFiniteInput => f.write_str("bound: a step input is not finite"),
-            Self::TimeNotIncreasing => f.write_str("bound: sample time not increasing"),
-            Self::ThrustLength { expected, got } => {
-                write!(f, "bound: {got} thrust commands for {expected} thrusters")
-            }
-            Self::NonFiniteCovariance { t_s } => {
-                write!(f, "bound: covariance not finite at t = {t_s:.1} s")
-            }
-        }
-    }
-}
-
-impl std::error::Error for BoundError {}
-
-/// Prior 1-sigma of the states (SI units). It only has to be wide enough
-/// that the bound is the data's, not the prior's.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BoundPrior {
-    /// Each component of `l`, m.
-    pub sigma_l_m: f64,
-    /// Each component of the drift rate `alpha`, m/s^3.
-    pub sigma_alpha_m_s3: f64,
-    /// Each component of the bias `beta`, m/s^2.
-    pub sigma_beta_m_s2: f64,
-}
-
-impl BoundPrior {
-    /// Diffuse: 1 m on `l` (5000 times the paper's offset), 1e-3 m/s^2 on
-    /// the bias (1e4 times the truth's), 1e-6 m/s^3 on its drift rate.
-    pub const DIFFUSE: Self = Self {
-        sigma_l_m: 1.0,
-        sigma_alpha_m_s3: 1e-6,
-        sigma_beta_m_s2: 1e-3,
-    };
-}
-
-/// What the bound assumes: the truth's noise, mass, layout and bias walk.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BoundModel {
-    /// Accelerometer white noise per sample, m/s^2.
-    pub sigma_accel_m_s2: f64,
-    /// Thrust noise of one firing thruster per sample, N.
-    pub thrust_noise_n: f64,
-    /// Mass, kg.
-    pub mass_kg: f64,
-    /// Thruster layout (direction and maximum of each).
-    pub thrusters: Vec<ThrusterSpec>,
-    /// Random-walk density of the accelerometer bias, m/s^2 per sqrt(s).
-    pub bias_walk_m_s2_rt_s: f64,
-    /// Prior.
-    pub prior: BoundPrior,
-}
-
-impl BoundModel {
-    /// The truth's own values for the primary, with the diffuse prior.
-    pub fn primary(truth: &TruthConfig) -> Self {
-        Self {
-            sigma_accel_m_s2: truth.noise.accel_m_s2,
-            thrust_noise_n: truth.primary.thrust_noise_n,
-            mass_kg: truth.primary.mass_kg,
-            thrusters: truth.primary.thrusters.clone(),
-            bias_walk_m_s2_rt_s: truth.noise.accel_bias_walk_m_s2_rt_s,
-            prior: BoundPrior::DIFFUSE,
-        }
-    }
-
-    fn check(&self) -> Result<(), BoundError> {
-        let nonneg = |x: f64| x.is_finite() && x >= 0.0;
-        let pos = |x: f64| x.is_finite() && x > 0.0;
-        let fields = [
-            (nonneg(self.sigma_accel_m_s2), "sigma_accel_m_s2"),
-            // Scenario validation has already checked the noise against the
-            // layout when the model comes from a scenario; a model built by
-            // hand for `CrBound::new` has not been, and NaN would poison it.
-            (nonneg(self.thrust_noise_n), "thrust_noise_n"),
-            (pos(self.mass_kg), "mass_kg"),
-            (nonneg(self.bias_walk_m_s2_rt_s), "bias_walk_m_s2_rt_s"),
-            (pos(self.prior.sigma_l_m), "prior.sigma_l_m"),
-            (pos(self.prior.sigma_alpha_m_s3), "prior.sigma_alpha_m_s3"),
-            (pos(self.prior.sigma_beta_m_s2), "prior.sigma_beta_m_s2"),
-        ];
-        if let Some((_, field)) = fields.iter().find(|(ok, _)| !ok) {
-            return Err(BoundError::InvalidModel(field));
-        }
-        let dirs_ok = self
-            .thrusters
-            .iter()
-            .all(|t| t.dir.iter().all(|x| x.is_finite()) && t.max_n.is_finite());
-        if !dirs_ok {
-            return Err(BoundError::InvalidModel("thrusters"));
-        }
-        Ok(())
-    }
-
-    /// Per-axis noise variance of the sample over a step with these
-    /// commands, (m/s^2)^2: the accelerometer's, plus each firing
-    /// thruster's noise along its direction over the mass. A thruster fires
-    /// when its command clamped to `[0, max]` is positive, as the truth
-    /// decides (`truth::thrusters::apply`); one commanded to 0 is silent.
-    pub fn noise_variance_m2_s4(&self, thrust_n: &[f64]) -> Result<[f64; 3], BoundError> {
-        if thrust_n.len() != self.thrusters.len() {
-            return Err(BoundError::ThrustLength {
-                expected: self.thrusters.len(),
-                got: thrust_n.len(),
-            });
-        }
-        let per_thruster = (self.thrust_noise_n / self.mass_kg).powi(2);
-        let mut r = [self.sigma_accel_m_s2 * self.sigma_accel_m_s2; 3];
-        for (spec, &c) in self.thrusters.iter().zip(thrust_n) {
-            if c.clamp(0.0, spec.max_n) > 0.0 {
-                for (ri, d) in r.iter_mut().zip(spec.dir) {
-                    *ri += per_thruster * d * d;
-                }
-            }
-        }
-        Ok(r)
-    }
-}
-
 /// One executed control step as the bound takes it (body axes).
 #[derive(Debug, Clone, Copy)]
 pub struct ExecutedStep<'a> {
@@ -199,12 +63,6 @@ pub struct ExecutedStep<'a> {
     pub omega_end_rad_s: [f64; 3],
     /// Thrust commands held over the step, N (layout order).
     pub thrust_n: &'a [f64],
-}
-
-/// `[v x]`, so that `skew(a) b = a x b` (host side; the flight software has
-/// its own in `fsw::math`).
-pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
 /// `[omega_dot x] + ([omega_0 x]^2 + [omega_1 x]^2) / 2`, 1/s^2: the
@@ -238,12 +96,15 @@ pub fn rms3(v: [f64; 3]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / 3.0).sqrt()
 }
 
-/// The bound so far: the covariance of `[l, alpha, beta]` after every step
-/// given, in the internal units of the module doc.
+/// The bound so far: the covariance of `[l, alpha, beta]` of the
+/// accelerometer channel after every step given, in the internal units of
+/// the module doc, and the attitude-response channel's beside it
+/// (`response`), the two fused in [`CrBound::sigma_l_um`].
 #[derive(Debug, Clone)]
 pub struct CrBound {
     model: BoundModel,
     p: Cov,
+    response: response::ResponseBound,
     t0_s: Option<f64>,
     last_t_s: Option<f64>,
     samples: u64,
@@ -263,6 +124,7 @@ impl CrBound {
             _ => sb * sb,
         });
         Ok(Self {
+            response: response::ResponseBound::new(&model)?,
             model,
             p: Cov::from_diagonal(&diag),
             t0_s: None,
@@ -307,6 +169,8 @@ impl CrBound {
         if !p.iter().all(|x| x.is_finite()) {
             return Err(BoundError::NonFiniteCovariance { t_s: s.t_s });
         }
+        // Changes nothing on error either, so the two commit together.
+        self.response.add(&self.model, s.t_s, s.thrust_n)?;
         self.p = p;
         self.t0_s = Some(t0);
         self.last_t_s = Some(s.t_s);
@@ -314,9 +178,41 @@ impl CrBound {
         Ok(())
     }
 
-    /// The bound on each component of `l` (equally of `d = -l`), um.
-    pub fn sigma_l_um(&self) -> [f64; 3] {
+    /// The bound on each component of `l` (equally of `d = -l`), um, of
+    /// both channels fused: their informations on `l` added, each channel's
+    /// own nuisance states (drift and bias; attitude, rate and disturbance)
+    /// marginalised first, and the prior on `l`, which each carries, counted
+    /// once. The noises of the two are taken as independent (the module doc
+    /// of `response` says what that leaves out).
+    pub fn sigma_l_um(&self) -> Result<[f64; 3], BoundError> {
+        let info = |c: Matrix3<f64>| {
+            c.cholesky()
+                .map(|ch| ch.inverse())
+                .ok_or(BoundError::NotPositiveDefinite)
+        };
+        let sl = self.model.prior.sigma_l_m * UM_PER_M;
+        let prior_info = Matrix3::identity() / (sl * sl);
+        let accel = info(self.p.fixed_view::<3, 3>(0, 0).into_owned())?;
+        let resp = info(self.response.cov_d())?;
+        let fused = info(accel + resp - prior_info)?;
+        let out = [0, 1, 2].map(|i| fused[(i, i)].max(0.0).sqrt());
+        if out.iter().all(|x| x.is_finite()) {
+            Ok(out)
+        } else {
+            Err(BoundError::NotPositiveDefinite)
+        }
+    }
+
+    /// The accelerometer channel's bound alone on each component of `l`, um.
+    pub fn accel_sigma_l_um(&self) -> [f64; 3] {
         [0, 1, 2].map(|i| self.p[(i, i)].max(0.0).sqrt())
+    }
+
+    /// The attitude-response channel's bound alone on each component of
+    /// `d`, um.
+    pub fn response_sigma_d_um(&self) -> [f64; 3] {
+        let c = self.response.cov_d();
+        [0, 1, 2].map(|i| c[(i, i)].max(0.0).sqrt())
     }
 
     /// Samples taken.
@@ -358,15 +254,13 @@ fn joseph_update(p: &mut Cov, h: &Row, r: f64) {
 /// Shared with the host-side EKF (`crate::methods::ekf_rts`); each caller
 /// keeps its own rule for a measurement that carries nothing.
 pub fn joseph_covariance(p: &mut Cov, h: &Row, ph: &Row, k: &Row, r: f64) {
-    let x = *p - k * ph.transpose();
-    let xh = x * h;
-    let updated = x - xh * k.transpose() + k * k.transpose() * r;
-    *p = (updated + updated.transpose()) * 0.5;
+    joseph_covariance_n(p, h, ph, k, r);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::truth::ThrusterSpec;
 
     const SIGMA_M_S2: f64 = 4e-10;
 
@@ -377,6 +271,9 @@ mod tests {
             mass_kg: 600.0,
             thrusters,
             bias_walk_m_s2_rt_s: 0.0,
+            inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
+            sigma_tilt_rad: 0.5e-9,
+            attitude_disturbance_walk_rad_s3_rt_s: 0.0,
             prior: BoundPrior::DIFFUSE,
         }
     }
@@ -428,7 +325,7 @@ mod tests {
             unreachable!("the test model is valid")
         };
         square_wave(&mut b, a, m, n, &[]);
-        let got = b.sigma_l_um();
+        let got = b.accel_sigma_l_um();
         let want = expected_um(SIGMA_M_S2, a, m, n);
         let naive = SIGMA_M_S2 / (a * (n as f64).sqrt()) * UM_PER_M;
         for (axis, g) in got.iter().take(2).enumerate() {
@@ -478,7 +375,7 @@ mod tests {
             unreachable!("the test model is valid")
         };
         square_wave(&mut b, a, m, n, &cmd);
-        let got = b.sigma_l_um();
+        let got = b.accel_sigma_l_um();
         let want_y = expected_um(r[0].sqrt(), a, m, n);
         let want_x = expected_um(SIGMA_M_S2, a, m, n);
         assert!((got[1] / want_y - 1.0).abs() < 1e-8, "{got:?} vs {want_y}");
@@ -544,7 +441,7 @@ mod tests {
                 unreachable!("the test models are valid")
             };
             square_wave(&mut b, a, m, n, &[]);
-            b.sigma_l_um()
+            b.accel_sigma_l_um()
         };
         let (still, slow, free) = (walking(0.0), walking(1e-11), walking(1e-3));
         let prior_um = BoundPrior::DIFFUSE.sigma_l_m * UM_PER_M;

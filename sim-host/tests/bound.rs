@@ -85,3 +85,31 @@ fn the_recorded_bound_is_the_one_replay_reports() {
     assert_eq!(rep.summary.bound_um, r.summary.bound_um);
     assert_eq!(rep.summary.bound_rms_um, r.summary.bound_rms_um);
 }
+
+/// The net-force channel alone, cut to 600 s (the force along X only):
+/// the attitude-response model is the efficient estimator of the tilts
+/// under `F_net x d`, so its sigma of `d_y` and `d_z` sits at the bound's
+/// attitude-response channel, which the accelerometer channel (no
+/// rotation flown) barely moves. `d_x` is not seen by a force along X:
+/// its bound stays far above the others (the flight software's 1 cm prior
+/// holds its sigma below the bound's diffuse one there).
+#[test]
+fn the_net_force_channel_sigma_sits_at_the_fused_bound() {
+    let Ok(mut s) = sim_host::scenario::text::builtin("net-force") else {
+        unreachable!("net-force is a built-in")
+    };
+    s.duration_s = 600.0;
+    let r = run_ok(&s, &RunOptions::default()).summary;
+    let pairs = r.dynamics_model.sigma_um.into_iter().zip(r.bound_um);
+    for (k, (sigma, bound)) in pairs.enumerate().skip(1) {
+        assert!(
+            (sigma / bound - 1.0).abs() < 0.15,
+            "axis {k}: attitude-response sigma {sigma} um, bound {bound} um"
+        );
+    }
+    assert!(
+        r.bound_um[0] > 10.0 * r.bound_um[1].max(r.bound_um[2]),
+        "{:?}",
+        r.bound_um
+    );
+}

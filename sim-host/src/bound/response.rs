@@ -1,0 +1,413 @@
+//! The attitude-response channel of the executed bound (docs/design.md,
+//! "The bound of what was executed"): what the beam tilts could tell of `d`
+//! through the torque a net force makes about the true COM.
+//!
+//! The thrusters' torque about the true COM is `tau_nom + F_net x d`, so per
+//! body axis `i` in (pitch Y, yaw Z), with the commanded torque and the net
+//! force held over the step,
+//!
+//! `theta_i'' = u_i + b_i + b_dot_i s + [J^-1 (F_net x d)]_i + w_i`,
+//!
+//! `u` the known commanded response (it moves no covariance), `b + b_dot s`
+//! the smooth disturbance the truth's gravity gradient, solar pressure and
+//! gyroscopic torque make (its walk a model choice, 0 by default: the
+//! truth's disturbances do not walk), `w` the thrust noise's torque
+//! `J^-1 sum_k n_k (r_k x u_k)` over the thrusters that fired, white per
+//! step and correlated between pitch and yaw. The tilt sensor measures
+//! `theta_y, theta_z` with the truth's white noise. For this
+//! linear-Gaussian model the bound is the Kalman covariance; this recursion
+//! computes it from the truth's configuration alone, apart from the onboard
+//! filter (`fsw/src/estimation/attitude_response.rs`).
+//!
+//! Left out: the correlation of a thruster's noise between this channel
+//! and the accelerometer's (the same `n_k` pushes the test mass and turns
+//! the spacecraft); the two are fused as independent, as the onboard
+//! fusion does. Roll, which only the star tracker sees in a pair.
+
+use super::linalg::{joseph_covariance_n, skew};
+use super::model::{BoundError, BoundModel};
+use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector3};
+use protocol::units::{NRAD_PER_RAD, UM_PER_M};
+
+/// States: `theta, omega, b, b_dot` for pitch then yaw (nrad, nrad/s,
+/// nrad/s^2, nrad/s^3), then `d` (um).
+const N: usize = 11;
+/// Index of `d_x`.
+const D0: usize = 8;
+/// `J^-1 (F x d)` [rad/s^2 for d in m] times this is nrad/s^2 for `d` in um.
+const RESPONSE_UNITS: f64 = NRAD_PER_RAD / UM_PER_M;
+
+type Cov = SMatrix<f64, N, N>;
+type Row = SVector<f64, N>;
+
+/// Prior 1-sigma of the attitude states (nrad, nrad/s, nrad/s^2,
+/// nrad/s^3): 0.1 mrad, 10 urad/s, 1 urad/s^2 (1e-3 N m on 1000 kg m^2),
+/// 1 nrad/s^3, each far beyond what a calibration flies in, so that the
+/// first tilts set them and the bound is the data's.
+const PRIOR_SIGMA: [f64; 4] = [1e5, 1e4, 1e3, 1.0];
+
+/// The covariance of the attitude-response channel's states so far.
+#[derive(Debug, Clone)]
+pub(super) struct ResponseBound {
+    p: Cov,
+    /// `J^-1`, 1/(kg m^2).
+    jinv: Matrix3<f64>,
+    /// Each thruster's arm `r_k x u_k`, m.
+    arms: Vec<Vector3<f64>>,
+    /// `sigma_tilt^2`, nrad^2.
+    var_tilt: f64,
+    /// `walk^2` of `b_dot`, (nrad/s^3)^2 per s.
+    var_walk: f64,
+    last_t_s: Option<f64>,
+}
+
+impl ResponseBound {
+    /// The prior, `d` at the bound's diffuse `sigma_l_m`.
+    pub(super) fn new(model: &BoundModel) -> Result<Self, BoundError> {
+        let jinv = Matrix3::from(model.inertia_kg_m2)
+            .transpose()
+            .try_inverse()
+            .filter(|m| m.iter().all(|x| x.is_finite()))
+            .ok_or(BoundError::InvalidModel("inertia_kg_m2"))?;
+        let sd = model.prior.sigma_l_m * UM_PER_M;
+        let diag = Row::from_fn(|i, _| match i {
+            i if i < D0 => PRIOR_SIGMA[i % 4] * PRIOR_SIGMA[i % 4],
+            _ => sd * sd,
+        });
+        let tilt = model.sigma_tilt_rad * NRAD_PER_RAD;
+        let walk = model.attitude_disturbance_walk_rad_s3_rt_s * NRAD_PER_RAD;
+        Ok(Self {
+            p: Cov::from_diagonal(&diag),
+            jinv,
+            arms: model
+                .thrusters
+                .iter()
+                .map(|t| Vector3::from(t.r_m).cross(&Vector3::from(t.dir)))
+                .collect(),
+            var_tilt: tilt * tilt,
+            var_walk: walk * walk,
+            last_t_s: None,
+        })
+    }
+
+    /// Propagate over the step that ended at `t_s` under these held
+    /// commands (the first call only starts the clock), then take the tilt
+    /// pair sampled at its end. On error nothing is changed.
+    pub(super) fn add(
+        &mut self,
+        model: &BoundModel,
+        t_s: f64,
+        thrust_n: &[f64],
+    ) -> Result<(), BoundError> {
+        let mut p = self.p;
+        if let Some(t_prev) = self.last_t_s {
+            let (phi, q) = self.transition(model, t_s - t_prev, thrust_n);
+            // `Phi P Phi^T = Phi (Phi P)^T` (P symmetric), each product
+            // over `Phi`'s 35 non-zeros rather than dense: the dense pair
+            // added 13% to a run's CPU time.
+            p = sparse_left(&phi, &sparse_left(&phi, &p).transpose()) + q;
+        }
+        if self.var_tilt > 0.0 {
+            for axis in 0..2 {
+                let mut h = Row::zeros();
+                h[4 * axis] = 1.0;
+                let ph = p * h;
+                let s = h.dot(&ph) + self.var_tilt;
+                joseph_covariance_n(&mut p, &h, &ph, &(ph / s), self.var_tilt);
+            }
+        }
+        if !p.iter().all(|x| x.is_finite()) {
+            return Err(BoundError::NonFiniteCovariance { t_s });
+        }
+        self.p = p;
+        self.last_t_s = Some(t_s);
+        Ok(())
+    }
+
+    /// `Phi` and `Q` of one step of length `dt_s`: the held net force makes
+    /// `d` drive pitch and yaw, the firing thrusters' noise is a held
+    /// random acceleration, and `b_dot` walks.
+    fn transition(&self, model: &BoundModel, dt_s: f64, thrust_n: &[f64]) -> (Cov, Cov) {
+        let mut force_n = Vector3::zeros();
+        let mut w = nalgebra::Matrix2::zeros();
+        let rows = |v: Vector3<f64>| {
+            let a = self.jinv * v;
+            nalgebra::Vector2::new(a.y, a.z)
+        };
+        let var_thrust = model.thrust_noise_n * model.thrust_noise_n;
+        for ((spec, arm), &c) in model.thrusters.iter().zip(&self.arms).zip(thrust_n) {
+            let f = c.clamp(0.0, spec.max_n);
+            if f > 0.0 {
+                force_n += Vector3::from(spec.dir) * f;
+                let g = rows(*arm) * NRAD_PER_RAD;
+                w += g * g.transpose() * var_thrust;
+            }
+        }
+        let jf = self.jinv * skew(&force_n) * RESPONSE_UNITS;
+        let g: Matrix2x3<f64> = jf.fixed_rows::<2>(1).into_owned();
+        let (dt2, dt3) = (dt_s * dt_s / 2.0, dt_s * dt_s * dt_s / 6.0);
+        let mut phi = Cov::identity();
+        let mut q = Cov::zeros();
+        let gamma = [dt2, dt_s];
+        for a in 0..2 {
+            let i = 4 * a;
+            phi[(i, i + 1)] = dt_s;
+            phi[(i, i + 2)] = dt2;
+            phi[(i, i + 3)] = dt3;
+            phi[(i + 1, i + 2)] = dt_s;
+            phi[(i + 1, i + 3)] = dt2;
+            phi[(i + 2, i + 3)] = dt_s;
+            for j in 0..3 {
+                phi[(i, D0 + j)] = g[(a, j)] * dt2;
+                phi[(i + 1, D0 + j)] = g[(a, j)] * dt_s;
+            }
+            for b in 0..2 {
+                for (pa, ga) in gamma.iter().enumerate() {
+                    for (pb, gb) in gamma.iter().enumerate() {
+                        q[(i + pa, 4 * b + pb)] = ga * gb * w[(a, b)];
+                    }
+                }
+            }
+            q[(i + 3, i + 3)] = self.var_walk * dt_s;
+        }
+        (phi, q)
+    }
+
+    /// The covariance of `d` (um^2), which is that of `l = -d`.
+    pub(super) fn cov_d(&self) -> Matrix3<f64> {
+        self.p.fixed_view::<3, 3>(D0, D0).into_owned()
+    }
+}
+
+/// `a m`, skipping the zeros of `a`.
+fn sparse_left(a: &Cov, m: &Cov) -> Cov {
+    let mut out = Cov::zeros();
+    for i in 0..N {
+        for k in 0..N {
+            let f = a[(i, k)];
+            if f != 0.0 {
+                for j in 0..N {
+                    out[(i, j)] += f * m[(k, j)];
+                }
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{BoundPrior, CrBound, ExecutedStep};
+    use super::*;
+    use crate::truth::ThrusterSpec;
+    use nalgebra::{DMatrix, DVector};
+
+    const DT_S: f64 = 0.1;
+    const SIGMA_TILT_RAD: f64 = 0.5e-9;
+    const NOISE_N: f64 = 0.3e-6;
+    const INERTIA: [[f64; 3]; 3] = [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]];
+
+    fn spec(r_m: [f64; 3], dir: [f64; 3]) -> ThrusterSpec {
+        ThrusterSpec {
+            r_m,
+            dir,
+            max_n: 2e-4,
+        }
+    }
+
+    /// A force along Y and Z from thruster 0, along -Y from thruster 1 (the
+    /// two alternate as a square wave), a small constant X force from
+    /// thruster 2: yaw sees `d_x`, pitch and yaw see `d_y` and `d_z`
+    /// through the constant part, thruster 0's noise is correlated between
+    /// pitch and yaw.
+    fn model() -> BoundModel {
+        BoundModel {
+            sigma_accel_m_s2: 4e-10,
+            thrust_noise_n: NOISE_N,
+            mass_kg: 600.0,
+            thrusters: vec![
+                spec([1.0, 0.0, 0.0], [0.0, 0.6, 0.8]),
+                spec([1.0, 0.0, 0.0], [0.0, -1.0, 0.0]),
+                spec([0.0, 0.0, 1.0], [1.0, 0.0, 0.0]),
+            ],
+            bias_walk_m_s2_rt_s: 0.0,
+            inertia_kg_m2: INERTIA,
+            sigma_tilt_rad: SIGMA_TILT_RAD,
+            attitude_disturbance_walk_rad_s3_rt_s: 0.0,
+            prior: BoundPrior {
+                sigma_l_m: 1e-3,
+                sigma_alpha_m_s3: 1e-6,
+                sigma_beta_m_s2: 1e-3,
+            },
+        }
+    }
+
+    /// Commands of step `j` (the step that ends at sample `j + 1`).
+    fn thrust(j: usize, half_period: usize) -> [f64; 3] {
+        if (j / half_period).is_multiple_of(2) {
+            [2e-4, 0.0, 1e-5]
+        } else {
+            [0.0, 2e-4, 1e-5]
+        }
+    }
+
+    /// `x` (in the recursion's units) to the tilt samples, and each step's
+    /// held noise acceleration to them, written out in closed form:
+    /// `theta(t_k) = theta_0 + omega_0 t_k + b t_k^2 / 2 + b_dot t_k^3 / 6 +
+    /// sum_{j<k} (G_j d + w_j) (dt^2 / 2 + dt (t_k - t_{j+1}))`.
+    fn batch_information(n: usize, half_period: usize) -> DMatrix<f64> {
+        let mdl = model();
+        let j = Matrix3::from(INERTIA)
+            .try_inverse()
+            .unwrap_or_else(Matrix3::zeros);
+        let steps = n - 1;
+        let mut m = DMatrix::<f64>::zeros(2 * n, N);
+        let mut l = DMatrix::<f64>::zeros(2 * n, 2 * steps);
+        let mut w = DMatrix::<f64>::zeros(2 * steps, 2 * steps);
+        for s in 0..steps {
+            let cmd = thrust(s, half_period);
+            let f: Vector3<f64> = mdl
+                .thrusters
+                .iter()
+                .zip(cmd)
+                .map(|(t, c)| Vector3::from(t.dir) * c)
+                .sum();
+            let mut noise = nalgebra::Matrix2::<f64>::zeros();
+            for (t, c) in mdl.thrusters.iter().zip(cmd) {
+                if c > 0.0 {
+                    let a = j * Vector3::from(t.r_m).cross(&Vector3::from(t.dir)) * 1e9;
+                    let yz = nalgebra::Vector2::new(a.y, a.z);
+                    noise += yz * yz.transpose() * NOISE_N * NOISE_N;
+                }
+            }
+            for a in 0..2 {
+                for b in 0..2 {
+                    w[(2 * s + a, 2 * s + b)] = noise[(a, b)];
+                }
+            }
+            // J^-1 (F x d), d in um, nrad/s^2.
+            let gm = j * skew(&f) * 1e3;
+            for k in (s + 1)..n {
+                let c = DT_S * DT_S / 2.0 + DT_S * DT_S * (k - s - 1) as f64;
+                for a in 0..2 {
+                    for q in 0..3 {
+                        m[(2 * k + a, D0 + q)] += gm[(1 + a, q)] * c;
+                    }
+                    l[(2 * k + a, 2 * s + a)] = c;
+                }
+            }
+        }
+        for k in 0..n {
+            let t = DT_S * k as f64;
+            for a in 0..2 {
+                let row = 2 * k + a;
+                m[(row, 4 * a)] = 1.0;
+                m[(row, 4 * a + 1)] = t;
+                m[(row, 4 * a + 2)] = t * t / 2.0;
+                m[(row, 4 * a + 3)] = t * t * t / 6.0;
+            }
+        }
+        let tilt_nrad = SIGMA_TILT_RAD * 1e9;
+        let sigma = &l * &w * l.transpose()
+            + DMatrix::<f64>::identity(2 * n, 2 * n) * (tilt_nrad * tilt_nrad);
+        let sigma_inv = sigma
+            .cholesky()
+            .map(|c| c.inverse())
+            .unwrap_or_else(|| DMatrix::zeros(2 * n, 2 * n));
+        let sd = mdl.prior.sigma_l_m * UM_PER_M;
+        let prior = DVector::from_fn(N, |i, _| {
+            let s = if i < D0 { PRIOR_SIGMA[i % 4] } else { sd };
+            1.0 / (s * s)
+        });
+        DMatrix::from_diagonal(&prior) + m.transpose() * sigma_inv * m
+    }
+
+    /// The recursion against the batch (generalised least squares)
+    /// information of the same samples, whose correlated noise (each step's
+    /// thrust noise moves every later tilt) is written out in full.
+    #[test]
+    fn the_recursion_equals_the_batch_information_with_correlated_noise() {
+        let (n, half_period) = (160, 20);
+        let mdl = model();
+        let Ok(mut r) = ResponseBound::new(&mdl) else {
+            unreachable!("the test model is valid")
+        };
+        for k in 0..n {
+            let cmd = if k == 0 {
+                [0.0; 3]
+            } else {
+                thrust(k - 1, half_period)
+            };
+            assert_eq!(r.add(&mdl, DT_S * k as f64, &cmd), Ok(()));
+        }
+        let batch = batch_information(n, half_period)
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::zeros(N, N));
+        let rec = r.cov_d();
+        for i in 0..3 {
+            let (a, b) = (rec[(i, i)], batch[(D0 + i, D0 + i)]);
+            assert!((a / b - 1.0).abs() < 1e-6, "d[{i}]: {a} vs {b}");
+        }
+        // The square wave informs d_x (seen on yaw) beyond its 1000 um
+        // prior even in these 16 s; d_y and d_z see only the constant X
+        // force, which the disturbance absorbs.
+        assert!(rec[(0, 0)].sqrt() < 0.7 * 1e3, "{rec}");
+    }
+
+    /// Fused with the accelerometer channel: with no net force the tilts
+    /// learn nothing of `d` and the fused bound is the accelerometer's to
+    /// rounding; with one they add information and the fused bound is
+    /// below both channels'.
+    #[test]
+    fn the_fused_bound_counts_each_channel_once() {
+        let steps = |force: bool| {
+            let Ok(mut b) = CrBound::new(model()) else {
+                unreachable!("the test model is valid")
+            };
+            for k in 1..=600_usize {
+                let sign = if (k / 5).is_multiple_of(2) { 1.0 } else { -1.0 };
+                let cmd = if force { thrust(k, 50) } else { [0.0; 3] };
+                let s = ExecutedStep {
+                    t_s: DT_S * k as f64,
+                    omega_dot_rad_s2: [sign * 1e-6, 0.0, sign * 1e-6],
+                    omega_start_rad_s: [0.0; 3],
+                    omega_end_rad_s: [0.0; 3],
+                    thrust_n: &cmd,
+                };
+                assert_eq!(b.add(&s), Ok(()));
+            }
+            b
+        };
+        let quiet = steps(false);
+        let Ok(fused) = quiet.sigma_l_um() else {
+            unreachable!("positive definite")
+        };
+        let accel = quiet.accel_sigma_l_um();
+        for i in 0..3 {
+            assert!(
+                (fused[i] / accel[i] - 1.0).abs() < 1e-9,
+                "{fused:?} {accel:?}"
+            );
+        }
+        let pushed = steps(true);
+        let Ok(fused) = pushed.sigma_l_um() else {
+            unreachable!("positive definite")
+        };
+        let (accel, resp) = (pushed.accel_sigma_l_um(), pushed.response_sigma_d_um());
+        for i in 0..3 {
+            assert!(
+                fused[i] < accel[i].min(resp[i]),
+                "{fused:?} {accel:?} {resp:?}"
+            );
+        }
+        // d_x: seen by both; the fused information is the sum of the two
+        // marginal informations here, since no other component of either
+        // channel is correlated with it at this level.
+        let want = 1.0 / (1.0 / (accel[0] * accel[0]) + 1.0 / (resp[0] * resp[0])).sqrt();
+        assert!(
+            (fused[0] / want - 1.0).abs() < 0.05,
+            "{} vs {want}",
+            fused[0]
+        );
+    }
+}
