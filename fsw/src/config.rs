@@ -171,6 +171,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
         mpc_horizon_s: f64::from(t.mpc_horizon_steps) * dt_s,
         mpc_tail_s: f64::from(t.mpc_tail_steps) * dt_s,
         mpc_margin_rad: t.mpc_margin_rad,
+        guard_tube: t.guard_tube,
         mpc_capture_rad_s: t.mpc_capture_rad_s,
         hold_only: c.role == Role::Secondary,
         monitor: crate::maneuver::fdir::MonitorConfig {

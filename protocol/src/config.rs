@@ -173,7 +173,9 @@ pub enum DynOmegaDotSource {
 /// Everything the flight software is told beyond the vehicle and its
 /// ephemeris. Units in the field names; the ranges are in
 /// [`crate::ConfigFrame::validate`]. Every key is required in a scenario:
-/// a tuning key left out must not fly as a default nobody chose.
+/// a tuning key left out must not fly as a default nobody chose. The one
+/// exception is [`OnboardTuning::guard_tube`], whose default (off) is the
+/// guard every scenario written before the key flew.
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct OnboardTuning {
@@ -201,6 +203,14 @@ pub struct OnboardTuning {
     pub mpc_enabled: bool,
     /// Margin the MPC keeps below theta_max, rad.
     pub mpc_margin_rad: f64,
+    /// The guard's tube (docs/guard.md): on, each predicted step is kept
+    /// within theta_max less the larger of `mpc_margin_rad` and a bound,
+    /// computed at configuration, on what the prediction does not know;
+    /// off (the default), within theta_max - `mpc_margin_rad`. Off by
+    /// default: with it `comcal design --triangle` finds no schedule that
+    /// flies within 9 nrad (docs/guard.md, "Off by default").
+    #[serde(default)]
+    pub guard_tube: bool,
     /// MPC prediction horizon, control steps.
     pub mpc_horizon_steps: u16,
     /// MPC stop tail: prediction after the horizon with the excitation
@@ -305,6 +315,7 @@ impl OnboardTuning {
             theta_max_rad: 10e-9,
             mpc_enabled: true,
             mpc_margin_rad: 1.5e-9,
+            guard_tube: false,
             mpc_horizon_steps: 30,
             mpc_tail_steps: 100,
             mpc_capture_rad_s: 3.0,

@@ -406,6 +406,7 @@ const TUNING: usize = TAG // float
     + 3 * F64 // excitation_end_s, plan_capability_share, theta_max_rad
     + U8 // mpc_enabled
     + F64
+    + U8 // guard_tube
     + 2 * U16
     + 6 * F64 // capture, bandwidths, damping, disturbance walk, arm
     + 2 * TAG // omega-dot sources

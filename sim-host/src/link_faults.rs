@@ -1,7 +1,8 @@
 //! The link between a spacecraft and its flight software as the truth
 //! flies it when a `link_noise` fault is on (see [`crate::truth::faults`]):
 //! frames lost, bits flipped, frames duplicated, frames held back behind
-//! the next one, both ways.
+//! the next one, both ways; and when a `command_loss` fault is on, every
+//! reply of the flight software lost while it lasts.
 //!
 //! A direction carries one burst per control step: the sensor frame (with
 //! a configuration frame before it when one is sent) up, the flight
@@ -65,13 +66,16 @@ struct Direction {
 #[derive(Debug, Default)]
 pub(crate) struct LinkChannel {
     faults: Vec<(Noise, Pcg64)>,
+    /// The `command_loss` faults: every reply lost while one is active.
+    outages: Vec<FaultSpec>,
     up: Direction,
     down: Direction,
 }
 
 impl LinkChannel {
     /// The `link_noise` faults of `all` on spacecraft `which`, each with its
-    /// stream `rng(i)` for its index `i` in the list.
+    /// stream `rng(i)` for its index `i` in the list, and its
+    /// `command_loss` faults.
     pub(crate) fn new(all: &[FaultSpec], which: Spacecraft, rng: impl Fn(usize) -> Pcg64) -> Self {
         let faults = all
             .iter()
@@ -96,15 +100,21 @@ impl LinkChannel {
                 _ => None,
             })
             .collect();
+        let outages = all
+            .iter()
+            .filter(|f| f.spacecraft == which && f.kind == FaultKind::CommandLoss)
+            .copied()
+            .collect();
         Self {
             faults,
+            outages,
             ..Self::default()
         }
     }
 
     /// Whether the link is perfect for the whole run.
     pub(crate) fn is_clean(&self) -> bool {
-        self.faults.is_empty()
+        self.faults.is_empty() && self.outages.is_empty()
     }
 
     /// What the link did so far.
@@ -124,7 +134,18 @@ impl LinkChannel {
     /// The bytes the simulator receives when the flight software answers
     /// `burst` at `t_s`, appended to `out`.
     pub(crate) fn downlink(&mut self, t_s: f64, burst: &[u8], out: &mut Vec<u8>) {
+        // The noise draws first, whatever the outage does, so that they do
+        // not depend on it; then the outage takes what came through.
+        let before = out.len();
         carry(&mut self.faults, &mut self.down, t_s, burst, out);
+        if self.outages.iter().any(|f| f.active(t_s)) {
+            if out.len() > before {
+                // One burst lost (a burst held back and released with it
+                // is lost too: the line is down).
+                self.down.counts.lost += 1;
+            }
+            out.truncate(before);
+        }
     }
 }
 
@@ -202,6 +223,37 @@ mod tests {
         LinkChannel::new(f, Spacecraft::Primary, |i| {
             crate::rng::stream(7, &format!("fault.{i}"))
         })
+    }
+
+    #[test]
+    fn a_command_loss_loses_every_reply_in_its_window_and_no_sensor_frame() {
+        let f = [FaultSpec {
+            kind: FaultKind::CommandLoss,
+            spacecraft: Spacecraft::Primary,
+            start_s: 1.0,
+            duration_s: Some(1.0),
+        }];
+        let mut c = channel(&f);
+        assert!(!c.is_clean());
+        let (mut up, mut down) = (0, 0);
+        for k in 0..30 {
+            let t_s = k as f64 * 0.1;
+            let mut out = Vec::new();
+            c.uplink(t_s, &[1, 0], &mut out);
+            up += usize::from(out == [1, 0]);
+            out.clear();
+            c.downlink(t_s, &[2, 0], &mut out);
+            down += usize::from(out == [2, 0]);
+        }
+        // Steps 1.0 to 1.9 s: ten replies lost, every sensor frame through.
+        assert_eq!((up, down), (30, 20));
+        let n = c.counts();
+        assert_eq!((n.up.lost, n.down.lost, n.down.bursts), (0, 10, 30));
+        // On another spacecraft it is a perfect link.
+        let other = LinkChannel::new(&f, Spacecraft::Tertiary, |i| {
+            crate::rng::stream(7, &format!("fault.{i}"))
+        });
+        assert!(other.is_clean());
     }
 
     #[test]

@@ -197,7 +197,7 @@ impl OverLimitTimes {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InjectedFault {
-    /// `primary` or `secondary`.
+    /// `primary`, `secondary` or `tertiary`.
     pub spacecraft: String,
     /// The scenario's kind (`thruster_stuck_on`, ...).
     pub kind: String,
@@ -238,7 +238,7 @@ impl InjectedFault {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DetectedFault {
-    /// `primary` or `secondary`.
+    /// `primary`, `secondary` or `tertiary`.
     pub spacecraft: String,
     /// `thruster_stuck_on`, `thruster_stuck_off`, `thrust_noise` or
     /// `unisolated`.
@@ -424,6 +424,9 @@ pub struct RunResult {
     pub summary: RunSummary,
     /// Time series, if asked for.
     pub series: Option<RunSeries>,
+    /// Every beam's tilt over every sample, in the order of
+    /// `summary.beams` (the Monte Carlo's pointing report).
+    pub tilt_histograms: Vec<crate::tilt_histogram::TiltHistogram>,
 }
 
 /// Folds the primary link's frames into the summary figures; shared by

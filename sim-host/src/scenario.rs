@@ -551,6 +551,15 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
         s
     };
     let t0 = FAULT_START_S;
+    let more = crate::fault_builtins::fault_builtins(t0, optimal.truth.dt_s)
+        .into_iter()
+        .filter_map(|b| {
+            let mut s = designed.iter().find(|s| s.name == b.base)?.clone();
+            s.name = b.name.into();
+            s.description = b.description;
+            s.truth.faults = b.faults;
+            Some(s)
+        });
     let mut spikes = with(
         "fault-accel-spikes",
         "optimal with accelerometer spikes: 1% of samples carry a 50-sigma spike on each axis"
@@ -604,6 +613,9 @@ fn faults(designed: &[Scenario]) -> Vec<Scenario> {
             vec![on_primary(FaultKind::FswRestart, t0, None)],
         ),
     ]
+    .into_iter()
+    .chain(more)
+    .collect()
 }
 
 /// The designed maneuvers, as `comcal design` wrote them (CI regenerates

@@ -104,15 +104,9 @@ struct Side {
 }
 
 impl Side {
-    /// The side of spacecraft `which`; `None` for the tertiary, which no
-    /// fault names.
-    fn new(s: &Scenario, which: Option<Spacecraft>, config_bytes: Vec<u8>) -> Self {
-        let faults = if which.is_some() {
-            s.truth.faults.as_slice()
-        } else {
-            &[]
-        };
-        let which = which.unwrap_or(Spacecraft::Secondary);
+    /// The side of spacecraft `which`.
+    fn new(s: &Scenario, which: Spacecraft, config_bytes: Vec<u8>) -> Self {
+        let faults = s.truth.faults.as_slice();
         Self {
             channel: LinkChannel::new(faults, which, |i| {
                 crate::rng::stream(s.seed, &format!("fault.{i}"))
@@ -149,6 +143,8 @@ struct RunState {
     /// Which spacecraft sends each beam (0 the primary).
     beam_owner: Vec<usize>,
     truth: TruthFooter,
+    /// Every beam's tilts, for the Monte Carlo's pointing report.
+    tilts: Vec<crate::tilt_histogram::TiltHistogram>,
     series: Option<RunSeries>,
     non_finite: Option<String>,
     bound: CrBound,
@@ -275,7 +271,11 @@ impl RunState {
         (log, csv): (Option<Log>, Option<AtomicFile>),
     ) -> Result<Self, SimError> {
         let craft = world.craft_count();
-        let which = [Some(Spacecraft::Primary), Some(Spacecraft::Secondary), None];
+        let which = [
+            Spacecraft::Primary,
+            Spacecraft::Secondary,
+            Spacecraft::Tertiary,
+        ];
         let sides = config_bytes
             .into_iter()
             .zip(which)
@@ -318,6 +318,7 @@ impl RunState {
                 },
                 ..TruthFooter::default()
             },
+            tilts: vec![Default::default(); names.len()],
             series: opts.record_series.then(|| RunSeries {
                 beam_names: names.iter().map(|n| (*n).into()).collect(),
                 ..RunSeries::default()
@@ -385,6 +386,9 @@ impl RunState {
             theta_max,
             world.t_s(),
         );
+        for (h, b) in self.tilts.iter_mut().zip(p.beams()) {
+            h.add(b.total_rad * NRAD_PER_RAD);
+        }
         if let Some(w) = self.csv.as_mut() {
             world
                 .truth_row()
@@ -430,7 +434,7 @@ impl RunState {
         for (i, side) in self.sides.iter().enumerate() {
             self.truth.link.side_mut(i).link = side.channel.counts();
         }
-        self.truth.bound_um = self.bound.sigma_l_um();
+        self.truth.bound_um = self.bound.sigma_l_um()?;
         if let Some(l) = self.log.take() {
             let footer = serde_json::to_string(&self.truth).map_err(SimError::Footer)?;
             l.finish(&footer)?.commit()?;
@@ -458,7 +462,11 @@ impl RunState {
         if let Some(sr) = series.as_mut() {
             sr.estimates = self.tally.estimates.take().unwrap_or_default();
         }
-        Ok(RunResult { summary, series })
+        Ok(RunResult {
+            summary,
+            series,
+            tilt_histograms: std::mem::take(&mut self.tilts),
+        })
     }
 
     /// Send spacecraft `i` its sensor frame of step `k` (a restart due

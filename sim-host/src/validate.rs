@@ -129,9 +129,13 @@ pub fn validate(s: &Scenario) -> Result<(), ScenarioError> {
 
 fn validate_faults(s: &Scenario) -> Result<(), ScenarioError> {
     for (i, f) in s.truth.faults.iter().enumerate() {
-        let sc = match f.spacecraft {
-            crate::truth::faults::Spacecraft::Primary => &s.truth.primary,
-            crate::truth::faults::Spacecraft::Secondary => &s.truth.secondary,
+        // A pair has no tertiary: a fault on it would fly nowhere.
+        let Some(sc) = s.truth.spacecraft(f.spacecraft.index()) else {
+            return Err(ScenarioError::Invalid {
+                path: format!("truth.faults[{i}].spacecraft"),
+                allowed: "primary or secondary: a pair has no tertiary (truth.constellation = \"triangle\" adds one)".into(),
+                got: Some(f.spacecraft.name().into()),
+            });
         };
         f.check(sc.thrusters.len())
             .map_err(|(key, allowed)| bad(format!("truth.faults[{i}].{key}"), allowed))?;

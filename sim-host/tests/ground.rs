@@ -1,5 +1,6 @@
 //! On the ground: `run --export-telemetry` then `estimate` reproduces the
-//! run's estimate bit for bit (f64, f32, over a bad link); bad telemetry
+//! run's estimate bit for bit (f64, f32, over a bad link), and `--float`
+//! the other precision's within a fraction of sigma; bad telemetry
 //! is refused naming its line, column and unit; `--timeseries` on `run`,
 //! `estimate` and `replay` has the documented columns, time that moves
 //! forward from the first second, and ends on the summary's estimate.
@@ -73,6 +74,34 @@ fn estimate_reproduces_the_run_bit_for_bit_in_f32() {
     let (run, est) = round_trip(&d, &["--duration", "120", "--float", "f32"]);
     assert_eq!(est["fsw_float"], "f32");
     assert_same_estimate(&run, &est);
+}
+
+/// `estimate --float` runs the other precision's estimator on the same
+/// samples: it really runs (another float reported, other bits), and the
+/// f32 flight's estimate moves by a small fraction of its 1-sigma (about
+/// 3e-5 sigma over a whole 3600 s run; 1e-3 allowed here).
+#[test]
+fn estimate_in_the_other_precision_moves_the_estimate_by_a_fraction_of_sigma() {
+    let d = TempDir::new("ground-cross");
+    let (run, est32) = round_trip(&d, &["--duration", "600", "--float", "f32"]);
+    assert_same_estimate(&run, &est32);
+    let csv = d.join("t.csv");
+    let o = comcal(&["estimate", path(&csv), "--json", "--float", "f64"]);
+    assert!(o.status.success(), "estimate --float f64: {}", stderr(&o));
+    let est64 = json(&stdout(&o));
+    assert_eq!(est64["fsw_float"], "f64");
+    assert_ne!(est64["estimate_um"], est32["estimate_um"]);
+    for i in 0..3 {
+        let a = est32["estimate_um"][i].as_f64().unwrap_or(f64::NAN);
+        let b = est64["estimate_um"][i].as_f64().unwrap_or(f64::NAN);
+        let sigma = est64["sigma_um"][i].as_f64().unwrap_or(f64::NAN);
+        assert!(
+            (a - b).abs() <= 1e-3 * sigma,
+            "axis {i}: f32 {a} um, f64 {b} um, 1-sigma {sigma} um"
+        );
+    }
+    let bad = comcal(&["estimate", path(&csv), "--float", "f16"]);
+    assert_eq!(bad.status.code(), Some(2), "{}", stderr(&bad));
 }
 
 #[test]

@@ -5,7 +5,7 @@
 //! counts without a limit. And `scenarios show` printing every key.
 
 mod common;
-use common::{comcal, stderr, stdout};
+use common::{comcal, run_refused, stderr, stdout};
 
 use sim_host::scenario::{builtins, paper, Scenario};
 use std::path::PathBuf;
@@ -47,13 +47,7 @@ fn paper_toml() -> String {
 fn assert_refused(test: &str, text: &str, needles: &[&str]) {
     let dir = TempDir::new(test);
     let file = dir.file("s.toml", text);
-    let o = comcal(&["run", "--scenario", &file, "--duration", "5", "--quiet"]);
-    let err = stderr(&o);
-    assert_eq!(o.status.code(), Some(2), "{test}: {err}");
-    for n in needles {
-        assert!(err.contains(n), "{test}: '{n}' not in: {err}");
-    }
-    assert!(stdout(&o).is_empty(), "{test}: nothing was flown");
+    run_refused(test, &file, needles);
 }
 
 /// The paper scenario with one fault table appended.
@@ -180,11 +174,12 @@ fn every_required_key_left_out_is_refused_by_name() {
 
 /// The optional keys `scenarios show` writes at their defaults: each may
 /// be left out and the scenario is the same.
-const OPTIONAL: [&str; 4] = [
+const OPTIONAL: [&str; 5] = [
     "constellation",
     "second_telescope",
     "thruster_misalignment_rad",
     "thruster_scale_sigma",
+    "guard_tube",
 ];
 
 fn show(name: &str) -> String {

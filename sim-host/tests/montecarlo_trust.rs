@@ -216,6 +216,7 @@ fn rec(index: u64, e: f64, status: RunStatus) -> RunRecord {
             sigma_um: [1.0; 3],
             ..RunSummary::default()
         },
+        tilt_histograms: Vec::new(),
     }
 }
 

@@ -141,6 +141,43 @@ fn paper_scenario_4000_s_stays_inside_the_cone() {
     );
 }
 
+/// The guard's tube is a switch (`onboard.guard_tube`, docs/guard.md).
+/// The paper's guard binds from about 100 s; off, it binds at the fixed
+/// radius `theta_max - mpc_margin`, so its smallest predicted margin is the
+/// 1.5 nrad margin itself, to rounding (the arithmetic before the tube).
+/// On, each step's radius is less the tube's bound (1.49 nrad at the first
+/// step to 2.02 at the last for these spacecraft, floored at the margin), so
+/// the margin it binds at is larger, and never beyond the largest bound.
+#[test]
+fn guard_tube_switch_moves_the_guards_radius_and_off_keeps_the_fixed_one() {
+    let off = short(130.0);
+    assert!(!off.onboard.guard_tube, "the tube is off by default");
+    let margin_nrad = off.onboard.mpc_margin_rad * 1e9;
+    let mut on = off.clone();
+    on.onboard.guard_tube = true;
+    let fly = |s: &Scenario| match run(s, &RunOptions::default()) {
+        Ok(r) => r.summary,
+        Err(e) => unreachable!("run failed: {e}"),
+    };
+    let (a, b) = (fly(&off), fly(&on));
+    println!(
+        "tube off: min margin {} nrad, mean scale {:.4}; on: {} nrad, {:.4}",
+        a.min_margin_nrad, a.mean_excitation_scale, b.min_margin_nrad, b.mean_excitation_scale
+    );
+    assert!(a.mean_excitation_scale < 1.0, "the guard must bind");
+    assert!(
+        (a.min_margin_nrad - margin_nrad).abs() < 1e-12,
+        "off: {} nrad, not the fixed {margin_nrad} nrad",
+        a.min_margin_nrad
+    );
+    assert!(
+        b.min_margin_nrad > margin_nrad + 0.1 && b.min_margin_nrad < 2.1,
+        "on: {} nrad",
+        b.min_margin_nrad
+    );
+    assert_eq!(a.samples_over_limit + b.samples_over_limit, 0);
+}
+
 /// Issue 5, table 1 with the MPC on, in the full loop: each waveform stays
 /// inside the cone; how much excitation each keeps is printed.
 #[test]

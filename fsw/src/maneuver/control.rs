@@ -64,6 +64,19 @@ pub fn steady_kalman_gain(
     sigma_bias: f64,
     sigma_meas: f64,
 ) -> Option<[f64; 3]> {
+    steady_covariances(dt_s, sigma_alpha, sigma_bias, sigma_meas).map(|(_, _, k)| k)
+}
+
+/// The steady state of [`steady_kalman_gain`]'s filter: the predicted
+/// covariance `P`, the innovation variance `s = H P H^T + r` and the gain
+/// (the guard's tube, `tube.rs`, takes the first two as the estimate's
+/// error and what a lost command frame misses).
+pub fn steady_covariances(
+    dt_s: f64,
+    sigma_alpha: f64,
+    sigma_bias: f64,
+    sigma_meas: f64,
+) -> Option<(nalgebra::Matrix3<f64>, f64, [f64; 3])> {
     use nalgebra::{Matrix3, RowVector3};
     let f = Matrix3::new(1.0, dt_s, 0.5 * dt_s * dt_s, 0.0, 1.0, dt_s, 0.0, 0.0, 1.0);
     let g = Vector3::new(0.5 * dt_s * dt_s, dt_s, 0.0);
@@ -74,7 +87,7 @@ pub fn steady_kalman_gain(
     let p = dare_predicted_covariance(&f, &q, &h, r)?;
     let s = (h * p * h.transpose()).x + r;
     let k = p * h.transpose() / s;
-    (s.is_finite() && s > 0.0 && k.iter().all(|v| v.is_finite())).then_some([k.x, k.y, k.z])
+    (s.is_finite() && s > 0.0 && k.iter().all(|v| v.is_finite())).then_some((p, s, [k.x, k.y, k.z]))
 }
 
 /// Doublings [`dare_predicted_covariance`] may take: `k` of them stand for

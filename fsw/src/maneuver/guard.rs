@@ -6,6 +6,7 @@ use nalgebra::{RealField, Vector2, Vector3};
 
 use super::control::AxisLoop;
 use super::mpc::{self, AxisModel, MAX_HORIZON};
+use super::tube::TUBE_STEPS;
 use crate::math::lit;
 
 /// The guard's state.
@@ -13,6 +14,9 @@ use crate::math::lit;
 pub(super) struct Guard<T: RealField + Copy> {
     pub(super) theta_max: T,
     pub(super) rho: T,
+    /// `1 / (rho - b_j)` per predicted step: the tube (`tube.rs`); `None`
+    /// with it off, every step then within `rho`.
+    pub(super) inv_radius: Option<[T; TUBE_STEPS]>,
     /// Capture bandwidth of pitch and yaw, rad/s: the configured one, or
     /// less where the thrusters cannot give it (`setup::capture_rates`).
     pub(super) capture: [T; 2],
@@ -183,7 +187,7 @@ impl<T: RealField + Copy> Guard<T> {
                 self.tail,
                 lit(self.dt_s),
                 [self.capture_roll, cy, cz],
-                self.rho,
+                self.tube(),
                 self.theta_max,
             );
         }
@@ -200,11 +204,19 @@ impl<T: RealField + Copy> Guard<T> {
                 self.tail,
                 lit(self.dt_s),
                 self.capture,
-                self.rho,
+                self.tube(),
                 self.theta_max,
             );
         }
         decision
+    }
+
+    /// The radii the guard keeps the predicted steps in.
+    fn tube(&self) -> mpc::Tube<'_, T> {
+        mpc::Tube {
+            rho: self.rho,
+            inv_radius: self.inv_radius.as_ref().map_or(&[], |t| t.as_slice()),
+        }
     }
 
     /// Whether a guard ran this step (see [`Guard::decision`]).
@@ -311,7 +323,7 @@ fn guard_two_beams<T: RealField + Copy, I: IntoIterator<Item = Vector3<T>>>(
     tail_steps: usize,
     dt: T,
     capture_rad_s: [T; 3],
-    rho: T,
+    tube: mpc::Tube<'_, T>,
     theta_max: T,
 ) -> mpc::MpcDecision<T> {
     mpc::guard_iter(
@@ -321,7 +333,7 @@ fn guard_two_beams<T: RealField + Copy, I: IntoIterator<Item = Vector3<T>>>(
         tail_steps,
         dt,
         capture_rad_s,
-        rho,
+        tube,
         theta_max,
     )
 }

@@ -57,6 +57,11 @@ pub struct ManeuverConfig {
     pub mpc_tail_s: f64,
     /// Noise margin kept inside the cone, rad.
     pub mpc_margin_rad: f64,
+    /// The guard's tube (`tube.rs`, docs/guard.md): each predicted step
+    /// kept within `theta_max_rad - max(b_j, mpc_margin_rad)`, `b_j` the
+    /// bound computed at configuration. Off: every step within
+    /// `theta_max_rad - mpc_margin_rad`, and no tube is computed.
+    pub guard_tube: bool,
     /// Bandwidth of the capture reference used when excitation stops
     /// (critically damped, fed forward), rad/s.
     pub mpc_capture_rad_s: f64,

@@ -37,6 +37,7 @@ mod link;
 mod observers;
 mod predict;
 mod setup;
+mod tube;
 
 use nalgebra::{Matrix3, RealField, Vector3};
 
@@ -139,6 +140,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             guard: Guard {
                 theta_max: lit(cfg.theta_max_rad),
                 rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
+                inv_radius: p.inv_radius.map(|t| t.map(lit)),
                 capture: p.capture.map(lit),
                 capture_roll: lit(p.capture_roll),
                 horizon: p.h,

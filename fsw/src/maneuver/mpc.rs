@@ -407,9 +407,46 @@ pub fn guard<T: RealField + Copy>(
         tail_steps,
         dt,
         [capture_rad_s; 2],
-        rho,
+        Tube {
+            rho,
+            inv_radius: &[],
+        },
         theta_max,
     )
+}
+
+/// The radius the guard keeps each predicted step in: `rho` less the
+/// tube's bound at that step (`tube.rs`), as its inverse per step
+/// (`inv_radius[j]` for step `j + 1`, the last held past the end); an
+/// empty table keeps every step within `rho`.
+#[derive(Debug, Clone, Copy)]
+pub struct Tube<'a, T> {
+    /// The radius with no tube, rad (`theta_max` less the fixed margin).
+    pub rho: T,
+    /// `1 / (rho - bound_j)` per predicted step, 1/rad.
+    pub inv_radius: &'a [T],
+}
+
+impl<T: RealField + Copy> Tube<'_, T> {
+    /// The inverse radius of predicted step `j` (from 0).
+    fn inv(&self, j: usize, inv_rho: T) -> T {
+        self.inv_radius
+            .get(j)
+            .or(self.inv_radius.last())
+            .copied()
+            .unwrap_or(inv_rho)
+    }
+
+    /// The radius of predicted step `j` (from 0), rad: `rho` itself with no
+    /// table, not `1 / (1 / rho)`, so that the guard with no tube reports
+    /// the very margin it did before the tube.
+    fn radius(&self, j: usize, inv_rho: T) -> T {
+        if self.inv_radius.is_empty() {
+            self.rho
+        } else {
+            T::one() / self.inv(j, inv_rho)
+        }
+    }
 }
 
 /// The guard with the plan as an iterator (at most [`MAX_HORIZON`] items
@@ -445,7 +482,7 @@ pub fn guard_iter<T, const N: usize, B, I>(
     tail_steps: usize,
     dt: T,
     capture_rad_s: [T; N],
-    rho: T,
+    tube: Tube<'_, T>,
     theta_max: T,
 ) -> MpcDecision<T>
 where
@@ -453,7 +490,7 @@ where
     B: Beams<T, N>,
     I: IntoIterator<Item = SVector<T, N>>,
 {
-    let inv_rho = T::one() / rho;
+    let inv_rho = T::one() / tube.rho;
     let h = dt * dt * lit::<T>(0.5);
     let new_predictions = || {
         let mut k = 0;
@@ -473,12 +510,13 @@ where
     // then s* is 1 and a second pass would only recompute these values. It
     // is kept with `>`, which is `max` here: it starts at zero and `v` is
     // never -0.0 (a sum of squares), and a NaN `v` is skipped by both.
-    let (mut violated, mut worst_at_one) = (false, T::zero());
+    let (mut violated, mut worst_at_one) = (false, (T::zero(), 0usize));
     let mut push = |pq: [(T, T); N]| {
-        let st = beams.step(pq, inv_rho);
+        let j = steps.len();
+        let st = beams.step(pq, tube.inv(j, inv_rho));
         for (v, d) in beams.discs_at_one(&st) {
-            if v > worst_at_one {
-                worst_at_one = v;
+            if v > worst_at_one.0 {
+                worst_at_one = (v, j);
             }
             if v > one {
                 violated = true;
@@ -508,18 +546,22 @@ where
     let theta0 = beams.tilt(axes.map(|a| a.theta));
     let mut feasible = lo <= hi;
     let s = hi;
-    let mut worst2 = T::zero();
+    // The largest normalised squared tilt and the step it is at (whose
+    // radius turns it back into radians).
+    let mut worst2 = (T::zero(), 0usize);
     if !violated {
         worst2 = worst_at_one;
     } else if feasible {
         // A disc inside at 1 and outside at s* has its interval above s*.
-        for st in steps.iter() {
+        for (j, st) in steps.iter().enumerate() {
             let (crosses, v) = beams.check(st, s);
             if crosses {
                 feasible = false;
                 break;
             }
-            worst2 = worst2.max(v);
+            if v > worst2.0 {
+                worst2 = (v, j);
+            }
         }
     }
     if feasible {
@@ -528,11 +570,13 @@ where
             refine_axes(&beams, &steps, &mut axis_scale, &mut worst2);
         }
         let (scale, axis_scale, roll_scale) = B::scales(axis_scale);
+        let (w2, j) = worst2;
+        let radius = tube.radius(j, inv_rho);
         return MpcDecision {
             scale,
             axis_scale,
             roll_scale,
-            predicted_margin_rad: theta_max - theta0.max(rho * worst2.max(T::zero()).sqrt()),
+            predicted_margin_rad: theta_max - theta0.max(radius * w2.max(T::zero()).sqrt()),
             stopped: false,
         };
     }
@@ -569,7 +613,7 @@ fn refine_axes<T: RealField + Copy, const N: usize, B: Beams<T, N>>(
     beams: &B,
     steps: &[B::Step],
     s: &mut [T; N],
-    worst2: &mut T,
+    worst2: &mut (T, usize),
 ) {
     let mut peak = [T::zero(); N];
     for st in steps.iter() {
@@ -594,9 +638,14 @@ fn refine_axes<T: RealField + Copy, const N: usize, B: Beams<T, N>>(
     } else if !B::RESCORE_UNRAISED {
         return;
     }
-    *worst2 = steps
-        .iter()
-        .fold(T::zero(), |w, st| w.max(beams.worst_at(st, s)));
+    *worst2 = steps.iter().enumerate().fold((T::zero(), 0), |w, (j, st)| {
+        let v = beams.worst_at(st, s);
+        if v > w.0 {
+            (v, j)
+        } else {
+            w
+        }
+    });
 }
 
 /// The indices of `key` in ascending order of their values, ties in index
@@ -808,29 +857,46 @@ mod tests {
         disc_interval_quad(q.norm_squared(), p.dot(q), p.norm_squared() - T::one())
     }
 
-    #[test]
-    fn scale_from_rest_is_radius_over_free_peak() {
-        // From rest on the reference, tracking error stays zero, so the
-        // predicted pitch is s times the ZOH double integral of the plan and
-        // the largest admissible s is rho / max_j |theta_j| (no tail).
+    /// A 1.7 s cosine of 3e-8 rad/s^2 on pitch over 30 steps of 0.1 s.
+    fn cosine_plan() -> [Vector2<f64>; 30] {
         let a = 3e-8_f64;
         let w = 2.0 * core::f64::consts::PI / 1.7;
-        let plan: [Vector2<f64>; 30] =
-            core::array::from_fn(|j| Vector2::new(a * (w * (j as f64 + 0.5) * 0.1).cos(), 0.0));
-        let (mut th, mut om, mut peak) = (0.0_f64, 0.0_f64, 0.0_f64);
-        for p in plan.iter() {
-            th += om * 0.1 + 0.5 * p.x * 0.01;
-            om += p.x * 0.1;
-            peak = peak.max(th.abs());
-        }
-        let axis = AxisModel {
+        core::array::from_fn(|j| Vector2::new(a * (w * (j as f64 + 0.5) * 0.1).cos(), 0.0))
+    }
+
+    /// An axis at rest on its reference.
+    fn at_rest() -> AxisModel<f64> {
+        AxisModel {
             theta: 0.0,
             omega: 0.0,
             theta_ref: 0.0,
             omega_ref: 0.0,
             kp: 0.16,
             kd: 0.56,
-        };
+        }
+    }
+
+    /// `|theta_j|` of the plan's pitch flown open loop from rest (its ZOH
+    /// double integral), the path the guard predicts with no tracking error.
+    fn free_path(plan: &[Vector2<f64>; 30]) -> [f64; 30] {
+        let mut path = [0.0_f64; 30];
+        let (mut th, mut om) = (0.0_f64, 0.0_f64);
+        for (p, x) in plan.iter().zip(path.iter_mut()) {
+            th += om * 0.1 + 0.5 * p.x * 0.01;
+            om += p.x * 0.1;
+            *x = th.abs();
+        }
+        path
+    }
+
+    #[test]
+    fn scale_from_rest_is_radius_over_free_peak() {
+        // From rest on the reference, tracking error stays zero, so the
+        // predicted pitch is s times the ZOH double integral of the plan and
+        // the largest admissible s is rho / max_j |theta_j| (no tail).
+        let plan = cosine_plan();
+        let peak = free_path(&plan).iter().copied().fold(0.0, f64::max);
+        let axis = at_rest();
         let rho = 0.25 * peak;
         let d = guard(&[axis, axis], &plan, 0, 0.1, 3.0, rho, 2.0 * rho);
         assert!(!d.stopped);
@@ -1026,7 +1092,11 @@ mod tests {
                     amp_z * (wz * t).sin(),
                 )
             });
-            let d = guard_iter(b, &axes, plan, 100, 0.1, ws, rho, 10e-9);
+            let tube = Tube {
+                rho,
+                inv_radius: &[],
+            };
+            let d = guard_iter(b, &axes, plan, 100, 0.1, ws, tube, 10e-9);
             let sim = |s: [f64; 3]| simulated_worst3(&axes, &plan, 100, s, ws, b);
             if d.stopped {
                 stops += 1;
@@ -1087,14 +1157,7 @@ mod tests {
         // theta_z), never more than beam 1: both guards must agree.
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
-        let rest = AxisModel {
-            theta: 0.0,
-            omega: 0.0,
-            theta_ref: 0.0,
-            omega_ref: 0.0,
-            kp: 0.16,
-            kd: 0.56,
-        };
+        let rest = at_rest();
         let b = Beam2 {
             cos_a: 0.5,
             sin_a: 0.75_f64.sqrt(),
@@ -1114,7 +1177,11 @@ mod tests {
                 let t = (j as f64 + 0.5) * 0.1;
                 Vector2::new(amp_y * (3.7 * t).cos(), amp_z * (4.9 * t).sin())
             });
-            let one = guard_iter(OneBeam, &[ay, az], plan, 100, 0.1, [3.0; 2], 8e-9, 10e-9);
+            let tube = Tube {
+                rho: 8e-9,
+                inv_radius: &[],
+            };
+            let one = guard_iter(OneBeam, &[ay, az], plan, 100, 0.1, [3.0; 2], tube, 10e-9);
             let two = guard_iter(
                 b,
                 &[rest, ay, az],
@@ -1122,7 +1189,7 @@ mod tests {
                 100,
                 0.1,
                 [3.0; 3],
-                8e-9,
+                tube,
                 10e-9,
             );
             assert_eq!(one.stopped, two.stopped);
@@ -1132,6 +1199,64 @@ mod tests {
             }
             assert!((one.predicted_margin_rad - two.predicted_margin_rad).abs() < 1e-17);
         }
+    }
+
+    #[test]
+    fn guard_refuses_a_plan_whose_tube_leaves_the_cone() {
+        // From rest a plan whose path peaks at 0.9 rho is flown at full
+        // scale with no tube; with a tube growing to 0.3 rho the path plus
+        // the bound must stay within rho at every step, so the scale drops
+        // to what direct simulation says keeps `|theta_j| <= rho - b_j`.
+        let plan = cosine_plan();
+        let axis = at_rest();
+        let path = free_path(&plan);
+        let peak = path.iter().copied().fold(0.0, f64::max);
+        let rho = peak / 0.9;
+        let bound: [f64; 30] = core::array::from_fn(|j| 0.3 * rho * (j as f64 + 1.0) / 30.0);
+        let inv: [f64; 30] = bound.map(|b| 1.0 / (rho - b));
+        let free = Tube {
+            rho,
+            inv_radius: &[],
+        };
+        let with = Tube {
+            rho,
+            inv_radius: &inv,
+        };
+        let axes = [axis, axis];
+        let open = guard_iter(OneBeam, &axes, plan, 0, 0.1, [3.0; 2], free, 2.0 * rho);
+        assert!(!open.stopped && open.scale == 1.0);
+        let d = guard_iter(OneBeam, &axes, plan, 0, 0.1, [3.0; 2], with, 2.0 * rho);
+        assert!(!d.stopped && d.axis_scale[0] < 0.9, "{d:?}");
+        // The largest scale with every step inside its own radius.
+        let want = path
+            .iter()
+            .zip(bound.iter())
+            .filter(|(x, _)| **x > 0.0)
+            .map(|(x, b)| (rho - b) / x)
+            .fold(1.0, f64::min);
+        assert!((d.axis_scale[0] - want).abs() < 1e-9, "{d:?} vs {want}");
+        // A present tilt already at the edge of a tube that leaves no room
+        // stops the excitation.
+        let tight = [1.0 / (1e-6 * rho); 30];
+        let full = Tube {
+            rho,
+            inv_radius: &tight,
+        };
+        let near = AxisModel {
+            theta: 0.5 * rho,
+            ..axis
+        };
+        let d = guard_iter(
+            OneBeam,
+            &[near, axis],
+            plan,
+            0,
+            0.1,
+            [3.0; 2],
+            full,
+            2.0 * rho,
+        );
+        assert!(d.stopped && d.scale == 0.0);
     }
 
     #[test]

@@ -11,6 +11,7 @@ use super::excitation::ExcitationPlan;
 use super::fdir;
 use super::interface::{ManeuverConfig, ManeuverError};
 use super::mpc::{MAX_HORIZON, MAX_TAIL};
+use super::tube::{guard_inv_radii, TUBE_STEPS};
 use crate::math::{all_finite, lit, to_f64};
 
 /// What [`prepare`] found: the parts of a maneuver whose building can
@@ -27,6 +28,9 @@ pub(crate) struct Prepared<T: RealField + Copy> {
     pub(super) axes: [AxisLoop<T>; 3],
     pub(super) capture: [f64; 2],
     pub(super) capture_roll: f64,
+    /// The guard's inverse radius per predicted step (the tube), `None`
+    /// with the tube off.
+    pub(super) inv_radius: Option<[f64; TUBE_STEPS]>,
 }
 
 /// Everything of `Maneuver::new` that can fail; `Maneuver::from_prepared`
@@ -51,6 +55,15 @@ pub(super) fn prepare<T: RealField + Copy>(
     let axes = axis_loops(cfg, &jf, &jf_inv)?;
     let [capture_roll, capture_y, capture_z] = capture_rates(cfg, &jf, &alloc)?;
     let capture = [capture_y, capture_z];
+    // Off, the tube is not computed at all: the configuration then does
+    // (and can fail on) exactly what it did before the tube.
+    let inv_radius = if cfg.guard_tube {
+        let j_diag = [0, 1, 2].map(|k| jf.get((k, k)).copied().unwrap_or(f64::NAN));
+        let radii = guard_inv_radii(cfg, j_diag, sensor_noise_rad(cfg), beam2_trig(cfg));
+        Some(radii.ok_or(ManeuverError::ObserverDesign)?)
+    } else {
+        None
+    };
     Ok(Prepared {
         h,
         tl,
@@ -62,6 +75,7 @@ pub(super) fn prepare<T: RealField + Copy>(
         axes,
         capture,
         capture_roll,
+        inv_radius,
     })
 }
 
@@ -257,6 +271,18 @@ fn inertia_f64(cfg: &ManeuverConfig) -> Matrix3<f64> {
     })
 }
 
+/// The angle sensors' noise per sample (roll, pitch, yaw), rad: see
+/// [`axis_loops`].
+fn sensor_noise_rad(cfg: &ManeuverConfig) -> [f64; 3] {
+    let roll_noise_rad = match beam2_trig(cfg) {
+        Some((cos_a, sin_a)) => {
+            cfg.tilt_noise_rad * libm::sqrt(1.0 + cos_a * cos_a) / libm::fabs(sin_a)
+        }
+        None => cfg.star_noise_rad,
+    };
+    [roll_noise_rad, cfg.tilt_noise_rad, cfg.tilt_noise_rad]
+}
+
 /// One loop per axis (roll, pitch, yaw): each observer is designed for its
 /// own sensor (star tracker on roll, tilt on pitch and yaw) and its own
 /// inertia, and the integral action starts from the modelled disturbance
@@ -269,13 +295,7 @@ fn axis_loops<T: RealField + Copy>(
     jf: &Matrix3<f64>,
     jf_inv: &Matrix3<f64>,
 ) -> Result<[AxisLoop<T>; 3], ManeuverError> {
-    let roll_noise_rad = match beam2_trig(cfg) {
-        Some((cos_a, sin_a)) => {
-            cfg.tilt_noise_rad * libm::sqrt(1.0 + cos_a * cos_a) / libm::fabs(sin_a)
-        }
-        None => cfg.star_noise_rad,
-    };
-    let meas = [roll_noise_rad, cfg.tilt_noise_rad, cfg.tilt_noise_rad];
+    let meas = sensor_noise_rad(cfg);
     let mut axes = [AxisLoop::new([0.0; 3], 1.0, 1.0, cfg.dt_s); 3];
     for (k, ax) in axes.iter_mut().enumerate() {
         let jkk = jf.get((k, k)).copied().unwrap_or(f64::NAN);

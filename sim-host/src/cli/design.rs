@@ -73,7 +73,9 @@ pub struct DesignArgs {
     pub set: super::overrides::SetArgs,
 }
 
-fn check(a: &DesignArgs) -> Result<DesignRequest, CliError> {
+/// The design request the arguments ask for; a value out of range is
+/// refused naming its flag and range.
+pub fn design_request(a: &DesignArgs) -> Result<DesignRequest, CliError> {
     let positive = |v: f64| v.is_finite() && v > 0.0;
     if !(a.thrust_noise_un.is_finite() && a.thrust_noise_un >= 0.0 && a.thrust_noise_un <= 100.0) {
         return Err(err(format!(
@@ -203,7 +205,7 @@ fn print_design(d: &Design, out: Option<&PathBuf>) -> Result<(), CliError> {
 
 /// `comcal design`.
 pub fn run_design(a: &DesignArgs) -> Result<ExitCode, CliError> {
-    let req = check(a)?;
+    let req = design_request(a)?;
     // Opened first: an unwritable output fails before a minute of work.
     if let Some(p) = &a.out {
         check_output("--out", p)?;

@@ -37,7 +37,19 @@ pub struct ExperimentsRequest {
     /// headline figures with units) instead of the README block.
     #[arg(long)]
     pub json: bool,
+    /// Runs per cell (and per row of the pointing table) instead of the
+    /// set's (64 full, 2 with --quick).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..=100_000))]
+    pub runs: Option<u64>,
+    /// Write only the pointing table of every built-in scenario
+    /// (POINTING.md, pointing.json) into --out: each flown as `comcal
+    /// montecarlo --runs N --seed S` flies it.
+    #[arg(long)]
+    pub pointing: bool,
 }
+
+/// The files `--pointing` writes.
+pub const POINTING_FILES: [&str; 2] = ["POINTING.md", "pointing.json"];
 
 /// The files written into the output directory besides the figures.
 pub const RESULT_FILES: [&str; 2] = ["RESULTS.md", "results.json"];
@@ -45,9 +57,11 @@ pub const RESULT_FILES: [&str; 2] = ["RESULTS.md", "results.json"];
 /// The command line that reproduces `req` (printed in `RESULTS.md`).
 pub fn command_line(req: &ExperimentsRequest) -> String {
     format!(
-        "comcal experiments --out {}{} --seed {}",
+        "comcal experiments --out {}{}{}{} --seed {}",
         req.out.display(),
+        if req.pointing { " --pointing" } else { "" },
         if req.quick { " --quick" } else { "" },
+        req.runs.map_or(String::new(), |n| format!(" --runs {n}")),
         req.seed
     )
 }
@@ -65,17 +79,56 @@ pub fn commit() -> String {
     }
 }
 
+/// `--pointing`: the pointing table of every built-in, written into
+/// `req.out` (each file only when complete).
+fn pointing(req: &ExperimentsRequest, plan: &Plan) -> Result<ExitCode, CliError> {
+    out_dir(&req.out)?;
+    check_output_dir("--out", &req.out, &POINTING_FILES)?;
+    let n = crate::scenario::builtins().len() as u64;
+    eprintln!(
+        "comcal experiments --pointing: {n} built-ins x {} runs (campaign seed {}), {}",
+        plan.runs,
+        plan.campaign_seed,
+        plan.duration_s
+            .map_or("each scenario's duration".into(), |d| format!("{d} s each"))
+    );
+    let bar = progress_bar(n * plan.runs, req.quiet, "pointing");
+    let tick = || bar.inc(1);
+    let t = experiments::pointing::pointing_table(
+        plan.campaign_seed,
+        plan.runs,
+        plan.duration_s,
+        &command_line(req),
+        &tick,
+    )
+    .map_err(|e| err(e.to_string()))?;
+    bar.finish_and_clear();
+    let json = serde_json::to_string_pretty(&t).map_err(|e| err(e.to_string()))?;
+    let md = req.out.join(POINTING_FILES[0]);
+    let js = req.out.join(POINTING_FILES[1]);
+    write_atomic(&js, format!("{json}\n").as_bytes())?;
+    write_atomic(&md, experiments::pointing::pointing_md(&t).as_bytes())?;
+    println!("wrote {} and {}", md.display(), js.display());
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Run the experiments and write `RESULTS.md`, `results.json` and the
 /// figures into `req.out` (each file appears only when complete).
 pub fn experiments(req: &ExperimentsRequest) -> Result<ExitCode, CliError> {
     if let Some(json) = &req.from_json {
         return render_again(json, &req.out, req.json);
     }
-    let plan = if req.quick {
+    let mut plan = if req.quick {
         Plan::quick(req.seed)
     } else {
         Plan::full(req.seed)
     };
+    if let Some(n) = req.runs {
+        plan.runs = n;
+    }
+    if req.pointing {
+        return pointing(req, &plan);
+    }
     out_dir(&req.out)?;
     let files: Vec<&str> = RESULT_FILES
         .iter()

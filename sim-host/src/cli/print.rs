@@ -260,14 +260,7 @@ pub(crate) fn print_stats(st: &McStats) -> Result<(), StdoutError> {
         "  worst beam tilt    primary {:.2} nrad, secondary {:.2} nrad",
         e.max_tilt_nrad.primary, e.max_tilt_nrad.secondary
     );
-    if e.beams.len() > 2 {
-        for b in &e.beams {
-            println!(
-                "  beam {:<5} worst tilt {:8.2} nrad, over the limit in {} runs ({} samples)",
-                b.beam, b.max_tilt_nrad, b.runs_over_limit, b.samples_over_limit
-            );
-        }
-    }
+    print_beam_report(&e.beams)?;
     println!("  frames rejected    {}", e.frames_rejected);
     print_fault_stats(&e.faults)?;
     for (name, m) in [
@@ -281,6 +274,27 @@ pub(crate) fn print_stats(st: &McStats) -> Result<(), StdoutError> {
             v3(m.mean_sigma_um),
             m.runs_within_3_sigma,
             st.runs_ok
+        );
+    }
+    Ok(())
+}
+
+/// The pointing report, one line a beam: worst tilt, its 99.9th
+/// percentile over every sample, the guard's smallest predicted margin
+/// (the primary's beams), runs and samples over the limit. A figure not
+/// computed says so.
+fn print_beam_report(beams: &[crate::montecarlo::BeamStats]) -> Result<(), StdoutError> {
+    let nrad = |x: Option<f64>, what: &str| x.map_or(what.to_string(), |v| format!("{v:.2} nrad"));
+    for b in beams {
+        println!(
+            "  beam {:<5} worst {:.2} nrad, 99.9% of samples {} ({} samples, 0.01 nrad bins), guard margin min {}, over the limit in {} runs ({} samples)",
+            b.beam,
+            b.max_tilt_nrad,
+            nrad(b.p999_tilt_nrad, "not recorded"),
+            b.samples,
+            nrad(b.min_guard_margin_nrad, "none (no guard on this beam)"),
+            b.runs_over_limit,
+            b.samples_over_limit
         );
     }
     Ok(())

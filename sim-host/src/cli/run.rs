@@ -161,7 +161,7 @@ pub fn run(req: &RunRequest) -> Result<ExitCode, CliError> {
 }
 
 /// Every beam's true tilt per step, for the time series.
-fn truth_tilts(series: &crate::report::RunSeries) -> crate::ground::timeseries::TiltSeries {
+pub fn truth_tilts(series: &crate::report::RunSeries) -> crate::ground::timeseries::TiltSeries {
     let n = series.beam_names.len();
     crate::ground::timeseries::TiltSeries {
         kind: "truth",

@@ -17,6 +17,7 @@
 //! never averaged. No figure here is typed in.
 
 pub mod catalogue;
+pub mod pointing;
 pub mod render;
 pub mod verify;
 

@@ -5,6 +5,7 @@ use crate::rng::{fnv1a64, stream};
 use crate::scenario::{FswFloat, Scenario};
 use crate::sil::{run, RunOptions, RunSummary, SimError};
 use crate::status::RunStatus;
+use crate::tilt_histogram::TiltHistogram;
 use rand::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -24,6 +25,11 @@ pub struct RunRecord {
     pub seed: u64,
     /// Its summary.
     pub summary: RunSummary,
+    /// Every beam's tilt over every sample, in the order of
+    /// `summary.beams` (none from a shard that predates them: the
+    /// pointing report then gives no percentile).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub tilt_histograms: Vec<TiltHistogram>,
 }
 
 /// A shard file: the campaign it belongs to and its runs.
@@ -148,6 +154,7 @@ pub fn campaign(
                 index,
                 seed: s.seed,
                 summary: r.summary,
+                tilt_histograms: r.tilt_histograms,
             })
         })
         .collect();

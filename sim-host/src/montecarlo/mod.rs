@@ -19,7 +19,7 @@ pub use campaign::{
     campaign, parse_range, run_seed, scenario_record, Build, FailedRun, RunRecord, Shard,
 };
 pub use merge::{merge, MergeError};
-pub use shard_file::{missing_key, read_shard, PendingShard, ShardFileError};
+pub use shard_file::{missing_key, parse_shard, read_shard, PendingShard, ShardFileError};
 pub use stats::{stats, BeamStats, ErrorStats, FaultStats, McStats, ModelStats};
 
 #[cfg(test)]
@@ -55,6 +55,7 @@ mod tests {
                 sigma_um: [s; 3],
                 ..RunSummary::default()
             },
+            tilt_histograms: Vec::new(),
         }
     }
 
@@ -77,13 +78,14 @@ mod tests {
     fn flown(index: u64) -> RunRecord {
         let mut s = scenario();
         s.seed = run_seed(1, index);
-        let summary = crate::sil::run(&s, &crate::sil::RunOptions::default())
-            .map(|r| r.summary)
+        let (summary, tilt_histograms) = crate::sil::run(&s, &crate::sil::RunOptions::default())
+            .map(|r| (r.summary, r.tilt_histograms))
             .unwrap_or_default();
         RunRecord {
             index,
             seed: s.seed,
             summary,
+            tilt_histograms,
         }
     }
 
@@ -182,6 +184,51 @@ mod tests {
         all[1].summary.status = RunStatus::NoEstimate("n".into());
         let (a, b) = (shard(&all[..2]), shard(&all[2..]));
         assert_eq!(merge(&named(&[b, a])), Ok(stats("paper", 1, &all)));
+    }
+
+    /// The pointing report of two shards merged is the one of the whole
+    /// campaign: every beam's percentile is of every sample of every run,
+    /// and a record keeps its histograms through its file's JSON.
+    #[test]
+    fn the_pointing_report_of_merged_shards_is_the_whole_campaigns() {
+        let all: Vec<RunRecord> = (0..4).map(flown).collect();
+        let text = serde_json::to_string(&all[0]).unwrap_or_default();
+        assert_eq!(
+            serde_json::from_str::<RunRecord>(&text).ok().as_ref(),
+            all.first()
+        );
+        let whole = stats("paper", 1, &all);
+        let (a, b) = (shard(&all[..2]), shard(&all[2..]));
+        assert_eq!(merge(&named(&[b, a])), Ok(whole.clone()));
+        let beams = whole.errors.map(|e| e.beams).unwrap_or_default();
+        assert_eq!(beams.len(), 2);
+        for (k, b) in beams.iter().enumerate() {
+            let mut h = crate::tilt_histogram::TiltHistogram::default();
+            for r in &all {
+                assert_eq!(r.tilt_histograms.len(), 2);
+                h.merge(&r.tilt_histograms[k]);
+            }
+            assert!(h.samples() >= 4 * 49, "{}", h.samples());
+            assert_eq!(b.samples, h.samples());
+            assert_eq!(b.p999_tilt_nrad, h.percentile_nrad(0.999, b.max_tilt_nrad));
+            let p = b.p999_tilt_nrad.unwrap_or(f64::NAN);
+            assert!(
+                p > 0.0 && p <= b.max_tilt_nrad,
+                "{p} against {}",
+                b.max_tilt_nrad
+            );
+        }
+        // One shard whose records predate the histograms: no percentile,
+        // rather than one of half the samples.
+        let mut old = all.clone();
+        old[3].tilt_histograms.clear();
+        let e = stats("paper", 1, &old)
+            .errors
+            .map(|e| e.beams)
+            .unwrap_or_default();
+        assert!(e
+            .iter()
+            .all(|b| b.p999_tilt_nrad.is_none() && b.samples == 0));
     }
 
     #[test]

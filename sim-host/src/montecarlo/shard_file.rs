@@ -206,15 +206,22 @@ pub fn read_shard(path: &Path) -> Result<Shard, ShardFileError> {
         path: path.into(),
         source,
     })?;
+    parse_shard(&text, path)
+}
+
+/// A shard's text checked as [`read_shard`] checks a file's, `path` naming
+/// it in a refusal (a shard that came over a network, e.g. from a Dask
+/// worker, with the name of its task).
+pub fn parse_shard(text: &str, path: &Path) -> Result<Shard, ShardFileError> {
     let parse = |source| ShardFileError::Parse {
         path: path.into(),
         source,
     };
-    let value: serde_json::Value = serde_json::from_str(&text).map_err(parse)?;
+    let value: serde_json::Value = serde_json::from_str(text).map_err(parse)?;
     if value.is_object() && value.get("build").is_none() {
         return Err(ShardFileError::UnknownBuild { path: path.into() });
     }
-    let shard: Shard = serde_json::from_str(&text).map_err(parse)?;
+    let shard: Shard = serde_json::from_str(text).map_err(parse)?;
     let written = serde_json::to_value(&shard).map_err(parse)?;
     if let Some(field) = missing_key(&value, &written) {
         return Err(ShardFileError::Missing {

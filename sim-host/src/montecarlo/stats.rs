@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 use super::campaign::{FailedRun, RunRecord};
+use crate::tilt_histogram::{TiltHistogram, TILT_PERCENTILE};
 
 /// The error statistics, over the runs whose status is ok.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -56,6 +57,24 @@ pub struct BeamStats {
     pub runs_over_limit: u64,
     /// Samples over theta_max, all runs.
     pub samples_over_limit: u64,
+    /// The 99.9th percentile of its tilt over every sample of every run,
+    /// nrad (`crate::tilt_histogram`: the upper edge of a 0.01 nrad bin;
+    /// absent when a run's record carries no histogram).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub p999_tilt_nrad: Option<f64>,
+    /// Samples its percentile is over, all runs (0: no histogram).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub samples: u64,
+    /// Smallest pointing margin the guard predicted in any run, nrad: the
+    /// primary's MPC, which guards the beams the primary sends (`A->`);
+    /// absent for the others, whose flight software only holds and
+    /// predicts none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_guard_margin_nrad: Option<f64>,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 impl BeamStats {
@@ -78,9 +97,34 @@ impl BeamStats {
                 st.max_tilt_nrad = st.max_tilt_nrad.max(b.max_tilt_nrad);
                 st.runs_over_limit += u64::from(b.samples_over_limit > 0);
                 st.samples_over_limit += b.samples_over_limit;
+                if b.beam.starts_with("A->") && s.min_margin_nrad.is_finite() {
+                    let m = st.min_guard_margin_nrad.unwrap_or(f64::INFINITY);
+                    st.min_guard_margin_nrad = Some(m.min(s.min_margin_nrad));
+                }
             }
         }
         v
+    }
+
+    /// The percentile of every beam from the ok runs' histograms, merged;
+    /// none when one of them has no histogram for its beams (a record
+    /// that predates them), so that a percentile is never of part of the
+    /// samples.
+    fn with_percentiles(v: &mut [Self], ok: &[&RunRecord]) {
+        let complete = ok
+            .iter()
+            .all(|r| r.tilt_histograms.len() == r.summary.beams.len());
+        if !complete {
+            return;
+        }
+        for (k, st) in v.iter_mut().enumerate() {
+            let mut all = TiltHistogram::default();
+            for h in ok.iter().filter_map(|r| r.tilt_histograms.get(k)) {
+                all.merge(h);
+            }
+            st.samples = all.samples();
+            st.p999_tilt_nrad = all.percentile_nrad(TILT_PERCENTILE, st.max_tilt_nrad);
+        }
     }
 }
 
@@ -236,7 +280,11 @@ pub fn stats(scenario: &str, seed: u64, runs: &[RunRecord]) -> McStats {
         runs_failed: failed_runs.len() as u64,
         failed_by_status,
         failed_runs,
-        errors: error_stats(&ok),
+        errors: error_stats(&ok).map(|mut e| {
+            let ok: Vec<&RunRecord> = runs.iter().filter(|r| r.summary.status.is_ok()).collect();
+            BeamStats::with_percentiles(&mut e.beams, &ok);
+            e
+        }),
     }
 }
 

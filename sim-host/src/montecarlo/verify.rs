@@ -105,7 +105,48 @@ pub(super) fn check_run(e: &Expected, r: &RunRecord) -> Result<(), String> {
     identity(e, s)?;
     estimates(s)?;
     pointing(e, s)?;
+    histograms(r)?;
     counts(e, s)
+}
+
+/// A run's tilt histograms against its beams: one a beam (or none, from a
+/// record that predates them), every beam over the same samples, each
+/// beam's highest bin the one of its worst tilt (the merged percentile is
+/// capped at that tilt, so a histogram with a higher bin would overstate
+/// nothing but one with a lower would be of other samples).
+fn histograms(r: &RunRecord) -> Result<(), String> {
+    let h = &r.tilt_histograms;
+    let beams = &r.summary.beams;
+    if h.is_empty() {
+        return Ok(());
+    }
+    if h.len() != beams.len() {
+        return Err(format!(
+            "tilt_histograms: {} for {} beams",
+            h.len(),
+            beams.len()
+        ));
+    }
+    let n = h.first().map_or(0, |x| x.samples());
+    for (x, b) in h.iter().zip(beams) {
+        if x.samples() != n || n == 0 {
+            return Err(format!(
+                "tilt_histograms: beam {} counts {} samples, beam {} {n}",
+                b.beam,
+                x.samples(),
+                beams.first().map_or("", |b| b.beam.as_str())
+            ));
+        }
+        let top = x.counts.keys().next_back().copied().unwrap_or(0);
+        let bin = (b.max_tilt_nrad * crate::tilt_histogram::BINS_PER_NRAD).floor() as u32;
+        if top != bin {
+            return Err(format!(
+                "tilt_histograms: beam {}'s highest bin is {top}, its max_tilt_nrad {} is in bin {bin}",
+                b.beam, b.max_tilt_nrad
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The run is one of the shard's: scenario, float type, duration, truth,

@@ -7,7 +7,7 @@
 //! ```toml
 //! [[truth.faults]]
 //! kind = "thruster_stuck_on"   # or thruster_stuck_off, thrust_noise_burst, sensor_dropout
-//! spacecraft = "primary"       # or secondary
+//! spacecraft = "primary"       # or secondary, or tertiary in a triangle
 //! thruster = 0                 # layout index (thruster kinds)
 //! start_s = 1800.0
 //! duration_s = 60.0            # optional: to the end of the run
@@ -28,6 +28,12 @@
 //! reorder = 0.005              # chance a frame arrives after the next one
 //!
 //! [[truth.faults]]
+//! kind = "command_loss"        # every reply of the flight software lost
+//! spacecraft = "primary"
+//! start_s = 1800.0
+//! duration_s = 1.0             # 10 commands in a row at 0.1 s steps
+//!
+//! [[truth.faults]]
 //! kind = "fsw_restart"         # the state lost, as after a reset
 //! spacecraft = "primary"
 //! start_s = 1800.0
@@ -46,14 +52,27 @@ pub enum Spacecraft {
     Primary,
     /// The one that holds its pointing.
     Secondary,
+    /// The third spacecraft of a triangle (it holds its pointing too).
+    Tertiary,
 }
 
 impl Spacecraft {
-    /// Index in the world (0 primary, 1 secondary).
+    /// Index in the world (0 primary, 1 secondary, 2 tertiary).
     pub fn index(self) -> usize {
         match self {
             Self::Primary => 0,
             Self::Secondary => 1,
+            Self::Tertiary => 2,
+        }
+    }
+
+    /// The spacecraft of world index `i`, if there is one.
+    pub fn of_index(i: usize) -> Option<Self> {
+        match i {
+            0 => Some(Self::Primary),
+            1 => Some(Self::Secondary),
+            2 => Some(Self::Tertiary),
+            _ => None,
         }
     }
 
@@ -62,6 +81,7 @@ impl Spacecraft {
         match self {
             Self::Primary => "primary",
             Self::Secondary => "secondary",
+            Self::Tertiary => "tertiary",
         }
     }
 }
@@ -147,6 +167,12 @@ pub enum FaultKind {
         #[serde(default)]
         reorder: f64,
     },
+    /// Every reply of the flight software (command, estimate, fault
+    /// report) is lost on its way down while the fault lasts; the sensor
+    /// frames still arrive. What flies over those steps is what the link
+    /// gives after a lost command (the last command's plan for the step
+    /// after it, then nothing). Nothing is drawn.
+    CommandLoss,
     /// The flight software restarts at `start_s`: its state is lost, as
     /// after a reset, and it comes back unconfigured.
     FswRestart,
@@ -161,6 +187,7 @@ impl FaultKind {
             Self::ThrustNoiseBurst { .. } => "thrust_noise_burst",
             Self::SensorDropout { .. } => "sensor_dropout",
             Self::LinkNoise { .. } => "link_noise",
+            Self::CommandLoss => "command_loss",
             Self::FswRestart => "fsw_restart",
         }
     }
@@ -171,7 +198,10 @@ impl FaultKind {
             Self::ThrusterStuckOn { thruster }
             | Self::ThrusterStuckOff { thruster }
             | Self::ThrustNoiseBurst { thruster, .. } => Some(*thruster),
-            Self::SensorDropout { .. } | Self::LinkNoise { .. } | Self::FswRestart => None,
+            Self::SensorDropout { .. }
+            | Self::LinkNoise { .. }
+            | Self::CommandLoss
+            | Self::FswRestart => None,
         }
     }
 }
@@ -207,12 +237,13 @@ struct FaultFields {
 }
 
 /// Every fault kind, as the scenario writes it.
-pub const FAULT_KINDS: [&str; 6] = [
+pub const FAULT_KINDS: [&str; 7] = [
     "thruster_stuck_on",
     "thruster_stuck_off",
     "thrust_noise_burst",
     "sensor_dropout",
     "link_noise",
+    "command_loss",
     "fsw_restart",
 ];
 
@@ -224,7 +255,7 @@ pub fn fault_keys(kind: &str) -> Option<Vec<&'static str>> {
         "thrust_noise_burst" => &["thruster", "factor"],
         "sensor_dropout" => &["sensor"],
         "link_noise" => &["loss", "bit_flip_per_byte", "duplicate", "reorder"],
-        "fsw_restart" => &[],
+        "command_loss" | "fsw_restart" => &[],
         _ => return None,
     };
     let mut keys = vec!["kind", "spacecraft"];
@@ -373,11 +404,14 @@ pub fn has_link_noise(all: &[FaultSpec], which: Spacecraft) -> bool {
 }
 
 /// The first fault on spacecraft `which` that acts on its link rather
-/// than its truth (`link_noise`, `fsw_restart`), if any.
+/// than its truth (`link_noise`, `command_loss`, `fsw_restart`), if any.
 pub fn link_fault(all: &[FaultSpec], which: Spacecraft) -> Option<&FaultSpec> {
     all.iter().find(|f| {
         f.spacecraft == which
-            && matches!(f.kind, FaultKind::LinkNoise { .. } | FaultKind::FswRestart)
+            && matches!(
+                f.kind,
+                FaultKind::LinkNoise { .. } | FaultKind::CommandLoss | FaultKind::FswRestart
+            )
     })
 }
 

@@ -253,13 +253,10 @@ impl World {
             };
             let body = c.rigid_body(name)?;
             let rng = |what: &str| crate::rng::stream(master_seed, &format!("{what}.{name}"));
-            // Faults name the primary or the secondary; the tertiary flies
-            // none.
-            let faults = match i {
-                0 => faults_of(&cfg.faults, Spacecraft::Primary, master_seed),
-                1 => faults_of(&cfg.faults, Spacecraft::Secondary, master_seed),
-                _ => faults_of(&[], Spacecraft::Secondary, master_seed),
+            let Some(which) = Spacecraft::of_index(i) else {
+                return Err(TruthError::BadGeometry("tertiary"));
             };
+            let faults = faults_of(&cfg.faults, which, master_seed);
             sc.push(Craft::new(c, body, *state, &cfg.noise, rng, faults));
         }
         let (beams, sensed_beams, links) = beam_geometry(cfg.constellation, &states);

@@ -119,3 +119,15 @@ pub fn merge_refused(files: &[&Path], file: &Path, what: &[&str]) {
     assert!(!err.contains("panicked"), "{err}");
     assert!(stdout(&o).is_empty(), "no statistics: {}", stdout(&o));
 }
+
+/// `comcal run` on the scenario file `file` refused: exit 2, its message
+/// containing every one of `needles`, nothing flown.
+pub fn run_refused(test: &str, file: &str, needles: &[&str]) {
+    let o = comcal(&["run", "--scenario", file, "--duration", "5", "--quiet"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{test}: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{test}: '{n}' not in: {err}");
+    }
+    assert!(stdout(&o).is_empty(), "{test}: nothing was flown");
+}
