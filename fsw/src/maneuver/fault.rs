@@ -171,3 +171,75 @@ pub(super) fn in_force<'a, T: RealField + Copy>(
         None => (alloc, stuck),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maneuver::default_layout;
+
+    /// The largest pure torque along `axis` (zero net force) the allocator
+    /// can give, N m, by bisection on [`Allocator::fits`].
+    fn authority_nm(a: &Allocator<f64>, axis: &Vector3<f64>) -> f64 {
+        let (mut lo, mut hi) = (0.0, 1e-3);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if matches!(a.fits(&Vector3::zeros(), &(axis * mid)), Ok(true)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        lo
+    }
+
+    #[test]
+    fn without_any_one_thruster_every_axis_keeps_a_pure_couple_of_one_arm() {
+        // Hand count for the benchmark layout (100 uN, arms 1 m and 0.5 m):
+        // with all twelve, each sign of roll has a Z couple on the 1 m arm
+        // and a Y couple on the 0.5 m one (3e-4 N m), pitch a Z couple and
+        // an X couple (3e-4), yaw an X and a Y couple, both on 1 m (4e-4).
+        // Without one thruster its couple is gone, and what it shared
+        // with the other (a thruster of the same direction) cannot be
+        // balanced without undoing it: the other couple is left, at least
+        // 0.5 m times 200 uN, 1e-4 N m. Thruster 5 (+Z at
+        // (1, -1, -0.5)) is the secondary's stuck-off thruster of
+        // `fault-secondary-stuck-off`; the hold it loses asks for a few
+        // uN m.
+        let full = Allocator::<f64>::new(&default_layout());
+        assert!(full.is_ok());
+        let Ok(full) = full else { return };
+        for k in 0..full.count() {
+            let mut a = full.clone();
+            assert!(a.disable(k).is_ok());
+            for (i, (unit, all_hand)) in [
+                (Vector3::x(), 3e-4),
+                (Vector3::y(), 3e-4),
+                (Vector3::z(), 4e-4),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                for sign in [1.0, -1.0] {
+                    let axis = unit * sign;
+                    let all = authority_nm(&full, &axis);
+                    let without = authority_nm(&a, &axis);
+                    assert!(
+                        (all - all_hand).abs() < 1e-9,
+                        "all twelve, axis {i} {sign}: {all}"
+                    );
+                    assert!(
+                        without >= 1e-4 - 1e-9,
+                        "without {k}, axis {i} {sign}: {without}"
+                    );
+                    let al = a.allocate(&Vector3::zeros(), &(axis * without));
+                    assert!(al.is_ok());
+                    let Ok(al) = al else { return };
+                    assert_eq!(al.forces_n.get(k).copied(), Some(0.0), "fired {k}");
+                    assert!(
+                        al.force_n.norm() < 1e-12 && (al.torque_nm - axis * without).norm() < 1e-10
+                    );
+                }
+            }
+        }
+    }
+}

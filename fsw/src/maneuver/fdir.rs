@@ -39,6 +39,10 @@
 //! the yaw's: two samples cannot tell them apart, five can. No candidate:
 //! the fault is [`FaultKind::Unisolated`].
 //!
+//! A stuck-off thruster asked for less than the slow limit is found by a
+//! sequential test per thruster on what its commands took away
+//! ([`stuck_off`]), which names it too.
+//!
 //! # Noise: a noisy thruster
 //! The residual's departure from the baseline, squared and divided by the
 //! variance predicted from the firing thrusters, the accelerometer and the
@@ -56,6 +60,8 @@ use nalgebra::{Matrix3, RealField, Vector2, Vector3};
 
 use super::allocation::{Allocator, MAX_THRUSTERS};
 use crate::math::{lit, to_f64};
+
+pub mod stuck_off;
 
 pub use protocol::FaultKind;
 
@@ -245,6 +251,8 @@ pub struct ThrusterMonitor<T: RealField + Copy> {
     slow_n: Vector3<T>,
     /// A step found and not yet isolated: when it was detected.
     detected_t_s: Option<f64>,
+    /// The per-thruster stuck-off tests.
+    stuck_off: stuck_off::StuckOff<T>,
     detected: Option<Detection>,
 }
 
@@ -302,6 +310,7 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             windows,
             slow_n: Vector3::zeros(),
             detected_t_s: None,
+            stuck_off: stuck_off::StuckOff::new(),
             detected: None,
         })
     }
@@ -345,6 +354,24 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             e_n
         };
         self.slow_n += (clipped - self.slow_n) * lit::<T>(SLOW_GAIN);
+        let noise = stuck_off::Noise {
+            var_accel_axis_n2: self.var_accel_n2 / lit::<T>(3.0),
+            var_thrust_n2: self.var_thrust_n2,
+            var_knowledge: self.var_knowledge,
+            inflation: self.noise.max(T::one()),
+        };
+        // Not before the baseline has warmed up, as for the noise test: a
+        // glitch among its first samples biases it by a fraction of a uN,
+        // which is what a thruster asked for that little would take away
+        // (seed 2004309925842225776 of `fault-accel-spikes` named a
+        // thruster asked for 0.2 uN stuck off from 2 s).
+        let warm = self.seen >= self.windows.init + self.windows.noise_warmup;
+        let off = if warm {
+            self.stuck_off
+                .step(input.t_s, &e_n, input.thrust_n, alloc, &noise)
+        } else {
+            None
+        };
         if self.detected_t_s.is_some() || e_norm > self.threshold_n {
             return self.pending_step(input, e_n, alloc, j_inv);
         }
@@ -352,6 +379,18 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             // A small step: its average stands for the sample.
             let slow = self.slow_n;
             return self.pending_step(input, slow, alloc, j_inv);
+        }
+        if let Some((k, onset_t_s, thrust_n)) = off {
+            let d = Detection {
+                kind: FaultKind::ThrusterStuckOff,
+                thruster: Some(k),
+                onset_t_s,
+                detected_t_s: input.t_s,
+                t_s: input.t_s,
+                magnitude: to_f64(thrust_n),
+            };
+            self.detected = Some(d);
+            return Some(d);
         }
         self.run = 0;
         self.seen = self.seen.saturating_add(1);
