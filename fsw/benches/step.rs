@@ -62,6 +62,7 @@ fn input_at(t: f64, th: [f64; 3], w_orb: f64) -> ManeuverInput {
         tilt2_valid: false,
         accel_m_s2: [0.0; 3],
         accel_valid: false,
+        gyro_valid: true,
         flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
     }
 }

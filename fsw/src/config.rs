@@ -162,6 +162,7 @@ pub fn maneuver_config(c: &ConfigFrame) -> ManeuverConfig {
         damping: t.damping,
         tilt_noise_rad: c.sigma_tilt_rad,
         star_noise_rad: c.sigma_star_rad,
+        gyro_noise_rad_s: c.sigma_gyro_rad_s,
         // Two thrusters of a couple on the assumed arm, each with the
         // per-thruster thrust noise, in quadrature.
         torque_noise_nm: c.thrust_noise_n * core::f64::consts::SQRT_2 * t.observer_torque_arm_m,

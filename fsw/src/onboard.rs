@@ -409,6 +409,7 @@ impl<T: RealField + Copy> Onboard<T> {
         let input = ManeuverInput {
             t_s,
             gyro_rad_s: s.gyro_rad_s,
+            gyro_valid: s.valid & valid::GYRO != 0,
             tilt_rad: s.tilt_rad,
             star_q_bn: s.star_q_bn,
             valid: s.valid & valid::TILT != 0,

@@ -90,6 +90,7 @@ fn run<T: RealField + Copy>(
             tilt2_valid: false,
             accel_m_s2: [0.0; 3],
             accel_valid: false,
+            gyro_valid: true,
             flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
         };
         let t_wall = std::time::Instant::now();
@@ -231,6 +232,7 @@ fn non_finite_input_is_rejected_and_changes_nothing() -> Result<(), ManeuverErro
         tilt2_valid: false,
         accel_m_s2: [0.0; 3],
         accel_valid: false,
+        gyro_valid: true,
         flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
     };
     let mut twin = m.clone();

@@ -122,6 +122,7 @@ fn run<T: RealField + Copy>(
             tilt2_valid: cfg.beam2_azimuth_rad.is_some() && !dropout,
             accel_m_s2: [0.0; 3],
             accel_valid: false,
+            gyro_valid: true,
             flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
         };
         let out = m.step(&input)?;

@@ -21,7 +21,8 @@
 //! A derivative gain `kd J = 2 * 0.7 * 0.4 * 1823 = 1.0e3 N m s` times the
 //! gyro noise of 1e-8 rad/s gives 1e-5 N m of torque noise per sample, thirty
 //! times the thrust-noise torque (about 3e-7 N m): the gyro would be the
-//! loudest noise source in a nrad loop. The gyro input is only checked.
+//! loudest noise source in a nrad loop. The gyro measures an axis' rate
+//! only while its angle sensor is out (`observers.rs`).
 //!
 //! # Bandwidth
 //! Thrust noise: 0.3 uN per firing thruster at about 1 m arm, a few firing:
@@ -205,6 +206,26 @@ impl<T: RealField + Copy> AxisLoop<T> {
         self.omega += k1 * innov;
         self.bias += k2 * innov;
         innov
+    }
+
+    /// The steady observer gain `[k_theta, k_omega, k_bias]`.
+    pub fn gain(&self) -> [T; 3] {
+        self.gain
+    }
+
+    /// Whether a first angle has set the estimate.
+    pub fn initialised(&self) -> bool {
+        self.initialised
+    }
+
+    /// Correct angle, rate and bias by the gain `k` times `innov` (a
+    /// measurement update with a gain other than the steady one: the
+    /// covariance an axis carries through a sensor dropout).
+    pub fn correct(&mut self, innov: T, k: [T; 3]) {
+        let [k0, k1, k2] = k;
+        self.theta += k0 * innov;
+        self.omega += k1 * innov;
+        self.bias += k2 * innov;
     }
 
     /// Commanded angular acceleration for the fed-forward excitation

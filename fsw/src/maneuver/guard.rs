@@ -234,10 +234,10 @@ impl<T: RealField + Copy> Guard<T> {
         next: &[AxisLoop<T>; 3],
         alpha_exc: &Vector3<T>,
         decision: &mpc::MpcDecision<T>,
-        pause: bool,
+        roll_paused: bool,
     ) -> Vector3<T> {
         let [sy, sz] = decision.axis_scale;
-        let roll_scale = if self.hold_only || pause {
+        let roll_scale = if self.hold_only || roll_paused {
             T::zero()
         } else {
             T::one()
@@ -261,19 +261,16 @@ impl<T: RealField + Copy> Guard<T> {
 
     /// The MPC decision of the step at `t_s` and the excitation it lets
     /// through; a pause (not holding) stops the excitation whatever the
-    /// guard found.
+    /// guard found, but for roll's with `roll_on` ([`roll_flies`]).
     pub(super) fn step(
         &mut self,
         next: &[AxisLoop<T>; 3],
         pause: bool,
+        roll_on: bool,
         t_s: f64,
         alpha: &impl Fn(f64) -> Vector3<T>,
     ) -> (mpc::MpcDecision<T>, Vector3<T>) {
-        let alpha_exc = if self.hold_only || pause {
-            Vector3::zeros()
-        } else {
-            alpha(t_s)
-        };
+        let alpha_exc = paused_alpha(self.hold_only, pause, roll_on, || alpha(t_s));
         let mut decision = self.decision(next, &alpha_exc, t_s, alpha);
         if pause && !self.hold_only {
             decision.stopped = true;
@@ -281,8 +278,43 @@ impl<T: RealField + Copy> Guard<T> {
             decision.axis_scale = [T::zero(); 2];
             decision.roll_scale = T::zero();
         }
-        let exc = self.excitation(next, &alpha_exc, &decision, pause);
+        let exc = self.excitation(next, &alpha_exc, &decision, pause && !roll_on);
         (decision, exc)
+    }
+}
+
+/// Whether roll's excitation flies through a pause of the others: with one
+/// telescope roll is outside the cone and measured by the star tracker,
+/// so a pause of the tilt (not a stop) leaves it running. Stopped
+/// instead, roll's reference kept the rate the excitation had given it:
+/// 2e-7 rad/s after a tilt dropout of `optimal`, rolling the body 0.4 mrad
+/// by the end of the run, and turning the line of sight's rate into pitch
+/// (`orbit rate x roll rate`, 4e-12 rad/s^2) while the tilt was out.
+pub(super) fn roll_flies(
+    hold_only: bool,
+    two_telescopes: bool,
+    sensor_pause: bool,
+    stopped: bool,
+) -> bool {
+    !hold_only && !two_telescopes && sensor_pause && !stopped
+}
+
+/// The excitation acceleration a step flies (`alpha`: the plan's): none
+/// holding or paused, but for roll's with `roll_on`.
+pub(super) fn paused_alpha<T: RealField + Copy>(
+    hold_only: bool,
+    pause: bool,
+    roll_on: bool,
+    alpha: impl FnOnce() -> Vector3<T>,
+) -> Vector3<T> {
+    if hold_only {
+        Vector3::zeros()
+    } else if !pause {
+        alpha()
+    } else if roll_on {
+        Vector3::new(alpha().x, T::zero(), T::zero())
+    } else {
+        Vector3::zeros()
     }
 }
 

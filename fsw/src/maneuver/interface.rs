@@ -37,6 +37,9 @@ pub struct ManeuverConfig {
     pub tilt_noise_rad: f64,
     /// Star-tracker roll noise per sample, rad (observer design).
     pub star_noise_rad: f64,
+    /// Gyro white noise per sample, rad/s (the rate measurement of an
+    /// axis whose angle sensor is out).
+    pub gyro_noise_rad_s: f64,
     /// Thrust-noise torque per sample, N m (observer design).
     pub torque_noise_nm: f64,
     /// Disturbance-acceleration random walk per sample, rad/s^2 (sets the
@@ -84,25 +87,28 @@ pub struct ManeuverConfig {
 pub struct ManeuverInput {
     /// Sample time since scenario start, s.
     pub t_s: f64,
-    /// Gyro, body, rad/s (checked only: too noisy for a nrad loop).
+    /// Gyro, body, rad/s: too noisy for a nrad loop, it measures an
+    /// axis' rate only while the axis' angle sensor is out.
     pub gyro_rad_s: [f64; 3],
+    /// The gyro sample is valid.
+    pub gyro_valid: bool,
     /// Beam tilt about body Y and Z, rad.
     pub tilt_rad: [f64; 2],
     /// Star tracker, scalar last, body to inertial.
     pub star_q_bn: [f64; 4],
-    /// The tilt sample is valid (false: pitch and yaw propagate only, and
-    /// the excitation pauses until
+    /// The tilt sample is valid (false: pitch and yaw propagate on the
+    /// gyro, and the excitation pauses until
     /// [`RESUME_SETTLE_S`](super::RESUME_SETTLE_S) after it is back).
     pub valid: bool,
-    /// The star-tracker sample is valid (false: roll propagates only, with
-    /// one telescope; with two it is not the roll sensor).
+    /// The star-tracker sample is valid (false: roll propagates on the
+    /// gyro, with one telescope; with two it is not the roll sensor).
     pub star_valid: bool,
     /// The second telescope's tilt about its own y and z axes, rad (zero
     /// with one telescope).
     pub tilt2_rad: [f64; 2],
     /// The second telescope's tilt sample is valid (with two telescopes,
-    /// false: roll propagates only, and the excitation pauses as for the
-    /// first; ignored with one).
+    /// false: roll propagates on the gyro, and the excitation pauses as
+    /// for the first; ignored with one).
     pub tilt2_valid: bool,
     /// Accelerometer, body, m/s^2 (mean over the step that just ended):
     /// the thruster fault monitor's input.

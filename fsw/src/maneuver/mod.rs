@@ -153,7 +153,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             },
             link: LinkRecovery::new(cfg.dt_s),
             fault: FaultResponse::new(p.monitor),
-            obs: Observers::new(cfg.dt_s, beam2_f64),
+            obs: Observers::new(cfg, beam2_f64, &p.noise),
             predict: CommandPrediction::new(),
         }
     }
@@ -208,12 +208,13 @@ impl<T: RealField + Copy> Maneuver<T> {
         &mut self,
         next: &[AxisLoop<T>; 3],
         pause: bool,
+        roll_on: bool,
         t_s: f64,
     ) -> (mpc::MpcDecision<T>, Vector3<T>) {
         let (j_inv, plan) = (&self.j_inv, &self.cfg_plan);
         let (plan_delay_s, dt_s) = (self.link.plan_delay_s, self.dt_s);
         let alpha = |t: f64| excitation_alpha_at(j_inv, plan, plan_delay_s, dt_s, t);
-        self.guard.step(next, pause, t_s, &alpha)
+        self.guard.step(next, pause, roll_on, t_s, &alpha)
     }
 
     /// One control step. On error nothing changes (but for the plan
@@ -268,8 +269,15 @@ impl<T: RealField + Copy> Maneuver<T> {
         let fault_t_s = monitor.detected_t_s();
         // Excitation pauses without the attitude sensors and stops for good
         // on a thruster fault: the references are captured back to the LOS.
-        let pause = sensed.paused_until_s.is_some_and(|t| input.t_s < t) || fault_t_s.is_some();
-        let (decision, exc) = self.guarded_step(&next, pause, input.t_s);
+        let sensor_pause = sensed.paused_until_s.is_some_and(|t| input.t_s < t);
+        let pause = sensor_pause || fault_t_s.is_some();
+        let roll_on = guard::roll_flies(
+            self.hold_only,
+            self.beam2_f64.is_some(),
+            sensor_pause,
+            fault_t_s.is_some(),
+        );
+        let (decision, exc) = self.guarded_step(&next, pause, roll_on, input.t_s);
         self.link.recover_until_s = recover_until_s;
         let gyro_torque = self.gyroscopic_torque(&next, &uq);
         let wanted = self.wanted_wrench(&next, &exc, pause, fault_t_s, input.t_s, gyro_torque);
@@ -285,6 +293,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             &NextInputs {
                 decision: &decision,
                 pause,
+                roll_on,
                 fault_t_s,
                 t_s: input.t_s + self.dt_s,
                 gyro_torque,
@@ -296,6 +305,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         self.axes = next;
         self.fault.monitor = monitor;
         self.obs.paused_until_s = sensed.paused_until_s;
+        self.obs.carried = sensed.carried;
         let commanded = Planned::of(applied, exc, &al);
         self.link
             .remember_step(&self.j_inv, input.t_s, commanded, planned_next, gyro_torque);
@@ -346,14 +356,12 @@ impl<T: RealField + Copy> Maneuver<T> {
         predicted: &[AxisLoop<T>; 3],
         n: &NextInputs<'_, T>,
     ) -> Result<(Planned<T>, allocation::Allocation<T>), ManeuverError> {
-        let alpha_exc = if self.hold_only || n.pause {
-            Vector3::zeros()
-        } else {
+        let alpha_exc = guard::paused_alpha(self.hold_only, n.pause, n.roll_on, || {
             self.excitation_alpha(n.t_s)
-        };
+        });
         let exc = self
             .guard
-            .excitation(predicted, &alpha_exc, n.decision, n.pause);
+            .excitation(predicted, &alpha_exc, n.decision, n.pause && !n.roll_on);
         let (wanted_force, wanted_torque) =
             self.wanted_wrench(predicted, &exc, n.pause, n.fault_t_s, n.t_s, n.gyro_torque);
         let al = self.predict.allocate(n, &wanted_force, &wanted_torque)?;
@@ -400,8 +408,9 @@ impl<T: RealField + Copy> Maneuver<T> {
         }
     }
 
-    /// The gyro is only checked, but a NaN anywhere in the frame means the
-    /// frame cannot be trusted, so it is refused before any state changes.
+    /// A NaN anywhere in the frame (the gyro's too, which only a dropout
+    /// uses) means the frame cannot be trusted, so it is refused before
+    /// any state changes.
     fn check_input(input: &ManeuverInput) -> Result<(), ManeuverError> {
         if !input.t_s.is_finite()
             || !all_finite(&input.gyro_rad_s)

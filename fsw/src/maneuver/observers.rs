@@ -1,14 +1,15 @@
 //! The attitude observers: the measurements they take (roll from the star
 //! tracker or the two tilts, pitch and yaw from the tilt), the pause a
-//! tilt dropout starts, and the history kept to run them again once a
+//! tilt dropout starts, the gyro that measures an axis' rate while its
+//! angle sensor is out, and the history kept to run them again once a
 //! thruster fault is isolated.
 
-use nalgebra::{Matrix3, RealField, Vector2, Vector3};
+use nalgebra::{Matrix3, RealField, RowVector3, Vector2, Vector3};
 
 use super::allocation::Allocator;
 use super::control::{self, AxisLoop};
 use super::fdir;
-use super::interface::ManeuverInput;
+use super::interface::{ManeuverConfig, ManeuverInput};
 use crate::math::lit;
 
 /// How long the excitation stays paused after the tilt sensor is back, s:
@@ -33,7 +34,90 @@ pub(super) struct Sensed<T: RealField + Copy> {
     pub(super) innovation: Vector2<T>,
     /// Until when the excitation is paused, s.
     pub(super) paused_until_s: Option<f64>,
+    /// The covariance each axis carries after the sample (see
+    /// [`Observers::carried`]).
+    pub(super) carried: [Option<Matrix3<T>>; 3],
 }
+
+/// One axis' observer noise model, for the covariance it carries while its
+/// angle sensor is out: the steady-state posterior covariance of `[angle,
+/// rate, bias]` it starts from (the same Riccati solution its steady gain
+/// comes from), the process noise of a step, and the angle sensor's
+/// variance.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct AxisNoise<T: RealField + Copy> {
+    pub(super) post: Matrix3<T>,
+    pub(super) q: Matrix3<T>,
+    pub(super) r_angle: T,
+}
+
+impl AxisNoise<f64> {
+    fn to<T: RealField + Copy>(self) -> AxisNoise<T> {
+        AxisNoise {
+            post: self.post.map(lit),
+            q: self.q.map(lit),
+            r_angle: lit(self.r_angle),
+        }
+    }
+}
+
+/// The three axes' [`AxisNoise`] for control step `dt_s`, their
+/// acceleration noise per sample `sigma_alpha` (rad/s^2), the bias walk
+/// `sigma_bias` (rad/s^2 per sample) and their angle sensors' noise
+/// `sigma_meas` (rad): the model [`control::steady_covariances`] designs
+/// their gains from. `None` where it finds no solution.
+pub(super) fn axis_noises(
+    dt_s: f64,
+    sigma_alpha: [f64; 3],
+    sigma_bias: f64,
+    sigma_meas: [f64; 3],
+) -> Option<[AxisNoise<f64>; 3]> {
+    let g = Vector3::new(0.5 * dt_s * dt_s, dt_s, 0.0);
+    let h = RowVector3::new(1.0, 0.0, 0.0);
+    let mut out = [AxisNoise {
+        post: Matrix3::zeros(),
+        q: Matrix3::zeros(),
+        r_angle: 0.0,
+    }; 3];
+    for ((o, sa), sm) in out.iter_mut().zip(sigma_alpha).zip(sigma_meas) {
+        let (p, s, _) = control::steady_covariances(dt_s, sa, sigma_bias, sm)?;
+        let ph = p * h.transpose();
+        o.post = p - ph * ph.transpose() / s;
+        o.q = g * g.transpose() * (sa * sa)
+            + Matrix3::from_diagonal(&Vector3::new(0.0, 0.0, sigma_bias * sigma_bias));
+        o.r_angle = sm * sm;
+    }
+    Some(out)
+}
+
+/// The one-step transition of `[angle, rate, bias]` ([`AxisLoop::propagate`]).
+fn transition<T: RealField + Copy>(dt: T) -> Matrix3<T> {
+    let (z, o) = (T::zero(), T::one());
+    Matrix3::new(o, dt, dt * dt * lit::<T>(0.5), z, o, dt, z, z, o)
+}
+
+/// A Kalman measurement update of `ax` with covariance `p` (predicted):
+/// `h` picks what is measured (angle or rate), `z` its value, `r` its
+/// variance. Returns the covariance after, the gain and the innovation.
+fn kalman_update<T: RealField + Copy>(
+    ax: &mut AxisLoop<T>,
+    p: &Matrix3<T>,
+    h: &RowVector3<T>,
+    z: T,
+    r: T,
+) -> (Matrix3<T>, Vector3<T>, T) {
+    let ph = p * h.transpose();
+    let s = (h * ph).x + r;
+    let k = ph / s;
+    let innov = z - (h * Vector3::new(ax.theta, ax.omega, ax.bias)).x;
+    ax.correct(innov, [k.x, k.y, k.z]);
+    let after = p - k * ph.transpose();
+    ((after + after.transpose()) * lit::<T>(0.5), k, innov)
+}
+
+/// How close a carried gain must come to the steady one, relative, before
+/// the axis goes back to its steady gain.
+const STEADY_GAIN_TOL: f64 = 1e-3;
 
 /// The observers' state besides the loops themselves.
 #[derive(Debug, Clone)]
@@ -48,6 +132,23 @@ pub(super) struct Observers<T: RealField + Copy> {
     /// The second telescope's `cos a`, `sin a` (`None`: one telescope):
     /// with it roll is measured by the two tilts.
     pub(super) beam2_f64: Option<(f64, f64)>,
+    /// Each axis' noise model ([`AxisNoise`]).
+    pub(super) noise: [AxisNoise<T>; 3],
+    /// The gyro's variance per sample, (rad/s)^2.
+    pub(super) r_gyro: T,
+    /// The line of sight's rate about the plane normal, rad/s: the gyro
+    /// measures the body's inertial rate, the observers the rate from the
+    /// line-of-sight frame.
+    pub(super) orbit_rate_rad_s: f64,
+    /// The covariance an axis carries from the first sample its angle
+    /// sensor is out (started from the steady posterior), through the
+    /// dropout (propagated, and updated by the gyro's rate), and after it
+    /// (updated by the angle again) until its gain is back within
+    /// [`STEADY_GAIN_TOL`] of the steady one; `None`: the steady gain.
+    /// Without the gyro the dropout propagated on the model alone, and the
+    /// first angle after it was taken at the steady gain, made for an
+    /// estimate a hundred times better than the one the dropout left.
+    pub(super) carried: [Option<Matrix3<T>>; 3],
 }
 
 /// What the attitude observers did at one sample, kept so that once a
@@ -103,41 +204,99 @@ impl<T: RealField + Copy> ObserverStep<T> {
     }
 }
 
-/// Roll is observed by its sensor (the star tracker, or with a second
-/// telescope the two tilts: [`Observers::roll_measurement`]), pitch and
-/// yaw by the beam tilt (far finer, and what the cone is about).
-/// Each only with its sensor valid. Returns the pitch and yaw
-/// innovations (the fault monitor's torque evidence; zero without a
-/// tilt sample).
-fn update_observers<T: RealField + Copy>(
-    next: &mut [AxisLoop<T>; 3],
-    roll: T,
-    roll_valid: bool,
-    input: &ManeuverInput,
-) -> Vector2<T> {
-    let [ax, ay, az] = next;
-    let [tilt_y, tilt_z] = input.tilt_rad;
-    if roll_valid {
-        ax.update(roll);
-    }
-    if input.valid {
-        Vector2::new(ay.update(lit(tilt_y)), az.update(lit(tilt_z)))
-    } else {
-        Vector2::zeros()
-    }
-}
-
 impl<T: RealField + Copy> Observers<T> {
-    /// No history, no pause, for control step `dt_s` and the second
-    /// telescope `beam2_f64` (`cos a`, `sin a`), if any.
-    pub(super) fn new(dt_s: f64, beam2_f64: Option<(f64, f64)>) -> Self {
+    /// No history, no pause, no covariance carried, for `cfg`, the second
+    /// telescope `beam2_f64` (`cos a`, `sin a`), if any, and the axes'
+    /// noise models.
+    pub(super) fn new(
+        cfg: &ManeuverConfig,
+        beam2_f64: Option<(f64, f64)>,
+        noise: &[AxisNoise<f64>; 3],
+    ) -> Self {
         Self {
             paused_until_s: None,
             history: [ObserverStep::empty(); HISTORY],
             history_head: 0,
-            dt_s,
+            dt_s: cfg.dt_s,
             beam2_f64,
+            noise: noise.map(AxisNoise::to),
+            r_gyro: lit(cfg.gyro_noise_rad_s * cfg.gyro_noise_rad_s),
+            orbit_rate_rad_s: cfg.orbit_rate_rad_s,
+            carried: [None; 3],
         }
+    }
+
+    /// The rates from the line-of-sight frame the gyro measures: the
+    /// frame turns at the orbit rate about the plane normal, in body axes
+    /// `(0, sin phi, cos phi)` for the estimated roll `phi` (pitch and
+    /// yaw's nrad tilt it by nrad times the orbit rate, nothing), rad/s.
+    /// In `T`: f32 takes the 2e-5 rad/s of yaw off at 1e-12 rad/s, against
+    /// the gyro's 1e-8 rad/s a sample.
+    fn gyro_rates(&self, roll_rad: T, gyro_rad_s: &[f64; 3]) -> [T; 3] {
+        let w = lit::<T>(self.orbit_rate_rad_s);
+        let [gx, gy, gz] = gyro_rad_s.map(lit::<T>);
+        [gx, gy - w * roll_rad.sin(), gz - w * roll_rad.cos()]
+    }
+
+    /// Take the sample's angles (`meas`, each with its sensor's `valid`)
+    /// into `next`: at the steady gain, or with the covariance an axis
+    /// carries ([`Observers::carried`]), the gyro's rate standing in for
+    /// an angle that is out. Returns the innovations (zero where no angle
+    /// was taken) and the covariances carried after the sample.
+    fn update_axes(
+        &self,
+        next: &mut [AxisLoop<T>; 3],
+        meas: [T; 3],
+        valid: [bool; 3],
+        input: &ManeuverInput,
+    ) -> ([T; 3], [Option<Matrix3<T>>; 3]) {
+        // Only a sample with an angle out takes the gyro.
+        let rates = if valid.iter().all(|v| *v) {
+            [T::zero(); 3]
+        } else {
+            self.gyro_rates(next[0].theta, &input.gyro_rad_s)
+        };
+        let f = transition::<T>(lit(self.dt_s));
+        let (z, o) = (T::zero(), T::one());
+        let (h_angle, h_rate) = (RowVector3::new(o, z, z), RowVector3::new(z, o, z));
+        let mut innovation = [z; 3];
+        let mut carried = self.carried;
+        let axes = next
+            .iter_mut()
+            .zip(carried.iter_mut())
+            .zip(self.noise.iter());
+        for ((((ax, c), n), (m, ok)), (rate, innov)) in axes
+            .zip(meas.iter().zip(valid))
+            .zip(rates.iter().zip(innovation.iter_mut()))
+        {
+            match (*c, ok) {
+                (None, true) => *innov = ax.update(*m),
+                (Some(p), true) => {
+                    let p = f * p * f.transpose() + n.q;
+                    let (after, k, i) = kalman_update(ax, &p, &h_angle, *m, n.r_angle);
+                    *innov = i;
+                    let g = Vector3::from(ax.gain());
+                    let tol = lit::<T>(STEADY_GAIN_TOL);
+                    let steady = (k - g)
+                        .iter()
+                        .zip(g.iter())
+                        .all(|(d, g)| d.abs() <= tol * g.abs());
+                    *c = if steady { None } else { Some(after) };
+                }
+                // Before a first angle there is no estimate to carry.
+                (_, false) if !ax.initialised() => {}
+                (c0, false) => {
+                    let prior = c0.unwrap_or(n.post);
+                    let p = f * prior * f.transpose() + n.q;
+                    *c = Some(if input.gyro_valid {
+                        kalman_update(ax, &p, &h_rate, *rate, self.r_gyro).0
+                    } else {
+                        p
+                    });
+                }
+            }
+        }
+        (innovation, carried)
     }
 
     /// Roll and whether it was measured this sample: the star tracker's
@@ -256,18 +415,152 @@ impl<T: RealField + Copy> Observers<T> {
         input: &ManeuverInput,
     ) -> Sensed<T> {
         let (roll, roll_valid) = self.roll_measurement(star_roll, input);
-        let innovation = update_observers(next, roll, roll_valid, input);
+        let [tilt_y, tilt_z] = input.tilt_rad.map(lit::<T>);
+        let valid = [roll_valid, input.valid, input.valid];
+        let ([_, iy, iz], carried) = self.update_axes(next, [roll, tilt_y, tilt_z], valid, input);
         let paused_until_s = if self.tilts_valid(input) {
             self.paused_until_s
         } else {
             Some(input.t_s + RESUME_SETTLE_S)
         };
-        let [tilt_y, tilt_z] = input.tilt_rad;
         Sensed {
-            meas_rad: Vector3::new(roll, lit(tilt_y), lit(tilt_z)),
+            meas_rad: Vector3::new(roll, tilt_y, tilt_z),
             valid: [roll_valid, input.valid],
-            innovation,
+            innovation: Vector2::new(iy, iz),
             paused_until_s,
+            carried,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::maneuver::{ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError};
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    use rand_pcg::Pcg64;
+
+    /// What one flight through a tilt dropout left: pitch's angle error at
+    /// the dropout's last sample and the variance the observer carried for
+    /// it, and pitch's angle error `AFTER_S` after the tilt is back.
+    struct Flight {
+        error_rad: f64,
+        carried_var_rad2: f64,
+        error_after_rad: f64,
+    }
+
+    const AFTER_S: f64 = 2.0;
+
+    /// Pitch and yaw's observers (the paper's spacecraft, no orbit rate)
+    /// against a truth drawn from their own model: white acceleration
+    /// noise at the design's torque noise over J, a disturbance walking at
+    /// the design's bias walk, the tilt at its noise and the gyro at its
+    /// own. No control: the estimate's error does not depend on a torque
+    /// both know. The tilt for `with_s`, out for `out_s`, back after.
+    fn fly(seed: u64, gyro: bool, with_s: f64, out_s: f64) -> Result<Flight, ManeuverError> {
+        let mut cfg = ManeuverConfig::paper(ExcitationPlan::NONE);
+        cfg.orbit_rate_rad_s = 0.0;
+        let m = Maneuver::<f64>::new(&cfg)?;
+        let (mut obs, mut axes) = (m.obs.clone(), m.axes);
+        let mut rng = Pcg64::seed_from_u64(seed);
+        let mut n = || -> f64 { StandardNormal.sample(&mut rng) };
+        let dt = cfg.dt_s;
+        let j = [cfg.inertia_kg_m2[1][1], cfg.inertia_kg_m2[2][2]];
+        let sa = j.map(|jk| cfg.torque_noise_nm / jk);
+        // Truth per axis: angle, rate, disturbance.
+        let mut x = [[0.0, 0.0, 1e-10], [0.0, 0.0, -2e-10]];
+        let (n_with, n_out) = ((with_s / dt).round() as u32, (out_s / dt).round() as u32);
+        let n_after = (AFTER_S / dt).round() as u32;
+        let mut flight = Flight {
+            error_rad: f64::NAN,
+            carried_var_rad2: f64::NAN,
+            error_after_rad: f64::NAN,
+        };
+        for k in 0..n_with + n_out + n_after {
+            let tilt_valid = k < n_with || k >= n_with + n_out;
+            let tilt = [
+                x[0][0] + cfg.tilt_noise_rad * n(),
+                x[1][0] + cfg.tilt_noise_rad * n(),
+            ];
+            let g = [x[0][1], x[1][1]].map(|w| w + cfg.gyro_noise_rad_s * n());
+            let input = ManeuverInput {
+                t_s: f64::from(k) * dt,
+                gyro_rad_s: [0.0, g[0], g[1]],
+                gyro_valid: gyro,
+                tilt_rad: tilt,
+                star_q_bn: [0.0, 0.0, 0.0, 1.0],
+                valid: tilt_valid,
+                star_valid: true,
+                tilt2_rad: [0.0; 2],
+                tilt2_valid: false,
+                accel_m_s2: [0.0; 3],
+                accel_valid: false,
+                flown: [protocol::Flown::Command; protocol::FLOWN_HISTORY],
+            };
+            let sensed = obs.observe(&mut axes, 0.0, &input);
+            obs.carried = sensed.carried;
+            if k + 1 == n_with + n_out {
+                flight.error_rad = axes[1].theta - x[0][0];
+                flight.carried_var_rad2 = sensed.carried[1].map_or(f64::NAN, |p| p.m11);
+            }
+            if k + 1 == n_with + n_out + n_after {
+                flight.error_after_rad = axes[1].theta - x[0][0];
+            }
+            for ax in axes.iter_mut() {
+                ax.propagate(0.0, 0.0);
+            }
+            for (xa, s) in x.iter_mut().zip(sa) {
+                let a = xa[2] + s * n();
+                xa[0] += xa[1] * dt + 0.5 * a * dt * dt;
+                xa[1] += a * dt;
+                xa[2] += cfg.bias_walk_rad_s2 * n();
+            }
+        }
+        Ok(flight)
+    }
+
+    fn rms(v: &[f64]) -> f64 {
+        (v.iter().map(|e| e * e).sum::<f64>() / v.len() as f64).sqrt()
+    }
+
+    /// Through a 30 s tilt dropout the covariance pitch carries is the
+    /// error it makes: the RMS of 300 flights within 15% of the carried
+    /// sigma (the RMS of 300 draws is good to 4%), with and without the
+    /// gyro; the gyro takes the error down (on the same draws: pitch's
+    /// model gives 11.6 nrad without, 9.4 with); and once the tilt is back
+    /// the carried gain takes the error back to a nrad within 2 s.
+    #[test]
+    fn a_dropout_carries_the_covariance_of_its_error_and_the_gyro_narrows_it(
+    ) -> Result<(), ManeuverError> {
+        let mut by_gyro = [(0.0, 0.0), (0.0, 0.0)];
+        for (slot, gyro) in by_gyro.iter_mut().zip([false, true]) {
+            let mut errors = [0.0; 300];
+            let mut after = [0.0; 300];
+            let mut var = 0.0;
+            for ((seed, e), a) in (0_u64..).zip(errors.iter_mut()).zip(after.iter_mut()) {
+                let f = fly(seed, gyro, 200.0, 30.0)?;
+                (*e, *a) = (f.error_rad, f.error_after_rad);
+                var += f.carried_var_rad2 / 300.0;
+            }
+            let (measured, carried) = (rms(&errors), var.sqrt());
+            assert!(
+                (measured / carried - 1.0).abs() < 0.15,
+                "gyro {gyro}: measured {measured:e} rad, carried {carried:e} rad"
+            );
+            assert!(
+                rms(&after) < 1e-9,
+                "gyro {gyro}: {:e} rad after",
+                rms(&after)
+            );
+            *slot = (measured, carried);
+        }
+        let [(open, open_carried), (gyro, gyro_carried)] = by_gyro;
+        assert!(gyro < 0.9 * open, "open {open:e} rad, gyro {gyro:e} rad");
+        assert!(
+            (9e-9..14e-9).contains(&open_carried) && (7e-9..11e-9).contains(&gyro_carried),
+            "carried: open {open_carried:e}, gyro {gyro_carried:e} rad"
+        );
+        Ok(())
     }
 }

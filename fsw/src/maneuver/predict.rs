@@ -27,6 +27,8 @@ pub(super) struct CommandPrediction<T: RealField + Copy> {
 pub(super) struct NextInputs<'a, T: RealField + Copy> {
     pub(super) decision: &'a mpc::MpcDecision<T>,
     pub(super) pause: bool,
+    /// Roll's excitation flies through the pause (`guard::roll_flies`).
+    pub(super) roll_on: bool,
     pub(super) fault_t_s: Option<f64>,
     /// The step the command is for, s.
     pub(super) t_s: f64,

@@ -11,6 +11,7 @@ use super::excitation::ExcitationPlan;
 use super::fdir;
 use super::interface::{ManeuverConfig, ManeuverError};
 use super::mpc::{MAX_HORIZON, MAX_TAIL};
+use super::observers::{axis_noises, AxisNoise};
 use super::tube::{guard_inv_radii, TUBE_STEPS};
 use crate::math::{all_finite, lit, to_f64};
 
@@ -31,6 +32,9 @@ pub(crate) struct Prepared<T: RealField + Copy> {
     /// The guard's inverse radius per predicted step (the tube), `None`
     /// with the tube off.
     pub(super) inv_radius: Option<[f64; TUBE_STEPS]>,
+    /// Each axis' noise model for the covariance it carries through a
+    /// sensor dropout.
+    pub(super) noise: [AxisNoise<f64>; 3],
 }
 
 /// Everything of `Maneuver::new` that can fail; `Maneuver::from_prepared`
@@ -53,6 +57,15 @@ pub(super) fn prepare<T: RealField + Copy>(
     let monitor =
         fdir::ThrusterMonitor::new(&cfg.monitor, &alloc).ok_or(ManeuverError::BadConfig)?;
     let axes = axis_loops(cfg, &jf, &jf_inv)?;
+    let sigma_alpha =
+        [0, 1, 2].map(|k| cfg.torque_noise_nm / jf.get((k, k)).copied().unwrap_or(f64::NAN));
+    let noise = axis_noises(
+        cfg.dt_s,
+        sigma_alpha,
+        cfg.bias_walk_rad_s2,
+        sensor_noise_rad(cfg),
+    )
+    .ok_or(ManeuverError::ObserverDesign)?;
     let [capture_roll, capture_y, capture_z] = capture_rates(cfg, &jf, &alloc)?;
     let capture = [capture_y, capture_z];
     // Off, the tube is not computed at all: the configuration then does
@@ -76,6 +89,7 @@ pub(super) fn prepare<T: RealField + Copy>(
         capture,
         capture_roll,
         inv_radius,
+        noise,
     })
 }
 
@@ -209,6 +223,7 @@ fn check_config(cfg: &ManeuverConfig) -> Result<(), ManeuverError> {
         cfg.damping,
         cfg.tilt_noise_rad,
         cfg.star_noise_rad,
+        cfg.gyro_noise_rad_s,
         cfg.torque_noise_nm,
         cfg.bias_walk_rad_s2,
         cfg.mpc_horizon_s,
@@ -273,7 +288,7 @@ fn inertia_f64(cfg: &ManeuverConfig) -> Matrix3<f64> {
 
 /// The angle sensors' noise per sample (roll, pitch, yaw), rad: see
 /// [`axis_loops`].
-fn sensor_noise_rad(cfg: &ManeuverConfig) -> [f64; 3] {
+pub(super) fn sensor_noise_rad(cfg: &ManeuverConfig) -> [f64; 3] {
     let roll_noise_rad = match beam2_trig(cfg) {
         Some((cos_a, sin_a)) => {
             cfg.tilt_noise_rad * libm::sqrt(1.0 + cos_a * cos_a) / libm::fabs(sin_a)
