@@ -30,8 +30,8 @@ mod linalg;
 mod model;
 mod response;
 
-use linalg::joseph_covariance_n;
 pub use linalg::skew;
+use linalg::{all_finite, joseph_covariance_n, joseph_covariance_sparse, mul_sparse, SparseRow};
 pub use model::{BoundError, BoundModel, BoundPrior};
 // `l` is carried in um.
 use protocol::units::UM_PER_M;
@@ -157,16 +157,17 @@ impl CrBound {
             }
         }
         for axis in 0..3 {
-            let mut h = Row::zeros();
-            for j in 0..3 {
-                h[j] = a[(axis, j)];
-            }
-            h[3 + axis] = t_units;
-            h[6 + axis] = 1.0;
+            let sparse = [
+                (0, a[(axis, 0)]),
+                (1, a[(axis, 1)]),
+                (2, a[(axis, 2)]),
+                (3 + axis, t_units),
+                (6 + axis, 1.0),
+            ];
             let r = r_m2_s4[axis] * ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
-            joseph_update(&mut p, &h, r);
+            joseph_update(&mut p, &sparse, r);
         }
-        if !p.iter().all(|x| x.is_finite()) {
+        if !all_finite(&p) {
             return Err(BoundError::NonFiniteCovariance { t_s: s.t_s });
         }
         // Changes nothing on error either, so the two commit together.
@@ -240,13 +241,22 @@ impl CrBound {
 /// then `X (I - k h)^T = X - (X h) k^T`. Term for term the same Joseph
 /// expression (not the optimal-gain shortcut `(I - k h) P`), so it keeps
 /// the form's robustness; only the rounding differs from the dense product.
-fn joseph_update(p: &mut Cov, h: &Row, r: f64) {
-    let ph = *p * h;
+///
+/// `h` is given by its non-zero entries (five of nine: the regressor row,
+/// the drift's time and the bias's 1), and the products run over those
+/// alone in the dense products' order (`linalg::joseph_covariance_sparse`),
+/// so the numbers are the dense form's.
+fn joseph_update(p: &mut Cov, sparse: SparseRow<'_>, r: f64) {
+    let ph = mul_sparse(p, sparse);
+    let mut h = Row::zeros();
+    for &(j, hj) in sparse {
+        h[j] = hj;
+    }
     let s = h.dot(&ph) + r;
     if s.is_finite() && s <= 0.0 {
         return;
     }
-    joseph_covariance(p, h, &ph, &(ph / s), r);
+    joseph_covariance_sparse(p, sparse, &ph, &(ph / s), r);
 }
 
 /// The Joseph covariance of one scalar update with gain `k` and `P h`

@@ -24,7 +24,7 @@
 //! the spacecraft); the two are fused as independent, as the onboard
 //! fusion does. Roll, which only the star tracker sees in a pair.
 
-use super::linalg::{joseph_covariance_n, skew};
+use super::linalg::{all_finite, joseph_covariance_sparse, skew};
 use super::model::{BoundError, BoundModel};
 use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector3};
 use protocol::units::{NRAD_PER_RAD, UM_PER_M};
@@ -103,20 +103,21 @@ impl ResponseBound {
         if let Some(t_prev) = self.last_t_s {
             let (phi, q) = self.transition(model, t_s - t_prev, thrust_n);
             // `Phi P Phi^T = Phi (Phi P)^T` (P symmetric), each product
-            // over `Phi`'s 35 non-zeros rather than dense: the dense pair
+            // over `Phi`'s non-zeros rather than dense: the dense pair
             // added 13% to a run's CPU time.
-            p = sparse_left(&phi, &sparse_left(&phi, &p).transpose()) + q;
+            p = phi.left(&phi.left(&p).transpose()) + q;
         }
         if self.var_tilt > 0.0 {
             for axis in 0..2 {
-                let mut h = Row::zeros();
-                h[4 * axis] = 1.0;
-                let ph = p * h;
-                let s = h.dot(&ph) + self.var_tilt;
-                joseph_covariance_n(&mut p, &h, &ph, &(ph / s), self.var_tilt);
+                // `h = e_i`: `P h` is `P`'s column `i` and `h . P h` its
+                // diagonal entry, exactly as the dense products give them.
+                let i = 4 * axis;
+                let ph: Row = p.column(i).into_owned();
+                let s = p[(i, i)] + self.var_tilt;
+                joseph_covariance_sparse(&mut p, &[(i, 1.0)], &ph, &(ph / s), self.var_tilt);
             }
         }
-        if !p.iter().all(|x| x.is_finite()) {
+        if !all_finite(&p) {
             return Err(BoundError::NonFiniteCovariance { t_s });
         }
         self.p = p;
@@ -127,7 +128,7 @@ impl ResponseBound {
     /// `Phi` and `Q` of one step of length `dt_s`: the held net force makes
     /// `d` drive pitch and yaw, the firing thrusters' noise is a held
     /// random acceleration, and `b_dot` walks.
-    fn transition(&self, model: &BoundModel, dt_s: f64, thrust_n: &[f64]) -> (Cov, Cov) {
+    fn transition(&self, model: &BoundModel, dt_s: f64, thrust_n: &[f64]) -> (Transition, Cov) {
         let mut force_n = Vector3::zeros();
         let mut w = nalgebra::Matrix2::zeros();
         let rows = |v: Vector3<f64>| {
@@ -146,20 +147,19 @@ impl ResponseBound {
         let jf = self.jinv * skew(&force_n) * RESPONSE_UNITS;
         let g: Matrix2x3<f64> = jf.fixed_rows::<2>(1).into_owned();
         let (dt2, dt3) = (dt_s * dt_s / 2.0, dt_s * dt_s * dt_s / 6.0);
-        let mut phi = Cov::identity();
         let mut q = Cov::zeros();
         let gamma = [dt2, dt_s];
+        let mut phi = Transition {
+            dt_s,
+            dt2,
+            dt3,
+            drive: [[[0.0; 3]; 2]; 2],
+        };
         for a in 0..2 {
             let i = 4 * a;
-            phi[(i, i + 1)] = dt_s;
-            phi[(i, i + 2)] = dt2;
-            phi[(i, i + 3)] = dt3;
-            phi[(i + 1, i + 2)] = dt_s;
-            phi[(i + 1, i + 3)] = dt2;
-            phi[(i + 2, i + 3)] = dt_s;
             for j in 0..3 {
-                phi[(i, D0 + j)] = g[(a, j)] * dt2;
-                phi[(i + 1, D0 + j)] = g[(a, j)] * dt_s;
+                phi.drive[a][0][j] = g[(a, j)] * dt2;
+                phi.drive[a][1][j] = g[(a, j)] * dt_s;
             }
             for b in 0..2 {
                 for (pa, ga) in gamma.iter().enumerate() {
@@ -179,20 +179,50 @@ impl ResponseBound {
     }
 }
 
-/// `a m`, skipping the zeros of `a`.
-fn sparse_left(a: &Cov, m: &Cov) -> Cov {
-    let mut out = Cov::zeros();
-    for i in 0..N {
-        for k in 0..N {
-            let f = a[(i, k)];
-            if f != 0.0 {
-                for j in 0..N {
-                    out[(i, j)] += f * m[(k, j)];
+/// `Phi` of one step by its non-zero entries: per axis, `theta, omega, b,
+/// b_dot` a cubic in the step (`theta` row `1, dt, dt^2/2, dt^3/6`, `omega`
+/// row `1, dt, dt^2/2`, `b` row `1, dt`, `b_dot` row `1`), `theta` and
+/// `omega` driven by `d` (`drive[axis][0]` the `theta` row's `G dt^2/2`,
+/// `drive[axis][1]` the `omega` row's `G dt`), and `d` held.
+struct Transition {
+    dt_s: f64,
+    dt2: f64,
+    dt3: f64,
+    drive: [[[f64; 3]; 2]; 2],
+}
+
+impl Transition {
+    /// `Phi m`, each entry the sum over the row's non-zeros in ascending
+    /// column order, from zero, as a dense product skipping zeros sums it
+    /// (for a finite `m`).
+    fn left(&self, m: &Cov) -> Cov {
+        let (dt, dt2, dt3) = (self.dt_s, self.dt2, self.dt3);
+        let mut out = Cov::zeros();
+        for (o, c) in out.data.0.iter_mut().zip(&m.data.0) {
+            let d = [c[D0], c[D0 + 1], c[D0 + 2]];
+            for (oj, &dj) in o.iter_mut().skip(D0).zip(&d) {
+                *oj = 0.0 + dj;
+            }
+            for (a, drive) in self.drive.iter().enumerate() {
+                let i = 4 * a;
+                let x = [c[i], c[i + 1], c[i + 2], c[i + 3]];
+                let mut theta = 0.0 + x[0] + dt * x[1] + dt2 * x[2] + dt3 * x[3];
+                let mut omega = 0.0 + x[1] + dt * x[2] + dt2 * x[3];
+                // A zero drive (no net force along it) adds a zero, which
+                // leaves the sum as skipping it would: it never is -0.0,
+                // having started from +0.0.
+                for ((&f_theta, &f_omega), &dj) in drive[0].iter().zip(&drive[1]).zip(&d) {
+                    theta += f_theta * dj;
+                    omega += f_omega * dj;
                 }
+                o[i] = theta;
+                o[i + 1] = omega;
+                o[i + 2] = 0.0 + x[2] + dt * x[3];
+                o[i + 3] = 0.0 + x[3];
             }
         }
+        out
     }
-    out
 }
 
 #[cfg(test)]
@@ -320,6 +350,71 @@ mod tests {
             1.0 / (s * s)
         });
         DMatrix::from_diagonal(&prior) + m.transpose() * sigma_inv * m
+    }
+
+    /// `a m`, skipping the zeros of `a`: the dense product the
+    /// transition's structured one replaces.
+    fn sparse_left(a: &Cov, m: &Cov) -> Cov {
+        let mut out = Cov::zeros();
+        for i in 0..N {
+            for k in 0..N {
+                let f = a[(i, k)];
+                if f != 0.0 {
+                    for j in 0..N {
+                        out[(i, j)] += f * m[(k, j)];
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The transition's `Phi` written out densely, as it was built before
+    /// it was kept by its non-zeros.
+    fn dense(t: &Transition) -> Cov {
+        let mut phi = Cov::identity();
+        for a in 0..2 {
+            let i = 4 * a;
+            phi[(i, i + 1)] = t.dt_s;
+            phi[(i, i + 2)] = t.dt2;
+            phi[(i, i + 3)] = t.dt3;
+            phi[(i + 1, i + 2)] = t.dt_s;
+            phi[(i + 1, i + 3)] = t.dt2;
+            phi[(i + 2, i + 3)] = t.dt_s;
+            for j in 0..3 {
+                phi[(i, D0 + j)] = t.drive[a][0][j];
+                phi[(i + 1, D0 + j)] = t.drive[a][1][j];
+            }
+        }
+        phi
+    }
+
+    /// `Phi P Phi^T` by the transition's non-zeros is the dense product's
+    /// to the bit, with the net force on (every entry of `Phi` in use) and
+    /// off (its `d` columns zero).
+    #[test]
+    fn the_structured_transition_is_the_dense_product_to_the_bit() {
+        let mdl = model();
+        let Ok(r) = ResponseBound::new(&mdl) else {
+            unreachable!("the test model is valid")
+        };
+        let p = Cov::from_fn(|i, j| {
+            let x = (i * N + j) as f64;
+            (x * 0.37).sin() * 10f64.powi((i + j) as i32 % 9) + if i == j { 1e9 } else { 0.0 }
+        });
+        let p = (p + p.transpose()) * 0.5;
+        for cmd in [[2e-4, 0.0, 1e-5], [0.0; 3], [0.0, 2e-4, 0.0]] {
+            let (phi, q) = r.transition(&mdl, 0.1, &cmd);
+            let d = dense(&phi);
+            let want = sparse_left(&d, &sparse_left(&d, &p).transpose()) + q;
+            let got = phi.left(&phi.left(&p).transpose()) + q;
+            assert!(
+                want.iter()
+                    .zip(got.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "{cmd:?}"
+            );
+        }
     }
 
     /// The recursion against the batch (generalised least squares)
