@@ -511,9 +511,17 @@ where
     // is kept with `>`, which is `max` here: it starts at zero and `v` is
     // never -0.0 (a sum of squares), and a NaN `v` is skipped by both.
     let (mut violated, mut worst_at_one) = (false, (T::zero(), 0usize));
+    // With no tube every step has `inv_rho`, decided here once rather than
+    // by a table lookup per predicted step.
+    let untubed = tube.inv_radius.is_empty();
     let mut push = |pq: [(T, T); N]| {
         let j = steps.len();
-        let st = beams.step(pq, tube.inv(j, inv_rho));
+        let inv = if untubed {
+            inv_rho
+        } else {
+            tube.inv(j, inv_rho)
+        };
+        let st = beams.step(pq, inv);
         for (v, d) in beams.discs_at_one(&st) {
             if v > worst_at_one.0 {
                 worst_at_one = (v, j);
