@@ -65,8 +65,11 @@ fn symmetrised<T: RealField + Copy, const N: usize>(m: &SMatrix<T, N, N>) -> SMa
     (m + m.transpose()) * lit::<T>(0.5)
 }
 
+/// Over the storage as one slice: the matrix iterator's per-entry stride
+/// logic cost more than the test (about 1,500 host instructions a control
+/// step in the estimator).
 fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
-    m.iter().all(|v| v.is_finite())
+    m.as_slice().iter().all(|v| v.is_finite())
 }
 
 /// Joseph-form covariance update, eq. 48: `(I - K H) P (I - K H)^T + K R
