@@ -18,6 +18,7 @@ mod estimation;
 mod maneuver;
 mod math;
 mod onboard;
+mod time;
 
 // The onboard loop behind the wire codec: the firmware and the simulator's
 // link.

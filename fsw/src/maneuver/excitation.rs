@@ -6,6 +6,11 @@
 
 use core::f64::consts::PI;
 
+use nalgebra::{RealField, Vector3};
+
+use crate::math::vec3_from_f64;
+use crate::time::ns_from_s;
+
 /// Shape of one excitation channel (the wire type: `Off`, `Sine`,
 /// `Cosine`, `Square`).
 pub use protocol::Waveform;
@@ -139,6 +144,98 @@ impl Channel {
         };
         self.amplitude * ramp * w
     }
+
+    /// [`Channel::value`] at `t_ns` nanoseconds, in `f32` and integer
+    /// time: the f32 flight build's form, with no `f64` arithmetic (on the
+    /// Cortex-M4F each would be a software routine, and each `f64` cosine
+    /// about 2,900 instructions). The phase is reduced exactly, in whole
+    /// nanoseconds modulo the period, before one `f32` sine or cosine of an
+    /// angle within a quarter turn ([`sin_cos_quarter`]); the channel's
+    /// `f64` fields are read through [`ns_from_s`] and the wire boundary's
+    /// `f64` to `f32` conversion. The square wave's sign is decided in
+    /// integers, so its samples at an edge all fall the same side of it.
+    pub fn value_f32(&self, t_ns: i64) -> f32 {
+        if self.waveform == Waveform::Off {
+            return 0.0;
+        }
+        let s_ns = t_ns.saturating_sub(ns_from_s(self.start_s));
+        let stop_ns = ns_from_s(self.stop_s);
+        let period_ns = ns_from_s(self.period_s);
+        if s_ns < 0 || t_ns >= stop_ns || period_ns <= 0 {
+            return 0.0;
+        }
+        let ramp_ns = ns_from_s(self.ramp_s);
+        let ramp = if ramp_ns > 0 {
+            let r = ramp_ns as f32;
+            (s_ns as f32 / r)
+                .min(stop_ns.saturating_sub(t_ns) as f32 / r)
+                .min(1.0)
+        } else {
+            1.0
+        };
+        // The phase as a delay in whole nanoseconds, within one period.
+        let phase_turns = self.phase_rad as f32 * core::f32::consts::FRAC_1_PI * 0.5;
+        let phase_turns = phase_turns - libm::floorf(phase_turns);
+        let phase_ns = libm::roundf(phase_turns * period_ns as f32) as i64;
+        let within = |x: i64| x.checked_rem(period_ns).unwrap_or(0);
+        // Both below the period: their sum does not overflow.
+        let r_ns = within(within(s_ns) + within(phase_ns));
+        let w = match self.waveform {
+            Waveform::Off => 0.0,
+            Waveform::Sine => sin_cos_of_phase(r_ns, period_ns).0,
+            Waveform::Cosine => sin_cos_of_phase(r_ns, period_ns).1,
+            Waveform::Square => {
+                if 2 * r_ns < period_ns {
+                    1.0
+                } else {
+                    -1.0
+                }
+            }
+        };
+        self.amplitude as f32 * ramp * w
+    }
+}
+
+/// Sine and cosine of `2 pi r / p` (`0 <= r < p`, both nanoseconds): the
+/// nearest quarter turn `q` is found in integers, `4 r - q p` exactly, and
+/// only the rest (within an eighth of a turn) goes to `f32`.
+fn sin_cos_of_phase(r_ns: i64, period_ns: i64) -> (f32, f32) {
+    // r < p < 2^60 (36 years): 8 r does not overflow.
+    let q = (8 * r_ns + period_ns) / (2 * period_ns).max(1);
+    let rest = 4 * r_ns - q * period_ns;
+    let x = rest as f32 / (4 * period_ns) as f32 * core::f32::consts::TAU;
+    let (s, c) = sin_cos_quarter(x);
+    match q & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+/// `(sin x, cos x)` in `f32` for `|x| <= pi / 4`: the single-precision
+/// minimax polynomials of the Cephes library (`sinf.c`, `cosf.c`; error
+/// below 2e-7 there). libm's `sinf` and `cosf` evaluate their kernels in
+/// `f64`, which on a single-precision FPU is software double.
+fn sin_cos_quarter(x: f32) -> (f32, f32) {
+    let z = x * x;
+    let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * x + x;
+    let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;
+    (s, c)
+}
+
+/// True when the flight software runs in `f32` (a single-precision FPU),
+/// which takes the excitation's integer-time form.
+fn single<T>() -> bool {
+    core::mem::size_of::<T>() == core::mem::size_of::<f32>()
+}
+
+/// The mid-step sample time of the plan, ns: `t_s - delay_s + dt_s / 2` in
+/// integer nanoseconds.
+fn mid_step_ns(t_s: f64, delay_s: f64, dt_s: f64) -> i64 {
+    ns_from_s(t_s)
+        .saturating_sub(ns_from_s(delay_s))
+        .saturating_add(ns_from_s(dt_s) / 2)
 }
 
 /// Most windows a plan holds (the protocol's limit).
@@ -235,6 +332,86 @@ impl ExcitationPlan {
             }
         }
         v
+    }
+
+    /// The channels `from..from + 3` at the middle of the step starting at
+    /// `t_s` of the plan run `delay_s` behind the clock, in the flight
+    /// software's float type: in `f64` exactly as it always was (the
+    /// host's numbers), in `f32` in integer time ([`Channel::value_f32`]).
+    fn mid_step<T: RealField + Copy>(
+        &self,
+        t_s: f64,
+        delay_s: f64,
+        dt_s: f64,
+        from: usize,
+    ) -> Vector3<T> {
+        if single::<T>() {
+            let t_ns = mid_step_ns(t_s, delay_s, dt_s);
+            let mut v = [0.0_f32; 3];
+            for (k, ch) in self.shapes() {
+                if let Some(slot) = k.checked_sub(from).and_then(|i| v.get_mut(i)) {
+                    *slot += ch.value_f32(t_ns);
+                }
+            }
+            Vector3::new(
+                nalgebra::convert(v[0]),
+                nalgebra::convert(v[1]),
+                nalgebra::convert(v[2]),
+            )
+        } else {
+            vec3_from_f64(self.values(t_s - delay_s + 0.5 * dt_s, from))
+        }
+    }
+
+    /// Torque over the step starting at `t_s` of the plan run `delay_s`
+    /// behind the clock, sampled at mid-step ([`ExcitationPlan::mid_step`]), N m.
+    pub fn torque_mid_step<T: RealField + Copy>(
+        &self,
+        t_s: f64,
+        delay_s: f64,
+        dt_s: f64,
+    ) -> Vector3<T> {
+        self.mid_step(t_s, delay_s, dt_s, 0)
+    }
+
+    /// Force over the step starting at `t_s`, like
+    /// [`ExcitationPlan::torque_mid_step`], N.
+    pub fn force_mid_step<T: RealField + Copy>(
+        &self,
+        t_s: f64,
+        delay_s: f64,
+        dt_s: f64,
+    ) -> Vector3<T> {
+        self.mid_step(t_s, delay_s, dt_s, 3)
+    }
+
+    /// [`ExcitationPlan::noise_weights`] at the middle of the step starting
+    /// at `t_s` of the plan run `delay_s` behind the clock; in `f32` the
+    /// windows running are found in integer time.
+    pub fn noise_weights_mid_step<T>(&self, t_s: f64, delay_s: f64, dt_s: f64) -> [f64; 3] {
+        if !single::<T>() {
+            return self.noise_weights(t_s - delay_s + 0.5 * dt_s);
+        }
+        let t_ns = mid_step_ns(t_s, delay_s, dt_s);
+        let mut w: Option<[f64; 3]> = None;
+        for win in self.windows.iter().filter(|w| {
+            w.shape.waveform != Waveform::Off
+                && t_ns >= ns_from_s(w.shape.start_s)
+                && t_ns < ns_from_s(w.shape.stop_s)
+        }) {
+            // The first window's weights taken as they are: no f64 add
+            // unless two windows overlap.
+            w = Some(match w {
+                None => win.noise_weights,
+                Some(mut sum) => {
+                    for (a, b) in sum.iter_mut().zip(win.noise_weights.iter()) {
+                        *a += *b;
+                    }
+                    sum
+                }
+            });
+        }
+        w.unwrap_or([0.0; 3])
     }
 
     /// Torque at `t_s`, N m.
@@ -468,6 +645,138 @@ mod tests {
             };
             let (w_frac, _) = integrate_rate(&fractional, j, 2.5 * 0.8, 1e-3);
             assert!(w_frac.abs() > 0.05 * peak_rate, "{wf:?}: {w_frac}");
+        }
+    }
+
+    #[test]
+    fn the_quarter_turn_sine_and_cosine_are_those_of_libm_in_f64() {
+        // Every eighth of a turn and between: the reduction to a quarter
+        // turn in integers, then the f32 polynomials.
+        let period_ns = 16_000_000_007_i64;
+        let mut worst = 0.0_f64;
+        for k in 0..20_011 {
+            let r_ns = k * (period_ns / 20_011);
+            let (s, c) = sin_cos_of_phase(r_ns, period_ns);
+            let x = 2.0 * PI * r_ns as f64 / period_ns as f64;
+            worst = worst
+                .max((f64::from(s) - libm::sin(x)).abs())
+                .max((f64::from(c) - libm::cos(x)).abs());
+        }
+        // A few f32 roundings of a value of at most 1.
+        assert!(worst < 3e-7, "{worst}");
+    }
+
+    #[test]
+    fn the_integer_time_form_is_the_channel_value() {
+        let cases = [
+            (Waveform::Cosine, 0.0, 0.0, f64::INFINITY),
+            (Waveform::Cosine, 0.7, 32.0, 3300.0),
+            (Waveform::Sine, -2.9, 16.0, 1000.0),
+            (Waveform::Sine, 40.0, 0.0, 2000.0),
+            (Waveform::Square, PI / 2.0, 32.0, 3300.0),
+            (Waveform::Square, 0.3, 0.0, f64::INFINITY),
+        ];
+        for (waveform, phase_rad, ramp_s, stop_s) in cases {
+            let ch = Channel {
+                waveform,
+                amplitude: 2e-4,
+                period_s: 16.3,
+                phase_rad,
+                start_s: 100.05,
+                ramp_s,
+                stop_s,
+            };
+            for k in 0..40_000 {
+                let t_ns = k * 100_000_000 + 50_000_000;
+                let t_s = t_ns as f64 * 1e-9;
+                let want = ch.value(t_s);
+                let got = f64::from(ch.value_f32(t_ns));
+                if waveform == Waveform::Square {
+                    // Off an edge (to the phase's f32 rounding), the same sign.
+                    let arg = (t_s - ch.start_s) / ch.period_s + phase_rad / (2.0 * PI);
+                    let frac = arg - libm::floor(arg);
+                    if (frac - 0.5).abs() < 1e-5 || !(1e-5..=1.0 - 1e-5).contains(&frac) {
+                        continue;
+                    }
+                }
+                assert!(
+                    (got - want).abs() <= 1e-6 * ch.amplitude,
+                    "{waveform:?} phase {phase_rad} at {t_s}: {got} {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_square_sampled_on_its_edges_sums_to_zero_over_each_period() {
+        // The cosine-phased square of period 6 steps sampled at mid-step:
+        // two samples a period fall exactly on an edge, and they fall on
+        // opposite sides of it.
+        let ch = Channel {
+            waveform: Waveform::Square,
+            amplitude: 1.0,
+            period_s: 0.6,
+            phase_rad: PI / 2.0,
+            ..Channel::OFF
+        };
+        for period in 0..1000_i64 {
+            let sum: f32 = (0..6)
+                .map(|k| ch.value_f32((period * 6 + k) * 100_000_000 + 50_000_000))
+                .sum();
+            assert_eq!(sum, 0.0, "period {period}");
+        }
+    }
+
+    #[test]
+    fn the_f64_flight_software_samples_the_plan_as_before() {
+        // The host's numbers: in f64 the mid-step sample is the f64 sum,
+        // bit for bit; in f32 the integer-time form, to f32's precision.
+        let mut plan = ExcitationPlan::NONE;
+        plan.torque[1] = Channel {
+            waveform: Waveform::Cosine,
+            amplitude: 2e-4,
+            period_s: 16.0,
+            phase_rad: 0.4,
+            start_s: 3.0,
+            ramp_s: 32.0,
+            stop_s: 3200.0,
+        };
+        plan.force[2] = Channel {
+            waveform: Waveform::Sine,
+            amplitude: 1e-4,
+            period_s: 23.0,
+            ..plan.torque[1]
+        };
+        plan.windows[0] = Window {
+            target: 1,
+            shape: Channel {
+                waveform: Waveform::Square,
+                amplitude: 1e-4,
+                period_s: 0.6,
+                start_s: 40.0,
+                stop_s: 80.0,
+                ..Channel::OFF
+            },
+            noise_weights: [1.0, 2.0, 3.0],
+        };
+        for k in 0..2000 {
+            let (t_s, delay_s, dt_s) = (0.1 * k as f64, 0.3, 0.1);
+            let t = t_s - delay_s + 0.5 * dt_s;
+            let tau: Vector3<f64> = plan.torque_mid_step(t_s, delay_s, dt_s);
+            let force: Vector3<f64> = plan.force_mid_step(t_s, delay_s, dt_s);
+            assert_eq!(<[f64; 3]>::from(tau), plan.torque_nm(t));
+            assert_eq!(<[f64; 3]>::from(force), plan.force_n(t));
+            let w = plan.noise_weights_mid_step::<f64>(t_s, delay_s, dt_s);
+            assert_eq!(w, plan.noise_weights(t));
+            assert_eq!(plan.noise_weights_mid_step::<f32>(t_s, delay_s, dt_s), w);
+            let tau32: Vector3<f32> = plan.torque_mid_step(t_s, delay_s, dt_s);
+            let force32: Vector3<f32> = plan.force_mid_step(t_s, delay_s, dt_s);
+            for (a, b) in tau32.iter().zip(tau.iter()) {
+                assert!((f64::from(*a) - b).abs() <= 1e-10, "{t_s}: {a} {b}");
+            }
+            for (a, b) in force32.iter().zip(force.iter()) {
+                assert!((f64::from(*a) - b).abs() <= 1e-10, "{t_s}: {a} {b}");
+            }
         }
     }
 

@@ -99,7 +99,7 @@ fn excitation_alpha_at<T: RealField + Copy>(
     dt_s: f64,
     t_s: f64,
 ) -> Vector3<T> {
-    *j_inv * vec3_from_f64::<T>(plan.torque_nm(t_s - plan_delay_s + 0.5 * dt_s))
+    *j_inv * plan.torque_mid_step::<T>(t_s, plan_delay_s, dt_s)
 }
 
 impl<T: RealField + Copy> Maneuver<T> {
@@ -391,7 +391,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             [0.0; 3]
         } else {
             self.cfg_plan
-                .noise_weights(t_s - self.link.plan_delay_s + 0.5 * self.dt_s)
+                .noise_weights_mid_step::<T>(t_s, self.link.plan_delay_s, self.dt_s)
         };
         if w != self.weights {
             self.alloc.set_noise_weights(&w);
@@ -485,10 +485,8 @@ impl<T: RealField + Copy> Maneuver<T> {
         if self.hold_only {
             Vector3::zeros()
         } else {
-            vec3_from_f64::<T>(
-                self.cfg_plan
-                    .force_n(t_s - self.link.plan_delay_s + 0.5 * self.dt_s),
-            )
+            self.cfg_plan
+                .force_mid_step(t_s, self.link.plan_delay_s, self.dt_s)
         }
     }
 
