@@ -166,8 +166,14 @@ fn print_faults(r: &RunSummary) -> Result<(), StdoutError> {
         } else {
             format!("force step {:.1} uN", d.magnitude * UN_PER_N)
         };
+        // Only the primary excites; a holding spacecraft has nothing to stop.
+        let stopped = if d.spacecraft == "primary" {
+            " (excitation stopped)"
+        } else {
+            ""
+        };
         println!(
-            "  reported  {} {}{what}: onset {:.1} s, detected {:.1} s (excitation stopped), isolated {:.1} s, {size}",
+            "  reported  {} {}{what}: onset {:.1} s, detected {:.1} s{stopped}, isolated {:.1} s, {size}",
             d.spacecraft, d.kind, d.onset_s, d.detected_s, d.isolated_s
         );
     }
