@@ -354,19 +354,18 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             e_n
         };
         self.slow_n += (clipped - self.slow_n) * lit::<T>(SLOW_GAIN);
-        let noise = stuck_off::Noise {
-            var_accel_axis_n2: self.var_accel_n2 / lit::<T>(3.0),
-            var_thrust_n2: self.var_thrust_n2,
-            var_knowledge: self.var_knowledge,
-            inflation: self.noise.max(T::one()),
-        };
         // Not before the baseline has warmed up, as for the noise test: a
         // glitch among its first samples biases it by a fraction of a uN,
         // which is what a thruster asked for that little would take away
         // (seed 2004309925842225776 of `fault-accel-spikes` named a
         // thruster asked for 0.2 uN stuck off from 2 s).
-        let warm = self.seen >= self.windows.init + self.windows.noise_warmup;
-        let off = if warm {
+        let off = if self.warmed_up() {
+            let noise = stuck_off::Noise {
+                var_accel_axis_n2: self.var_accel_n2 / lit::<T>(3.0),
+                var_thrust_n2: self.var_thrust_n2,
+                var_knowledge: self.var_knowledge,
+                inflation: self.noise.max(T::one()),
+            };
             self.stuck_off
                 .step(input.t_s, &e_n, input.thrust_n, alloc, &noise)
         } else {
@@ -381,22 +380,20 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
             return self.pending_step(input, slow, alloc, j_inv);
         }
         if let Some((k, onset_t_s, thrust_n)) = off {
-            let d = Detection {
+            return self.report(Detection {
                 kind: FaultKind::ThrusterStuckOff,
                 thruster: Some(k),
                 onset_t_s,
                 detected_t_s: input.t_s,
                 t_s: input.t_s,
                 magnitude: to_f64(thrust_n),
-            };
-            self.detected = Some(d);
-            return Some(d);
+            });
         }
         self.run = 0;
         self.seen = self.seen.saturating_add(1);
         let running = T::one() / lit::<T>(f64::from(self.seen));
         self.baseline_n += (resid_n - self.baseline_n) * running.max(self.baseline_gain);
-        if self.seen < self.windows.init + self.windows.noise_warmup {
+        if !self.warmed_up() {
             return None;
         }
         self.noise_test(input, e_norm)
@@ -440,16 +437,14 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
         if !(decisive || self.run >= self.windows.isolate_max) {
             return None;
         }
-        let d = Detection {
+        self.report(Detection {
             kind,
             thruster,
             onset_t_s: self.onset_t_s,
             detected_t_s,
             t_s: input.t_s,
             magnitude: to_f64(step_n.norm()),
-        };
-        self.detected = Some(d);
-        Some(d)
+        })
     }
 
     /// The thruster that best explains the step `step_n` (mean over `n`
@@ -538,14 +533,24 @@ impl<T: RealField + Copy> ThrusterMonitor<T> {
         if self.noise <= lit(NOISE_LIMIT) {
             return None;
         }
-        let d = Detection {
+        self.report(Detection {
             kind: FaultKind::ThrustNoise,
             thruster: None,
             onset_t_s: self.noise_rise_t_s,
             detected_t_s: input.t_s,
             t_s: input.t_s,
             magnitude: to_f64(self.noise),
-        };
+        })
+    }
+
+    /// Whether the baseline has seen its warm-up samples: the noise and
+    /// stuck-off tests run only then.
+    fn warmed_up(&self) -> bool {
+        self.seen >= self.windows.init + self.windows.noise_warmup
+    }
+
+    /// A detection, kept (the monitor reports one fault) and returned.
+    fn report(&mut self, d: Detection) -> Option<Detection> {
         self.detected = Some(d);
         Some(d)
     }
