@@ -19,13 +19,20 @@ pub const fn max_encoded_len(len: usize) -> usize {
 /// is too small. The encoding contains no zero byte.
 ///
 /// Where every run between zeros is shorter than a full block (a frame's
-/// runs are a few bytes: 258 runs in the 773 bytes of a control step), the
+/// runs are a few bytes: 276 zeros in the 773 bytes of a control step), the
 /// encoding is `src` shifted by one with each zero replaced by its run's
 /// code: one copy, then a code written at each zero, the zeros found a word
 /// at a time ([`zero_mask`]). Otherwise block by block ([`encode_blocks`]).
+///
+/// The zeros are a third of a frame's bytes (a zero thrust is eight), so
+/// the work per zero is the cost: whether a run could reach a full block
+/// is asked once a word (no zero of the word can close a longer run than
+/// one ending at its last byte), not once a zero, and a code is written
+/// with no test of its size.
 pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     let n = src.len();
-    copy_into(dst.get_mut(1..n + 1)?, src);
+    let out = dst.get_mut(..n + 1)?;
+    copy_into(out.get_mut(1..)?, src);
     // Where the code of the run being read goes; each zero's encoded
     // position is the next code's.
     let mut code_at = 0usize;
@@ -33,30 +40,24 @@ pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     // flight build kept as a panic.
     let mut base = 0usize;
     while let Some(Ok(word)) = src.get(base..base + 8).map(<[u8; 8]>::try_from) {
-        let mut mask = zero_mask(u64::from_le_bytes(word));
-        while mask != 0 {
-            let next = base + (mask.trailing_zeros() / 8) as usize + 1;
-            if !close_run(dst, code_at, next, MID_RUN_CODE_MAX) {
-                return encode_blocks(src, dst);
-            }
-            code_at = next;
-            mask &= mask - 1;
+        // `code_at <= base`: every zero closed so far lies before `base`.
+        if base + 8 - code_at > MID_RUN_CODE_MAX {
+            return encode_blocks(src, dst);
         }
+        code_at = close_runs(out, code_at, base, zero_mask(u64::from_le_bytes(word)));
         base += 8;
     }
-    for (i, &b) in src.get(base..).unwrap_or(&[]).iter().enumerate() {
-        if b == 0 {
-            let next = base + i + 1;
-            if !close_run(dst, code_at, next, MID_RUN_CODE_MAX) {
-                return encode_blocks(src, dst);
-            }
-            code_at = next;
-        }
-    }
-    // A full block at the very end is closed with 0xff, as one here.
-    if !close_run(dst, code_at, n + 1, 0xff) {
+    // The last bytes as a word padded with non-zero bytes, which close no
+    // run; the run after the last zero ends at `n + 1`, where the whole
+    // tail's runs are checked at once (a full block at the very end would
+    // be closed with 0xff, which the block-by-block encoding does alike).
+    if n + 1 - code_at > MID_RUN_CODE_MAX {
         return encode_blocks(src, dst);
     }
+    let mut tail = [0xffu8; 8];
+    copy_into(&mut tail, src.get(base..).unwrap_or(&[]));
+    code_at = close_runs(out, code_at, base, zero_mask(u64::from_le_bytes(tail)));
+    close_run(out, code_at, n + 1);
     Some(n + 1)
 }
 
@@ -64,19 +65,29 @@ pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
 /// a full block (0xff) and an empty one, not one code.
 const MID_RUN_CODE_MAX: usize = 0xfe;
 
-/// Write at `code_at` the code of the run ending at `next_code_at` (the
-/// encoded position of the zero that ends it, or one past the end), if
-/// it is at most `max_code`; false (nothing written) for a longer run,
-/// which only the block-by-block encoding can take.
+/// Write the code of each zero of the word at `base` (its [`zero_mask`]
+/// `mask`), the first closing the run whose code goes at `code_at`;
+/// returns where the next code goes. The caller has checked that no run
+/// closed here is longer than [`MID_RUN_CODE_MAX`].
 #[inline]
-fn close_run(dst: &mut [u8], code_at: usize, next_code_at: usize, max_code: usize) -> bool {
-    let code = next_code_at - code_at;
-    match (u8::try_from(code), dst.get_mut(code_at)) {
-        (Ok(c), Some(slot)) if code <= max_code => {
-            *slot = c;
-            true
-        }
-        _ => false,
+fn close_runs(out: &mut [u8], mut code_at: usize, base: usize, mut mask: u64) -> usize {
+    while mask != 0 {
+        let next = base + (mask.trailing_zeros() / 8) as usize + 1;
+        close_run(out, code_at, next);
+        code_at = next;
+        mask &= mask - 1;
+    }
+    code_at
+}
+
+/// Write at `code_at` the code of the run ending at `next_code_at` (the
+/// encoded position of the zero that ends it, or one past the end), which
+/// the caller has checked is at most [`MID_RUN_CODE_MAX`] (so the cast
+/// keeps it whole).
+#[inline]
+fn close_run(out: &mut [u8], code_at: usize, next_code_at: usize) {
+    if let Some(slot) = out.get_mut(code_at) {
+        *slot = (next_code_at - code_at) as u8;
     }
 }
 
@@ -234,19 +245,24 @@ pub fn decode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
         };
     };
     copy_into(out, body);
-    let mut read = 0usize;
-    loop {
-        let code = usize::from(*src.get(read)?);
+    // Each code after the first is, in `out`, the byte one before its place
+    // in `src`: the chain is followed in `out`, each code read and zeroed
+    // where it lies (one bounds test a code, which also ends the chain).
+    let first = *src.first()?;
+    if first == 0xff {
+        return decode_runs(src, dst);
+    }
+    let mut at = usize::from(first) - 1;
+    while let Some(slot) = out.get_mut(at) {
+        let code = *slot;
         if code == 0xff {
             return decode_runs(src, dst);
         }
-        let end = read + code;
-        if end >= n {
-            return (end == n).then_some(n - 1);
-        }
-        *out.get_mut(end - 1)? = 0;
-        read = end;
+        *slot = 0;
+        at += usize::from(code);
     }
+    // The last code ends exactly at the end of `src`.
+    (at == n - 1).then_some(n - 1)
 }
 
 /// [`decode`] run by run, for an encoding with full blocks (or a `dst`

@@ -191,6 +191,56 @@ fn block_cobs_edge_cases() {
     assert_eq!(decode_in_place(&mut [3, 0, 1]), None, "zero inside");
 }
 
+/// The word-at-a-time COBS against the `cobs` crate on its edges, every
+/// case: each pattern of zeros and non-zeros up to 13 bytes (the padded
+/// last word, a zero at each place of a word), and a run of 240 to 262
+/// non-zero bytes (where a block fills: the encoder asks once a word
+/// whether a run could) at each offset into a word, alone, after a zero,
+/// before one and between two.
+#[test]
+fn word_cobs_matches_the_cobs_crate_on_its_edges() {
+    use protocol::cobs_fast::{decode, decode_in_place, encode, max_encoded_len};
+    let check = |data: &[u8]| {
+        let mut out = vec![0u8; max_encoded_len(data.len())];
+        let n = encode(data, &mut out).unwrap_or(usize::MAX);
+        assert_eq!(
+            out[..n.min(out.len())],
+            cobs::encode_vec(data)[..],
+            "{data:?}"
+        );
+        let mut copy = vec![0u8; n];
+        assert_eq!(decode(&out[..n], &mut copy), Some(data.len()), "{data:?}");
+        assert_eq!(copy[..data.len()], data[..]);
+        let mut back = out[..n].to_vec();
+        assert_eq!(decode_in_place(&mut back), Some(data.len()));
+        assert_eq!(back[..data.len()], data[..]);
+    };
+    for len in 0..=13usize {
+        for pattern in 0..(1u32 << len) {
+            let data: Vec<u8> = (0..len)
+                .map(|i| {
+                    if pattern >> i & 1 == 1 {
+                        0
+                    } else {
+                        (i as u8) * 19 + 1
+                    }
+                })
+                .collect();
+            check(&data);
+        }
+    }
+    for run in 240..=262usize {
+        let long: Vec<u8> = (0..run).map(|i| (i % 251 + 1) as u8).collect();
+        for lead in 0..9usize {
+            let head: Vec<u8> = (0..lead).map(|i| i as u8 + 1).collect();
+            check(&[&head[..], &long[..]].concat());
+            check(&[&head[..], &[0], &long[..]].concat());
+            check(&[&head[..], &long[..], &[0]].concat());
+            check(&[&head[..], &[0], &long[..], &[0], &[5, 6]].concat());
+        }
+    }
+}
+
 fn enc(frame: &Frame) -> Vec<u8> {
     let mut out = vec![0u8; MAX_ENCODED];
     match encode(frame, &mut out) {
