@@ -109,6 +109,11 @@ pub struct GravityModel {
     /// Recursion coefficients: (2n-1)/(n-m) and (n+m-1)/(n-m).
     rec_a: [f64; VW_LEN],
     rec_b: [f64; VW_LEN],
+    /// The acceleration's integer factors as floats, at (n, m):
+    /// (n-m+1)(n-m+2) and n-m+1 (tabulated: converting them took more
+    /// instructions than the multiply-adds they scale).
+    fac_xy: [f64; VW_LEN],
+    fac_z: [f64; VW_LEN],
 }
 
 /// `N_nm` of the geodetic full normalisation.
@@ -167,6 +172,14 @@ impl GravityModel {
                 rec_b[idx(n, m)] = (n + m - 1) as f64 / nm;
             }
         }
+        let mut fac_xy = [0.0; VW_LEN];
+        let mut fac_z = [0.0; VW_LEN];
+        for n in 0..=MAX_DEGREE {
+            for m in 0..=n {
+                fac_xy[idx(n, m)] = ((n - m + 1) * (n - m + 2)) as f64;
+                fac_z[idx(n, m)] = (n - m + 1) as f64;
+            }
+        }
         Ok(Self {
             gm_m3_s2,
             radius_m,
@@ -175,6 +188,8 @@ impl GravityModel {
             s,
             rec_a,
             rec_b,
+            fac_xy,
+            fac_z,
         })
     }
 
@@ -183,11 +198,11 @@ impl GravityModel {
         self.gm_m3_s2
     }
 
-    /// The V_nm, W_nm tables up to degree `top` (Montenbruck-Gill eq. 3.31).
+    /// The V_nm, W_nm tables up to degree `top` (Montenbruck-Gill eq. 3.31),
+    /// written into the caller's: returned by value, both were copied at
+    /// each of the four evaluations a control step.
     #[inline]
-    fn vw(&self, r: &Vector3<f64>, top: usize) -> ([f64; VW_LEN], [f64; VW_LEN]) {
-        let mut v = [0.0; VW_LEN];
-        let mut w = [0.0; VW_LEN];
+    fn vw(&self, r: &Vector3<f64>, top: usize, v: &mut [f64; VW_LEN], w: &mut [f64; VW_LEN]) {
         let r2 = r.norm_squared();
         let re = self.radius_m;
         let rho = re * re / r2;
@@ -214,34 +229,35 @@ impl GravityModel {
                 w[i] = a * w[p1] - b * w[p2];
             }
         }
-        (v, w)
     }
 
     fn accel_from(&self, r_m: &Vector3<f64>, n_min: usize) -> Vector3<f64> {
-        let (v, w) = self.vw(r_m, self.n_max + 1);
+        let (mut v, mut w) = ([0.0; VW_LEN], [0.0; VW_LEN]);
+        self.vw(r_m, self.n_max + 1, &mut v, &mut w);
         let (mut ax, mut ay, mut az) = (0.0, 0.0, 0.0);
         for n in (n_min..=self.n_max).rev() {
-            for m in 0..=n {
+            // m = 0 first, then m = 1..=n: the order of the sums as one loop.
+            let (c, s) = (self.c[idx(n, 0)], self.s[idx(n, 0)]);
+            let (i1, i0) = (idx(n + 1, 1), idx(n + 1, 0));
+            ax -= c * v[i1];
+            ay -= c * w[i1];
+            az += self.fac_z[idx(n, 0)] * (-c * v[i0] - s * w[i0]);
+            for m in 1..=n {
                 let (c, s) = (self.c[idx(n, m)], self.s[idx(n, m)]);
-                if m == 0 {
-                    let i1 = idx(n + 1, 1);
-                    ax -= c * v[i1];
-                    ay -= c * w[i1];
-                } else {
-                    let (ip, im) = (idx(n + 1, m + 1), idx(n + 1, m - 1));
-                    let fac = ((n - m + 1) * (n - m + 2)) as f64;
-                    ax += 0.5 * (-c * v[ip] - s * w[ip] + fac * (c * v[im] + s * w[im]));
-                    ay += 0.5 * (-c * w[ip] + s * v[ip] + fac * (-c * w[im] + s * v[im]));
-                }
+                let (ip, im) = (idx(n + 1, m + 1), idx(n + 1, m - 1));
+                let fac = self.fac_xy[idx(n, m)];
+                ax += 0.5 * (-c * v[ip] - s * w[ip] + fac * (c * v[im] + s * w[im]));
+                ay += 0.5 * (-c * w[ip] + s * v[ip] + fac * (-c * w[im] + s * v[im]));
                 let i0 = idx(n + 1, m);
-                az += (n - m + 1) as f64 * (-c * v[i0] - s * w[i0]);
+                az += self.fac_z[idx(n, m)] * (-c * v[i0] - s * w[i0]);
             }
         }
         Vector3::new(ax, ay, az) * (self.gm_m3_s2 / (self.radius_m * self.radius_m))
     }
 
     fn potential_from(&self, r_m: &Vector3<f64>, n_min: usize) -> f64 {
-        let (v, w) = self.vw(r_m, self.n_max);
+        let (mut v, mut w) = ([0.0; VW_LEN], [0.0; VW_LEN]);
+        self.vw(r_m, self.n_max, &mut v, &mut w);
         let mut u = 0.0;
         for n in (n_min..=self.n_max).rev() {
             for m in 0..=n {
