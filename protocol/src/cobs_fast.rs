@@ -2,13 +2,13 @@
 //! the `cobs` crate's per-byte state machine.
 //!
 //! The link carries every frame four times per control step in
-//! software-in-the-loop (encode and decode on each side). Encoding is one
-//! block at a time (each block's zero found a word at a time, the run
-//! before it copied); decoding copies each run between zeros, a long run
-//! in one piece, a short one (a command's zero thrusts make many) byte by
-//! byte.
-//! The output is the same standard COBS (no trailing delimiter here); a
-//! property test checks both directions against the `cobs` crate.
+//! software-in-the-loop (encode and decode on each side). Where no run
+//! fills a block (every frame of a run), encoding is one copy of the frame
+//! shifted by a byte with a code written at each zero, the zeros found a
+//! word at a time, and decoding is one copy with the code chain followed in
+//! it; otherwise both go block by block.
+//! The output is the same standard COBS (no trailing delimiter here); the
+//! wire tests check both directions against the `cobs` crate.
 
 /// Largest encoding of `len` bytes: one code byte per 254 data bytes, plus one.
 pub const fn max_encoded_len(len: usize) -> usize {
