@@ -19,7 +19,7 @@ pub const fn max_encoded_len(len: usize) -> usize {
 /// is too small. The encoding contains no zero byte.
 ///
 /// Where every run between zeros is shorter than a full block (a frame's
-/// runs are a few bytes: 276 zeros in the 773 bytes of a control step), the
+/// runs are a few bytes: about 270 zeros in the 773 bytes of a control step), the
 /// encoding is `src` shifted by one with each zero replaced by its run's
 /// code: one copy, then a code written at each zero, the zeros found a word
 /// at a time ([`zero_mask`]). Otherwise block by block ([`encode_blocks`]).
