@@ -16,6 +16,9 @@
 //! constant gravity-gradient torque (about 4e-7 N m about Z). With the
 //! default bias random walk (1e-12 rad/s^2 per sample) the bias pole of the
 //! observer sits at 0.997 per step: a 33 s time constant (1e-13 gave 330 s).
+//! A step of the disturbance that a change of the commanded thrusts makes
+//! through thrusters known only roughly is taken faster: the observers
+//! carry a covariance from it (`knowledge.rs`).
 //!
 //! # Why the rate comes from an observer, not the gyro
 //! A derivative gain `kd J = 2 * 0.7 * 0.4 * 1823 = 1.0e3 N m s` times the

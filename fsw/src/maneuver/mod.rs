@@ -33,6 +33,7 @@ pub mod pointing;
 mod fault;
 mod guard;
 mod interface;
+mod knowledge;
 mod link;
 mod observers;
 mod predict;
@@ -153,7 +154,12 @@ impl<T: RealField + Copy> Maneuver<T> {
             },
             link: LinkRecovery::new(cfg.dt_s),
             fault: FaultResponse::new(p.monitor),
-            obs: Observers::new(cfg, beam2_f64, &p.noise),
+            obs: Observers::new(
+                cfg,
+                beam2_f64,
+                &p.noise,
+                [0, 1, 2].map(|k| p.jf.get((k, k)).copied().unwrap_or(f64::NAN)),
+            ),
             predict: CommandPrediction::new(),
         }
     }
@@ -306,6 +312,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         self.fault.monitor = monitor;
         self.obs.paused_until_s = sensed.paused_until_s;
         self.obs.carried = sensed.carried;
+        self.obs.knowledge.note(&al.forces_n);
         let commanded = Planned::of(applied, exc, &al);
         self.link
             .remember_step(&self.j_inv, input.t_s, commanded, planned_next, gyro_torque);

@@ -10,6 +10,7 @@ use super::allocation::Allocator;
 use super::control::{self, AxisLoop};
 use super::fdir;
 use super::interface::{ManeuverConfig, ManeuverInput};
+use super::knowledge::ThrustKnowledge;
 use crate::math::lit;
 
 /// How long the excitation stays paused after the tilt sensor is back, s:
@@ -149,6 +150,10 @@ pub(super) struct Observers<T: RealField + Copy> {
     /// first angle after it was taken at the steady gain, made for an
     /// estimate a hundred times better than the one the dropout left.
     pub(super) carried: [Option<Matrix3<T>>; 3],
+    /// The disturbance jump the last change of the commanded thrusts can
+    /// make through the thrusters' knowledge (`knowledge.rs`): added to
+    /// an axis' bias variance, it has the axis carry its covariance.
+    pub(super) knowledge: ThrustKnowledge<T>,
 }
 
 /// What the attitude observers did at one sample, kept so that once a
@@ -212,7 +217,9 @@ impl<T: RealField + Copy> Observers<T> {
         cfg: &ManeuverConfig,
         beam2_f64: Option<(f64, f64)>,
         noise: &[AxisNoise<f64>; 3],
+        j_kg_m2: [f64; 3],
     ) -> Self {
+        let post_bias = [0, 1, 2].map(|k| noise.get(k).map_or(f64::INFINITY, |n| n.post.m33));
         Self {
             paused_until_s: None,
             history: [ObserverStep::empty(); HISTORY],
@@ -223,6 +230,7 @@ impl<T: RealField + Copy> Observers<T> {
             r_gyro: lit(cfg.gyro_noise_rad_s * cfg.gyro_noise_rad_s),
             orbit_rate_rad_s: cfg.orbit_rate_rad_s,
             carried: [None; 3],
+            knowledge: ThrustKnowledge::new(cfg, j_kg_m2, post_bias),
         }
     }
 
@@ -265,11 +273,16 @@ impl<T: RealField + Copy> Observers<T> {
             .iter_mut()
             .zip(carried.iter_mut())
             .zip(self.noise.iter());
-        for ((((ax, c), n), (m, ok)), (rate, innov)) in axes
+        for (k, ((((ax, c), n), (m, ok)), (rate, innov))) in axes
             .zip(meas.iter().zip(valid))
             .zip(rates.iter().zip(innovation.iter_mut()))
+            .enumerate()
         {
-            match (*c, ok) {
+            // A jump of the disturbance since the last sample starts
+            // carrying the covariance from the steady posterior.
+            let jumps = self.knowledge.jumps(k) && ax.initialised();
+            let c0 = if jumps { Some(c.unwrap_or(n.post)) } else { *c };
+            match (c0.map(|p| self.knowledge.inflate(k, p)), ok) {
                 (None, true) => *innov = ax.update(*m),
                 (Some(p), true) => {
                     let p = f * p * f.transpose() + n.q;
@@ -285,8 +298,8 @@ impl<T: RealField + Copy> Observers<T> {
                 }
                 // Before a first angle there is no estimate to carry.
                 (_, false) if !ax.initialised() => {}
-                (c0, false) => {
-                    let prior = c0.unwrap_or(n.post);
+                (c1, false) => {
+                    let prior = c1.unwrap_or(n.post);
                     let p = f * prior * f.transpose() + n.q;
                     *c = Some(if input.gyro_valid {
                         kalman_update(ax, &p, &h_rate, *rate, self.r_gyro).0
