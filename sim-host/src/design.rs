@@ -40,6 +40,11 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::f64::consts::PI;
 
+mod both;
+mod phase;
+pub use phase::Phase;
+use phase::{largest_fraction, NOISE_WEIGHT};
+
 /// Why a design failed.
 #[derive(Debug)]
 pub enum DesignError {
@@ -146,8 +151,6 @@ const TRIANGLE_ROLL_PERIODS_S: [f64; 2] = [0.4, 0.6];
 /// Shares of a group's capability a couple may take; the rest is the
 /// attitude loop's.
 const SHARES: [f64; 4] = [0.90, 0.95, 0.98, 0.99];
-/// Noise weight on the costly accelerometer axis.
-const NOISE_WEIGHT: f64 = 10.0;
 /// Whole periods of ramp at each end of a window.
 const RAMP_PERIODS: u16 = 5;
 /// Time-sharing fractions are multiples of this.
@@ -159,21 +162,6 @@ const MIN_SHARE_OF_ALONE: f64 = 0.1;
 const FLIGHT_MARGIN_RAD: f64 = 1e-9;
 /// Schedules flown in full before giving up.
 const MAX_VERIFY: usize = 4;
-
-/// One phase: which axes run, on which thrusters, how hard.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Phase {
-    /// Torque amplitude about body X, Y, Z, N m (0: the axis rests).
-    pub amplitude_nm: [f64; 3],
-    /// Period of the pitch and yaw couples, s.
-    pub cone_period_s: f64,
-    /// Period of the roll couple, s.
-    pub roll_period_s: f64,
-    /// Allocation noise weights (see [`ExcitationWindow::noise_weights`]).
-    pub noise_weights: [f64; 3],
-    /// Share of the group's capability taken.
-    pub share: f64,
-}
 
 /// A probed phase.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -243,6 +231,13 @@ pub struct Design {
 
 /// Length of the net-force probe, s: five periods on each of X and Y.
 const FORCE_PROBE_S: f64 = 620.0;
+/// Length of the probe of a phase with a net force beside its couples, s:
+/// seven force periods, so that the force's square wave is told from the
+/// disturbance and its rate, which the bound takes as unknown. Measured
+/// (`comcal design --both`, 0.3 uN, on a loaded machine): probed for 420
+/// and 620 s, the designs flew bounds of 11.08 and 11.10 um RMS, at 23.9
+/// and 29.6 CPU-s.
+const BOTH_PROBE_S: f64 = 420.0;
 /// Shares of the excitation time the net-force channel is offered.
 const FORCE_FRACTIONS: [f64; 5] = [0.05, 0.1, 0.2, 0.3, 0.5];
 
@@ -328,24 +323,6 @@ fn cheap_factor(
 ) -> f64 {
     // 2^-40 of a 1 N m probe: 1e-12 N m, well below a micro-newton couple.
     largest_fraction(40, |g| box_is_cheap(alloc, layout, w, &tau.map(|v| v * g)))
-}
-
-/// The largest `g` in [0, 1] with `fits(g)`, for a `fits` that holds below
-/// some threshold: 1 when `fits(1)`, else `bisections` halvings from [0, 1].
-fn largest_fraction(bisections: u32, fits: impl Fn(f64) -> bool) -> f64 {
-    if fits(1.0) {
-        return 1.0;
-    }
-    let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
-    for _ in 0..bisections {
-        let mid = 0.5 * (lo + hi);
-        if fits(mid) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    lo
 }
 
 /// How the axes of a set share the cheap thrusters: all scaled together,
@@ -457,6 +434,7 @@ pub fn candidate_phases(
                                 roll_period_s,
                                 noise_weights: w,
                                 share,
+                                force_n: [0.0; 3],
                             });
                         }
                     }
@@ -465,6 +443,15 @@ pub fn candidate_phases(
         }
     }
     Ok(out)
+}
+
+/// The both-at-once phases of `rotation` on this layout
+/// (`comcal design --both`; see `design/both.rs`).
+pub fn both_at_once_phases(
+    layout: &[ThrusterSpec],
+    rotation: &[Phase],
+) -> Result<Vec<Phase>, DesignError> {
+    both::phases(layout, rotation).map_err(DesignError::Layout)
 }
 
 /// The windows of `phase` from `start_s` to `stop_s`: square couples, the
@@ -514,6 +501,28 @@ pub fn phase_windows(phase: &Phase, start_s: f64, stop_s: f64, dt_s: f64) -> Vec
             },
         });
     }
+    let forces = [
+        ExcitationChannel::ForceX,
+        ExcitationChannel::ForceY,
+        ExcitationChannel::ForceZ,
+    ];
+    for (&amp, channel) in phase.force_n.iter().zip(forces) {
+        if amp > 0.0 {
+            // As the net-force channel's own windows: no ramp, a step of
+            // `d x F_net` being what the tilt must see.
+            v.push(ExcitationWindow {
+                channel,
+                waveform: Waveform::Square,
+                amplitude: amp,
+                period_s: scenario::NET_FORCE_PERIOD_S,
+                phase_rad: 0.0,
+                start_s,
+                stop_s,
+                ramp_periods: 0,
+                noise_weights: [0.0; 3],
+            });
+        }
+    }
     v
 }
 
@@ -527,13 +536,21 @@ fn effective_s(phase: &Phase, span_s: f64) -> f64 {
 /// Probe one phase.
 fn probe(base: &Scenario, phase: &Phase, req: &DesignRequest) -> Result<Probe, SimError> {
     let mut s = base.clone();
-    s.duration_s = req.probe_s;
+    let probe_s = if phase.has_force() {
+        BOTH_PROBE_S.max(req.probe_s)
+    } else {
+        req.probe_s
+    };
+    s.duration_s = probe_s;
+    if phase.has_force() {
+        s.onboard.dyn_omega_dot_source = protocol::DynOmegaDotSource::AttitudeResponse;
+    }
     for w in phase_windows(phase, EXCITATION_START_S, f64::INFINITY, base.truth.dt_s) {
         let _ = s.onboard.windows.push(w);
     }
     let r = sil::run(&s, &RunOptions::default())?;
     let sm = &r.summary;
-    let t_eff = effective_s(phase, req.probe_s - EXCITATION_START_S);
+    let t_eff = effective_s(phase, probe_s - EXCITATION_START_S);
     let info_per_s = sm.bound_um.map(|b| 1.0 / (b * b * t_eff));
     Ok(Probe {
         phase: *phase,
@@ -678,8 +695,10 @@ pub fn schedule_scenario(base: &Scenario, sched: &Schedule, description: String)
         }
         t = stop;
     }
-    if g > 0.0 {
+    if g > 0.0 || sched.phases.iter().any(Phase::has_force) {
         s.onboard.dyn_omega_dot_source = protocol::DynOmegaDotSource::AttitudeResponse;
+    }
+    if g > 0.0 {
         for w in net_force_windows(rotation_end, s.duration_s) {
             let _ = s.onboard.windows.push(w);
         }
@@ -750,6 +769,7 @@ pub fn design(
 
 #[cfg(test)]
 mod tests {
+    use super::both::{BOTH_SHARE, FORCE_SHARE};
     use super::*;
 
     fn layout() -> Vec<ThrusterSpec> {
@@ -792,6 +812,7 @@ mod tests {
                         roll_period_s: 4.0,
                         noise_weights: [0.0; 3],
                         share: 0.9,
+                        force_n: [0.0; 3],
                     },
                     info_per_s: [1e-6 * r, 1e-6 * (12.0 - r), 1e-6 * (r % 3.0 + 1.0)],
                     max_tilt_nrad: if i % 5 == 4 { 9.0 } else { 1.0 },
@@ -877,6 +898,79 @@ mod tests {
     }
 
     #[test]
+    fn both_at_once_forces_fit_beside_the_couples() -> Result<(), DesignError> {
+        // Benchmark layout: along X only the two thrusters pushing +X (or
+        // -X) make a net force, 2 x 100 uN. A yaw couple by the Y group
+        // (X costly) leaves them free: the force is FORCE_SHARE of 200 uN.
+        let rotation = candidate_phases(&layout(), crate::truth::Constellation::Pair)?;
+        let both = both_at_once_phases(&layout(), &rotation)?;
+        assert!(!both.is_empty());
+        let a = Allocator::<f64>::new(&layout()).map_err(DesignError::Layout)?;
+        for p in &both {
+            let axes: Vec<usize> = (0..3).filter(|k| p.force_n[*k] > 0.0).collect();
+            assert_eq!(axes.len(), 1, "{p:?}");
+            assert!(p.has_force() && p.amplitude_nm[0] <= 0.0 && p.share == BOTH_SHARE);
+            // Every corner of couples and force made whole, checked on the
+            // wrench the thrusts produce.
+            for corner in 0u32..16 {
+                let sign = |b: u32| if corner & (1 << b) == 0 { 1.0 } else { -1.0 };
+                let t = Vector3::new(
+                    0.0,
+                    sign(1) * p.amplitude_nm[1],
+                    sign(2) * p.amplitude_nm[2],
+                );
+                let f = Vector3::from(p.force_n) * sign(3);
+                let al = a.allocate(&f, &t).map_err(DesignError::Layout)?;
+                assert!(!al.saturated, "{p:?} corner {corner}");
+                assert!((al.force_n - f).norm() <= 1e-10 && (al.torque_nm - t).norm() <= 1e-10);
+            }
+        }
+        let yaw_y_force_x = both
+            .iter()
+            .find(|p| p.amplitude_nm[1] <= 0.0 && p.noise_weights[0] > 0.0 && p.force_n[0] > 0.0);
+        let f = yaw_y_force_x.map(|p| p.force_n[0]).unwrap_or(0.0);
+        // To the simplex's tolerance, as the couples' capacities above.
+        assert!((f - FORCE_SHARE * 2e-4).abs() <= 1e-7 * 2e-4, "{f}");
+        Ok(())
+    }
+
+    #[test]
+    fn a_phase_with_a_force_is_written_with_its_force_window() -> Result<(), DesignError> {
+        let req = DesignRequest::new(3e-7);
+        let base = base_scenario(&req);
+        let rotation = candidate_phases(&base.truth.primary.thrusters, base.truth.constellation)?;
+        let both = both_at_once_phases(&base.truth.primary.thrusters, &rotation)?;
+        let phase = both.iter().find(|p| p.force_n[2] > 0.0).copied();
+        assert!(phase.is_some());
+        let Some(phase) = phase else { return Ok(()) };
+        let sched = Schedule {
+            phases: vec![phase],
+            fractions: vec![1.0],
+            force_fraction: 0.0,
+            predicted_um: [10.0; 3],
+            predicted_rms_um: 10.0,
+        };
+        let s = schedule_scenario(&base, &sched, "test".into());
+        assert!(s.validate().is_ok());
+        assert_eq!(
+            s.onboard.dyn_omega_dot_source,
+            protocol::DynOmegaDotSource::AttitudeResponse
+        );
+        let force: Vec<&ExcitationWindow> = s
+            .onboard
+            .windows
+            .iter()
+            .filter(|w| w.channel.index() >= 3)
+            .collect();
+        assert_eq!(force.len(), 1);
+        assert_eq!(force[0].channel, ExcitationChannel::ForceZ);
+        assert_eq!(force[0].amplitude, phase.force_n[2]);
+        assert_eq!(force[0].period_s, scenario::NET_FORCE_PERIOD_S);
+        assert_eq!(force[0].start_s, EXCITATION_START_S);
+        Ok(())
+    }
+
+    #[test]
     fn a_schedule_sharing_time_with_the_net_force_is_written_as_such() -> Result<(), DesignError> {
         let req = DesignRequest::new(3e-7);
         let base = base_scenario(&req);
@@ -948,6 +1042,7 @@ mod tests {
                 roll_period_s,
                 noise_weights: [0.0; 3],
                 share: 0.9,
+                force_n: [0.0; 3],
             };
             for w in phase_windows(&p, EXCITATION_START_S, f64::INFINITY, dt) {
                 let steps = (w.period_s / dt).round() as u32;

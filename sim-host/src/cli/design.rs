@@ -67,6 +67,12 @@ pub struct DesignArgs {
     /// every spacecraft must stay in the cone.
     #[arg(long)]
     pub triangle: bool,
+    /// Search schedules with both channels at once as well: phases whose
+    /// couples fly beside a net force along one axis (the
+    /// attitude-response model on), probed as long as the net-force
+    /// channel's probe.
+    #[arg(long)]
+    pub both: bool,
     /// Keys of the paper's scenario the design starts from (the options
     /// above are set after them and win).
     #[command(flatten)]
@@ -144,8 +150,17 @@ fn phase_line(p: &Phase, fraction: f64) -> String {
         Some(2) => "noise on accel Z costly",
         _ => "minimum thrust",
     };
+    let force = match p.force_n.iter().position(|f| *f > 0.0) {
+        Some(k) => format!(
+            ", with {:.1} uN along {} ({:.0} s square)",
+            p.force_n.get(k).copied().unwrap_or(0.0) * UN_PER_N,
+            ["X", "Y", "Z"].get(k).copied().unwrap_or("?"),
+            crate::scenario::NET_FORCE_PERIOD_S
+        ),
+        None => String::new(),
+    };
     format!(
-        "  {:>4.0}% of the time: square couples {}, {:.0}% of the group, {costly}",
+        "  {:>4.0}% of the time: square couples {}, {:.0}% of the group, {costly}{force}",
         fraction * 100.0,
         parts.join(", "),
         p.share * 100.0
@@ -212,7 +227,12 @@ pub fn run_design(a: &DesignArgs) -> Result<ExitCode, CliError> {
     }
     let file = a.out.as_deref().map(AtomicFile::create).transpose()?;
     let base = design::base_scenario(&req);
-    let phases = design::candidate_phases(&base.truth.primary.thrusters, base.truth.constellation)?;
+    let mut phases =
+        design::candidate_phases(&base.truth.primary.thrusters, base.truth.constellation)?;
+    if a.both {
+        let both = design::both_at_once_phases(&base.truth.primary.thrusters, &phases)?;
+        phases.extend(both);
+    }
     let n = phases.len();
     eprintln!(
         "comcal design: {:.1} uN thrust noise, {:.0} s, {n} phases probed for {:.0} s each, seed {}",
