@@ -49,7 +49,13 @@ const PRIOR_SIGMA: [f64; 4] = [1e5, 1e4, 1e3, 1.0];
 /// The covariance of the attitude-response channel's states so far.
 #[derive(Debug, Clone)]
 pub(super) struct ResponseBound {
-    p: Cov,
+    /// Two covariances, `p[cur]` the one so far: a step writes the other
+    /// and makes it current only once it is finite, so that an error
+    /// changes nothing without a copy of the 11 x 11 in and out.
+    p: [Cov; 2],
+    cur: usize,
+    /// `Phi P` of the step in progress.
+    phi_p: Cov,
     /// `J^-1`, 1/(kg m^2).
     jinv: Matrix3<f64>,
     /// Each thruster's arm `r_k x u_k`, m.
@@ -76,8 +82,11 @@ impl ResponseBound {
         });
         let tilt = model.sigma_tilt_rad * NRAD_PER_RAD;
         let walk = model.attitude_disturbance_walk_rad_s3_rt_s * NRAD_PER_RAD;
+        let p = Cov::from_diagonal(&diag);
         Ok(Self {
-            p: Cov::from_diagonal(&diag),
+            p: [p, p],
+            cur: 0,
+            phi_p: Cov::zeros(),
             jinv,
             arms: model
                 .thrusters
@@ -99,13 +108,26 @@ impl ResponseBound {
         t_s: f64,
         thrust_n: &[f64],
     ) -> Result<(), BoundError> {
-        let mut p = self.p;
-        if let Some(t_prev) = self.last_t_s {
-            let (phi, q) = self.transition(model, t_s - t_prev, thrust_n);
+        let step = self
+            .last_t_s
+            .map(|t_prev| self.transition(model, t_s - t_prev, thrust_n));
+        let [p0, p1] = &mut self.p;
+        let (from, p) = if self.cur == 0 {
+            (&*p0, p1)
+        } else {
+            (&*p1, p0)
+        };
+        if let Some((phi, q)) = step {
             // `Phi P Phi^T = Phi (Phi P)^T` (P symmetric), each product
-            // over `Phi`'s non-zeros rather than dense: the dense pair
-            // added 13% to a run's CPU time.
-            p = phi.left(&phi.left(&p).transpose()) + q;
+            // over `Phi`'s non-zeros rather than dense (the dense pair
+            // added 13% to a run's CPU time), the second reading `Phi P`'s
+            // rows in place of its transpose's columns, then `Q` added at
+            // its non-zeros.
+            phi.left(from, &mut self.phi_p);
+            phi.left_of_transpose(&self.phi_p, p);
+            q.add_to(p);
+        } else {
+            *p = *from;
         }
         if self.var_tilt > 0.0 {
             for axis in 0..2 {
@@ -114,13 +136,13 @@ impl ResponseBound {
                 let i = 4 * axis;
                 let ph: Row = p.column(i).into_owned();
                 let s = p[(i, i)] + self.var_tilt;
-                joseph_covariance_sparse(&mut p, &[(i, 1.0)], &ph, &(ph / s), self.var_tilt);
+                joseph_covariance_sparse(p, &[(i, 1.0)], &ph, &(ph / s), self.var_tilt);
             }
         }
-        if !all_finite(&p) {
+        if !all_finite(p) {
             return Err(BoundError::NonFiniteCovariance { t_s });
         }
-        self.p = p;
+        self.cur = 1 - self.cur;
         self.last_t_s = Some(t_s);
         Ok(())
     }
@@ -128,7 +150,7 @@ impl ResponseBound {
     /// `Phi` and `Q` of one step of length `dt_s`: the held net force makes
     /// `d` drive pitch and yaw, the firing thrusters' noise is a held
     /// random acceleration, and `b_dot` walks.
-    fn transition(&self, model: &BoundModel, dt_s: f64, thrust_n: &[f64]) -> (Transition, Cov) {
+    fn transition(&self, model: &BoundModel, dt_s: f64, thrust_n: &[f64]) -> (Transition, Noise) {
         let mut force_n = Vector3::zeros();
         let mut w = nalgebra::Matrix2::zeros();
         let rows = |v: Vector3<f64>| {
@@ -147,35 +169,66 @@ impl ResponseBound {
         let jf = self.jinv * skew(&force_n) * RESPONSE_UNITS;
         let g: Matrix2x3<f64> = jf.fixed_rows::<2>(1).into_owned();
         let (dt2, dt3) = (dt_s * dt_s / 2.0, dt_s * dt_s * dt_s / 6.0);
-        let mut q = Cov::zeros();
-        let gamma = [dt2, dt_s];
         let mut phi = Transition {
             dt_s,
             dt2,
             dt3,
             drive: [[[0.0; 3]; 2]; 2],
         };
-        for a in 0..2 {
-            let i = 4 * a;
+        for (a, drive) in phi.drive.iter_mut().enumerate() {
             for j in 0..3 {
-                phi.drive[a][0][j] = g[(a, j)] * dt2;
-                phi.drive[a][1][j] = g[(a, j)] * dt_s;
+                drive[0][j] = g[(a, j)] * dt2;
+                drive[1][j] = g[(a, j)] * dt_s;
             }
-            for b in 0..2 {
-                for (pa, ga) in gamma.iter().enumerate() {
-                    for (pb, gb) in gamma.iter().enumerate() {
-                        q[(i + pa, 4 * b + pb)] = ga * gb * w[(a, b)];
-                    }
-                }
-            }
-            q[(i + 3, i + 3)] = self.var_walk * dt_s;
         }
+        let q = Noise {
+            gamma: [dt2, dt_s],
+            w,
+            walk: self.var_walk * dt_s,
+        };
         (phi, q)
     }
 
     /// The covariance of `d` (um^2), which is that of `l = -d`.
     pub(super) fn cov_d(&self) -> Matrix3<f64> {
-        self.p.fixed_view::<3, 3>(D0, D0).into_owned()
+        self.p().fixed_view::<3, 3>(D0, D0).into_owned()
+    }
+
+    /// The covariance so far.
+    fn p(&self) -> &Cov {
+        if self.cur == 0 {
+            &self.p[0]
+        } else {
+            &self.p[1]
+        }
+    }
+}
+
+/// `Q` of one step by its non-zero entries: per axis pair `(a, b)` the
+/// held noise acceleration's `w[(a, b)]` through `gamma = [dt^2/2, dt]`
+/// into `theta, omega`, and `b_dot`'s walk on its diagonal.
+struct Noise {
+    gamma: [f64; 2],
+    w: nalgebra::Matrix2<f64>,
+    walk: f64,
+}
+
+impl Noise {
+    /// `m + Q`, in place: at `Q`'s non-zeros the same sums as the dense
+    /// `m + Q`, and elsewhere the dense sum adds `+0.0`, which changes no
+    /// entry that is not `-0.0`; [`Transition::left`]'s entries never are.
+    fn add_to(&self, m: &mut Cov) {
+        for a in 0..2 {
+            let i = 4 * a;
+            for b in 0..2 {
+                for (pa, ga) in self.gamma.iter().enumerate() {
+                    for (pb, gb) in self.gamma.iter().enumerate() {
+                        m[(i + pa, 4 * b + pb)] += ga * gb * self.w[(a, b)];
+                    }
+                }
+            }
+            m[(i + 3, i + 3)] += self.walk;
+        }
     }
 }
 
@@ -192,36 +245,54 @@ struct Transition {
 }
 
 impl Transition {
-    /// `Phi m`, each entry the sum over the row's non-zeros in ascending
-    /// column order, from zero, as a dense product skipping zeros sums it
-    /// (for a finite `m`).
-    fn left(&self, m: &Cov) -> Cov {
-        let (dt, dt2, dt3) = (self.dt_s, self.dt2, self.dt3);
-        let mut out = Cov::zeros();
+    /// `Phi m` into `out`, each entry the sum over the row's non-zeros in
+    /// ascending column order, from zero, as a dense product skipping
+    /// zeros sums it (for a finite `m`).
+    fn left(&self, m: &Cov, out: &mut Cov) {
         for (o, c) in out.data.0.iter_mut().zip(&m.data.0) {
-            let d = [c[D0], c[D0 + 1], c[D0 + 2]];
-            for (oj, &dj) in o.iter_mut().skip(D0).zip(&d) {
-                *oj = 0.0 + dj;
-            }
-            for (a, drive) in self.drive.iter().enumerate() {
-                let i = 4 * a;
-                let x = [c[i], c[i + 1], c[i + 2], c[i + 3]];
-                let mut theta = 0.0 + x[0] + dt * x[1] + dt2 * x[2] + dt3 * x[3];
-                let mut omega = 0.0 + x[1] + dt * x[2] + dt2 * x[3];
-                // A zero drive (no net force along it) adds a zero, which
-                // leaves the sum as skipping it would: it never is -0.0,
-                // having started from +0.0.
-                for ((&f_theta, &f_omega), &dj) in drive[0].iter().zip(&drive[1]).zip(&d) {
-                    theta += f_theta * dj;
-                    omega += f_omega * dj;
-                }
-                o[i] = theta;
-                o[i + 1] = omega;
-                o[i + 2] = 0.0 + x[2] + dt * x[3];
-                o[i + 3] = 0.0 + x[3];
-            }
+            self.column(c, o);
         }
-        out
+    }
+
+    /// `Phi m^T` into `out`, as [`Transition::left`] of `m`'s transpose:
+    /// each column of `m^T` gathered from a row of `m`.
+    fn left_of_transpose(&self, m: &Cov, out: &mut Cov) {
+        for (j, o) in out.data.0.iter_mut().enumerate() {
+            let mut c = [0.0; N];
+            for (ck, mk) in c.iter_mut().zip(&m.data.0) {
+                if let Some(&x) = mk.get(j) {
+                    *ck = x;
+                }
+            }
+            self.column(&c, o);
+        }
+    }
+
+    /// `o = Phi c` for one column.
+    #[inline(always)]
+    fn column(&self, c: &[f64; N], o: &mut [f64; N]) {
+        let (dt, dt2, dt3) = (self.dt_s, self.dt2, self.dt3);
+        let d = [c[D0], c[D0 + 1], c[D0 + 2]];
+        for (oj, &dj) in o.iter_mut().skip(D0).zip(&d) {
+            *oj = 0.0 + dj;
+        }
+        for (a, drive) in self.drive.iter().enumerate() {
+            let i = 4 * a;
+            let x = [c[i], c[i + 1], c[i + 2], c[i + 3]];
+            let mut theta = 0.0 + x[0] + dt * x[1] + dt2 * x[2] + dt3 * x[3];
+            let mut omega = 0.0 + x[1] + dt * x[2] + dt2 * x[3];
+            // A zero drive (no net force along it) adds a zero, which
+            // leaves the sum as skipping it would: it never is -0.0,
+            // having started from +0.0.
+            for ((&f_theta, &f_omega), &dj) in drive[0].iter().zip(&drive[1]).zip(&d) {
+                theta += f_theta * dj;
+                omega += f_omega * dj;
+            }
+            o[i] = theta;
+            o[i + 1] = omega;
+            o[i + 2] = 0.0 + x[2] + dt * x[3];
+            o[i + 3] = 0.0 + x[3];
+        }
     }
 }
 
@@ -406,8 +477,13 @@ mod tests {
         for cmd in [[2e-4, 0.0, 1e-5], [0.0; 3], [0.0, 2e-4, 0.0]] {
             let (phi, q) = r.transition(&mdl, 0.1, &cmd);
             let d = dense(&phi);
-            let want = sparse_left(&d, &sparse_left(&d, &p).transpose()) + q;
-            let got = phi.left(&phi.left(&p).transpose()) + q;
+            let mut q_dense = Cov::zeros();
+            q.add_to(&mut q_dense);
+            let want = sparse_left(&d, &sparse_left(&d, &p).transpose()) + q_dense;
+            let (mut phi_p, mut got) = (Cov::zeros(), Cov::zeros());
+            phi.left(&p, &mut phi_p);
+            phi.left_of_transpose(&phi_p, &mut got);
+            q.add_to(&mut got);
             assert!(
                 want.iter()
                     .zip(got.iter())
