@@ -31,7 +31,9 @@ mod model;
 mod response;
 
 pub use linalg::skew;
-use linalg::{all_finite, joseph_covariance_n, joseph_covariance_sparse, mul_sparse, SparseRow};
+use linalg::{
+    all_finite, joseph_covariance_n, joseph_covariance_sparse_symmetric, mul_sparse, SparseRow,
+};
 pub use model::{BoundError, BoundModel, BoundPrior};
 // `l` is carried in um.
 use protocol::units::UM_PER_M;
@@ -245,7 +247,9 @@ impl CrBound {
 /// `h` is given by its non-zero entries (five of nine: the regressor row,
 /// the drift's time and the bias's 1), and the products run over those
 /// alone in the dense products' order (`linalg::joseph_covariance_sparse`),
-/// so the numbers are the dense form's.
+/// so the numbers are the dense form's; `p` is symmetric to the bit, so
+/// one triangle is formed (`linalg::joseph_covariance_sparse_symmetric`),
+/// the same numbers.
 fn joseph_update(p: &mut Cov, sparse: SparseRow<'_>, r: f64) {
     let ph = mul_sparse(p, sparse);
     let mut h = Row::zeros();
@@ -256,7 +260,7 @@ fn joseph_update(p: &mut Cov, sparse: SparseRow<'_>, r: f64) {
     if s.is_finite() && s <= 0.0 {
         return;
     }
-    joseph_covariance_sparse(p, sparse, &ph, &(ph / s), r);
+    joseph_covariance_sparse_symmetric(p, sparse, &ph, &(ph / s), r);
 }
 
 /// The Joseph covariance of one scalar update with gain `k` and `P h`

@@ -87,6 +87,51 @@ pub(super) fn joseph_covariance_sparse<const N: usize>(
     }
 }
 
+/// [`joseph_covariance_sparse`] for a `p` that is symmetric to the bit (the
+/// accelerometer channel's always is: a diagonal prior, a diagonal walk,
+/// and each update's result averaged with its transpose), the same numbers
+/// with half the entries formed. Entry `(r, c)` of the result is `(U_rc +
+/// U_cr) / 2`, its transpose's to the bit; `U_cr`'s `P_cr` is `P_rc`, so
+/// both `U`s of an entry of the upper triangle come from `P`'s column `c`
+/// (contiguous, as the storage is column-major) with `r`'s and `c`'s
+/// entries of `k`, `P h` and `X h`, and the triangle is then mirrored.
+pub(super) fn joseph_covariance_sparse_symmetric<const N: usize>(
+    p: &mut SMatrix<f64, N, N>,
+    h: SparseRow<'_>,
+    ph: &SVector<f64, N>,
+    k: &SVector<f64, N>,
+    r: f64,
+) {
+    let (ph, k) = (ph.as_slice(), k.as_slice());
+    let cols = &mut p.data.0;
+    let mut xh = [0.0; N];
+    for &(j, hj) in h {
+        if let (Some(col), Some(&phj)) = (cols.get(j), ph.get(j)) {
+            for ((o, &pe), &kr) in xh.iter_mut().zip(col).zip(k) {
+                *o += (pe - kr * phj) * hj;
+            }
+        }
+    }
+    for (c, (((pc, &phc), &kc), &xhc)) in cols.iter_mut().zip(ph).zip(k).zip(&xh).enumerate() {
+        let rows = pc.iter_mut().zip(k).zip(ph).zip(&xh).take(c + 1);
+        for (((pe, &kr), &phr), &xhr) in rows {
+            let u_rc = ((*pe - kr * phc) - xhr * kc) + (kr * kc) * r;
+            let u_cr = ((*pe - kc * phr) - xhc * kr) + (kc * kr) * r;
+            *pe = (u_rc + u_cr) * 0.5;
+        }
+    }
+    for c in 1..N {
+        let (before, from_c) = cols.split_at_mut(c);
+        if let Some(pc) = from_c.first() {
+            for (pr, &v) in before.iter_mut().zip(pc.iter()) {
+                if let Some(e) = pr.get_mut(c) {
+                    *e = v;
+                }
+            }
+        }
+    }
+}
+
 /// Whether every entry is finite, over the storage as one slice and
 /// without an early exit (a matrix iterator's per-entry stride logic cost
 /// more than the test).
@@ -120,7 +165,8 @@ mod tests {
     }
 
     /// The sparse forms are the dense products term for term: the same
-    /// bits for the accelerometer's five-entry rows and a tilt's one.
+    /// bits for the accelerometer's five-entry rows and a tilt's one, and
+    /// the one-triangle form the whole one's on a symmetric `P`.
     #[test]
     fn the_sparse_update_gives_the_dense_update_to_the_bit() {
         let mut state = 2026;
@@ -150,6 +196,15 @@ mod tests {
             joseph_covariance_n(&mut dense, &h, &ph, &k, r);
             joseph_covariance_sparse(&mut fast, &sparse, &ph, &k, r);
             assert!(same_bits(&dense, &fast), "trial {trial}");
+            // The one-triangle form on a `P` symmetric to the bit, as the
+            // accelerometer channel's is.
+            let sym = (p9 + p9.transpose()) * 0.5;
+            let ph = mul_sparse(&sym, &sparse);
+            let k = ph / (h.dot(&ph) + r);
+            let (mut whole, mut half) = (sym, sym);
+            joseph_covariance_sparse(&mut whole, &sparse, &ph, &k, r);
+            joseph_covariance_sparse_symmetric(&mut half, &sparse, &ph, &k, r);
+            assert!(same_bits(&whole, &half), "symmetric trial {trial}");
 
             let p11 = covariance::<11>(&mut state);
             let i = 4 * (trial % 2);
