@@ -53,6 +53,7 @@ fn input_at(t: f64, th: [f64; 3], w_orb: f64) -> ManeuverInput {
     let qv = q.quaternion();
     ManeuverInput {
         t_s: t,
+        t_ns: fsw::ns_from_s(t),
         gyro_rad_s: [0.0, 0.0, w_orb],
         tilt_rad: [th[1], th[2]],
         star_q_bn: [qv.i, qv.j, qv.k, qv.w],

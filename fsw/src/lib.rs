@@ -45,6 +45,10 @@ pub use estimation::kf::{ConstantKf, KfError};
 pub use estimation::outlier::{OutlierFilter, OutlierVerdict};
 pub use math::skew;
 
+// Seconds to the onboard clock's nanoseconds (tests that build a
+// maneuver's input).
+pub use time::ns_from_s;
+
 // The maneuver: its configuration and step (tests, benches), the thruster
 // allocation (the simulator's maneuver design, tests, benches) and the
 // pointing geometry (tests).

@@ -19,7 +19,7 @@
 use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config, UnflyableConfig};
 use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, EstimatorInput};
 use crate::maneuver::{
-    missed_steps, Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand,
+    missed_steps_between, Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand,
     MAX_THRUSTERS,
 };
 use nalgebra::RealField;
@@ -102,7 +102,6 @@ struct Applied {
     torque_nm: [f64; 3],
     force_n: [f64; 3],
     n_firing: u8,
-    firing_axes: [f64; 3],
     thrust_n: [f64; protocol::MAX_THRUSTERS],
 }
 
@@ -112,23 +111,21 @@ impl Applied {
         torque_nm: [0.0; 3],
         force_n: [0.0; 3],
         n_firing: 0,
-        firing_axes: [0.0; 3],
         thrust_n: [0.0; protocol::MAX_THRUSTERS],
     };
 
-    /// A command as flown, its thrusts landing along `thruster_dirs`.
+    /// A command as flown. Which axes its thrusts land on is found only
+    /// for the one that flew, when the estimator takes it ([`firing_axes`]).
     fn of(
         thrust_n: [f64; MAX_THRUSTERS],
         torque_nm: [f64; 3],
         force_n: [f64; 3],
         n_firing: u8,
-        thruster_dirs: &[[f64; 3]],
     ) -> Self {
         Self {
             torque_nm,
             force_n,
             n_firing,
-            firing_axes: firing_axes(&thrust_n, thruster_dirs),
             thrust_n,
         }
     }
@@ -154,7 +151,7 @@ struct Active<T: RealField + Copy> {
     sticky_health: u16,
     min_margin_rad: f64,
     plan_scale: f64,
-    thruster_dirs: heapless::Vec<[f64; 3], MAX_THRUSTERS>,
+    dir_squares: heapless::Vec<[f64; 3], MAX_THRUSTERS>,
     /// Estimation-only: a sensor frame was taken and its command has not
     /// come yet.
     command_due: bool,
@@ -281,7 +278,7 @@ impl<T: RealField + Copy> Onboard<T> {
             sticky_health: 0,
             min_margin_rad: f64::INFINITY,
             plan_scale,
-            thruster_dirs: thruster_dirs(c),
+            dir_squares: dir_squares(c),
             command_due: false,
         });
         if c.role == Role::Primary {
@@ -310,7 +307,7 @@ impl<T: RealField + Copy> Onboard<T> {
         let t_s = s.t_ns as f64 * 1e-9;
         let missed = a
             .last_t_ns
-            .map(|t| missed_steps(t as f64 * 1e-9, t_s, a.dt_s));
+            .map(|t| missed_steps_between::<T>(t, s.t_ns, a.dt_s));
         let flew = flew_over_step(a, &s.flown, missed);
         a.last_t_ns = Some(s.t_ns);
         a.last_seq = Some(s.seq);
@@ -345,17 +342,10 @@ impl<T: RealField + Copy> Onboard<T> {
             out.torque_cmd_nm,
             out.force_cmd_n,
             out.n_firing,
-            &a.thruster_dirs,
         ));
-        a.applied_next = out.next.map(|n| {
-            Applied::of(
-                n.thrust_n,
-                n.torque_cmd_nm,
-                n.force_cmd_n,
-                n.n_firing,
-                &a.thruster_dirs,
-            )
-        });
+        a.applied_next = out
+            .next
+            .map(|n| Applied::of(n.thrust_n, n.torque_cmd_nm, n.force_cmd_n, n.n_firing));
         a.min_margin_rad = a.min_margin_rad.min(out.predicted_margin_rad);
         if out.saturated {
             flags |= command_flags::SATURATED;
@@ -391,7 +381,7 @@ impl<T: RealField + Copy> Onboard<T> {
                 torque_cmd_nm: applied.torque_nm,
                 force_cmd_n: applied.force_n,
                 n_firing: applied.n_firing,
-                firing_axes: applied.firing_axes,
+                firing_axes: firing_axes(&applied.thrust_n, &a.dir_squares),
                 thrust_n: applied.thrust_n,
                 tilt_rad: s.tilt_rad,
                 tilt_valid: s.valid & valid::TILT != 0,
@@ -408,6 +398,7 @@ impl<T: RealField + Copy> Onboard<T> {
     fn run_maneuver(a: &mut Active<T>, s: &SensorFrame, t_s: f64, flags: &mut u8) {
         let input = ManeuverInput {
             t_s,
+            t_ns: i64::try_from(s.t_ns).unwrap_or(i64::MAX),
             gyro_rad_s: s.gyro_rad_s,
             gyro_valid: s.valid & valid::GYRO != 0,
             tilt_rad: s.tilt_rad,
@@ -496,13 +487,15 @@ fn flew_over_step<T: RealField + Copy>(
     })
 }
 
-/// The layout's thruster directions. Pushed one by one: `collect` into a
-/// `heapless::Vec` panics on overflow, and the two have the same capacity,
-/// so nothing is ever left out.
-fn thruster_dirs(c: &ConfigFrame) -> heapless::Vec<[f64; 3], MAX_THRUSTERS> {
+/// The squares of the layout's thruster directions' components, the
+/// products [`firing_axes`] sums, found once here rather than at every
+/// step. Pushed one by one: `collect` into a `heapless::Vec` panics on
+/// overflow, and the two have the same capacity, so nothing is ever left
+/// out.
+fn dir_squares(c: &ConfigFrame) -> heapless::Vec<[f64; 3], MAX_THRUSTERS> {
     let mut dirs = heapless::Vec::new();
     for t in &c.thrusters {
-        if dirs.push(t.dir).is_err() {
+        if dirs.push(t.dir.map(|x| x * x)).is_err() {
             break;
         }
     }
@@ -511,12 +504,15 @@ fn thruster_dirs(c: &ConfigFrame) -> heapless::Vec<[f64; 3], MAX_THRUSTERS> {
 
 /// Each firing thruster's noise lands on the axes it points along: the
 /// estimator weighs each accelerometer axis by the noise it actually got.
-fn firing_axes(thrust_n: &[f64], thruster_dirs: &[[f64; 3]]) -> [f64; 3] {
+/// `f > 0` is read from the bits (positive and not NaN: above +0, at most
+/// +inf), which on the f32 firmware saves a software-double comparison
+/// per thruster.
+fn firing_axes(thrust_n: &[f64], dir_squares: &[[f64; 3]]) -> [f64; 3] {
     let mut firing_axes = [0.0; 3];
-    for (f, dir) in thrust_n.iter().zip(thruster_dirs.iter()) {
-        if *f > 0.0 {
-            for (acc, c) in firing_axes.iter_mut().zip(dir.iter()) {
-                *acc += c * c;
+    for (f, squares) in thrust_n.iter().zip(dir_squares.iter()) {
+        if (1..=f64::INFINITY.to_bits()).contains(&f.to_bits()) {
+            for (acc, c2) in firing_axes.iter_mut().zip(squares.iter()) {
+                *acc += c2;
             }
         }
     }

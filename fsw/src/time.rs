@@ -67,6 +67,83 @@ pub fn ns_from_s(x: f64) -> i64 {
     }
 }
 
+/// True when the flight software runs in `f32` (a single-precision FPU),
+/// which does its time arithmetic in [`Instant::ns`].
+pub fn single<T>() -> bool {
+    core::mem::size_of::<T>() == core::mem::size_of::<f32>()
+}
+
+/// An instant of the maneuver's clock, both ways: the wire's seconds,
+/// which the f64 build computes with (so its numbers stay those of the
+/// f64 expressions), and whole nanoseconds, which the f32 build computes
+/// with (no software double). Made once where a time enters; the two
+/// name the same instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Instant {
+    /// Seconds; NaN for an instant the f32 build made, which never reads it.
+    pub s: f64,
+    /// Whole nanoseconds.
+    pub ns: i64,
+}
+
+impl Instant {
+    /// The instant `t_s` seconds, its nanoseconds from the bits
+    /// ([`ns_from_s`]).
+    pub fn from_s(t_s: f64) -> Self {
+        Self {
+            s: t_s,
+            ns: ns_from_s(t_s),
+        }
+    }
+
+    /// `j` steps of `dt` after `self`, in the arithmetic of the float
+    /// type `T`: `s + dt j` in f64 (the f64 build's expression), `ns + dt
+    /// j` in integers in f32, which leaves the seconds NaN rather than pay
+    /// a software-double multiply and add for them.
+    pub fn after<T>(self, dt: Instant, j: u32) -> Self {
+        let ns = self.ns.saturating_add(dt.ns.saturating_mul(i64::from(j)));
+        let s = if single::<T>() {
+            f64::NAN
+        } else {
+            self.s + dt.s * f64::from(j)
+        };
+        Self { s, ns }
+    }
+
+    /// `self` is `prev + dt` to 1e-6 `dt`: in seconds in f64, in
+    /// nanoseconds in f32 (1e-6 of a 0.1 s step is 100 ns).
+    pub fn follows<T>(self, prev: Instant, dt: Instant) -> bool {
+        if single::<T>() {
+            let gap_ns = self.ns.saturating_sub(prev.ns.saturating_add(dt.ns));
+            gap_ns.unsigned_abs() <= dt.ns.unsigned_abs() / 1_000_000
+        } else {
+            libm::fabs(self.s - (prev.s + dt.s)) <= 1e-6 * dt.s
+        }
+    }
+}
+
+/// Steps lost between two sensor times `t_last_ns` and `t_ns` on a
+/// `dt_ns` clock, at most `max_ns / dt_ns` (both rounded to nearest):
+/// the integer form of [`crate::maneuver::missed_steps`], for the f32
+/// build. The same counts but where the f64 quotient rounds across a
+/// half step (a test compares them).
+pub fn missed_steps_ns(t_last_ns: i64, t_ns: i64, dt_ns: i64, max_ns: i64) -> u32 {
+    if dt_ns <= 0 {
+        return 0;
+    }
+    let rounded = |n: i64| n.saturating_add(dt_ns / 2) / dt_ns;
+    let gap_ns = t_ns.saturating_sub(t_last_ns);
+    if gap_ns <= 0 {
+        return 0;
+    }
+    let steps = rounded(gap_ns);
+    if steps > 1 {
+        u32::try_from((steps - 1).min(rounded(max_ns))).unwrap_or(u32::MAX)
+    } else {
+        0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -101,5 +178,57 @@ mod tests {
         assert_eq!(ns_from_s(9.2e9), 9_200_000_000 * NS_PER_S);
         assert_eq!(ns_from_s(9.3e9), i64::MAX);
         assert_eq!(ns_from_s(-9.3e9), -i64::MAX);
+    }
+
+    /// The integer count against the f64 one on a 0.1 s clock: gaps of
+    /// whole steps, gaps off them by up to 0.4 step, and the cap.
+    #[test]
+    fn missed_steps_in_integers_are_the_f64_count() {
+        let dt_s = 0.1;
+        let (dt_ns, max_ns) = (ns_from_s(dt_s), ns_from_s(crate::maneuver::MAX_CATCH_UP_S));
+        for last in [0_i64, 7, 123_456_789_012, 3_599_900_000_000] {
+            for gap in (0..2000).map(|k| k * 37_000_000 + 1) {
+                let t = last + gap;
+                let want = crate::maneuver::missed_steps(last as f64 * 1e-9, t as f64 * 1e-9, dt_s);
+                let off_half = (gap % dt_ns - dt_ns / 2).abs() > 1_000;
+                if off_half {
+                    assert_eq!(
+                        missed_steps_ns(last, t, dt_ns, max_ns),
+                        want,
+                        "{last} {gap}"
+                    );
+                }
+            }
+        }
+        assert_eq!(missed_steps_ns(0, 100_000_000, dt_ns, max_ns), 0);
+        assert_eq!(missed_steps_ns(0, 200_000_000, dt_ns, max_ns), 1);
+        assert_eq!(missed_steps_ns(0, 3_600 * NS_PER_S, dt_ns, max_ns), 600);
+        assert_eq!(missed_steps_ns(5, 5, dt_ns, max_ns), 0);
+        assert_eq!(missed_steps_ns(5, 0, dt_ns, max_ns), 0);
+    }
+
+    /// `after` and `follows` in f32 are integer sums of the nanoseconds;
+    /// in f64 they are the f64 expressions.
+    #[test]
+    fn instants_step_in_the_float_types_arithmetic() {
+        let (t, dt) = (Instant::from_s(3599.9), Instant::from_s(0.1));
+        let t32 = t.after::<f32>(dt, 63);
+        assert_eq!(t32.ns, 3_599_900_000_000 + 63 * 100_000_000);
+        assert!(t32.s.is_nan());
+        let t64 = t.after::<f64>(dt, 63);
+        assert_eq!(t64.s, 3599.9 + 0.1 * 63.0);
+        assert_eq!(t64.ns, t32.ns);
+        let next = t.after::<f64>(dt, 1);
+        assert!(next.follows::<f64>(t, dt) && t32.after::<f32>(dt, 1).follows::<f32>(t32, dt));
+        let off = Instant {
+            s: 0.0,
+            ns: t.ns + dt.ns + 101,
+        };
+        assert!(!off.follows::<f32>(t, dt));
+        let near = Instant {
+            s: 0.0,
+            ns: t.ns + dt.ns - 100,
+        };
+        assert!(near.follows::<f32>(t, dt));
     }
 }

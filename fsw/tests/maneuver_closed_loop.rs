@@ -81,6 +81,7 @@ fn run<T: RealField + Copy>(
         let (star_q_bn, gyro_rad_s) = attitude_sensors(cfg, t, &th, &w, &mut noise);
         let input = ManeuverInput {
             t_s: t,
+            t_ns: fsw::ns_from_s(t),
             gyro_rad_s,
             tilt_rad,
             star_q_bn,
@@ -223,6 +224,7 @@ fn non_finite_input_is_rejected_and_changes_nothing() -> Result<(), ManeuverErro
     let mut m = Maneuver::<f64>::new(&cfg)?;
     let good = ManeuverInput {
         t_s: 0.0,
+        t_ns: 0,
         gyro_rad_s: [0.0; 3],
         tilt_rad: [1e-9, -2e-9],
         star_q_bn: [0.0, 0.0, 0.0, 1.0],

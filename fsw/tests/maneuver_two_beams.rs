@@ -113,6 +113,7 @@ fn run<T: RealField + Copy>(
         let dropout = t >= tilt2_dropout_s.0 && t < tilt2_dropout_s.1;
         let input = ManeuverInput {
             t_s: t,
+            t_ns: fsw::ns_from_s(t),
             gyro_rad_s,
             tilt_rad,
             star_q_bn,

@@ -63,7 +63,7 @@ pub const MAX_STAR_NORM_ERROR: f64 = 1e-2;
 /// each sample, and 1e300 rad of tilt is infinity there, which once in the
 /// attitude observer never leaves it (found by `tests/tests/frame_mutation.rs`).
 pub fn sensor_frame_in_range(s: &SensorFrame) -> bool {
-    let within = |v: &[f64], max: f64| v.iter().all(|x| x.is_finite() && abs(*x) <= max);
+    let within = |v: &[f64], max: f64| v.iter().all(|x| within_bits(*x, max));
     let q2: f64 = s.star_q_bn.iter().map(|x| x * x).sum();
     within(&s.gyro_rad_s, MAX_SENSOR_RATE_RAD_S)
         && within(&s.ang_accel_rad_s2, MAX_SENSOR_ANG_ACCEL_RAD_S2)
@@ -72,6 +72,16 @@ pub fn sensor_frame_in_range(s: &SensorFrame) -> bool {
         && within(&s.tilt2_rad, MAX_SENSOR_TILT_RAD)
         && q2.is_finite()
         && abs(q2 - 1.0) <= MAX_STAR_NORM_ERROR
+}
+
+/// `x.is_finite() && |x| <= max` for a finite `max >= 0`, on the bits:
+/// with the sign cleared, the bit patterns of the non-negative doubles
+/// order as their values, and the infinities and every NaN lie above
+/// every finite one. The same answer with no floating-point instruction,
+/// which on the f32 firmware's single-precision FPU saves a software
+/// double comparison per sample (a test checks the edges).
+fn within_bits(x: f64, max: f64) -> bool {
+    x.to_bits() & !(1u64 << 63) <= max.to_bits()
 }
 
 /// Smallest angle between the two telescopes' lines of sight (or between
@@ -542,5 +552,49 @@ impl ConfigFrame {
             (0.0..=1.0).contains(&t.thrust_noise_axis_fraction),
             f("tuning.thrust_noise_axis_fraction", "in [0, 1]"),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The bits check against the float expression it replaces, at each
+    /// limit, one representable value either side of it, both signs, and
+    /// the specials.
+    #[test]
+    fn the_bits_check_rejects_what_the_float_check_rejected() {
+        let limits = [
+            MAX_SENSOR_RATE_RAD_S,
+            MAX_SENSOR_ANG_ACCEL_RAD_S2,
+            MAX_SENSOR_ACCEL_M_S2,
+            MAX_SENSOR_TILT_RAD,
+            0.0,
+        ];
+        for max in limits {
+            let b = max.to_bits();
+            let values = [
+                max,
+                f64::from_bits(b + 1),
+                f64::from_bits(b.saturating_sub(1)),
+                0.0,
+                f64::MIN_POSITIVE,
+                f64::from_bits(1),
+                f64::MAX,
+                f64::INFINITY,
+                f64::NAN,
+                f64::from_bits(0x7ff0_0000_0000_0001),
+                f64::from_bits(0x7fff_ffff_ffff_ffff),
+                0.5 * max,
+                1e300,
+            ];
+            for x in values.iter().flat_map(|v| [*v, -*v]) {
+                let want = x.is_finite() && abs(x) <= max;
+                assert_eq!(within_bits(x, max), want, "{x:e} against {max:e}");
+            }
+            assert!(within_bits(max, max) && within_bits(-max, max));
+            assert!(!within_bits(f64::from_bits(b + 1), max));
+            assert!(!within_bits(-f64::from_bits(b + 1), max));
+        }
     }
 }

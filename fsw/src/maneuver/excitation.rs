@@ -9,7 +9,7 @@ use core::f64::consts::PI;
 use nalgebra::{RealField, Vector3};
 
 use crate::math::vec3_from_f64;
-use crate::time::ns_from_s;
+use crate::time::{ns_from_s, single, Instant};
 
 /// Shape of one excitation channel (the wire type: `Off`, `Sine`,
 /// `Cosine`, `Square`).
@@ -224,17 +224,10 @@ fn sin_cos_quarter(x: f32) -> (f32, f32) {
     (s, c)
 }
 
-/// True when the flight software runs in `f32` (a single-precision FPU),
-/// which takes the excitation's integer-time form.
-fn single<T>() -> bool {
-    core::mem::size_of::<T>() == core::mem::size_of::<f32>()
-}
-
-/// The mid-step sample time of the plan, ns: `t_s - delay_s + dt_s / 2` in
+/// The mid-step sample time of the plan, ns: `t - delay_s + dt_s / 2` in
 /// integer nanoseconds.
-fn mid_step_ns(t_s: f64, delay_s: f64, dt_s: f64) -> i64 {
-    ns_from_s(t_s)
-        .saturating_sub(ns_from_s(delay_s))
+fn mid_step_ns(t: Instant, delay_s: f64, dt_s: f64) -> i64 {
+    t.ns.saturating_sub(ns_from_s(delay_s))
         .saturating_add(ns_from_s(dt_s) / 2)
 }
 
@@ -335,18 +328,18 @@ impl ExcitationPlan {
     }
 
     /// The channels `from..from + 3` at the middle of the step starting at
-    /// `t_s` of the plan run `delay_s` behind the clock, in the flight
+    /// `t` of the plan run `delay_s` behind the clock, in the flight
     /// software's float type: in `f64` exactly as it always was (the
     /// host's numbers), in `f32` in integer time ([`Channel::value_f32`]).
     fn mid_step<T: RealField + Copy>(
         &self,
-        t_s: f64,
+        t: Instant,
         delay_s: f64,
         dt_s: f64,
         from: usize,
     ) -> Vector3<T> {
         if single::<T>() {
-            let t_ns = mid_step_ns(t_s, delay_s, dt_s);
+            let t_ns = mid_step_ns(t, delay_s, dt_s);
             let mut v = [0.0_f32; 3];
             for (k, ch) in self.shapes() {
                 if let Some(slot) = k.checked_sub(from).and_then(|i| v.get_mut(i)) {
@@ -359,40 +352,40 @@ impl ExcitationPlan {
                 nalgebra::convert(v[2]),
             )
         } else {
-            vec3_from_f64(self.values(t_s - delay_s + 0.5 * dt_s, from))
+            vec3_from_f64(self.values(t.s - delay_s + 0.5 * dt_s, from))
         }
     }
 
-    /// Torque over the step starting at `t_s` of the plan run `delay_s`
+    /// Torque over the step starting at `t` of the plan run `delay_s`
     /// behind the clock, sampled at mid-step ([`ExcitationPlan::mid_step`]), N m.
     pub fn torque_mid_step<T: RealField + Copy>(
         &self,
-        t_s: f64,
+        t: Instant,
         delay_s: f64,
         dt_s: f64,
     ) -> Vector3<T> {
-        self.mid_step(t_s, delay_s, dt_s, 0)
+        self.mid_step(t, delay_s, dt_s, 0)
     }
 
-    /// Force over the step starting at `t_s`, like
+    /// Force over the step starting at `t`, like
     /// [`ExcitationPlan::torque_mid_step`], N.
     pub fn force_mid_step<T: RealField + Copy>(
         &self,
-        t_s: f64,
+        t: Instant,
         delay_s: f64,
         dt_s: f64,
     ) -> Vector3<T> {
-        self.mid_step(t_s, delay_s, dt_s, 3)
+        self.mid_step(t, delay_s, dt_s, 3)
     }
 
     /// [`ExcitationPlan::noise_weights`] at the middle of the step starting
-    /// at `t_s` of the plan run `delay_s` behind the clock; in `f32` the
+    /// at `t` of the plan run `delay_s` behind the clock; in `f32` the
     /// windows running are found in integer time.
-    pub fn noise_weights_mid_step<T>(&self, t_s: f64, delay_s: f64, dt_s: f64) -> [f64; 3] {
+    pub fn noise_weights_mid_step<T>(&self, t: Instant, delay_s: f64, dt_s: f64) -> [f64; 3] {
         if !single::<T>() {
-            return self.noise_weights(t_s - delay_s + 0.5 * dt_s);
+            return self.noise_weights(t.s - delay_s + 0.5 * dt_s);
         }
-        let t_ns = mid_step_ns(t_s, delay_s, dt_s);
+        let t_ns = mid_step_ns(t, delay_s, dt_s);
         let mut w: Option<[f64; 3]> = None;
         for win in self.windows.iter().filter(|w| {
             w.shape.waveform != Waveform::Off
@@ -762,15 +755,16 @@ mod tests {
         for k in 0..2000 {
             let (t_s, delay_s, dt_s) = (0.1 * k as f64, 0.3, 0.1);
             let t = t_s - delay_s + 0.5 * dt_s;
-            let tau: Vector3<f64> = plan.torque_mid_step(t_s, delay_s, dt_s);
-            let force: Vector3<f64> = plan.force_mid_step(t_s, delay_s, dt_s);
+            let at = Instant::from_s(t_s);
+            let tau: Vector3<f64> = plan.torque_mid_step(at, delay_s, dt_s);
+            let force: Vector3<f64> = plan.force_mid_step(at, delay_s, dt_s);
             assert_eq!(<[f64; 3]>::from(tau), plan.torque_nm(t));
             assert_eq!(<[f64; 3]>::from(force), plan.force_n(t));
-            let w = plan.noise_weights_mid_step::<f64>(t_s, delay_s, dt_s);
+            let w = plan.noise_weights_mid_step::<f64>(at, delay_s, dt_s);
             assert_eq!(w, plan.noise_weights(t));
-            assert_eq!(plan.noise_weights_mid_step::<f32>(t_s, delay_s, dt_s), w);
-            let tau32: Vector3<f32> = plan.torque_mid_step(t_s, delay_s, dt_s);
-            let force32: Vector3<f32> = plan.force_mid_step(t_s, delay_s, dt_s);
+            assert_eq!(plan.noise_weights_mid_step::<f32>(at, delay_s, dt_s), w);
+            let tau32: Vector3<f32> = plan.torque_mid_step(at, delay_s, dt_s);
+            let force32: Vector3<f32> = plan.force_mid_step(at, delay_s, dt_s);
             for (a, b) in tau32.iter().zip(tau.iter()) {
                 assert!((f64::from(*a) - b).abs() <= 1e-10, "{t_s}: {a} {b}");
             }

@@ -8,6 +8,7 @@ use super::control::AxisLoop;
 use super::mpc::{self, AxisModel, MAX_HORIZON};
 use super::tube::TUBE_STEPS;
 use crate::math::lit;
+use crate::time::Instant;
 
 /// The guard's state.
 #[derive(Debug, Clone)]
@@ -29,6 +30,9 @@ pub(super) struct Guard<T: RealField + Copy> {
     pub(super) hold_only: bool,
     /// Control step, s.
     pub(super) dt_s: f64,
+    /// The same step as an [`Instant`] (its nanoseconds for the f32
+    /// build's sample times).
+    pub(super) dt: Instant,
     /// The second telescope's `cos a`, `sin a` (`None`: one telescope).
     pub(super) beam2_f64: Option<(f64, f64)>,
     pub(super) plan_cache: PlanCache<T>,
@@ -42,14 +46,14 @@ pub(super) struct Guard<T: RealField + Copy> {
 /// rounding of `t + j dt` against `t_prev + (j + 1) dt`).
 #[derive(Debug, Clone)]
 pub(super) struct PlanCache<T: RealField + Copy> {
-    /// Sample `j` (at `t_s + j dt`) lives at `ring[(head + j) % horizon]`.
+    /// Sample `j` (at `t + j dt`) lives at `ring[(head + j) % horizon]`.
     pub(super) ring: [Vector2<T>; MAX_HORIZON],
     /// The roll samples alike, kept with a second telescope only (roll is
     /// not guarded with one).
     pub(super) roll_ring: [T; MAX_HORIZON],
     pub(super) head: usize,
     /// Step time the ring was built for.
-    pub(super) t_s: Option<f64>,
+    pub(super) t: Option<Instant>,
 }
 
 impl<T: RealField + Copy> PlanCache<T> {
@@ -59,7 +63,7 @@ impl<T: RealField + Copy> PlanCache<T> {
             ring: [Vector2::zeros(); MAX_HORIZON],
             roll_ring: [T::zero(); MAX_HORIZON],
             head: 0,
-            t_s: None,
+            t: None,
         }
     }
 }
@@ -68,7 +72,7 @@ impl<T: RealField + Copy> Guard<T> {
     /// The plan moved in time (a late start, a step flown with nothing):
     /// the cache is rebuilt at the next guarded step.
     pub(super) fn forget_plan(&mut self) {
-        self.plan_cache.t_s = None;
+        self.plan_cache.t = None;
     }
 
     /// The planned pitch/yaw excitation of the step the cache was last
@@ -100,24 +104,24 @@ impl<T: RealField + Copy> Guard<T> {
             .take(horizon)
     }
 
-    /// Bring the plan cache to the step at `t_s`: shift by one sample when
-    /// `t_s` is the previous step plus `dt` (to 1e-6 dt), else rebuild.
+    /// Bring the plan cache to the step at `t`: shift by one sample when
+    /// `t` is the previous step plus `dt` (to 1e-6 dt), else rebuild.
     /// `alpha` is the excitation acceleration held over the step starting
-    /// at a time, rad/s^2 (the maneuver's plan as flown).
-    pub(super) fn refresh_plan(&mut self, t_s: f64, alpha: &impl Fn(f64) -> Vector3<T>) {
+    /// at a time, rad/s^2 (the maneuver's plan as flown). The sample times
+    /// `t + j dt` are [`Instant::after`]'s: integer nanoseconds in f32.
+    pub(super) fn refresh_plan(&mut self, t: Instant, alpha: &impl Fn(Instant) -> Vector3<T>) {
         let h = self.horizon.min(MAX_HORIZON);
         if h == 0 {
             return;
         }
-        let dt = self.dt_s;
-        let next = self
-            .plan_cache
-            .t_s
-            .is_some_and(|tp| libm::fabs(t_s - (tp + dt)) <= 1e-6 * dt);
+        let dt = self.dt;
+        let next = self.plan_cache.t.is_some_and(|tp| t.follows::<T>(tp, dt));
+        // `h` is at most MAX_HORIZON, so the conversions cannot fail.
+        let steps = |j: usize| u32::try_from(j).unwrap_or(0);
         if next {
             // The slot of the old sample 0 takes the new last sample.
             let slot = self.plan_cache.head;
-            let a = alpha(t_s + dt * (h - 1) as f64);
+            let a = alpha(t.after::<T>(dt, steps(h - 1)));
             if let Some(r) = self.plan_cache.ring.get_mut(slot) {
                 *r = Vector2::new(a.y, a.z);
             }
@@ -129,7 +133,7 @@ impl<T: RealField + Copy> Guard<T> {
             self.plan_cache.head = if slot + 1 >= h { 0 } else { slot + 1 };
         } else {
             for j in 0..h {
-                let a = alpha(t_s + dt * j as f64);
+                let a = alpha(t.after::<T>(dt, steps(j)));
                 if let Some(r) = self.plan_cache.ring.get_mut(j) {
                     *r = Vector2::new(a.y, a.z);
                 }
@@ -139,7 +143,7 @@ impl<T: RealField + Copy> Guard<T> {
             }
             self.plan_cache.head = 0;
         }
-        self.plan_cache.t_s = Some(t_s);
+        self.plan_cache.t = Some(t);
     }
 
     /// The second telescope for the guard, in `T`.
@@ -161,8 +165,8 @@ impl<T: RealField + Copy> Guard<T> {
         &mut self,
         next: &[AxisLoop<T>; 3],
         alpha_exc: &Vector3<T>,
-        t_s: f64,
-        alpha: &impl Fn(f64) -> Vector3<T>,
+        t: Instant,
+        alpha: &impl Fn(Instant) -> Vector3<T>,
     ) -> mpc::MpcDecision<T> {
         let full = if self.hold_only { T::zero() } else { T::one() };
         let mut decision = mpc::MpcDecision {
@@ -173,7 +177,7 @@ impl<T: RealField + Copy> Guard<T> {
             stopped: false,
         };
         if let (Some(beam2), true) = (self.beam2(), self.guarded()) {
-            self.refresh_plan(t_s, alpha);
+            self.refresh_plan(t, alpha);
             let model = axis_models(next);
             let plan = self
                 .cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.horizon)
@@ -192,7 +196,7 @@ impl<T: RealField + Copy> Guard<T> {
             );
         }
         if self.mpc_enabled && !self.hold_only {
-            self.refresh_plan(t_s, alpha);
+            self.refresh_plan(t, alpha);
             let model = pitch_yaw_models(next);
             // Sample 0 is the excitation applied this step; the rest come
             // from the ring in time order.
@@ -259,7 +263,7 @@ impl<T: RealField + Copy> Guard<T> {
         Vector3::new(ex, ey, ez)
     }
 
-    /// The MPC decision of the step at `t_s` and the excitation it lets
+    /// The MPC decision of the step at `t` and the excitation it lets
     /// through; a pause (not holding) stops the excitation whatever the
     /// guard found, but for roll's with `roll_on` ([`roll_flies`]).
     pub(super) fn step(
@@ -267,11 +271,11 @@ impl<T: RealField + Copy> Guard<T> {
         next: &[AxisLoop<T>; 3],
         pause: bool,
         roll_on: bool,
-        t_s: f64,
-        alpha: &impl Fn(f64) -> Vector3<T>,
+        t: Instant,
+        alpha: &impl Fn(Instant) -> Vector3<T>,
     ) -> (mpc::MpcDecision<T>, Vector3<T>) {
-        let alpha_exc = paused_alpha(self.hold_only, pause, roll_on, || alpha(t_s));
-        let mut decision = self.decision(next, &alpha_exc, t_s, alpha);
+        let alpha_exc = paused_alpha(self.hold_only, pause, roll_on, || alpha(t));
+        let mut decision = self.decision(next, &alpha_exc, t, alpha);
         if pause && !self.hold_only {
             decision.stopped = true;
             decision.scale = T::zero();
@@ -377,10 +381,11 @@ mod tests {
         Channel, ExcitationPlan, Maneuver, ManeuverConfig, ManeuverError, Waveform,
     };
 
-    #[test]
-    fn cached_plan_is_the_plan_recomputed_from_scratch() -> Result<(), ManeuverError> {
-        // Three cosines with incommensurate periods, switched on at
-        // different times; steps in sequence, then a time jump (rebuild).
+    /// Three cosines with incommensurate periods, switched on at
+    /// different times; steps in sequence, then a time jump (rebuild).
+    /// Each cached sample against the plan sampled afresh at `t + j dt`,
+    /// within `rel` of it.
+    fn check_cache<T: RealField + Copy>(rel: f64) -> Result<(), ManeuverError> {
         let cos = |amplitude: f64, period_s: f64, start_s: f64| Channel {
             waveform: Waveform::Cosine,
             amplitude,
@@ -394,30 +399,47 @@ mod tests {
             cos(1e-4, 1.7, 0.35),
             cos(8e-5, 1.27, 2.0),
         ];
-        let mut m = Maneuver::<f64>::new(&ManeuverConfig::paper(plan))?;
+        let mut m = Maneuver::<T>::new(&ManeuverConfig::paper(plan))?;
         let h = m.guard.horizon;
         // The plan alone, from a copy: the guard's cache is what changes.
         let flown = m.clone();
-        let alpha = |t: f64| flown.excitation_alpha(t);
+        let alpha = |t: Instant| flown.excitation_alpha(t);
         assert!(h > 2);
         let times = (0..200)
             .map(|k| f64::from(k) * 0.1)
             .chain([50.0, 50.1, 50.2]);
-        for t in times {
+        for t_s in times {
+            let t = Instant::from_s(t_s);
             m.guard.refresh_plan(t, &alpha);
             let a0 = alpha(t);
-            let got: heapless::Vec<Vector2<f64>, MAX_HORIZON> =
+            let got: heapless::Vec<Vector2<T>, MAX_HORIZON> =
                 m.guard.cached_plan(Vector2::new(a0.y, a0.z), h).collect();
             assert_eq!(got.len(), h);
             for (j, g) in got.iter().enumerate() {
-                let a = alpha(t + 0.1 * j as f64);
-                let want = Vector2::new(a.y, a.z);
+                let a = alpha(Instant::from_s(t_s + 0.1 * j as f64));
+                let (gy, gz) = (crate::math::to_f64(g.x), crate::math::to_f64(g.y));
+                let (wy, wz) = (crate::math::to_f64(a.y), crate::math::to_f64(a.z));
+                let err = ((gy - wy).powi(2) + (gz - wz).powi(2)).sqrt();
+                let norm = (wy * wy + wz * wz).sqrt();
                 assert!(
-                    (g - want).norm() <= 1e-9 * want.norm() + 1e-30,
-                    "t {t} j {j}: {g} vs {want}"
+                    err <= rel * norm + 1e-30,
+                    "t {t_s} j {j}: {gy} {gz} vs {wy} {wz}"
                 );
             }
         }
         Ok(())
+    }
+
+    #[test]
+    fn cached_plan_is_the_plan_recomputed_from_scratch() -> Result<(), ManeuverError> {
+        check_cache::<f64>(1e-9)
+    }
+
+    /// In f32 the sample times are whole nanoseconds, and `t + j dt` in
+    /// integers is the time `t + j dt` read afresh: the same sample, bit
+    /// for bit.
+    #[test]
+    fn cached_plan_in_f32_is_the_plan_recomputed_bit_for_bit() -> Result<(), ManeuverError> {
+        check_cache::<f32>(0.0)
     }
 }

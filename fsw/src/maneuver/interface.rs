@@ -10,6 +10,7 @@ use super::allocation::{AllocationError, ThrusterSpec, MAX_THRUSTERS};
 use super::excitation::ExcitationPlan;
 use super::fdir;
 use crate::math::to_f64;
+use crate::time::Instant;
 use nalgebra::RealField;
 
 /// Configuration of the maneuver (SI units, f64 at this boundary).
@@ -87,6 +88,9 @@ pub struct ManeuverConfig {
 pub struct ManeuverInput {
     /// Sample time since scenario start, s.
     pub t_s: f64,
+    /// The same time in whole nanoseconds (the sensor frame's own count):
+    /// what the f32 build does its time arithmetic in.
+    pub t_ns: i64,
     /// Gyro, body, rad/s: too noisy for a nrad loop, it measures an
     /// axis' rate only while the axis' angle sensor is out.
     pub gyro_rad_s: [f64; 3],
@@ -118,6 +122,16 @@ pub struct ManeuverInput {
     /// What the thrusters flew over the step this sample closes and the
     /// ones before it, newest first.
     pub flown: [protocol::Flown; protocol::FLOWN_HISTORY],
+}
+
+impl ManeuverInput {
+    /// The sample time as an [`Instant`].
+    pub fn at(&self) -> Instant {
+        Instant {
+            s: self.t_s,
+            ns: self.t_ns,
+        }
+    }
 }
 
 /// One control step's output (command frame), f64 at the boundary.

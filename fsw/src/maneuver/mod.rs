@@ -42,6 +42,7 @@ mod tube;
 use nalgebra::{Matrix3, RealField, Vector3};
 
 use crate::math::{all_finite, lit, quat_from_scalar_last, to_f64, vec3_from_f64, vec3_to_f64};
+use crate::time::{missed_steps_ns, ns_from_s, single, Instant};
 pub use allocation::{
     default_layout, AllocationError, Allocator, ThrusterSpec, WarmStart, MAX_THRUSTERS,
 };
@@ -53,6 +54,7 @@ use guard::{Guard, PlanCache};
 use interface::thrusts_f64;
 pub use interface::{ManeuverConfig, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand};
 pub use link::missed_steps;
+pub(crate) use link::MAX_CATCH_UP_S;
 use link::{LinkRecovery, Planned};
 pub use observers::RESUME_SETTLE_S;
 use observers::{ObserverStep, Observers};
@@ -86,7 +88,20 @@ pub struct Maneuver<T: RealField + Copy> {
     predict: CommandPrediction<T>,
 }
 
-/// Excitation acceleration held over the step starting at `t_s`, rad/s^2,
+/// [`missed_steps`] between two sensor frames' times, ns: in f64 on their
+/// seconds (the f64 build's numbers as they were), in f32 in integer
+/// nanoseconds ([`missed_steps_ns`]), with no software double.
+pub fn missed_steps_between<T>(t_last_ns: u64, t_ns: u64, dt_s: f64) -> u32 {
+    if single::<T>() {
+        let ns = |t: u64| i64::try_from(t).unwrap_or(i64::MAX);
+        let (dt_ns, max_ns) = (ns_from_s(dt_s), ns_from_s(MAX_CATCH_UP_S));
+        missed_steps_ns(ns(t_last_ns), ns(t_ns), dt_ns, max_ns)
+    } else {
+        missed_steps(t_last_ns as f64 * 1e-9, t_ns as f64 * 1e-9, dt_s)
+    }
+}
+
+/// Excitation acceleration held over the step starting at `t`, rad/s^2,
 /// of the plan `plan` run `plan_delay_s` behind the clock: the torque
 /// over the inertia (`j_inv` its inverse). The waveform is sampled at the
 /// middle of the step: a left-point zero-order hold of a cosine carries a
@@ -97,9 +112,9 @@ fn excitation_alpha_at<T: RealField + Copy>(
     plan: &ExcitationPlan,
     plan_delay_s: f64,
     dt_s: f64,
-    t_s: f64,
+    t: Instant,
 ) -> Vector3<T> {
-    *j_inv * plan.torque_mid_step::<T>(t_s, plan_delay_s, dt_s)
+    *j_inv * plan.torque_mid_step::<T>(t, plan_delay_s, dt_s)
 }
 
 impl<T: RealField + Copy> Maneuver<T> {
@@ -148,6 +163,7 @@ impl<T: RealField + Copy> Maneuver<T> {
                 mpc_enabled: cfg.mpc_enabled,
                 hold_only: cfg.hold_only,
                 dt_s: cfg.dt_s,
+                dt: Instant::from_s(cfg.dt_s),
                 beam2_f64,
                 plan_cache: PlanCache::empty(),
             },
@@ -190,31 +206,31 @@ impl<T: RealField + Copy> Maneuver<T> {
         )
     }
 
-    /// Excitation acceleration held over the step starting at `t_s`
+    /// Excitation acceleration held over the step starting at `t`
     /// ([`excitation_alpha_at`]).
-    fn excitation_alpha(&self, t_s: f64) -> Vector3<T> {
+    fn excitation_alpha(&self, t: Instant) -> Vector3<T> {
         excitation_alpha_at(
             &self.j_inv,
             &self.cfg_plan,
             self.link.plan_delay_s,
             self.dt_s,
-            t_s,
+            t,
         )
     }
 
-    /// The guard's part of the step at `t_s` ([`Guard::step`]), with the
+    /// The guard's part of the step at `t` ([`Guard::step`]), with the
     /// plan as flown.
     fn guarded_step(
         &mut self,
         next: &[AxisLoop<T>; 3],
         pause: bool,
         roll_on: bool,
-        t_s: f64,
+        t: Instant,
     ) -> (mpc::MpcDecision<T>, Vector3<T>) {
         let (j_inv, plan) = (&self.j_inv, &self.cfg_plan);
         let (plan_delay_s, dt_s) = (self.link.plan_delay_s, self.dt_s);
-        let alpha = |t: f64| excitation_alpha_at(j_inv, plan, plan_delay_s, dt_s, t);
-        self.guard.step(next, pause, roll_on, t_s, &alpha)
+        let alpha = |t: Instant| excitation_alpha_at(j_inv, plan, plan_delay_s, dt_s, t);
+        self.guard.step(next, pause, roll_on, t, &alpha)
     }
 
     /// One control step. On error nothing changes (but for the plan
@@ -277,11 +293,12 @@ impl<T: RealField + Copy> Maneuver<T> {
             sensor_pause,
             fault_t_s.is_some(),
         );
-        let (decision, exc) = self.guarded_step(&next, pause, roll_on, input.t_s);
+        let now = input.at();
+        let (decision, exc) = self.guarded_step(&next, pause, roll_on, now);
         self.link.recover_until_s = recover_until_s;
         let gyro_torque = self.gyroscopic_torque(&next, &uq);
-        let wanted = self.wanted_wrench(&next, &exc, pause, fault_t_s, input.t_s, gyro_torque);
-        let (realloc, al) = self.allocate_step(new_fault.as_ref(), input.t_s, &wanted)?;
+        let wanted = self.wanted_wrench(&next, &exc, pause, fault_t_s, now, gyro_torque);
+        let (realloc, al) = self.allocate_step(new_fault.as_ref(), now, &wanted)?;
         let applied = self.j_inv * (al.torque_nm - gyro_torque);
         let history_step = ObserverStep::new(input.t_s, &sensed, &monitor, &next, applied);
         for ((ax, a_app), a_exc) in next.iter_mut().zip(applied.iter()).zip(exc.iter()) {
@@ -295,7 +312,7 @@ impl<T: RealField + Copy> Maneuver<T> {
                 pause,
                 roll_on,
                 fault_t_s,
-                t_s: input.t_s + self.dt_s,
+                t: self.next_time(input),
                 gyro_torque,
                 alloc,
                 stuck,
@@ -317,6 +334,15 @@ impl<T: RealField + Copy> Maneuver<T> {
         Ok(out)
     }
 
+    /// The next step's time: its seconds for the recovery's comparisons
+    /// (f64 in both builds), its nanoseconds for the f32 excitation.
+    fn next_time(&self, input: &ManeuverInput) -> Instant {
+        Instant {
+            s: input.t_s + self.dt_s,
+            ns: input.t_ns.saturating_add(self.guard.dt.ns),
+        }
+    }
+
     /// This step's thrusts for the wanted wrench `(force, torque)`, with
     /// the noise weights of its windows and the allocator a new fault
     /// leaves, built aside ([`FaultResponse::fault_allocator`]) and returned
@@ -324,10 +350,10 @@ impl<T: RealField + Copy> Maneuver<T> {
     fn allocate_step(
         &mut self,
         new_fault: Option<&fdir::Detection>,
-        t_s: f64,
+        t: Instant,
         (wanted_force, wanted_torque): &(Vector3<T>, Vector3<T>),
     ) -> Result<(Option<fault::Realloc<T>>, allocation::Allocation<T>), ManeuverError> {
-        self.set_weights(t_s);
+        self.set_weights(t);
         // Only a new fault changes the allocator; it is built aside so that
         // an error leaves the old one in place.
         let realloc = self.fault.fault_allocator(&self.alloc, new_fault)?;
@@ -357,13 +383,13 @@ impl<T: RealField + Copy> Maneuver<T> {
         n: &NextInputs<'_, T>,
     ) -> Result<(Planned<T>, allocation::Allocation<T>), ManeuverError> {
         let alpha_exc = guard::paused_alpha(self.hold_only, n.pause, n.roll_on, || {
-            self.excitation_alpha(n.t_s)
+            self.excitation_alpha(n.t)
         });
         let exc = self
             .guard
             .excitation(predicted, &alpha_exc, n.decision, n.pause && !n.roll_on);
         let (wanted_force, wanted_torque) =
-            self.wanted_wrench(predicted, &exc, n.pause, n.fault_t_s, n.t_s, n.gyro_torque);
+            self.wanted_wrench(predicted, &exc, n.pause, n.fault_t_s, n.t, n.gyro_torque);
         let al = self.predict.allocate(n, &wanted_force, &wanted_torque)?;
         let planned = Planned::of(self.j_inv * (al.torque_nm - n.gyro_torque), exc, &al);
         Ok((planned, al))
@@ -379,27 +405,27 @@ impl<T: RealField + Copy> Maneuver<T> {
         exc: &Vector3<T>,
         pause: bool,
         fault_t_s: Option<f64>,
-        t_s: f64,
+        t: Instant,
         gyro_torque: Vector3<T>,
     ) -> (Vector3<T>, Vector3<T>) {
-        let acc = self.commanded_accel(next, exc, fault_t_s, t_s);
+        let acc = self.commanded_accel(next, exc, fault_t_s, t.s);
         let wanted_torque = self.j * acc + gyro_torque;
         let wanted_force = if pause {
             Vector3::zeros()
         } else {
-            self.planned_force(t_s)
+            self.planned_force(t)
         };
         (wanted_force, wanted_torque)
     }
 
     /// The noise weights of the windows running over this step (none when
     /// holding), given to the allocator when they change.
-    fn set_weights(&mut self, t_s: f64) {
+    fn set_weights(&mut self, t: Instant) {
         let w = if self.hold_only {
             [0.0; 3]
         } else {
             self.cfg_plan
-                .noise_weights_mid_step::<T>(t_s, self.link.plan_delay_s, self.dt_s)
+                .noise_weights_mid_step::<T>(t, self.link.plan_delay_s, self.dt_s)
         };
         if w != self.weights {
             self.alloc.set_noise_weights(&w);
@@ -490,12 +516,12 @@ impl<T: RealField + Copy> Maneuver<T> {
 
     /// The force excitation is sampled at mid-step, like the torque one
     /// ([`excitation_alpha_at`]), and is off when holding.
-    fn planned_force(&self, t_s: f64) -> Vector3<T> {
+    fn planned_force(&self, t: Instant) -> Vector3<T> {
         if self.hold_only {
             Vector3::zeros()
         } else {
             self.cfg_plan
-                .force_mid_step(t_s, self.link.plan_delay_s, self.dt_s)
+                .force_mid_step(t, self.link.plan_delay_s, self.dt_s)
         }
     }
 

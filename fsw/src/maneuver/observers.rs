@@ -486,6 +486,7 @@ mod tests {
             let g = [x[0][1], x[1][1]].map(|w| w + cfg.gyro_noise_rad_s * n());
             let input = ManeuverInput {
                 t_s: f64::from(k) * dt,
+                t_ns: crate::time::ns_from_s(f64::from(k) * dt),
                 gyro_rad_s: [0.0, g[0], g[1]],
                 gyro_valid: gyro,
                 tilt_rad: tilt,

@@ -30,8 +30,8 @@ pub(super) struct NextInputs<'a, T: RealField + Copy> {
     /// Roll's excitation flies through the pause (`guard::roll_flies`).
     pub(super) roll_on: bool,
     pub(super) fault_t_s: Option<f64>,
-    /// The step the command is for, s.
-    pub(super) t_s: f64,
+    /// The step the command is for.
+    pub(super) t: crate::time::Instant,
     pub(super) gyro_torque: Vector3<T>,
     pub(super) alloc: &'a Allocator<T>,
     pub(super) stuck: (Vector3<T>, Vector3<T>),

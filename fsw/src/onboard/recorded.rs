@@ -1,7 +1,9 @@
 //! Estimation-only mode ([`Onboard::estimation_only`]): the onboard loop
 //! on recorded telemetry, the estimator fed with the commands that flew.
 
-use super::{flew_over_step, missed_steps, Applied, Onboard, OnboardError, Replies, MAX_THRUSTERS};
+use super::{
+    flew_over_step, missed_steps_between, Applied, Onboard, OnboardError, Replies, MAX_THRUSTERS,
+};
 use nalgebra::RealField;
 use protocol::{command_flags, health, CommandFrame, Mode, SensorFrame};
 
@@ -20,7 +22,7 @@ impl<T: RealField + Copy> Onboard<T> {
         let t_s = s.t_ns as f64 * 1e-9;
         let missed = a
             .last_t_ns
-            .map(|t| missed_steps(t as f64 * 1e-9, t_s, a.dt_s));
+            .map(|t| missed_steps_between::<T>(t, s.t_ns, a.dt_s));
         let flew = flew_over_step(a, &s.flown, missed);
         a.last_t_ns = Some(s.t_ns);
         a.last_seq = Some(s.seq);
@@ -57,7 +59,7 @@ impl<T: RealField + Copy> Onboard<T> {
                 *o = *f;
             }
             let (force_n, torque_nm, n_firing) = a.maneuver.commanded_wrench(&thrust_n);
-            Applied::of(thrust_n, torque_nm, force_n, n_firing, &a.thruster_dirs)
+            Applied::of(thrust_n, torque_nm, force_n, n_firing)
         };
         let applied = recorded(&c.thrust_n);
         let next = (!c.next_thrust_n.is_empty()).then(|| recorded(&c.next_thrust_n));
