@@ -96,6 +96,9 @@ pub struct Meter {
     steps: u32,
     sum_ticks: u64,
     max_ticks: u32,
+    /// The control step (from 1) that took `max_ticks`, the first if tied:
+    /// which step to trace for the worst case.
+    max_step: u32,
     min_ticks: u32,
 }
 
@@ -121,6 +124,7 @@ impl Meter {
             steps: 0,
             sum_ticks: 0,
             max_ticks: 0,
+            max_step: 0,
             min_ticks: u32::MAX,
         }
     }
@@ -158,7 +162,10 @@ impl Meter {
         }
         self.steps += 1;
         self.sum_ticks += u64::from(ticks);
-        self.max_ticks = self.max_ticks.max(ticks);
+        if ticks > self.max_ticks {
+            self.max_ticks = ticks;
+            self.max_step = self.steps;
+        }
         self.min_ticks = self.min_ticks.min(ticks);
         if self.steps.is_multiple_of(REPORT_EVERY) {
             self.report();
@@ -178,7 +185,7 @@ impl Meter {
         };
         let at_least = |clipped: bool| if clipped { ">=" } else { "" };
         hprintln!(
-            "cost: steps {} instructions/step mean {} max {} min {} stack high-water {}{} bytes configuring {}{} stepping {}{} configure-instructions {}",
+            "cost: steps {} instructions/step mean {} max {} min {} stack high-water {}{} bytes configuring {}{} stepping {}{} configure-instructions {} max-step {}",
             self.steps,
             mean,
             self.instructions(u64::from(self.max_ticks)),
@@ -189,7 +196,8 @@ impl Meter {
             setup.0,
             at_least(stepping.1),
             stepping.0,
-            self.instructions(self.configure_ticks)
+            self.instructions(self.configure_ticks),
+            self.max_step
         );
     }
 }

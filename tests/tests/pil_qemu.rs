@@ -307,7 +307,7 @@ fn fsw_cost_figures() {
             "FSW-COST {float} steps {} instructions_per_step_mean {} instructions_per_step_max {} \
              instructions_per_step_min {} stack_high_water_bytes {}{} \
              stack_high_water_configuring_bytes {} stack_high_water_stepping_bytes {} \
-             configure_instructions {}",
+             configure_instructions {} instructions_per_step_max_at_step {}",
             c.steps,
             c.instructions_mean,
             c.instructions_max,
@@ -316,7 +316,8 @@ fn fsw_cost_figures() {
             c.stack_bytes,
             part(c.stack_configuring_bytes),
             part(c.stack_stepping_bytes),
-            part(c.configure_instructions)
+            part(c.configure_instructions),
+            part(c.max_step)
         );
     }
 }

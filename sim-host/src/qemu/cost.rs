@@ -40,6 +40,9 @@ pub struct CostFigures {
     /// configuration, and so a restart's recovery); `None` from a firmware
     /// that does not report it.
     pub configure_instructions: Option<u64>,
+    /// The control step (from 1) that took `instructions_max`; `None` from
+    /// a firmware that does not report it.
+    pub max_step: Option<u64>,
 }
 
 /// The last report line of a `cost` build's semihosting output.
@@ -67,6 +70,7 @@ pub fn parse_cost(console: &str) -> Option<CostFigures> {
         stack_configuring_bytes: part("configuring"),
         stack_stepping_bytes: part("stepping"),
         configure_instructions: num("configure-instructions"),
+        max_step: num("max-step"),
     })
 }
 
@@ -137,7 +141,7 @@ mod tests {
     fn the_last_report_is_read_with_its_parts_of_the_stack() {
         let console = "cost: calibration 50000 ticks per 1000002 instructions\n\
             cost: steps 100 instructions/step mean 5 max 9 min 1 stack high-water 700 bytes configuring 700 stepping 400\n\
-            cost: steps 200 instructions/step mean 6 max 10 min 1 stack high-water 800 bytes configuring 700 stepping >=800 configure-instructions 123456789\n";
+            cost: steps 200 instructions/step mean 6 max 10 min 1 stack high-water 800 bytes configuring 700 stepping >=800 configure-instructions 123456789 max-step 137\n";
         let c = parse_cost(console);
         assert!(c.is_some());
         let Some(c) = c else { return };
@@ -149,6 +153,12 @@ mod tests {
         assert_eq!(c.stack_configuring_bytes, Some(700));
         assert_eq!(c.stack_stepping_bytes, Some(800));
         assert_eq!(c.configure_instructions, Some(123_456_789));
+        assert_eq!(c.max_step, Some(137));
+        // An older firmware's report has no step of the maximum.
+        let old = parse_cost(
+            "cost: steps 100 instructions/step mean 5 max 9 min 1 stack high-water 700 bytes",
+        );
+        assert_eq!(old.map(|c| c.max_step), Some(None));
     }
 
     #[test]
