@@ -19,8 +19,7 @@
 use crate::config::{estimator_config, fit_plan_to_thrusters, maneuver_config, UnflyableConfig};
 use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, EstimatorInput};
 use crate::maneuver::{
-    missed_steps, Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand,
-    MAX_THRUSTERS,
+    missed_steps, Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, MAX_THRUSTERS,
 };
 use nalgebra::RealField;
 use protocol::{
@@ -29,6 +28,8 @@ use protocol::{
 };
 
 mod recorded;
+mod reply;
+use reply::{command_frame, fault_frame};
 
 /// Why a frame could not be acted on. The onboard state is unchanged by a
 /// frame that returns an error.
@@ -275,6 +276,7 @@ impl<T: RealField + Copy> Onboard<T> {
                 new_fault: None,
                 fault_hold: false,
                 next: None,
+                fallback_thrust_n: None,
             },
             last_t_ns: None,
             last_seq: None,
@@ -492,6 +494,9 @@ fn flew_over_step<T: RealField + Copy>(
         (None | Some(0), Flown::Command) => a.applied?,
         (None | Some(0), Flown::Next) => a.applied_alt.unwrap_or(nothing),
         (Some(1), Flown::Next | Flown::Command) => a.applied_next.unwrap_or(nothing),
+        // A brake or a hold: the estimator was not told its wrench, and
+        // the few samples it closes are left out.
+        (_, Flown::Brake | Flown::Hold) => return None,
         _ => nothing,
     })
 }
@@ -521,66 +526,6 @@ fn firing_axes(thrust_n: &[f64], thruster_dirs: &[[f64; 3]]) -> [f64; 3] {
         }
     }
     firing_axes
-}
-
-/// The wire carries only the thrusters of the layout, and the mode says
-/// whether the calibration is still on (a secondary only ever holds).
-fn command_frame(
-    s: &SensorFrame,
-    role: Role,
-    out: &ManeuverOutput,
-    excitation_scale: f64,
-    flags: u8,
-) -> CommandFrame {
-    let mode = match (role, out.excitation_stopped) {
-        (Role::Secondary, _) => Mode::Hold,
-        (Role::Primary, true) => Mode::ExcitationStopped,
-        (Role::Primary, false) => Mode::Calibrate,
-    };
-    let n = usize::from(out.n_thrusters).min(MAX_THRUSTERS);
-    let layout = |t: &[f64; MAX_THRUSTERS]| {
-        heapless::Vec::from_slice(t.get(..n).unwrap_or(&[])).unwrap_or_default()
-    };
-    let thrust_n = layout(&out.thrust_n);
-    let next_thrust_n = out
-        .next
-        .as_ref()
-        .map(|c: &NextCommand| layout(&c.thrust_n))
-        .unwrap_or_default();
-    CommandFrame {
-        seq: s.seq,
-        t_ns: s.t_ns,
-        mode,
-        thrust_n,
-        next_thrust_n,
-        excitation_scale,
-        flags,
-    }
-}
-
-/// The wire's report of a fault isolated at the step of sensor frame `s`.
-fn fault_frame(s: &SensorFrame, d: &crate::maneuver::fdir::Detection) -> FaultFrame {
-    FaultFrame {
-        seq: s.seq,
-        t_ns: s.t_ns,
-        onset_t_ns: seconds_to_ns(d.onset_t_s),
-        detected_t_ns: seconds_to_ns(d.detected_t_s),
-        kind: d.kind,
-        thruster: d.thruster.unwrap_or(u8::MAX),
-        magnitude: d.magnitude,
-    }
-}
-
-/// Non-negative seconds to whole nanoseconds (saturating; NaN gives 0).
-fn seconds_to_ns(t_s: f64) -> u64 {
-    let ns = libm::round(t_s * 1e9);
-    if ns >= u64::MAX as f64 {
-        u64::MAX
-    } else if ns > 0.0 {
-        ns as u64
-    } else {
-        0
-    }
 }
 
 /// The wire's health word: the bits held since the last estimate plus
@@ -751,6 +696,8 @@ impl<T: RealField + Copy> Responder<T> {
                             mode: Mode::Idle,
                             thrust_n: heapless::Vec::new(),
                             next_thrust_n: heapless::Vec::new(),
+                            brake_thrust_n: heapless::Vec::new(),
+                            hold_thrust_n: heapless::Vec::new(),
                             excitation_scale: 0.0,
                             flags: command_flags::INPUT_REJECTED | needs_config,
                         }),

@@ -13,7 +13,7 @@ use serde::de::DeserializeOwned;
 use serde::Serialize;
 
 /// Protocol version byte; bump it with every change to the wire format.
-pub const PROTOCOL_VERSION: u8 = 8;
+pub const PROTOCOL_VERSION: u8 = 9;
 
 #[cfg(not(feature = "fast-crc"))]
 const CRC32: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);

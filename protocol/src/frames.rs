@@ -73,12 +73,15 @@ pub const FLOWN_HISTORY: usize = 4;
 
 /// What the thrusters flew over a control step. A command answers the
 /// sensor frame of its step and flies over that step; when none has come
-/// by then (lost on the link), the thruster electronics fly the
-/// `next_thrust_n` the command before gave for exactly this step, and
-/// after that nothing (zero thrust) until a command comes: a held command
-/// is the "last safe one" only for the step it was computed for (with an
-/// excitation that alternates every step, holding the last command flew
-/// the same half of the couple twice and took the beam to 120 nrad).
+/// by then (lost on the link), the thruster electronics fly the fallback
+/// of the last command they took, by the steps since it (its age): at age
+/// 1 its `next_thrust_n`, at ages 2 to [`BRAKE_STEPS`] + 1 its
+/// `brake_thrust_n`, up to age [`FALLBACK_STEPS`] its `hold_thrust_n`,
+/// and after that nothing (zero
+/// thrust) until a command comes. A held command is the "last safe one"
+/// only for the step it was computed for (with an excitation that
+/// alternates every step, holding the last command flew the same half of
+/// the couple twice and took the beam to 120 nrad).
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Flown {
     /// The command that answered the step's own sensor frame.
@@ -88,7 +91,24 @@ pub enum Flown {
     Next,
     /// No thrust.
     Nothing,
+    /// The `brake_thrust_n` of the command 2 to [`BRAKE_STEPS`] + 1 steps
+    /// before.
+    Brake,
+    /// The `hold_thrust_n` of the last command taken, [`BRAKE_STEPS`] + 2
+    /// to [`FALLBACK_STEPS`] steps before.
+    Hold,
 }
+
+/// Steps a command's brake flies ([`Flown::Brake`]): two, because the
+/// excitation builds its rate over two steps of one sign at up to the
+/// authority of a pure couple (2e-4 N m on every axis of the paper's
+/// layout), and taking it out in one step asked for twice that (the
+/// brake cut short, the beam at 10.7 nrad on `fault-link-noise`).
+pub const BRAKE_STEPS: u32 = 2;
+
+/// The last step after a command that its fallback covers, should every
+/// command after it be lost ([`Flown`]): 5 s at 10 Hz.
+pub const FALLBACK_STEPS: u32 = 50;
 
 /// What the flight software is doing.
 #[derive(Serialize, Deserialize, Debug, Clone, Copy, PartialEq, Eq)]
@@ -143,6 +163,19 @@ pub struct CommandFrame {
     /// ([`Flown::Next`]): the plan's next excitation and the feedback on
     /// the predicted state, N, each in [0, max]; empty: nothing.
     pub next_thrust_n: Vec<f64, MAX_THRUSTERS>,
+    /// What to fly two and three steps after ([`BRAKE_STEPS`]), should
+    /// the commands of the steps after this one not come
+    /// ([`Flown::Brake`]): the excitation off and the body's predicted
+    /// rate from the line of sight taken out over those steps, the
+    /// disturbance and the gyroscopic torque fed forward, N.
+    /// Single precision: 6e-12 N of rounding at the 1e-4 N a thruster
+    /// gives, against its 3e-7 N of noise, for half the bytes.
+    pub brake_thrust_n: Vec<f32, MAX_THRUSTERS>,
+    /// What to fly from four to [`FALLBACK_STEPS`] steps after, should
+    /// every command after this one be lost ([`Flown::Hold`]): the body
+    /// held at rest, the disturbance and the gyroscopic torque fed
+    /// forward, N, single precision.
+    pub hold_thrust_n: Vec<f32, MAX_THRUSTERS>,
     /// Excitation scale applied by the MPC, 0..=1.
     pub excitation_scale: f64,
     /// Bits of [`command_flags`].
@@ -380,6 +413,7 @@ impl Frame {
 // 1, u16 as a varint of at most 3, u32 at most 5, u64 at most 10, enum
 // variant tags as varints (1 byte below 128), sequence lengths as varints.
 const F64: usize = 8;
+const F32: usize = 4;
 const U8: usize = 1;
 const U16: usize = 3;
 const U32: usize = 5;
@@ -390,8 +424,13 @@ const LEN16: usize = 1;
 /// Largest postcard payload of a [`SensorFrame`], bytes.
 pub const SENSOR_MAX_PAYLOAD: usize = U32 + U64 + 17 * F64 + U8 + FLOWN_HISTORY * TAG;
 /// Largest postcard payload of a [`CommandFrame`], bytes.
-pub const COMMAND_MAX_PAYLOAD: usize =
-    U32 + U64 + TAG + 2 * (LEN16 + MAX_THRUSTERS * F64) + F64 + U8;
+pub const COMMAND_MAX_PAYLOAD: usize = U32
+    + U64
+    + TAG
+    + 2 * (LEN16 + MAX_THRUSTERS * F64)
+    + 2 * (LEN16 + MAX_THRUSTERS * F32)
+    + F64
+    + U8;
 const MODEL_ESTIMATE: usize = 6 * F64;
 /// Largest postcard payload of an [`EstimateFrame`], bytes.
 pub const ESTIMATE_MAX_PAYLOAD: usize =

@@ -29,12 +29,16 @@ fn command() -> CommandFrame {
         let _ = thrust_n.push(1.0e-6 * f64::from(k));
     }
     let next_thrust_n = thrust_n.iter().rev().copied().collect();
+    let brake_thrust_n = thrust_n.iter().map(|f| (0.5 * f) as f32).collect();
+    let hold_thrust_n = thrust_n.iter().map(|f| (0.25 * f) as f32).collect();
     CommandFrame {
         seq: 42,
         t_ns: 4_200_000_000,
         mode: Mode::Calibrate,
         thrust_n,
         next_thrust_n,
+        brake_thrust_n,
+        hold_thrust_n,
         excitation_scale: 0.75,
         flags: command_flags::EXCITATION_SCALED,
     }
@@ -250,9 +254,13 @@ fn maximum_encoded_sizes_hold() {
     c.flags = u8::MAX;
     c.thrust_n.clear();
     c.next_thrust_n.clear();
+    c.brake_thrust_n.clear();
+    c.hold_thrust_n.clear();
     for _ in 0..MAX_THRUSTERS {
         let _ = c.thrust_n.push(f64::MAX);
         let _ = c.next_thrust_n.push(f64::MAX);
+        let _ = c.brake_thrust_n.push(f32::MAX);
+        let _ = c.hold_thrust_n.push(f32::MAX);
     }
     let mut s = sensor();
     s.seq = u32::MAX;
@@ -469,7 +477,7 @@ proptest! {
             tilt2_rad: [v[15], v[16]],
             star_q_bn: [v[11], v[12], v[13], v[14]],
             valid,
-            flown: [0u8, 1, 2, 3].map(|k| [Flown::Command, Flown::Next, Flown::Nothing][usize::from((valid >> k) % 3)]),
+            flown: [0u8, 1, 2, 3].map(|k| [Flown::Command, Flown::Next, Flown::Nothing, Flown::Brake, Flown::Hold][usize::from((valid >> k) % 5)]),
         };
         prop_assert_eq!(decode(&enc(&Frame::Sensor(f))), Ok(Frame::Sensor(f)));
     }
@@ -481,6 +489,8 @@ proptest! {
             seq, t_ns: t, mode,
             thrust_n: heapless::Vec::from_slice(&thrust).unwrap_or_default(),
             next_thrust_n: thrust.iter().rev().copied().collect(),
+            brake_thrust_n: thrust.iter().map(|f| *f as f32).collect(),
+            hold_thrust_n: thrust.iter().rev().map(|f| *f as f32).collect(),
             excitation_scale: scale, flags,
         };
         prop_assert_eq!(decode(&enc(&Frame::Command(f.clone()))), Ok(Frame::Command(f)));

@@ -123,8 +123,13 @@ pub struct LinkSide {
     /// Steps whose command did not come, flown on the plan the command
     /// before gave for them (`protocol::Flown::Next`).
     pub steps_on_next: u64,
-    /// Steps flown with no thrust: no command, and none the step before
-    /// to plan for them.
+    /// Steps whose command did not come, two or more after the last one
+    /// taken, flown on its brake or its hold (`protocol::Flown::Brake`,
+    /// `protocol::Flown::Hold`).
+    #[serde(default)]
+    pub steps_on_hold: u64,
+    /// Steps flown with no thrust: no command, and none taken recently
+    /// enough to cover them.
     pub steps_without_thrust: u64,
     /// Restarts of the flight software, s.
     pub restarts_s: Vec<f64>,

@@ -100,6 +100,8 @@ struct Side {
     config_sent_s: Option<f64>,
     last_command_seq: Option<u32>,
     next_thrust_n: Vec<f64>,
+    brake_thrust_n: Vec<f64>,
+    hold_thrust_n: Vec<f64>,
     flown: [Flown; protocol::FLOWN_HISTORY],
 }
 
@@ -117,6 +119,8 @@ impl Side {
             config_sent_s: None,
             last_command_seq: None,
             next_thrust_n: Vec::new(),
+            brake_thrust_n: Vec::new(),
+            hold_thrust_n: Vec::new(),
             flown: [Flown::Command; protocol::FLOWN_HISTORY],
         }
     }
@@ -601,9 +605,12 @@ impl RunState {
         Ok(self.take_replies(i, seq))
     }
 
-    /// A step whose command did not come flies the last command's plan for
-    /// it, if the last command was the step before's, or nothing (see
-    /// [`Flown`]); the next sensor frame says which.
+    /// A step whose command did not come flies the fallback of the last
+    /// command taken by the steps since it (see [`Flown`]): its plan for
+    /// the step after it, its brake the [`protocol::BRAKE_STEPS`] steps
+    /// after that, its hold up to
+    /// [`protocol::FALLBACK_STEPS`] after it, then nothing; the next
+    /// sensor frame says which.
     fn fly_without_command(&mut self, i: usize, seq: u32, got_command: bool) {
         let (Some(side), Some(thrust)) = (self.sides.get_mut(i), self.thrust.get_mut(i)) else {
             return;
@@ -616,11 +623,24 @@ impl RunState {
             return;
         }
         let report = self.truth.link.side_mut(i);
-        let last = side.last_command_seq;
-        if last.is_some_and(|q| q.checked_add(1) == Some(seq)) && !side.next_thrust_n.is_empty() {
-            apply(thrust, &side.next_thrust_n);
-            *now = Flown::Next;
-            report.steps_on_next += 1;
+        let age = side.last_command_seq.and_then(|q| seq.checked_sub(q));
+        let (brake_end, hold_end) = (protocol::BRAKE_STEPS + 1, protocol::FALLBACK_STEPS);
+        let fallback = match age {
+            Some(1) => Some((&side.next_thrust_n, Flown::Next)),
+            Some(a) if (2..=brake_end).contains(&a) => Some((&side.brake_thrust_n, Flown::Brake)),
+            Some(a) if (brake_end + 1..=hold_end).contains(&a) => {
+                Some((&side.hold_thrust_n, Flown::Hold))
+            }
+            _ => None,
+        };
+        if let Some((t, flew)) = fallback.filter(|(t, _)| !t.is_empty()) {
+            apply(thrust, t);
+            *now = flew;
+            if flew == Flown::Next {
+                report.steps_on_next += 1;
+            } else {
+                report.steps_on_hold += 1;
+            }
         } else {
             apply(thrust, &[]);
             *now = Flown::Nothing;
@@ -660,6 +680,9 @@ impl RunState {
                 side.last_command_seq = Some(c.seq);
                 side.next_thrust_n.clear();
                 side.next_thrust_n.extend_from_slice(&c.next_thrust_n);
+                let widen = |t: &[f32]| t.iter().map(|f| f64::from(*f)).collect();
+                side.brake_thrust_n = widen(&c.brake_thrust_n);
+                side.hold_thrust_n = widen(&c.hold_thrust_n);
                 side.config_due |= c.flags & command_flags::CONFIG_NEEDED != 0;
             }
             if f.is_err() && !side.channel.is_clean() {

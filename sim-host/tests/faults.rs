@@ -364,11 +364,13 @@ fn a_bad_link_is_counted_and_costs_the_estimate_little() {
         // gave for it.
         assert!(side.steps_on_next > 0, "{name}: {side:?}");
     }
-    // The estimate: its spread within 10% of the nominal one, its error
-    // within 3 sigma (the Monte Carlo figures are in docs/faults.md).
+    // The estimate: its spread within the price of a fault, 1.6
+    // times the nominal one (the excitation pauses after every brake or
+    // hold), its error within 3 sigma (the Monte Carlo figures are in
+    // docs/faults.md).
     for k in 0..3 {
         assert!(
-            r.sigma_um[k] <= 1.1 * n.sigma_um[k],
+            r.sigma_um[k] <= 1.6 * n.sigma_um[k],
             "axis {k}: sigma {} um over a bad link, {} um nominal",
             r.sigma_um[k],
             n.sigma_um[k]

@@ -116,8 +116,9 @@ fn a_stuck_thruster_on_the_tertiary_is_flown_there_and_found_there() {
 
 /// Ten replies lost in a row from `start_s`: the link counts ten lost
 /// down and none up, and over the ten steps the first flies the last
-/// command's plan for it and the nine after fly nothing (the rule of a
-/// lost command, docs/design.md, "When a frame is lost").
+/// command's plan for it and the nine after its brake and hold, none
+/// with nothing (the rule of a lost command, docs/design.md, "When a frame
+/// is lost").
 #[test]
 fn ten_commands_lost_in_a_row_are_lost_and_flown_by_the_rule() {
     let mut s = load("fault-commands-lost");
@@ -130,10 +131,51 @@ fn ten_commands_lost_in_a_row_are_lost_and_flown_by_the_rule() {
     let m = flown(&s);
     let p = &m.link.primary;
     assert_eq!((p.link.down.lost, p.link.up.lost), (10, 0), "{p:?}");
-    assert_eq!((p.steps_on_next, p.steps_without_thrust), (1, 9), "{p:?}");
+    assert_eq!(
+        (p.steps_on_next, p.steps_on_hold, p.steps_without_thrust),
+        (1, 9, 0),
+        "{p:?}"
+    );
     assert!(
         m.link.secondary.link.down.lost == 0,
         "{:?}",
         m.link.secondary
+    );
+}
+
+/// Commands lost for longer than a command's fallback covers: the first
+/// step flies the last command's plan for it, the next
+/// `protocol::FALLBACK_STEPS - 1` its brake and hold, and the rest zero
+/// thrust; over 3 s of it (30 lost, the brake and hold flying) the beam
+/// stays inside the cone (with nothing after the first, as before the
+/// fallback, it went to 28 nrad).
+#[test]
+fn commands_lost_past_the_fallback_fly_it_then_nothing_and_30_keep_the_cone() {
+    let mut s = load("fault-commands-lost");
+    let start_s = 100.0;
+    s.duration_s = start_s + 20.0;
+    let lost = |s: &mut Scenario, duration_s: f64| {
+        for f in &mut s.truth.faults {
+            f.start_s = start_s;
+            f.duration_s = Some(duration_s);
+        }
+    };
+    let cover = u64::from(protocol::FALLBACK_STEPS);
+    lost(&mut s, 6.0);
+    let m = flown(&s);
+    let p = &m.link.primary;
+    assert_eq!(p.link.down.lost, 60, "{p:?}");
+    assert_eq!(
+        (p.steps_on_next, p.steps_on_hold, p.steps_without_thrust),
+        (1, cover - 1, 60 - cover),
+        "{p:?}"
+    );
+    lost(&mut s, 3.0);
+    let m = flown(&s);
+    assert_eq!(m.link.primary.steps_on_hold, 29, "{:?}", m.link.primary);
+    assert!(
+        m.max_tilt_nrad.primary < 10.0 && m.samples_over_limit == 0,
+        "{:?}",
+        m.max_tilt_nrad
     );
 }

@@ -240,7 +240,7 @@ fn a_missing_or_misnamed_column_is_named_with_its_unit() {
     refused(
         &d,
         &short,
-        &[&at, "missing column", "next_thrust_11_n` (N)"],
+        &[&at, "missing column", "hold_thrust_11_n` (N)"],
     );
     refused(
         &d,

@@ -30,11 +30,16 @@ pub fn check_replies(replies: &[u8], max_n: &[f64]) -> Result<ReplyCount, String
                 if !c.excitation_scale.is_finite() {
                     return Err(format!("excitation scale {}", c.excitation_scale));
                 }
-                // The command, and the one for the step after should the
-                // next be lost: either flies.
-                for (what, thrusts) in
-                    [("", &c.thrust_n), (" for the step after", &c.next_thrust_n)]
-                {
+                // The command, the one for the step after should the next
+                // be lost, and the brake and hold should more be: any flies.
+                let single = |l: &[f32]| l.iter().map(|f| f64::from(*f)).collect::<Vec<f64>>();
+                let (brake, hold) = (single(&c.brake_thrust_n), single(&c.hold_thrust_n));
+                for (what, thrusts) in [
+                    ("", &c.thrust_n[..]),
+                    (" for the step after", &c.next_thrust_n[..]),
+                    (" to brake", &brake[..]),
+                    (" to hold", &hold[..]),
+                ] {
                     if !thrusts.is_empty() && thrusts.len() != max_n.len() {
                         return Err(format!(
                             "{} thrusts{what} for {} thrusters",

@@ -156,6 +156,9 @@ pub struct ManeuverOutput {
     pub fault_hold: bool,
     /// The command for the step after, should its own not come.
     pub next: Option<NextCommand>,
+    /// The thrusts of the brake and the hold ([`protocol::Flown::Brake`],
+    /// [`protocol::Flown::Hold`]), N.
+    pub fallback_thrust_n: Option<[[f64; MAX_THRUSTERS]; 2]>,
 }
 
 /// Maneuver failures.

@@ -26,6 +26,14 @@ pub const MAX_CATCH_UP_S: f64 = 60.0;
 /// step the thrusters flew with nothing (its command lost on the link), s.
 pub const LINK_RECOVERY_S: f64 = 5.0;
 
+/// How long the excitation stays off after the thrusters flew a command's
+/// brake or hold ([`protocol::Flown::Brake`], [`protocol::Flown::Hold`]),
+/// s: the hold left the body at rest where the plan had it moving, so the
+/// references are captured back to the line of sight over that time and
+/// the plan opens again at a whole period with its ramp (as after a
+/// restart, [`RESTART_SETTLE_S`], but with the observers still good).
+pub const LINK_HOLD_SETTLE_S: f64 = LINK_RECOVERY_S;
+
 /// The link recovery's state.
 #[derive(Debug, Clone)]
 pub(super) struct LinkRecovery<T: RealField + Copy> {
@@ -41,6 +49,36 @@ pub(super) struct LinkRecovery<T: RealField + Copy> {
     pub(super) plan_delay_s: f64,
     /// Control step, s.
     pub(super) dt_s: f64,
+    /// The last step whose command the thrusters are known to have taken
+    /// (a sensor frame said `Command` for it), and its fallback: what the
+    /// steps after it flew while no command came.
+    pub(super) anchor: Option<(f64, Fallback<T>)>,
+    /// The excitation is off until then, s (a brake or hold flew).
+    pub(super) paused_until_s: Option<f64>,
+}
+
+/// What a command has the thrusters fly two steps after it and then up to
+/// [`protocol::FALLBACK_STEPS`] after it, should the commands after it be
+/// lost.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Fallback<T: RealField + Copy> {
+    pub(super) brake: Planned<T>,
+    pub(super) hold: Planned<T>,
+}
+
+impl<T: RealField + Copy> Fallback<T> {
+    /// What flies `age` steps after its command, from the second on.
+    fn at(&self, age: f64) -> Option<Planned<T>> {
+        if age < 1.5 {
+            None
+        } else if age < f64::from(protocol::BRAKE_STEPS) + 1.5 {
+            Some(self.brake)
+        } else if age < f64::from(protocol::FALLBACK_STEPS) + 0.5 {
+            Some(self.hold)
+        } else {
+            None
+        }
+    }
 }
 
 /// The link's part of a step ([`LinkRecovery::catch_up_link`]).
@@ -54,6 +92,8 @@ pub(super) struct CatchUp<T: RealField + Copy> {
     pub(super) recover_until_s: Option<f64>,
     /// The plan was put behind: the guard's plan cache is stale.
     pub(super) plan_moved: bool,
+    /// A command's brake or hold flew: the plan is to open again later.
+    pub(super) held: bool,
 }
 
 /// What a step commanded, or planned for the step after it.
@@ -95,6 +135,8 @@ pub(super) struct LastStep<T: RealField + Copy> {
     pub(super) commanded: Planned<T>,
     pub(super) alt: Option<Planned<T>>,
     pub(super) next: Option<Planned<T>>,
+    /// Its brake and hold.
+    pub(super) fallback: Option<Fallback<T>>,
     /// With no thrust, rad/s^2.
     pub(super) free_rad_s2: Vector3<T>,
 }
@@ -119,6 +161,8 @@ impl<T: RealField + Copy> LinkRecovery<T> {
             recover_until_s: None,
             plan_delay_s: 0.0,
             dt_s,
+            anchor: None,
+            paused_until_s: None,
         }
     }
 
@@ -147,18 +191,21 @@ impl<T: RealField + Copy> LinkRecovery<T> {
     /// Make the observers follow what the thrusters flew since the last
     /// sample ([`protocol::Flown`], newest first in `flown`) when it was
     /// not what that sample commanded: its interval flew the step before's
-    /// plan for it, or nothing; a step no sensor frame closed (lost on the
-    /// link) flew the last command's plan for it, or nothing. Steps further
-    /// back than the frame tells are taken to have flown what the thrusters
+    /// plan for it, the last command taken's brake or hold, or nothing; a
+    /// step no sensor frame closed (lost on the link) flew the fallback of
+    /// the last command taken by its age, or nothing. Steps further back
+    /// than the frame tells are taken to have flown what the thrusters
     /// fly when nothing is lost. Counts the steps flown with nothing in
-    /// `skipped`; returns what flew over the interval this sample closes,
-    /// when it was not the command (for the fault monitor).
+    /// `skipped` and with a brake or hold in `held`; returns what flew
+    /// over the interval this sample closes, when it was not the command
+    /// (for the fault monitor), and moves the anchor (the last command
+    /// taken) when the frame says the last one was.
     pub(super) fn catch_up(
-        &self,
+        &mut self,
         next: &mut [AxisLoop<T>; 3],
         t_s: f64,
         flown: &[protocol::Flown; protocol::FLOWN_HISTORY],
-        skipped: &mut u32,
+        counts: &mut (u32, u32),
     ) -> Option<Planned<T>> {
         use protocol::Flown;
         let last = self.last_step?;
@@ -172,11 +219,24 @@ impl<T: RealField + Copy> LinkRecovery<T> {
         // What the frame says flew over interval `j` after the last sample
         // (0: the one its command was for).
         let said = |j: u32| flown.get((missed - j) as usize).copied();
-        let mut closing = match said(0).unwrap_or(Flown::Command) {
+        let closing_said = said(0).unwrap_or(Flown::Command);
+        if closing_said == Flown::Command {
+            self.anchor = last.fallback.map(|f| (last.t_s, f));
+        }
+        // The fallback of the last command taken `age` steps after it,
+        // for an interval starting at `t0_s`.
+        let dt_s = self.dt_s;
+        let anchor = self.anchor;
+        let fallback_at = |t0_s: f64| anchor.and_then(|(ta, f)| f.at((t0_s - ta) / dt_s));
+        let mut closing = match closing_said {
             Flown::Command => None,
             Flown::Next => Some(last.alt.unwrap_or(nothing)),
+            Flown::Brake | Flown::Hold => {
+                counts.1 += 1;
+                Some(fallback_at(last.t_s).unwrap_or(nothing))
+            }
             Flown::Nothing => {
-                *skipped += 1;
+                counts.0 += 1;
                 Some(nothing)
             }
         };
@@ -195,14 +255,19 @@ impl<T: RealField + Copy> LinkRecovery<T> {
             }
         }
         for j in 1..=missed {
-            let planned = if j == 1 {
-                last.next
-                    .filter(|_| said(1).unwrap_or(Flown::Next) != Flown::Nothing)
-            } else {
-                None
+            let t0_s = last.t_s + f64::from(j) * self.dt_s;
+            let planned = match said(j) {
+                Some(Flown::Nothing) => None,
+                Some(Flown::Next) | None if j == 1 && closing_said == Flown::Command => last.next,
+                Some(Flown::Brake | Flown::Hold) | None => {
+                    let f = fallback_at(t0_s);
+                    counts.1 += u32::from(f.is_some());
+                    f
+                }
+                Some(_) => None,
             };
             let flew = planned.unwrap_or_else(|| {
-                *skipped += 1;
+                counts.0 += 1;
                 nothing
             });
             for ((ax, a_app), a_exc) in next
@@ -225,8 +290,9 @@ impl<T: RealField + Copy> LinkRecovery<T> {
         next: &mut [AxisLoop<T>; 3],
         input: &ManeuverInput,
     ) -> CatchUp<T> {
-        let mut skipped = 0u32;
-        let flew = self.catch_up(next, input.t_s, &input.flown, &mut skipped);
+        let mut counts = (0u32, 0u32);
+        let flew = self.catch_up(next, input.t_s, &input.flown, &mut counts);
+        let (skipped, held) = counts;
         // Steps flown with nothing put the plan behind by as much: the
         // references stopped with the thrusters, and the excitation takes
         // up where it stopped, so no half of a couple goes missing (at the
@@ -246,10 +312,19 @@ impl<T: RealField + Copy> LinkRecovery<T> {
         } else {
             self.recover_until_s
         };
+        let recover_until_s = if held > 0 {
+            // The hold took the body to rest off the plan: pitch and yaw
+            // close fast while the references are captured back.
+            let until = input.t_s + LINK_HOLD_SETTLE_S;
+            Some(recover_until_s.map_or(until, |t| t.max(until)))
+        } else {
+            recover_until_s
+        };
         CatchUp {
             flew,
             recover_until_s,
             plan_moved: skipped > 0,
+            held: held > 0,
         }
     }
 
@@ -262,6 +337,7 @@ impl<T: RealField + Copy> LinkRecovery<T> {
         t_s: f64,
         commanded: Planned<T>,
         next: Planned<T>,
+        fallback: Fallback<T>,
         gyro_torque: Vector3<T>,
     ) {
         let alt = self.last_step.and_then(|l| {
@@ -277,6 +353,7 @@ impl<T: RealField + Copy> LinkRecovery<T> {
             commanded,
             alt,
             next: Some(next),
+            fallback: Some(fallback),
             free_rad_s2: -(*j_inv * gyro_torque),
         });
     }

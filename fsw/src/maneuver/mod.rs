@@ -30,6 +30,7 @@ pub mod fdir;
 pub mod mpc;
 pub mod pointing;
 
+mod couples;
 mod fault;
 mod guard;
 mod interface;
@@ -46,6 +47,7 @@ pub use allocation::{
     default_layout, AllocationError, Allocator, ThrusterSpec, WarmStart, MAX_THRUSTERS,
 };
 use control::{roll_error_rad, AxisLoop};
+use couples::Couples;
 pub use excitation::{Channel, ExcitationPlan, Waveform};
 use fault::{allocate_around_stuck, in_force, FaultResponse};
 pub use fault::{RECOVERY_BANDWIDTH_RAD_S, RECOVERY_S};
@@ -53,7 +55,7 @@ use guard::{Guard, PlanCache};
 use interface::thrusts_f64;
 pub use interface::{ManeuverConfig, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand};
 pub use link::missed_steps;
-use link::{LinkRecovery, Planned};
+use link::{CatchUp, Fallback, LinkRecovery, Planned};
 pub use observers::RESUME_SETTLE_S;
 use observers::{ObserverStep, Observers};
 use predict::{next_output, CommandPrediction, NextInputs};
@@ -79,6 +81,8 @@ pub struct Maneuver<T: RealField + Copy> {
     /// for these weights only).
     weights: [f64; 3],
     warm: WarmStart<T>,
+    /// The pure couples of `alloc` (the brake and hold are built of them).
+    couples: Couples<T>,
     guard: Guard<T>,
     link: LinkRecovery<T>,
     fault: FaultResponse<T>,
@@ -137,6 +141,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             damping: cfg.damping,
             weights: [0.0; 3],
             warm: WarmStart::default(),
+            couples: p.couples,
             guard: Guard {
                 theta_max: lit(cfg.theta_max_rad),
                 rho: lit(cfg.theta_max_rad - cfg.mpc_margin_rad),
@@ -228,9 +233,17 @@ impl<T: RealField + Copy> Maneuver<T> {
         }
         // What a step sets before it can fail goes back when it does.
         let (delay_s, recover_until_s) = (self.link.plan_delay_s, self.link.recover_until_s);
+        let (anchor, paused_until_s, plan) =
+            (self.link.anchor, self.link.paused_until_s, self.cfg_plan);
         let out = self.step_inner(input);
         if out.is_err() {
             self.link.recover_until_s = recover_until_s;
+            self.link.anchor = anchor;
+            if self.link.paused_until_s != paused_until_s {
+                self.link.paused_until_s = paused_until_s;
+                self.cfg_plan = plan;
+                self.guard.forget_plan();
+            }
             if self.link.plan_delay_s != delay_s {
                 self.link.plan_delay_s = delay_s;
                 self.guard.forget_plan();
@@ -245,9 +258,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         // Work on a copy so that an error leaves the state untouched.
         let mut next = self.axes;
         let caught = self.link.catch_up_link(&mut next, input);
-        if caught.plan_moved {
-            self.guard.forget_plan();
-        }
+        self.replan_after_loss(&caught, &mut next, input.t_s);
         let recover_until_s = caught.recover_until_s;
         let sensed = self.obs.observe(&mut next, star_roll, input);
         // The fault response below changes the allocator, so a fault is
@@ -267,16 +278,7 @@ impl<T: RealField + Copy> Maneuver<T> {
                 .replay(&mut next, &d, &sensed, &departure_n, alloc, j_inv);
         }
         let fault_t_s = monitor.detected_t_s();
-        // Excitation pauses without the attitude sensors and stops for good
-        // on a thruster fault: the references are captured back to the LOS.
-        let sensor_pause = sensed.paused_until_s.is_some_and(|t| input.t_s < t);
-        let pause = sensor_pause || fault_t_s.is_some();
-        let roll_on = guard::roll_flies(
-            self.hold_only,
-            self.beam2_f64.is_some(),
-            sensor_pause,
-            fault_t_s.is_some(),
-        );
+        let (pause, roll_on) = self.pauses(sensed.paused_until_s, fault_t_s, input.t_s);
         let (decision, exc) = self.guarded_step(&next, pause, roll_on, input.t_s);
         self.link.recover_until_s = recover_until_s;
         let gyro_torque = self.gyroscopic_torque(&next, &uq);
@@ -288,33 +290,70 @@ impl<T: RealField + Copy> Maneuver<T> {
             ax.propagate(*a_app, *a_exc);
         }
         let (alloc, stuck) = in_force(&self.alloc, self.fault.stuck_wrench, &realloc);
-        let (planned_next, al_next) = self.next_command(
-            &next,
-            &NextInputs {
-                decision: &decision,
-                pause,
-                roll_on,
-                fault_t_s,
-                t_s: input.t_s + self.dt_s,
-                gyro_torque,
-                alloc,
-                stuck,
-            },
-        )?;
+        let inputs = NextInputs {
+            decision: &decision,
+            pause,
+            roll_on,
+            fault_t_s,
+            t_s: input.t_s + self.dt_s,
+            gyro_torque,
+            alloc,
+            stuck,
+        };
+        let (planned_next, al_next) = self.next_command(&next, &inputs)?;
+        // A new fault's allocator has its own couples.
+        let fresh = realloc.as_ref().map(|(a, _)| Couples::new(a)).transpose()?;
+        let couples = fresh.as_ref().unwrap_or(&self.couples);
+        let (fallback, fallback_thrust_n) = self.fallback(couples, &next, &planned_next, &inputs);
         self.obs.record(history_step);
         self.axes = next;
         self.fault.monitor = monitor;
         self.obs.paused_until_s = sensed.paused_until_s;
         self.obs.carried = sensed.carried;
         let commanded = Planned::of(applied, exc, &al);
-        self.link
-            .remember_step(&self.j_inv, input.t_s, commanded, planned_next, gyro_torque);
+        self.link.remember_step(
+            &self.j_inv,
+            input.t_s,
+            commanded,
+            planned_next,
+            fallback,
+            gyro_torque,
+        );
         self.fault.keep(&mut self.alloc, realloc, &al);
+        if let Some(c) = fresh {
+            self.couples = c;
+        }
         let mut out = self.output(&al, &decision);
         out.next = Some(next_output(&al_next));
+        out.fallback_thrust_n = Some(fallback_thrust_n);
         out.new_fault = new_fault;
         out.fault_hold = fault_t_s.is_some();
         Ok(out)
+    }
+
+    /// Whether the excitation pauses at `t_s`, and whether roll's flies
+    /// through the pause ([`guard::roll_flies`]): it pauses without the
+    /// attitude sensors (until `sensor_paused_until_s`) and after a brake
+    /// or hold (`LinkRecovery::paused_until_s`), and stops for good on a
+    /// thruster fault (detected at `fault_t_s`); the references are
+    /// captured back to the LOS. A brake or hold stopped roll's reference
+    /// too ([`Maneuver::hold_plan`]).
+    fn pauses(
+        &self,
+        sensor_paused_until_s: Option<f64>,
+        fault_t_s: Option<f64>,
+        t_s: f64,
+    ) -> (bool, bool) {
+        let sensor_pause = sensor_paused_until_s.is_some_and(|t| t_s < t);
+        let link_pause = self.link.paused_until_s.is_some_and(|t| t_s < t);
+        let pause = sensor_pause || link_pause || fault_t_s.is_some();
+        let roll_on = guard::roll_flies(
+            self.hold_only,
+            self.beam2_f64.is_some(),
+            sensor_pause,
+            fault_t_s.is_some() || link_pause,
+        );
+        (pause, roll_on)
     }
 
     /// This step's thrusts for the wanted wrench `(force, torque)`, with
@@ -367,6 +406,106 @@ impl<T: RealField + Copy> Maneuver<T> {
         let al = self.predict.allocate(n, &wanted_force, &wanted_torque)?;
         let planned = Planned::of(self.j_inv * (al.torque_nm - n.gyro_torque), exc, &al);
         Ok((planned, al))
+    }
+
+    /// The plan after what the link lost (`caught`): put behind by steps
+    /// flown with nothing (the guard's plan cache is stale), held after a
+    /// brake or hold ([`Maneuver::hold_plan`]).
+    fn replan_after_loss(&mut self, caught: &CatchUp<T>, next: &mut [AxisLoop<T>; 3], t_s: f64) {
+        if caught.plan_moved {
+            self.guard.forget_plan();
+        }
+        if caught.held {
+            self.hold_plan(next, t_s);
+        }
+    }
+
+    /// A command's brake or hold flew: the body is at rest where the plan
+    /// had it moving, so the excitation stays off (its references captured
+    /// back to the line of sight) for [`link::LINK_HOLD_SETTLE_S`], and the
+    /// plan opens again after it at a whole period with its ramp. With one
+    /// telescope nothing captures the roll reference: it is stopped where
+    /// it is, so that it does not run off at the rate the hold took out.
+    fn hold_plan(&mut self, next: &mut [AxisLoop<T>; 3], t_s: f64) {
+        if self.beam2_f64.is_none() {
+            next[0].omega_ref = T::zero();
+        }
+        let until = t_s + link::LINK_HOLD_SETTLE_S;
+        self.link.paused_until_s = Some(self.link.paused_until_s.map_or(until, |t| t.max(until)));
+        self.cfg_plan
+            .start_no_earlier_than(until - self.link.plan_delay_s);
+        self.guard.forget_plan();
+    }
+
+    /// What the thrusters fly should the commands after the next step's be
+    /// lost ([`Fallback`]): from the state `predicted` after this step and
+    /// the next step's plan `planned_next`, a brake that takes the body's
+    /// rate from the line of sight out over [`protocol::BRAKE_STEPS`]
+    /// steps (roll by no more than
+    /// the plan's own roll acceleration, which the thrusters have), then a
+    /// hold that keeps it there; both feed the disturbance and the
+    /// gyroscopic torque forward and carry no excitation and no force.
+    /// Both are sums of the allocator's pure couples (`couples`, found
+    /// once per allocator), not solves: the allocator's own optimum for
+    /// them was 76,000 instructions a step more in the f32 firmware.
+    /// The references move with the body, so that the loop's error is
+    /// what it was when the commands stopped; holding only, they stay on
+    /// the line of sight, where nothing else would bring them back.
+    fn fallback(
+        &self,
+        couples: &Couples<T>,
+        predicted: &[AxisLoop<T>; 3],
+        planned_next: &Planned<T>,
+        n: &NextInputs<'_, T>,
+    ) -> (Fallback<T>, [[f64; MAX_THRUSTERS]; 2]) {
+        let mut after = *predicted;
+        for ((ax, a_app), a_exc) in after
+            .iter_mut()
+            .zip(planned_next.applied_rad_s2.iter())
+            .zip(planned_next.exc_rad_s2.iter())
+        {
+            ax.propagate(*a_app, *a_exc);
+        }
+        let dt = lit::<T>(self.dt_s);
+        let roll_limit = planned_next.applied_rad_s2.x.abs();
+        let brake_steps = protocol::BRAKE_STEPS;
+        let brake_s = dt * lit::<T>(f64::from(brake_steps));
+        let mut net = Vector3::new(after[0].omega, after[1].omega, after[2].omega) / -brake_s;
+        net.x = net.x.max(-roll_limit).min(roll_limit);
+        let mut planned = [*planned_next; 2];
+        let mut thrusts = [[0.0; MAX_THRUSTERS]; 2];
+        let (stuck_force, stuck_torque) = n.stuck;
+        for (k, (p, t)) in planned.iter_mut().zip(thrusts.iter_mut()).enumerate() {
+            if k == 1 {
+                net = Vector3::zeros();
+            }
+            let bias = Vector3::new(after[0].bias, after[1].bias, after[2].bias);
+            let wanted_torque = self.j * (net - bias) + n.gyro_torque;
+            // A stuck-on thruster gives its torque whatever it is told.
+            let forces_n = couples.thrusts(n.alloc, &(wanted_torque - stuck_torque));
+            let (force_n, torque_nm) = n.alloc.wrench(&forces_n);
+            let torque_nm = torque_nm + stuck_torque;
+            let applied = self.j_inv * (torque_nm - n.gyro_torque);
+            let body = if self.hold_only {
+                Vector3::zeros()
+            } else {
+                applied + bias
+            };
+            *p = Planned {
+                applied_rad_s2: applied,
+                exc_rad_s2: body,
+                force_n: force_n + stuck_force,
+                thrust_n: forces_n,
+            };
+            *t = thrusts_f64(&forces_n);
+            for _ in 0..brake_steps {
+                for ((ax, a_app), a_exc) in after.iter_mut().zip(applied.iter()).zip(body.iter()) {
+                    ax.propagate(*a_app, *a_exc);
+                }
+            }
+        }
+        let [brake, hold] = planned;
+        (Fallback { brake, hold }, thrusts)
     }
 
     /// The wrench wanted of the thrusters (force, torque about the nominal
@@ -532,6 +671,7 @@ impl<T: RealField + Copy> Maneuver<T> {
             new_fault: None,
             fault_hold: false,
             next: None,
+            fallback_thrust_n: None,
         }
     }
 }

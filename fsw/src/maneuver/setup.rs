@@ -7,6 +7,7 @@ use nalgebra::{Matrix3, RealField, Vector3};
 
 use super::allocation::Allocator;
 use super::control::{steady_kalman_gain, AxisLoop};
+use super::couples::Couples;
 use super::excitation::ExcitationPlan;
 use super::fdir;
 use super::interface::{ManeuverConfig, ManeuverError};
@@ -25,6 +26,7 @@ pub(crate) struct Prepared<T: RealField + Copy> {
     pub(super) jf_inv: Matrix3<f64>,
     pub(super) nn: f64,
     pub(super) alloc: Allocator<T>,
+    pub(super) couples: Couples<T>,
     pub(super) monitor: fdir::ThrusterMonitor<T>,
     pub(super) axes: [AxisLoop<T>; 3],
     pub(super) capture: [f64; 2],
@@ -54,6 +56,7 @@ pub(super) fn prepare<T: RealField + Copy>(
         return Err(ManeuverError::BadConfig);
     }
     let alloc = Allocator::new(&cfg.thrusters)?;
+    let couples = Couples::new(&alloc)?;
     let monitor =
         fdir::ThrusterMonitor::new(&cfg.monitor, &alloc).ok_or(ManeuverError::BadConfig)?;
     let axes = axis_loops(cfg, &jf, &jf_inv)?;
@@ -84,6 +87,7 @@ pub(super) fn prepare<T: RealField + Copy>(
         jf_inv,
         nn,
         alloc,
+        couples,
         monitor,
         axes,
         capture,

@@ -204,10 +204,15 @@ fn print_link(r: &RunSummary) -> Result<(), StdoutError> {
                 down.bursts, down.lost, down.corrupted, down.duplicated, down.reordered
             );
         }
-        if side.commands_ignored + side.steps_on_next + side.steps_without_thrust > 0 {
+        if side.commands_ignored
+            + side.steps_on_next
+            + side.steps_on_hold
+            + side.steps_without_thrust
+            > 0
+        {
             println!(
-                "  {name} commands: {} ignored (duplicate or late), {} steps flown on the plan sent the step before, {} with no thrust",
-                side.commands_ignored, side.steps_on_next, side.steps_without_thrust
+                "  {name} commands: {} ignored (duplicate or late), {} steps flown on the plan sent the step before, {} on the brake or hold of the last one taken, {} with no thrust",
+                side.commands_ignored, side.steps_on_next, side.steps_on_hold, side.steps_without_thrust
             );
         }
         for t in &side.restarts_s {

@@ -155,6 +155,17 @@ fn row_text(craft: usize, s: &SensorFrame, c: Option<&CommandFrame>, thrusters: 
             cells.push(list.get(k).map_or_else(String::new, |x| format!("{x:e}")));
         }
     }
+    // Single precision on the wire, written as such so that they read back
+    // bit for bit.
+    for list in [
+        c.map(|c| &c.brake_thrust_n[..]),
+        c.map(|c| &c.hold_thrust_n[..]),
+    ] {
+        let list = list.unwrap_or(&[]);
+        for k in 0..thrusters {
+            cells.push(list.get(k).map_or_else(String::new, |x| format!("{x:e}")));
+        }
+    }
     let mut line = cells.join(",");
     line.push('\n');
     line

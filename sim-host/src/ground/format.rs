@@ -114,7 +114,7 @@ pub fn columns(thrusters: usize) -> Vec<Column> {
     c.push(Column::new("mode", "", Mode));
     c.push(Column::new("command_flags", "", Cell::OptionalInteger));
     c.push(Column::new("excitation_scale", "", OptionalFloat));
-    for stem in ["thrust", "next_thrust"] {
+    for stem in ["thrust", "next_thrust", "brake_thrust", "hold_thrust"] {
         for k in 0..thrusters {
             c.push(Column::new(format!("{stem}_{k}"), "n", OptionalFloat));
         }
@@ -134,14 +134,22 @@ pub fn flown_name(f: Flown) -> &'static str {
         Flown::Command => "command",
         Flown::Next => "next",
         Flown::Nothing => "nothing",
+        Flown::Brake => "brake",
+        Flown::Hold => "hold",
     }
 }
 
 /// The [`Flown`] of a cell.
 pub fn flown_of(text: &str) -> Option<Flown> {
-    [Flown::Command, Flown::Next, Flown::Nothing]
-        .into_iter()
-        .find(|f| flown_name(*f) == text)
+    [
+        Flown::Command,
+        Flown::Next,
+        Flown::Nothing,
+        Flown::Brake,
+        Flown::Hold,
+    ]
+    .into_iter()
+    .find(|f| flown_name(*f) == text)
 }
 
 /// A [`Mode`]'s cell.

@@ -352,8 +352,8 @@ fn parse_command(c: &mut Cells<'_>, s: &SensorFrame) -> Result<Option<CommandFra
     let mode_col = c.next - 1;
     let flags = c.optional()?;
     let scale = c.optional()?;
-    let thrusters = (c.cols.len() - fixed_columns()) / 2;
-    let mut lists = [heapless::Vec::new(), heapless::Vec::new()];
+    let thrusters = (c.cols.len() - fixed_columns()) / 4;
+    let mut lists = [(); 4].map(|_| heapless::Vec::<f64, { protocol::MAX_THRUSTERS }>::new());
     for list in lists.iter_mut() {
         let mut ended = false;
         for _ in 0..thrusters {
@@ -372,9 +372,22 @@ fn parse_command(c: &mut Cells<'_>, s: &SensorFrame) -> Result<Option<CommandFra
             }
         }
     }
-    let [thrust_n, next_thrust_n] = lists;
+    let [thrust_n, next_thrust_n, brake, hold] = lists;
+    // Written from single precision ([`protocol::CommandFrame`]): the
+    // nearest f32 is the one written.
+    let single = |l: &heapless::Vec<f64, { protocol::MAX_THRUSTERS }>| {
+        l.iter()
+            .map(|v| *v as f32)
+            .collect::<heapless::Vec<f32, { protocol::MAX_THRUSTERS }>>()
+    };
+    let (brake_thrust_n, hold_thrust_n) = (single(&brake), single(&hold));
     if mode_text.is_empty() {
-        if flags.is_some() || scale.is_some() || !thrust_n.is_empty() || !next_thrust_n.is_empty() {
+        if flags.is_some()
+            || scale.is_some()
+            || [&thrust_n, &next_thrust_n, &brake, &hold]
+                .iter()
+                .any(|l| !l.is_empty())
+        {
             return Err(format!(
                 "{}: empty, but the row has command values (a row without a command leaves every command cell empty)",
                 c.where_(mode_col)
@@ -406,6 +419,8 @@ fn parse_command(c: &mut Cells<'_>, s: &SensorFrame) -> Result<Option<CommandFra
         mode,
         thrust_n,
         next_thrust_n,
+        brake_thrust_n,
+        hold_thrust_n,
         excitation_scale,
         flags,
     }))
