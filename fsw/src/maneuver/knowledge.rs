@@ -245,6 +245,7 @@ mod tests {
             for k in 0..k_end {
                 let input = ManeuverInput {
                     t_s: f64::from(k) * dt,
+                    t_ns: crate::ns_from_s(f64::from(k) * dt),
                     gyro_rad_s: [0.0; 3],
                     gyro_valid: false,
                     tilt_rad: [x + cfg.tilt_noise_rad * n(), 0.0],
