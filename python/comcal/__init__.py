@@ -204,13 +204,15 @@ def montecarlo_merge(shards):
 
 def design(thrust_noise_un=0.3, duration_s=3600.0, probe_s=200.0,
            tilt_limit_nrad=8.0, seed=2026, name="designed", triangle=False,
-           set=None):
+           set=None, both=False):
     """``comcal design --json``: the excitation that minimises the
     predicted bound. The ``Result`` has the design's fields (``schedule``,
     ``flown_bound_um``, ``probes``...) and ``scenario_dict``, the designed
-    scenario's keys, ready for ``run``."""
+    scenario's keys, ready for ``run``. ``both=True`` searches the
+    both-at-once phases too (``comcal design --both``)."""
     js, table = _comcal.design(thrust_noise_un, duration_s, probe_s,
-                               tilt_limit_nrad, seed, name, triangle, set)
+                               tilt_limit_nrad, seed, name, triangle, set,
+                               both)
     data = _json.loads(js)
     data["scenario_dict"] = table
     return Result(data)

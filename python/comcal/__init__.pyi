@@ -81,6 +81,7 @@ def design(
     name: str = ...,
     triangle: bool = ...,
     set: Optional[_Settings] = ...,
+    both: bool = ...,
 ) -> Result: ...
 def estimate(telemetry: Union[str, "os.PathLike[str]", Mapping[str, Any]]) -> Result: ...
 def replay(

@@ -225,7 +225,7 @@ fn montecarlo_merge(py: Python<'_>, shards: Vec<(String, String)>) -> PyResult<S
 
 /// `comcal design`: its JSON and the designed scenario's keys.
 #[pyfunction]
-#[pyo3(signature = (thrust_noise_un=0.3, duration_s=3600.0, probe_s=200.0, tilt_limit_nrad=8.0, seed=2026, name="designed".to_string(), triangle=false, set=None))]
+#[pyo3(signature = (thrust_noise_un=0.3, duration_s=3600.0, probe_s=200.0, tilt_limit_nrad=8.0, seed=2026, name="designed".to_string(), triangle=false, set=None, both=false))]
 #[allow(clippy::too_many_arguments)]
 fn design<'py>(
     py: Python<'py>,
@@ -237,6 +237,7 @@ fn design<'py>(
     name: String,
     triangle: bool,
     set: Option<&Bound<'py, PyDict>>,
+    both: bool,
 ) -> PyResult<(String, Bound<'py, PyDict>)> {
     let mut settings = Vec::new();
     for (k, v) in set.into_iter().flat_map(|d| d.iter()) {
@@ -257,15 +258,17 @@ fn design<'py>(
         json: true,
         quiet: true,
         triangle,
+        both,
         set: SetArgs { settings },
     };
     let req = cli::design::design_request(&args).map_err(|e| from_error(py, e.as_ref()))?;
     let d = py
         .allow_threads(|| {
             let base = sim_host::design::base_scenario(&req);
-            let phases = sim_host::design::candidate_phases(
+            let phases = sim_host::design::search_phases(
                 &base.truth.primary.thrusters,
                 base.truth.constellation,
+                both,
             )?;
             sim_host::design::design(&req, &phases, &|| {})
         })

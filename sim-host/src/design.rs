@@ -454,6 +454,22 @@ pub fn both_at_once_phases(
     both::phases(layout, rotation).map_err(DesignError::Layout)
 }
 
+/// Every phase `comcal design` probes: the rotation phases, and with
+/// `both` their both-at-once variants after them (one place, so that the
+/// CLI and the Python binding search the same set).
+pub fn search_phases(
+    layout: &[ThrusterSpec],
+    c: crate::truth::Constellation,
+    both: bool,
+) -> Result<Vec<Phase>, DesignError> {
+    let mut phases = candidate_phases(layout, c)?;
+    if both {
+        let extra = both_at_once_phases(layout, &phases)?;
+        phases.extend(extra);
+    }
+    Ok(phases)
+}
+
 /// The windows of `phase` from `start_s` to `stop_s`: square couples, the
 /// cone's axes phased so that no sample falls on a switching edge (a half
 /// step off it), the roll one on its slow period; the phase's weights on

@@ -227,12 +227,11 @@ pub fn run_design(a: &DesignArgs) -> Result<ExitCode, CliError> {
     }
     let file = a.out.as_deref().map(AtomicFile::create).transpose()?;
     let base = design::base_scenario(&req);
-    let mut phases =
-        design::candidate_phases(&base.truth.primary.thrusters, base.truth.constellation)?;
-    if a.both {
-        let both = design::both_at_once_phases(&base.truth.primary.thrusters, &phases)?;
-        phases.extend(both);
-    }
+    let phases = design::search_phases(
+        &base.truth.primary.thrusters,
+        base.truth.constellation,
+        a.both,
+    )?;
     let n = phases.len();
     eprintln!(
         "comcal design: {:.1} uN thrust noise, {:.0} s, {n} phases probed for {:.0} s each, seed {}",
