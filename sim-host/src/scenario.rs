@@ -15,6 +15,7 @@ use protocol::{
 use serde::{Deserialize, Serialize};
 
 pub mod text;
+pub mod twins;
 
 /// Float type the flight software runs in: the wire's type.
 pub use protocol::FloatType as FswFloat;
@@ -259,7 +260,9 @@ pub fn builtins() -> Vec<Scenario> {
     let designed = designed();
     let faults = faults(&designed);
     let dual = dual_channel(&designed);
+    let twins = twins(&designed);
     v.extend(designed);
+    v.extend(twins);
     v.extend(faults);
     v.extend(dual);
     let derived = experiment_variants(&v);
@@ -359,6 +362,18 @@ fn grace_large(base: &Scenario) -> Scenario {
     // maneuver is allowed to leave it by orders of magnitude.
     s.onboard.theta_max_rad = 1e-3;
     s
+}
+
+/// The 1e-5 twin of each designed built-in (`scenario/twins.rs`).
+fn twins(designed: &[Scenario]) -> Vec<Scenario> {
+    let twin = |d: &Scenario| {
+        let mut s = d.clone();
+        s.name = twins::name(&d.name);
+        s.description = twins::description(&d.name);
+        twins::thrusters_at_twin_level(&mut s.truth, &mut s.onboard);
+        s
+    };
+    designed.iter().map(twin).collect()
 }
 
 /// Where the dual-channel maneuvers hand the thrusters from the rotation
