@@ -49,6 +49,26 @@ pub(super) fn mul_sparse<const N: usize>(
     SVector::from(out)
 }
 
+/// `X h` with `X = P - k (P h)^T`, over `h`'s non-zeros only, without
+/// forming `X`: what both sparse Joseph updates start from (`cols` is `P`
+/// column by column, as stored).
+fn x_times_h<const N: usize>(
+    cols: &[[f64; N]; N],
+    h: SparseRow<'_>,
+    ph: &[f64],
+    k: &[f64],
+) -> [f64; N] {
+    let mut xh = [0.0; N];
+    for &(j, hj) in h {
+        if let (Some(col), Some(&phj)) = (cols.get(j), ph.get(j)) {
+            for ((o, &pe), &kr) in xh.iter_mut().zip(col).zip(k) {
+                *o += (pe - kr * phj) * hj;
+            }
+        }
+    }
+    xh
+}
+
 /// [`joseph_covariance_n`] for a sparse `h`, the same operations on each
 /// entry in the same order (so the same numbers), without the dense
 /// temporaries: `X = P - k (P h)^T`, `X h` over `h`'s non-zeros only, `U =
@@ -62,14 +82,7 @@ pub(super) fn joseph_covariance_sparse<const N: usize>(
 ) {
     let (ph, k) = (ph.as_slice(), k.as_slice());
     let cols = &mut p.data.0;
-    let mut xh = [0.0; N];
-    for &(j, hj) in h {
-        if let (Some(col), Some(&phj)) = (cols.get(j), ph.get(j)) {
-            for ((o, &pe), &kr) in xh.iter_mut().zip(col).zip(k) {
-                *o += (pe - kr * phj) * hj;
-            }
-        }
-    }
+    let xh = x_times_h(cols, h, ph, k);
     // Column-major, as the storage: `u[c][r]` is `U[(r, c)]`. Formed whole
     // first (contiguous columns, which vectorise), then averaged with its
     // transpose: forming each pair `(r, c)`, `(c, r)` at once in place cost
@@ -104,14 +117,7 @@ pub(super) fn joseph_covariance_sparse_symmetric<const N: usize>(
 ) {
     let (ph, k) = (ph.as_slice(), k.as_slice());
     let cols = &mut p.data.0;
-    let mut xh = [0.0; N];
-    for &(j, hj) in h {
-        if let (Some(col), Some(&phj)) = (cols.get(j), ph.get(j)) {
-            for ((o, &pe), &kr) in xh.iter_mut().zip(col).zip(k) {
-                *o += (pe - kr * phj) * hj;
-            }
-        }
-    }
+    let xh = x_times_h(cols, h, ph, k);
     for (c, (((pc, &phc), &kc), &xhc)) in cols.iter_mut().zip(ph).zip(k).zip(&xh).enumerate() {
         let rows = pc.iter_mut().zip(k).zip(ph).zip(&xh).take(c + 1);
         for (((pe, &kr), &phr), &xhr) in rows {
