@@ -217,10 +217,11 @@ fn scenarios_json_lists_every_built_in() {
         );
         let kind = entry["kind"].as_str().unwrap_or_default();
         assert!(
-            ["fault", "designed", "table", "maneuver"].contains(&kind),
+            ["fault", "designed", "twin", "table", "maneuver"].contains(&kind),
             "{entry}"
         );
         assert_eq!(kind == "fault", name.starts_with("fault-"), "{entry}");
+        assert_eq!(kind == "twin", name.ends_with("-1e-5"), "{entry}");
     }
     let optimal = list
         .iter()
@@ -229,6 +230,12 @@ fn scenarios_json_lists_every_built_in() {
         .unwrap_or_default();
     assert_eq!(optimal["kind"], "designed");
     assert_eq!(optimal["constellation"], "pair");
+    let designed = list.iter().filter(|e| e["kind"] == "designed").count();
+    let twins = list.iter().filter(|e| e["kind"] == "twin").count();
+    assert!(
+        twins >= 4 && twins == designed,
+        "{designed} designed, {twins} twins"
+    );
 }
 
 #[test]

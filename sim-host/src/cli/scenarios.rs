@@ -2,18 +2,23 @@
 
 use super::error::CliError;
 use super::overrides::SetArgs;
-use crate::scenario::{builtins, Scenario};
+use crate::scenario::{builtins, twins, Scenario};
 use std::process::ExitCode;
 
 /// What a built-in is, in one word: `fault` (it flies faults, or is of
 /// the `fault-` family: the accelerometer spikes are sensor noise),
 /// `designed`
-/// (written by `comcal design`), `table` (a cell of one of the paper's
-/// tables) or `maneuver` (built by hand: the paper's, coning, the
+/// (written by `comcal design`), `twin` (a design flown with its
+/// thrusters at 1e-5, `scenario/twins.rs`), `table` (a cell of one of the
+/// paper's tables) or `maneuver` (built by hand: the paper's, coning, the
 /// net-force channel).
 pub fn kind(s: &Scenario) -> &'static str {
     if !s.truth.faults.is_empty() || s.name.starts_with("fault-") {
         "fault"
+    } else if s.name.ends_with(twins::TWIN_SUFFIX) {
+        // Checked before `designed`: a twin keeps its design's maneuver
+        // but not its thruster knowledge, so it is not what the design wrote.
+        "twin"
     } else if s.description.starts_with("Designed by `comcal design`") {
         "designed"
     } else if s.name.starts_with("table") {
