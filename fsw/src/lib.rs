@@ -43,6 +43,9 @@ pub use estimation::dyn_model::min_norm_offset;
 pub use estimation::fusion::{fuse_covariance, fuse_fixed};
 pub use estimation::kf::{ConstantKf, KfError};
 pub use estimation::outlier::{OutlierFilter, OutlierVerdict};
+pub use estimation::ud::{
+    bierman_scalar_update, thornton_time_update, ud_covariance, ud_factor, UdKf,
+};
 pub use math::skew;
 
 // Seconds to the onboard clock's nanoseconds (tests that build a

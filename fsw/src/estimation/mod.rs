@@ -36,6 +36,7 @@ pub mod kf;
 pub mod outlier;
 pub mod scaling;
 mod summary;
+pub mod ud;
 
 use nalgebra::{Matrix3, RealField, Vector3};
 
