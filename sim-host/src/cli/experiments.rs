@@ -46,6 +46,11 @@ pub struct ExperimentsRequest {
     /// montecarlo --runs N --seed S` flies it.
     #[arg(long)]
     pub pointing: bool,
+    /// With --pointing: only these built-ins (repeat the option), in the
+    /// order given, instead of every one: a campaign of many runs on the
+    /// scenarios a claim is about.
+    #[arg(long = "scenario", value_name = "NAME", requires = "pointing")]
+    pub scenarios: Vec<String>,
 }
 
 /// The files `--pointing` writes.
@@ -57,9 +62,13 @@ pub const RESULT_FILES: [&str; 2] = ["RESULTS.md", "results.json"];
 /// The command line that reproduces `req` (printed in `RESULTS.md`).
 pub fn command_line(req: &ExperimentsRequest) -> String {
     format!(
-        "comcal experiments --out {}{}{}{} --seed {}",
+        "comcal experiments --out {}{}{}{}{} --seed {}",
         req.out.display(),
         if req.pointing { " --pointing" } else { "" },
+        req.scenarios
+            .iter()
+            .map(|n| format!(" --scenario {n}"))
+            .collect::<String>(),
         if req.quick { " --quick" } else { "" },
         req.runs.map_or(String::new(), |n| format!(" --runs {n}")),
         req.seed
@@ -79,12 +88,35 @@ pub fn commit() -> String {
     }
 }
 
-/// `--pointing`: the pointing table of every built-in, written into
-/// `req.out` (each file only when complete).
+/// The built-ins `--pointing` flies: every one, or those named (each
+/// known, none twice), in the order given.
+fn pointing_scenarios(names: &[String]) -> Result<Vec<Scenario>, CliError> {
+    let all = crate::scenario::builtins();
+    if names.is_empty() {
+        return Ok(all);
+    }
+    let mut picked: Vec<Scenario> = Vec::new();
+    for name in names {
+        if picked.iter().any(|s| &s.name == name) {
+            return Err(err(format!("--scenario {name} is given twice")));
+        }
+        let s = all.iter().find(|s| &s.name == name).ok_or_else(|| {
+            err(format!(
+                "--scenario {name}: no such built-in (`comcal scenarios` lists them)"
+            ))
+        })?;
+        picked.push(s.clone());
+    }
+    Ok(picked)
+}
+
+/// `--pointing`: the pointing table of every built-in (or those named),
+/// written into `req.out` (each file only when complete).
 fn pointing(req: &ExperimentsRequest, plan: &Plan) -> Result<ExitCode, CliError> {
+    let scenarios = pointing_scenarios(&req.scenarios)?;
     out_dir(&req.out)?;
     check_output_dir("--out", &req.out, &POINTING_FILES)?;
-    let n = crate::scenario::builtins().len() as u64;
+    let n = scenarios.len() as u64;
     eprintln!(
         "comcal experiments --pointing: {n} built-ins x {} runs (campaign seed {}), {}",
         plan.runs,
@@ -95,6 +127,7 @@ fn pointing(req: &ExperimentsRequest, plan: &Plan) -> Result<ExitCode, CliError>
     let bar = progress_bar(n * plan.runs, req.quiet, "pointing");
     let tick = || bar.inc(1);
     let t = experiments::pointing::pointing_table(
+        scenarios,
         plan.campaign_seed,
         plan.runs,
         plan.duration_s,

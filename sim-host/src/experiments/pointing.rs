@@ -22,13 +22,15 @@ pub struct PointingTable {
     pub duration_s: Option<f64>,
     /// The command that made it.
     pub command: String,
-    /// Every built-in's statistics, in the order of `comcal scenarios`.
+    /// Each built-in's statistics: every one in the order of `comcal
+    /// scenarios`, or those `--scenario` named, in their order.
     pub rows: Vec<McStats>,
 }
 
-/// Every built-in (cut to `duration_s` when given) over `runs` runs of
+/// The `scenarios` (cut to `duration_s` when given) over `runs` runs of
 /// campaign `campaign_seed`; `tick` after each run.
 pub fn pointing_table(
+    scenarios: Vec<Scenario>,
     campaign_seed: u64,
     runs: u64,
     duration_s: Option<f64>,
@@ -36,7 +38,7 @@ pub fn pointing_table(
     tick: &(dyn Fn() + Sync),
 ) -> Result<PointingTable, SimError> {
     let mut rows = Vec::new();
-    for mut s in builtins() {
+    for mut s in scenarios {
         if let Some(d) = duration_s {
             s.duration_s = d.min(s.duration_s);
         }
@@ -61,11 +63,18 @@ fn nrad(x: Option<f64>, absent: &str) -> String {
     x.map_or(absent.to_string(), |v| format!("{v:.2}"))
 }
 
-/// The table as Markdown: one line a beam of every built-in.
+/// The table as Markdown: one line a beam of every built-in in it.
 pub fn pointing_md(t: &PointingTable) -> String {
+    let all: Vec<String> = builtins().into_iter().map(|s| s.name).collect();
+    let named: Vec<&String> = t.rows.iter().map(|r| &r.scenario).collect();
+    let (title, which) = if named.iter().copied().eq(all.iter()) {
+        ("every built-in scenario".to_string(), "every built-in")
+    } else {
+        (format!("{} built-in scenarios", named.len()), "each")
+    };
     let mut out = format!(
-        "# Pointing of every built-in scenario\n\n\
-         Written by `{}`: every built-in flown as `comcal montecarlo --scenario NAME --runs {} --seed {}` flies it{}. \
+        "# Pointing of {title}\n\n\
+         Written by `{}`: {which} flown as `comcal montecarlo --scenario NAME --runs {} --seed {}` flies it{}. \
          Per beam: the worst tilt over every sample of every ok run; its 99.9th percentile over those samples \
          (nearest rank, read from 0.01 nrad bins as the upper edge of the bin, capped at the worst tilt: \
          at most 0.01 nrad above the exact order statistic); the smallest pointing margin the primary's guard \
