@@ -106,7 +106,7 @@ pub fn rms3(v: [f64; 3]) -> f64 {
 pub struct CrBound {
     model: BoundModel,
     p: Cov,
-    response: response::ResponseBound,
+    response: response::Response,
     t0_s: Option<f64>,
     last_t_s: Option<f64>,
     samples: u64,
@@ -126,7 +126,7 @@ impl CrBound {
             _ => sb * sb,
         });
         Ok(Self {
-            response: response::ResponseBound::new(&model)?,
+            response: response::Response::new(&model)?,
             model,
             p: Cov::from_diagonal(&diag),
             t0_s: None,
@@ -288,6 +288,7 @@ mod tests {
             inertia_kg_m2: [[1020.0, 0.0, 0.0], [0.0, 1823.0, 0.0], [0.0, 0.0, 1018.0]],
             sigma_tilt_rad: 0.5e-9,
             attitude_disturbance_walk_rad_s3_rt_s: 0.0,
+            beam2_azimuth_rad: None,
             prior: BoundPrior::DIFFUSE,
         }
     }

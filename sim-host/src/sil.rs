@@ -328,7 +328,7 @@ impl RunState {
                 ..RunSeries::default()
             }),
             non_finite: None,
-            bound: CrBound::new(BoundModel::primary(&s.truth))?,
+            bound: CrBound::new(BoundModel::primary(&s.truth, world.beam2_azimuth_rad(0)))?,
             export: None,
         })
     }

@@ -11,7 +11,7 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 
 /// The Joseph covariance of one scalar update with gain `k` and `P h`
 /// already at hand, re-symmetrised, for any state size (the
-/// accelerometer channel's 9 states, the attitude-response channel's 11;
+/// accelerometer channel's 9 states, the attitude-response channel's 11 or 15;
 /// `super::joseph_update` says how the products are associated).
 pub(super) fn joseph_covariance_n<const N: usize>(
     p: &mut SMatrix<f64, N, N>,

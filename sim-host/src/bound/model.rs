@@ -96,13 +96,19 @@ pub struct BoundModel {
     /// sqrt(s): a model choice, since the truth's disturbances are smooth
     /// torques, not a walk (0 from the truth).
     pub attitude_disturbance_walk_rad_s3_rt_s: f64,
+    /// The primary's second line of sight, its angle from body +X about
+    /// body +Z, rad (the triangle): its tilt measures roll, which the
+    /// attitude-response channel then counts. `None`: one telescope.
+    pub beam2_azimuth_rad: Option<f64>,
     /// Prior.
     pub prior: BoundPrior,
 }
 
 impl BoundModel {
-    /// The truth's own values for the primary, with the diffuse prior.
-    pub fn primary(truth: &TruthConfig) -> Self {
+    /// The truth's own values for the primary, with the diffuse prior, and
+    /// its second telescope as the world flies it
+    /// (`World::beam2_azimuth_rad`; the configuration does not state it).
+    pub fn primary(truth: &TruthConfig, beam2_azimuth_rad: Option<f64>) -> Self {
         Self {
             sigma_accel_m_s2: truth.noise.accel_m_s2,
             thrust_noise_n: truth.primary.thrust_noise_n,
@@ -112,6 +118,7 @@ impl BoundModel {
             inertia_kg_m2: truth.primary.inertia_kg_m2,
             sigma_tilt_rad: truth.noise.tilt_rad,
             attitude_disturbance_walk_rad_s3_rt_s: 0.0,
+            beam2_azimuth_rad,
             prior: BoundPrior::DIFFUSE,
         }
     }

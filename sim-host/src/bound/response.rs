@@ -3,8 +3,8 @@
 //! through the torque a net force makes about the true COM.
 //!
 //! The thrusters' torque about the true COM is `tau_nom + F_net x d`, so per
-//! body axis `i` in (pitch Y, yaw Z), with the commanded torque and the net
-//! force held over the step,
+//! body axis `i` in (pitch Y, yaw Z), and roll X where two beams measure it,
+//! with the commanded torque and the net force held over the step,
 //!
 //! `theta_i'' = u_i + b_i + b_dot_i s + [J^-1 (F_net x d)]_i + w_i`,
 //!
@@ -13,8 +13,10 @@
 //! gyroscopic torque make (its walk a model choice, 0 by default: the
 //! truth's disturbances do not walk), `w` the thrust noise's torque
 //! `J^-1 sum_k n_k (r_k x u_k)` over the thrusters that fired, white per
-//! step and correlated between pitch and yaw. The tilt sensor measures
-//! `theta_y, theta_z` with the truth's white noise. For this
+//! step and correlated between the axes. The tilt sensor measures
+//! `theta_y, theta_z` with the truth's white noise; a second telescope at
+//! azimuth `a` (the triangle's primary) measures `-sin a theta_x + cos a
+//! theta_y` with its own, which is what carries roll. For this
 //! linear-Gaussian model the bound is the Kalman covariance; this recursion
 //! computes it from the truth's configuration alone, apart from the onboard
 //! filter (`fsw/src/estimation/attitude_response.rs`).
@@ -22,23 +24,25 @@
 //! Left out: the correlation of a thruster's noise between this channel
 //! and the accelerometer's (the same `n_k` pushes the test mass and turns
 //! the spacecraft); the two are fused as independent, as the onboard
-//! fusion does. Roll, which only the star tracker sees in a pair.
+//! fusion does. Roll in a pair, which only the star tracker sees; the
+//! second beam's `theta_z`, which the onboard model does not take either.
 
-use super::linalg::{all_finite, joseph_covariance_sparse, skew};
+use super::linalg::{all_finite, joseph_covariance_sparse, mul_sparse, skew};
 use super::model::{BoundError, BoundModel};
-use nalgebra::{Matrix2x3, Matrix3, SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use protocol::units::{NRAD_PER_RAD, UM_PER_M};
 
-/// States: `theta, omega, b, b_dot` for pitch then yaw (nrad, nrad/s,
-/// nrad/s^2, nrad/s^3), then `d` (um).
-const N: usize = 11;
-/// Index of `d_x`.
-const D0: usize = 8;
 /// `J^-1 (F x d)` [rad/s^2 for d in m] times this is nrad/s^2 for `d` in um.
 const RESPONSE_UNITS: f64 = NRAD_PER_RAD / UM_PER_M;
+/// The body axis of each attitude axis in state order: pitch (Y), yaw (Z),
+/// then roll (X) when a second beam measures it.
+const BODY_AXIS: [usize; 3] = [1, 2, 0];
 
-type Cov = SMatrix<f64, N, N>;
-type Row = SVector<f64, N>;
+/// States of `AX` attitude axes: `theta, omega, b, b_dot` for pitch, yaw
+/// (and roll) (nrad, nrad/s, nrad/s^2, nrad/s^3), then `d` (um); `N = 4 AX
+/// + 3`.
+type Cov<const N: usize> = SMatrix<f64, N, N>;
+type Row<const N: usize> = SVector<f64, N>;
 
 /// Prior 1-sigma of the attitude states (nrad, nrad/s, nrad/s^2,
 /// nrad/s^3): 0.1 mrad, 10 urad/s, 1 urad/s^2 (1e-3 N m on 1000 kg m^2),
@@ -46,16 +50,59 @@ type Row = SVector<f64, N>;
 /// first tilts set them and the bound is the data's.
 const PRIOR_SIGMA: [f64; 4] = [1e5, 1e4, 1e3, 1.0];
 
+/// The channel in a pair (pitch and yaw) and in the triangle (roll too).
+pub(super) type PairResponse = ResponseBound<2, 11>;
+pub(super) type TriangleResponse = ResponseBound<3, 15>;
+
+/// The channel as the primary's telescopes make it.
+#[derive(Debug, Clone)]
+pub(super) enum Response {
+    /// Each boxed: 3 and 5.6 KB, built once a run.
+    Pair(Box<PairResponse>),
+    Triangle(Box<TriangleResponse>),
+}
+
+impl Response {
+    /// Roll is counted when the model has a second beam.
+    pub(super) fn new(model: &BoundModel) -> Result<Self, BoundError> {
+        Ok(match model.beam2_azimuth_rad {
+            None => Self::Pair(Box::new(PairResponse::new(model, None)?)),
+            Some(a) => Self::Triangle(Box::new(TriangleResponse::new(model, Some(a))?)),
+        })
+    }
+
+    /// [`ResponseBound::add`].
+    pub(super) fn add(
+        &mut self,
+        model: &BoundModel,
+        t_s: f64,
+        thrust_n: &[f64],
+    ) -> Result<(), BoundError> {
+        match self {
+            Self::Pair(r) => r.add(model, t_s, thrust_n),
+            Self::Triangle(r) => r.add(model, t_s, thrust_n),
+        }
+    }
+
+    /// [`ResponseBound::cov_d`].
+    pub(super) fn cov_d(&self) -> Matrix3<f64> {
+        match self {
+            Self::Pair(r) => r.cov_d(),
+            Self::Triangle(r) => r.cov_d(),
+        }
+    }
+}
+
 /// The covariance of the attitude-response channel's states so far.
 #[derive(Debug, Clone)]
-pub(super) struct ResponseBound {
+pub(super) struct ResponseBound<const AX: usize, const N: usize> {
     /// Two covariances, `p[cur]` the one so far: a step writes the other
     /// and makes it current only once it is finite, so that an error
-    /// changes nothing without a copy of the 11 x 11 in and out.
-    p: [Cov; 2],
+    /// changes nothing without a copy of the N x N in and out.
+    p: [Cov<N>; 2],
     cur: usize,
     /// `Phi P` of the step in progress.
-    phi_p: Cov,
+    phi_p: Cov<N>,
     /// `J^-1`, 1/(kg m^2).
     jinv: Matrix3<f64>,
     /// Each thruster's arm `r_k x u_k`, m.
@@ -64,29 +111,44 @@ pub(super) struct ResponseBound {
     var_tilt: f64,
     /// `walk^2` of `b_dot`, (nrad/s^3)^2 per s.
     var_walk: f64,
+    /// The second beam's tilt row, `(cos a, -sin a)` on pitch's and roll's
+    /// `theta` (`None` in a pair).
+    beam2_row: Option<(f64, f64)>,
     last_t_s: Option<f64>,
 }
 
-impl ResponseBound {
-    /// The prior, `d` at the bound's diffuse `sigma_l_m`.
-    pub(super) fn new(model: &BoundModel) -> Result<Self, BoundError> {
+impl<const AX: usize, const N: usize> ResponseBound<AX, N> {
+    /// Index of `d_x`.
+    const D0: usize = 4 * AX;
+
+    /// The prior, `d` at the bound's diffuse `sigma_l_m`; roll (`AX = 3`)
+    /// only with the second beam's azimuth, rad.
+    pub(super) fn new(
+        model: &BoundModel,
+        beam2_azimuth_rad: Option<f64>,
+    ) -> Result<Self, BoundError> {
+        let shape_ok =
+            N == 4 * AX + 3 && (AX == 2 || AX == 3) && beam2_azimuth_rad.is_some() == (AX == 3);
+        if !shape_ok || beam2_azimuth_rad.is_some_and(|a| !a.is_finite() || a.sin() == 0.0) {
+            return Err(BoundError::InvalidModel("beam2_azimuth_rad"));
+        }
         let jinv = Matrix3::from(model.inertia_kg_m2)
             .transpose()
             .try_inverse()
             .filter(|m| m.iter().all(|x| x.is_finite()))
             .ok_or(BoundError::InvalidModel("inertia_kg_m2"))?;
         let sd = model.prior.sigma_l_m * UM_PER_M;
-        let diag = Row::from_fn(|i, _| match i {
-            i if i < D0 => PRIOR_SIGMA[i % 4] * PRIOR_SIGMA[i % 4],
+        let diag = Row::<N>::from_fn(|i, _| match i {
+            i if i < Self::D0 => PRIOR_SIGMA[i % 4] * PRIOR_SIGMA[i % 4],
             _ => sd * sd,
         });
         let tilt = model.sigma_tilt_rad * NRAD_PER_RAD;
         let walk = model.attitude_disturbance_walk_rad_s3_rt_s * NRAD_PER_RAD;
-        let p = Cov::from_diagonal(&diag);
+        let p = Cov::<N>::from_diagonal(&diag);
         Ok(Self {
             p: [p, p],
             cur: 0,
-            phi_p: Cov::zeros(),
+            phi_p: Cov::<N>::zeros(),
             jinv,
             arms: model
                 .thrusters
@@ -95,13 +157,14 @@ impl ResponseBound {
                 .collect(),
             var_tilt: tilt * tilt,
             var_walk: walk * walk,
+            beam2_row: beam2_azimuth_rad.map(|a| (a.cos(), -a.sin())),
             last_t_s: None,
         })
     }
 
     /// Propagate over the step that ended at `t_s` under these held
-    /// commands (the first call only starts the clock), then take the tilt
-    /// pair sampled at its end. On error nothing is changed.
+    /// commands (the first call only starts the clock), then take the tilts
+    /// sampled at its end. On error nothing is changed.
     pub(super) fn add(
         &mut self,
         model: &BoundModel,
@@ -134,9 +197,12 @@ impl ResponseBound {
                 // `h = e_i`: `P h` is `P`'s column `i` and `h . P h` its
                 // diagonal entry, exactly as the dense products give them.
                 let i = 4 * axis;
-                let ph: Row = p.column(i).into_owned();
+                let ph: Row<N> = p.column(i).into_owned();
                 let s = p[(i, i)] + self.var_tilt;
                 joseph_covariance_sparse(p, &[(i, 1.0)], &ph, &(ph / s), self.var_tilt);
+            }
+            if let Some((on_pitch, on_roll)) = self.beam2_row {
+                second_beam_update(p, &[(0, on_pitch), (8, on_roll)], self.var_tilt);
             }
         }
         if !all_finite(p) {
@@ -148,14 +214,19 @@ impl ResponseBound {
     }
 
     /// `Phi` and `Q` of one step of length `dt_s`: the held net force makes
-    /// `d` drive pitch and yaw, the firing thrusters' noise is a held
+    /// `d` drive the attitude axes, the firing thrusters' noise is a held
     /// random acceleration, and `b_dot` walks.
-    fn transition(&self, model: &BoundModel, dt_s: f64, thrust_n: &[f64]) -> (Transition, Noise) {
+    fn transition(
+        &self,
+        model: &BoundModel,
+        dt_s: f64,
+        thrust_n: &[f64],
+    ) -> (Transition<AX>, Noise<AX>) {
         let mut force_n = Vector3::zeros();
-        let mut w = nalgebra::Matrix2::zeros();
+        let mut w = SMatrix::<f64, AX, AX>::zeros();
         let rows = |v: Vector3<f64>| {
             let a = self.jinv * v;
-            nalgebra::Vector2::new(a.y, a.z)
+            SVector::<f64, AX>::from_fn(|i, _| a[BODY_AXIS[i]])
         };
         let var_thrust = model.thrust_noise_n * model.thrust_noise_n;
         for ((spec, arm), &c) in model.thrusters.iter().zip(&self.arms).zip(thrust_n) {
@@ -167,18 +238,17 @@ impl ResponseBound {
             }
         }
         let jf = self.jinv * skew(&force_n) * RESPONSE_UNITS;
-        let g: Matrix2x3<f64> = jf.fixed_rows::<2>(1).into_owned();
         let (dt2, dt3) = (dt_s * dt_s / 2.0, dt_s * dt_s * dt_s / 6.0);
         let mut phi = Transition {
             dt_s,
             dt2,
             dt3,
-            drive: [[[0.0; 3]; 2]; 2],
+            drive: [[[0.0; 3]; 2]; AX],
         };
-        for (a, drive) in phi.drive.iter_mut().enumerate() {
+        for (drive, &row) in phi.drive.iter_mut().zip(&BODY_AXIS) {
             for j in 0..3 {
-                drive[0][j] = g[(a, j)] * dt2;
-                drive[1][j] = g[(a, j)] * dt_s;
+                drive[0][j] = jf[(row, j)] * dt2;
+                drive[1][j] = jf[(row, j)] * dt_s;
             }
         }
         let q = Noise {
@@ -191,11 +261,11 @@ impl ResponseBound {
 
     /// The covariance of `d` (um^2), which is that of `l = -d`.
     pub(super) fn cov_d(&self) -> Matrix3<f64> {
-        self.p().fixed_view::<3, 3>(D0, D0).into_owned()
+        self.p().fixed_view::<3, 3>(Self::D0, Self::D0).into_owned()
     }
 
     /// The covariance so far.
-    fn p(&self) -> &Cov {
+    fn p(&self) -> &Cov<N> {
         if self.cur == 0 {
             &self.p[0]
         } else {
@@ -204,23 +274,31 @@ impl ResponseBound {
     }
 }
 
+/// The second beam's tilt, `h` on pitch's and roll's `theta` (roll's is
+/// state 8, after pitch's and yaw's four), folded in with its own noise.
+fn second_beam_update<const N: usize>(p: &mut Cov<N>, h: &[(usize, f64)], var_tilt: f64) {
+    let ph = mul_sparse(p, h);
+    let s: f64 = h.iter().map(|&(j, hj)| hj * ph[j]).sum::<f64>() + var_tilt;
+    joseph_covariance_sparse(p, h, &ph, &(ph / s), var_tilt);
+}
+
 /// `Q` of one step by its non-zero entries: per axis pair `(a, b)` the
 /// held noise acceleration's `w[(a, b)]` through `gamma = [dt^2/2, dt]`
 /// into `theta, omega`, and `b_dot`'s walk on its diagonal.
-struct Noise {
+struct Noise<const AX: usize> {
     gamma: [f64; 2],
-    w: nalgebra::Matrix2<f64>,
+    w: SMatrix<f64, AX, AX>,
     walk: f64,
 }
 
-impl Noise {
+impl<const AX: usize> Noise<AX> {
     /// `m + Q`, in place: at `Q`'s non-zeros the same sums as the dense
     /// `m + Q`, and elsewhere the dense sum adds `+0.0`, which changes no
     /// entry that is not `-0.0`; [`Transition::left`]'s entries never are.
-    fn add_to(&self, m: &mut Cov) {
-        for a in 0..2 {
+    fn add_to<const N: usize>(&self, m: &mut Cov<N>) {
+        for a in 0..AX {
             let i = 4 * a;
-            for b in 0..2 {
+            for b in 0..AX {
                 for (pa, ga) in self.gamma.iter().enumerate() {
                     for (pb, gb) in self.gamma.iter().enumerate() {
                         m[(i + pa, 4 * b + pb)] += ga * gb * self.w[(a, b)];
@@ -237,18 +315,18 @@ impl Noise {
 /// row `1, dt, dt^2/2`, `b` row `1, dt`, `b_dot` row `1`), `theta` and
 /// `omega` driven by `d` (`drive[axis][0]` the `theta` row's `G dt^2/2`,
 /// `drive[axis][1]` the `omega` row's `G dt`), and `d` held.
-struct Transition {
+struct Transition<const AX: usize> {
     dt_s: f64,
     dt2: f64,
     dt3: f64,
-    drive: [[[f64; 3]; 2]; 2],
+    drive: [[[f64; 3]; 2]; AX],
 }
 
-impl Transition {
+impl<const AX: usize> Transition<AX> {
     /// `Phi m` into `out`, each entry the sum over the row's non-zeros in
     /// ascending column order, from zero, as a dense product skipping
     /// zeros sums it (for a finite `m`).
-    fn left(&self, m: &Cov, out: &mut Cov) {
+    fn left<const N: usize>(&self, m: &Cov<N>, out: &mut Cov<N>) {
         for (o, c) in out.data.0.iter_mut().zip(&m.data.0) {
             self.column(c, o);
         }
@@ -256,7 +334,7 @@ impl Transition {
 
     /// `Phi m^T` into `out`, as [`Transition::left`] of `m`'s transpose:
     /// each column of `m^T` gathered from a row of `m`.
-    fn left_of_transpose(&self, m: &Cov, out: &mut Cov) {
+    fn left_of_transpose<const N: usize>(&self, m: &Cov<N>, out: &mut Cov<N>) {
         for (j, o) in out.data.0.iter_mut().enumerate() {
             let mut c = [0.0; N];
             for (ck, mk) in c.iter_mut().zip(&m.data.0) {
@@ -270,10 +348,11 @@ impl Transition {
 
     /// `o = Phi c` for one column.
     #[inline(always)]
-    fn column(&self, c: &[f64; N], o: &mut [f64; N]) {
+    fn column<const N: usize>(&self, c: &[f64; N], o: &mut [f64; N]) {
         let (dt, dt2, dt3) = (self.dt_s, self.dt2, self.dt3);
-        let d = [c[D0], c[D0 + 1], c[D0 + 2]];
-        for (oj, &dj) in o.iter_mut().skip(D0).zip(&d) {
+        let d0 = 4 * AX;
+        let d = [c[d0], c[d0 + 1], c[d0 + 2]];
+        for (oj, &dj) in o.iter_mut().skip(d0).zip(&d) {
             *oj = 0.0 + dj;
         }
         for (a, drive) in self.drive.iter().enumerate() {
@@ -302,6 +381,10 @@ mod tests {
     use super::*;
     use crate::truth::ThrusterSpec;
     use nalgebra::{DMatrix, DVector};
+
+    const N: usize = 11;
+    const D0: usize = 8;
+    type Cov = super::Cov<N>;
 
     const DT_S: f64 = 0.1;
     const SIGMA_TILT_RAD: f64 = 0.5e-9;
@@ -335,6 +418,7 @@ mod tests {
             inertia_kg_m2: INERTIA,
             sigma_tilt_rad: SIGMA_TILT_RAD,
             attitude_disturbance_walk_rad_s3_rt_s: 0.0,
+            beam2_azimuth_rad: None,
             prior: BoundPrior {
                 sigma_l_m: 1e-3,
                 sigma_alpha_m_s3: 1e-6,
@@ -442,7 +526,7 @@ mod tests {
 
     /// The transition's `Phi` written out densely, as it was built before
     /// it was kept by its non-zeros.
-    fn dense(t: &Transition) -> Cov {
+    fn dense(t: &Transition<2>) -> Cov {
         let mut phi = Cov::identity();
         for a in 0..2 {
             let i = 4 * a;
@@ -466,7 +550,7 @@ mod tests {
     #[test]
     fn the_structured_transition_is_the_dense_product_to_the_bit() {
         let mdl = model();
-        let Ok(r) = ResponseBound::new(&mdl) else {
+        let Ok(r) = PairResponse::new(&mdl, None) else {
             unreachable!("the test model is valid")
         };
         let p = Cov::from_fn(|i, j| {
@@ -500,7 +584,7 @@ mod tests {
     fn the_recursion_equals_the_batch_information_with_correlated_noise() {
         let (n, half_period) = (160, 20);
         let mdl = model();
-        let Ok(mut r) = ResponseBound::new(&mdl) else {
+        let Ok(mut r) = PairResponse::new(&mdl, None) else {
             unreachable!("the test model is valid")
         };
         for k in 0..n {
@@ -580,5 +664,125 @@ mod tests {
             "{} vs {want}",
             fused[0]
         );
+    }
+
+    /// The triangle's recursion (roll from the second beam's tilt, `-sin a
+    /// theta_x + cos a theta_y` with its own noise) against the batch
+    /// information of the same samples, written out as for the pair; and
+    /// roll's share: with the force along Y and Z, `d_y` and `d_z` show on
+    /// roll (`F_y d_z - F_z d_y`) and on neither pitch nor yaw, so the
+    /// triangle learns them where the pair does not, and `d_x` no worse.
+    #[test]
+    fn the_triangle_recursion_equals_its_batch_information() {
+        const N3: usize = 15;
+        const D3: usize = 12;
+        let (n, half_period) = (160, 20);
+        let azimuth = -std::f64::consts::FRAC_PI_3;
+        let (c, s) = (azimuth.cos(), azimuth.sin());
+        let mdl = BoundModel {
+            beam2_azimuth_rad: Some(azimuth),
+            ..model()
+        };
+        let (Ok(mut tri), Ok(mut pair)) = (
+            TriangleResponse::new(&mdl, Some(azimuth)),
+            PairResponse::new(&mdl, None),
+        ) else {
+            unreachable!("the test model is valid")
+        };
+        for k in 0..n {
+            let cmd = if k == 0 {
+                [0.0; 3]
+            } else {
+                thrust(k - 1, half_period)
+            };
+            assert_eq!(tri.add(&mdl, DT_S * k as f64, &cmd), Ok(()));
+            assert_eq!(pair.add(&mdl, DT_S * k as f64, &cmd), Ok(()));
+        }
+        let j = Matrix3::from(INERTIA)
+            .try_inverse()
+            .unwrap_or_else(Matrix3::zeros);
+        let steps = n - 1;
+        // Angles (pitch, yaw, roll) of every sample from the states and
+        // from each step's noise acceleration.
+        let mut ma = DMatrix::<f64>::zeros(3 * n, N3);
+        let mut la = DMatrix::<f64>::zeros(3 * n, 3 * steps);
+        let mut w = DMatrix::<f64>::zeros(3 * steps, 3 * steps);
+        for st in 0..steps {
+            let cmd = thrust(st, half_period);
+            let mut f = Vector3::zeros();
+            for (t, c) in mdl.thrusters.iter().zip(cmd) {
+                f += Vector3::from(t.dir) * c;
+                if c > 0.0 {
+                    let a = j * Vector3::from(t.r_m).cross(&Vector3::from(t.dir)) * 1e9;
+                    let g = Vector3::new(a.y, a.z, a.x);
+                    let cov = g * g.transpose() * NOISE_N * NOISE_N;
+                    for p in 0..3 {
+                        for q in 0..3 {
+                            w[(3 * st + p, 3 * st + q)] += cov[(p, q)];
+                        }
+                    }
+                }
+            }
+            let gm = j * skew(&f) * 1e3;
+            for k in (st + 1)..n {
+                let lever = DT_S * DT_S / 2.0 + DT_S * DT_S * (k - st - 1) as f64;
+                for (a, &row) in BODY_AXIS.iter().enumerate() {
+                    for q in 0..3 {
+                        ma[(3 * k + a, D3 + q)] += gm[(row, q)] * lever;
+                    }
+                    la[(3 * k + a, 3 * st + a)] = lever;
+                }
+            }
+        }
+        for k in 0..n {
+            let t = DT_S * k as f64;
+            for a in 0..3 {
+                let row = 3 * k + a;
+                ma[(row, 4 * a)] = 1.0;
+                ma[(row, 4 * a + 1)] = t;
+                ma[(row, 4 * a + 2)] = t * t / 2.0;
+                ma[(row, 4 * a + 3)] = t * t * t / 6.0;
+            }
+        }
+        // The three tilts of each sample from its three angles.
+        let hm = Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, c, 0.0, -s);
+        let mut sense = DMatrix::<f64>::zeros(3 * n, 3 * n);
+        for k in 0..n {
+            for p in 0..3 {
+                for q in 0..3 {
+                    sense[(3 * k + p, 3 * k + q)] = hm[(p, q)];
+                }
+            }
+        }
+        let (m, l) = (&sense * ma, &sense * la);
+        let tilt_nrad = SIGMA_TILT_RAD * 1e9;
+        let sigma = &l * &w * l.transpose()
+            + DMatrix::<f64>::identity(3 * n, 3 * n) * (tilt_nrad * tilt_nrad);
+        let sigma_inv = sigma
+            .cholesky()
+            .map(|c| c.inverse())
+            .unwrap_or_else(|| DMatrix::zeros(3 * n, 3 * n));
+        let sd = mdl.prior.sigma_l_m * UM_PER_M;
+        let prior = DVector::from_fn(N3, |i, _| {
+            let s = if i < D3 { PRIOR_SIGMA[i % 4] } else { sd };
+            1.0 / (s * s)
+        });
+        let batch = (DMatrix::from_diagonal(&prior) + m.transpose() * sigma_inv * m)
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::zeros(N3, N3));
+        let (rec, two) = (tri.cov_d(), pair.cov_d());
+        for i in 0..3 {
+            let (a, b) = (rec[(i, i)], batch[(D3 + i, D3 + i)]);
+            assert!((a / b - 1.0).abs() < 1e-6, "d[{i}]: {a} vs {b}");
+        }
+        assert!(rec[(0, 0)] <= two[(0, 0)] * (1.0 + 1e-9), "{rec} vs {two}");
+        // The pair learns nothing of d_y and d_z from these forces (its
+        // prior, to the constant X force's share); the triangle does, by
+        // the amount the batch above confirms.
+        let prior = sd * sd;
+        for i in 1..3 {
+            assert!((two[(i, i)] / prior - 1.0).abs() < 1e-6, "{two}");
+            assert!(rec[(i, i)] < 0.99 * prior, "{rec} vs {two}");
+        }
     }
 }
