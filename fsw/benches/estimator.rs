@@ -24,6 +24,7 @@ fn input(k: u64) -> EstimatorInput {
         thrust_n: [0.0; protocol::MAX_THRUSTERS],
         tilt_rad: [0.0; 2],
         tilt_valid: false,
+        roll_rad: None,
         valid: true,
     }
 }

@@ -231,6 +231,7 @@ pub fn estimator_config(c: &ConfigFrame) -> EstimatorConfig {
         thruster_scale_known: t.thruster_scale_known,
         paper_sigma_accel_m: t.paper_sigma_accel_m,
         paper_sigma_dyn_m: t.paper_sigma_dyn_m,
+        beam2_azimuth_rad: c.beam2_azimuth_rad,
     }
 }
 

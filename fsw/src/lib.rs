@@ -37,7 +37,9 @@ pub use estimation::{
 
 // Parts of the estimator its tests drive alone.
 pub use estimation::accel_model::rotation_regressor;
-pub use estimation::attitude_response::{AttitudeResponse, AttitudeResponseConfig};
+pub use estimation::attitude_response::{
+    roll_noise, AttitudeResponse, AttitudeResponseConfig, PairResponse, TriangleResponse,
+};
 pub use estimation::chi2::chi2_critical;
 pub use estimation::dyn_model::min_norm_offset;
 pub use estimation::fusion::{fuse_covariance, fuse_fixed};
@@ -53,6 +55,7 @@ pub use time::ns_from_s;
 // allocation (the simulator's maneuver design, tests, benches) and the
 // pointing geometry (tests).
 pub use maneuver::allocation::{Allocation, MIN_COMMAND_N};
+pub use maneuver::control::roll_from_tilts_rad;
 pub use maneuver::pointing::{
     beam_angle_rad, beam_tilt_from_sensors_rad, pointing_matrix_eq15, quadratic_form_eq15,
     tilt_within_cone,

@@ -387,6 +387,7 @@ impl<T: RealField + Copy> Onboard<T> {
                 thrust_n: applied.thrust_n,
                 tilt_rad: s.tilt_rad,
                 tilt_valid: s.valid & valid::TILT != 0,
+                roll_rad: roll_from_tilts(est.config().beam2_azimuth_rad, s),
                 valid: s.valid & (valid::GYRO | valid::ACCEL) == (valid::GYRO | valid::ACCEL),
             };
             if est.step(&input).is_err() {
@@ -522,6 +523,20 @@ fn firing_axes(thrust_n: &[f64], dir_squares: &[[f64; 3]]) -> [f64; 3] {
         }
     }
     firing_axes
+}
+
+/// Roll from the two tilts for the attitude-response model, as the guard
+/// reads it ([`crate::maneuver::control::roll_from_tilts_rad`]): only with
+/// a second telescope and both tilts valid.
+fn roll_from_tilts(beam2_azimuth_rad: Option<f64>, s: &SensorFrame) -> Option<f64> {
+    let both = valid::TILT | valid::TILT2;
+    let a = beam2_azimuth_rad.filter(|_| s.valid & both == both)?;
+    Some(crate::maneuver::control::roll_from_tilts_rad(
+        s.tilt_rad[0],
+        s.tilt2_rad[0],
+        libm::cos(a),
+        libm::sin(a),
+    ))
 }
 
 /// The wire's health word: the bits held since the last estimate plus

@@ -123,6 +123,7 @@ fn simulate_with(seed: u64, duration_s: f64, axis_fraction: f64) -> Scenario {
             thrust_n: [0.0; protocol::MAX_THRUSTERS],
             tilt_rad: [0.0; 2],
             tilt_valid: false,
+            roll_rad: None,
             valid: true,
         });
     }

@@ -59,6 +59,7 @@ fn config() -> AttitudeResponseConfig {
         thruster_pos_m: pos,
         misalignment_known_rad: 0.0,
         scale_known: 0.0,
+        beam2_azimuth_rad: None,
     }
 }
 
@@ -293,6 +294,7 @@ fn fusion_leaves_out_an_inconsistent_dynamics_model() {
                 thrust_n: [0.0; MAX_THRUSTERS],
                 tilt_rad: [st * g(), st * g()],
                 tilt_valid: true,
+                roll_rad: None,
                 valid: true,
             };
             e.step(&input).unwrap();

@@ -118,6 +118,7 @@ fn trial(seed: u64) -> ([f64; 2], [f64; 2]) {
             thrust_n: thrust,
             tilt_rad: [0.0; 2],
             tilt_valid: false,
+            roll_rad: None,
             valid: true,
         };
         with.step(&input).unwrap();

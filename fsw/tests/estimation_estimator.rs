@@ -26,6 +26,7 @@ fn quiet_input(t_s: f64) -> EstimatorInput {
         thrust_n: [0.0; protocol::MAX_THRUSTERS],
         tilt_rad: [0.0; 2],
         tilt_valid: false,
+        roll_rad: None,
         valid: true,
     }
 }
@@ -226,6 +227,7 @@ fn dynamics_model_with_net_force(source: DynOmegaDotSource) {
             thrust_n: [0.0; protocol::MAX_THRUSTERS],
             tilt_rad: [0.0; 2],
             tilt_valid: false,
+            roll_rad: None,
             valid: true,
         };
         assert!(e.step(&inp).is_ok());

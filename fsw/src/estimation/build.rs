@@ -4,7 +4,7 @@
 use nalgebra::{Cholesky, Matrix3, RealField};
 
 use super::accel_model::{AccelModel, AccelPrior};
-use super::attitude_response::{AttitudeResponse, AttitudeResponseConfig};
+use super::attitude_response::{AnyResponse, AttitudeResponseConfig, ResponseGates};
 use super::chi2;
 use super::dyn_model::{DirectFilter, DynModel};
 use super::interface::{EstimatorConfig, EstimatorError, FusionWeights};
@@ -84,26 +84,27 @@ fn inertia(cfg: &EstimatorConfig) -> Result<(Matrix3<f64>, Matrix3<f64>), Estima
 }
 
 /// The innovation gates of the accelerometer model (3 degrees of freedom)
-/// and the attitude response (2), `None` without a gate, and the outlier
-/// test's threshold (3).
+/// and the attitude response (2, and 3 with roll), `None` without a gate,
+/// and the outlier test's threshold (3).
 fn gates<T: RealField + Copy>(
     cfg: &EstimatorConfig,
-) -> Result<(Option<T>, Option<T>, f64), EstimatorError> {
-    let gate = match cfg.gate_significance {
-        Some(s) => Some(lit::<T>(
-            chi2::chi2_critical(s, 3).map_err(EstimatorError::Chi2)?,
-        )),
-        None => None,
+) -> Result<(Option<T>, ResponseGates<T>, f64), EstimatorError> {
+    let at = |dof: u32| -> Result<Option<T>, EstimatorError> {
+        match cfg.gate_significance {
+            Some(s) => Ok(Some(lit::<T>(
+                chi2::chi2_critical(s, dof).map_err(EstimatorError::Chi2)?,
+            ))),
+            None => Ok(None),
+        }
     };
-    let attitude_gate = match cfg.gate_significance {
-        Some(s) => Some(lit::<T>(
-            chi2::chi2_critical(s, 2).map_err(EstimatorError::Chi2)?,
-        )),
-        None => None,
+    let gate = at(3)?;
+    let attitude_gates = ResponseGates {
+        tilts: at(2)?,
+        with_roll: at(3)?,
     };
     let outlier_threshold =
         chi2::chi2_critical(cfg.outlier_significance, 3).map_err(EstimatorError::Chi2)?;
-    Ok((gate, attitude_gate, outlier_threshold))
+    Ok((gate, attitude_gates, outlier_threshold))
 }
 
 impl<T: RealField + Copy> Estimator<T> {
@@ -123,7 +124,7 @@ impl<T: RealField + Copy> Estimator<T> {
     pub fn new_in(slot: &mut Option<Self>, cfg: &EstimatorConfig) -> Result<(), EstimatorError> {
         check_ranges(cfg)?;
         let (j64, j_inv64) = inertia(cfg)?;
-        let (gate, attitude_gate, outlier_threshold) = gates::<T>(cfg)?;
+        let (gate, attitude_gates, outlier_threshold) = gates::<T>(cfg)?;
         let prior = AccelPrior {
             sigma_l_m: cfg.initial_sigma_d_m,
             sigma_alpha_m_s3: cfg.initial_sigma_drift_m_s3,
@@ -144,8 +145,8 @@ impl<T: RealField + Copy> Estimator<T> {
             gate,
             accel: AccelModel::blank(),
             dynamics,
-            attitude: AttitudeResponse::blank(),
-            attitude_gate,
+            attitude: AnyResponse::blank(),
+            attitude_gates,
             fit_accel: Consistency::NEW,
             fit_dyn: Consistency::NEW,
             inv_accel: InversionPath {
@@ -234,6 +235,7 @@ impl<T: RealField + Copy> Estimator<T> {
             thruster_pos_m: cfg.thruster_pos_m,
             misalignment_known_rad: cfg.thruster_misalignment_known_rad,
             scale_known: cfg.thruster_scale_known,
+            beam2_azimuth_rad: cfg.beam2_azimuth_rad,
         })
     }
 }

@@ -83,6 +83,10 @@ pub struct EstimatorConfig {
     pub paper_sigma_accel_m: f64,
     /// Same for the dynamics model (m; the paper's s2 = 1e-5).
     pub paper_sigma_dyn_m: f64,
+    /// The second telescope's line of sight from body +X about body +Z,
+    /// rad (`None`: one telescope): with it the attitude-response model
+    /// takes roll from the two tilts ([`EstimatorInput::roll_rad`]).
+    pub beam2_azimuth_rad: Option<f64>,
 }
 
 /// One control step's input: a decoded sensor frame plus the applied command.
@@ -117,6 +121,10 @@ pub struct EstimatorInput {
     pub tilt_rad: [f64; 2],
     /// False when the tilt sensors' sample is not to be used.
     pub tilt_valid: bool,
+    /// Roll from the two beams' tilts at `t_s`
+    /// (`maneuver::control::roll_from_tilts_rad`), rad; `None` with one
+    /// telescope or when either tilt is not valid.
+    pub roll_rad: Option<f64>,
     /// False when the frame is not to be used (skipped and counted).
     pub valid: bool,
 }

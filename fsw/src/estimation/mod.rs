@@ -41,7 +41,7 @@ use nalgebra::{Matrix3, RealField, Vector3};
 
 use crate::math::{lit, to_f64, vec3_from_f64};
 use accel_model::{per_sample_inversion, rotation_regressor, AccelModel};
-use attitude_response::AttitudeResponse;
+use attitude_response::{AnyResponse, ResponseGates};
 use dyn_model::{
     euler_angular_acceleration, min_norm_offset, torque_residual, DirectFilter, DynModel,
 };
@@ -148,8 +148,8 @@ pub struct Estimator<T: RealField + Copy> {
     gate: Option<T>,
     accel: AccelModel<T>,
     dynamics: DynModel<T>,
-    attitude: AttitudeResponse<T>,
-    attitude_gate: Option<T>,
+    attitude: AnyResponse<T>,
+    attitude_gates: ResponseGates<T>,
     fit_accel: Consistency,
     fit_dyn: Consistency,
     inv_accel: InversionPath<T>,
@@ -267,9 +267,12 @@ impl<T: RealField + Copy> Estimator<T> {
             }
         }
         if input.tilt_valid {
-            match self.attitude.update(&input.tilt_rad, self.attitude_gate) {
-                Ok(rep) => {
-                    self.fit_dyn.add(to_f64(rep.nis), 2.0);
+            match self
+                .attitude
+                .update(&input.tilt_rad, input.roll_rad, self.attitude_gates)
+            {
+                Ok((rep, dof)) => {
+                    self.fit_dyn.add(to_f64(rep.nis), f64::from(dof));
                     if !rep.accepted {
                         *flags |= health::DYN_GATED;
                     }
@@ -289,7 +292,8 @@ impl<T: RealField + Copy> Estimator<T> {
             && crate::math::all_finite(&input.torque_cmd_nm)
             && crate::math::all_finite(&input.force_cmd_n)
             && crate::math::all_finite(&input.thrust_n)
-            && crate::math::all_finite(&input.tilt_rad);
+            && crate::math::all_finite(&input.tilt_rad)
+            && input.roll_rad.is_none_or(f64::is_finite);
         if !finite {
             return Err(EstimatorError::NonFiniteInput);
         }
@@ -514,8 +518,7 @@ impl<T: RealField + Copy> Estimator<T> {
         accel.reopened = self.accel.reopened();
         let (d_dyn, p_dyn) = self.dynamics_d_m();
         let (counters, last, reopened) = if self.attitude_response() {
-            let f = self.attitude.filter();
-            (f.counters(), f.last_report(), self.attitude.reopened())
+            self.attitude.report()
         } else {
             let f = self.dynamics.filter();
             (f.counters(), f.last_report(), 0)
