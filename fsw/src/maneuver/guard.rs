@@ -4,6 +4,8 @@
 
 use nalgebra::{RealField, Vector2, Vector3};
 
+pub(super) mod misallocation;
+
 use super::control::AxisLoop;
 use super::mpc::{self, AxisModel, MAX_HORIZON};
 use super::tube::TUBE_STEPS;
@@ -36,6 +38,10 @@ pub(super) struct Guard<T: RealField + Copy> {
     /// The second telescope's `cos a`, `sin a` (`None`: one telescope).
     pub(super) beam2_f64: Option<(f64, f64)>,
     pub(super) plan_cache: PlanCache<T>,
+    /// The allocation's knowledge taken off the radii
+    /// (`guard/misallocation.rs`); `None` with thrusters known well
+    /// enough.
+    pub(super) misalloc: Option<misallocation::Misallocation<T>>,
 }
 
 /// The planned pitch/yaw excitation over the horizon, kept from step to
@@ -125,7 +131,7 @@ impl<T: RealField + Copy> Guard<T> {
             if let Some(r) = self.plan_cache.ring.get_mut(slot) {
                 *r = Vector2::new(a.y, a.z);
             }
-            if self.beam2_f64.is_some() {
+            if self.beam2_f64.is_some() || self.misalloc.is_some() {
                 if let Some(r) = self.plan_cache.roll_ring.get_mut(slot) {
                     *r = a.x;
                 }
@@ -178,6 +184,7 @@ impl<T: RealField + Copy> Guard<T> {
         };
         if let (Some(beam2), true) = (self.beam2(), self.guarded()) {
             self.refresh_plan(t, alpha);
+            self.allocation_radii(next, alpha_exc);
             let model = axis_models(next);
             let plan = self
                 .cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.horizon)
@@ -197,6 +204,7 @@ impl<T: RealField + Copy> Guard<T> {
         }
         if self.mpc_enabled && !self.hold_only {
             self.refresh_plan(t, alpha);
+            self.allocation_radii(next, alpha_exc);
             let model = pitch_yaw_models(next);
             // Sample 0 is the excitation applied this step; the rest come
             // from the ring in time order.
@@ -215,12 +223,57 @@ impl<T: RealField + Copy> Guard<T> {
         decision
     }
 
-    /// The radii the guard keeps the predicted steps in.
+    /// The radii the guard keeps the predicted steps in: the tube's (or
+    /// `rho`), less the allocation's term where it is on.
     fn tube(&self) -> mpc::Tube<'_, T> {
+        let inv_radius = match (&self.misalloc, &self.inv_radius) {
+            (Some(m), _) => m.inv.as_slice(),
+            (None, Some(t)) => t.as_slice(),
+            (None, None) => &[],
+        };
         mpc::Tube {
             rho: self.rho,
-            inv_radius: self.inv_radius.as_ref().map_or(&[], |t| t.as_slice()),
+            inv_radius,
         }
+    }
+
+    /// This step's radii with the allocation's term
+    /// ([`misallocation::Misallocation::radii`]), from the plan as cached
+    /// (`alpha_exc` its first sample).
+    fn allocation_radii(&mut self, next: &[AxisLoop<T>; 3], alpha_exc: &Vector3<T>) {
+        let Some(mut m) = self.misalloc.take() else {
+            return;
+        };
+        let plan = self
+            .cached_plan(Vector2::new(alpha_exc.y, alpha_exc.z), self.horizon)
+            .zip(self.cached_roll_plan(alpha_exc.x, self.horizon))
+            .map(|(pyz, px)| Vector3::new(px, pyz.x, pyz.y));
+        let (z, o) = (T::zero(), T::one());
+        let mut beams = [[z, o, o]; 2];
+        let count = match self.beam2_f64 {
+            Some((c, s)) => {
+                if let Some(b) = beams.get_mut(1) {
+                    *b = [-lit::<T>(s), lit(c), o];
+                }
+                2
+            }
+            None => 1,
+        };
+        let gains = next.each_ref().map(|a| (a.kp, a.kd));
+        let (rho, table) = (self.rho, self.inv_radius.as_ref());
+        let base = |j: usize| {
+            table
+                .and_then(|t| t.get(j).or(t.last()))
+                .map_or(rho, |inv| T::one() / *inv)
+        };
+        m.radii(
+            plan,
+            gains,
+            lit(self.dt_s),
+            beams.get(..count).unwrap_or(&[]),
+            base,
+        );
+        self.misalloc = Some(m);
     }
 
     /// Whether a guard ran this step (see [`Guard::decision`]).
@@ -283,6 +336,9 @@ impl<T: RealField + Copy> Guard<T> {
             decision.roll_scale = T::zero();
         }
         let exc = self.excitation(next, &alpha_exc, &decision, pause && !roll_on);
+        if let Some(m) = self.misalloc.as_mut() {
+            m.note_flown(&exc);
+        }
         (decision, exc)
     }
 }

@@ -29,10 +29,10 @@
 //! far the disturbance can wander, which makes the filter quicker, not
 //! overconfident. Where the thrusts go back and forth every step (the
 //! excitation's square-wave couples) the filter is then kept agile; what
-//! is left over the cone on `dual-channel-misaligned` is in those windows
-//! (`docs/guard.md`; not isolated between the couple's periodic error,
-//! which no disturbance state follows, and the tilt noise an agile filter
-//! takes into the disturbance). A jump below the
+//! it left over the cone on `dual-channel-misaligned` was in those
+//! windows, the couples' periodic error no disturbance state follows, and
+//! the guard takes it off its radius (`guard/misallocation.rs`). A jump
+//! below the
 //! bias' own steady posterior standard deviation is left to the steady
 //! filter, which already allows for it: thrusters known to 1e-5 never
 //! reach it (a 4e-4 N switch at 1e-5 moves pitch's disturbance by 2e-12
@@ -117,6 +117,13 @@ impl<T: RealField + Copy> ThrustKnowledge<T> {
             *pb += *v;
         }
         p
+    }
+
+    /// Per thruster, each axis' acceleration variance per N^2 of its
+    /// thrust, (rad/s^2 / N)^2 (the guard's allocation term,
+    /// `guard/misallocation.rs`).
+    pub(super) fn coefficients(&self) -> &[Vector3<T>; MAX_THRUSTERS] {
+        &self.coef
     }
 
     /// Whether axis `k` has a jump to take.

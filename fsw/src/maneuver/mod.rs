@@ -172,6 +172,7 @@ impl<T: RealField + Copy> Maneuver<T> {
                 dt: Instant::from_s(cfg.dt_s),
                 beam2_f64,
                 plan_cache: PlanCache::empty(),
+                misalloc: p.misalloc,
             },
             link: LinkRecovery::new(cfg.dt_s),
             fault: FaultResponse::new(p.monitor),

@@ -10,6 +10,7 @@ use super::control::{steady_kalman_gain, AxisLoop};
 use super::couples::Couples;
 use super::excitation::ExcitationPlan;
 use super::fdir;
+use super::guard::misallocation::Misallocation;
 use super::interface::{ManeuverConfig, ManeuverError};
 use super::mpc::{MAX_HORIZON, MAX_TAIL};
 use super::observers::{axis_noises, AxisNoise};
@@ -37,6 +38,9 @@ pub(crate) struct Prepared<T: RealField + Copy> {
     /// Each axis' noise model for the covariance it carries through a
     /// sensor dropout.
     pub(super) noise: [AxisNoise<f64>; 3],
+    /// The guard's allocation-error term, `None` with thrusters known
+    /// well enough (`guard/misallocation.rs`).
+    pub(super) misalloc: Option<Misallocation<T>>,
 }
 
 /// Everything of `Maneuver::new` that can fail; `Maneuver::from_prepared`
@@ -80,7 +84,11 @@ pub(super) fn prepare<T: RealField + Copy>(
     } else {
         None
     };
+    let j_diag = [0, 1, 2].map(|k| jf.get((k, k)).copied().unwrap_or(f64::NAN));
+    let post_bias = [0, 1, 2].map(|k| noise.get(k).map_or(f64::INFINITY, |n| n.post.m33));
+    let misalloc = Misallocation::new(cfg, &alloc, j_diag, post_bias, sensor_noise_rad(cfg));
     Ok(Prepared {
+        misalloc,
         h,
         tl,
         jf,
