@@ -217,7 +217,7 @@ fn sin_cos_of_phase(r_ns: i64, period_ns: i64) -> (f32, f32) {
 /// minimax polynomials of the Cephes library (`sinf.c`, `cosf.c`; error
 /// below 2e-7 there). libm's `sinf` and `cosf` evaluate their kernels in
 /// `f64`, which on a single-precision FPU is software double.
-fn sin_cos_quarter(x: f32) -> (f32, f32) {
+pub(super) fn sin_cos_quarter(x: f32) -> (f32, f32) {
     let z = x * x;
     let s = ((-1.951_529_6e-4 * z + 8.332_161e-3) * z - 1.666_665_5e-1) * z * x + x;
     let c = ((2.443_315_7e-5 * z - 1.388_731_6e-3) * z + 4.166_664_6e-2) * z * z - 0.5 * z + 1.0;

@@ -8,10 +8,12 @@ use nalgebra::{Matrix3, RealField, RowVector3, Vector2, Vector3};
 
 use super::allocation::Allocator;
 use super::control::{self, AxisLoop};
+use super::excitation::sin_cos_quarter;
 use super::fdir;
 use super::interface::{ManeuverConfig, ManeuverInput};
 use super::knowledge::ThrustKnowledge;
 use crate::math::lit;
+use crate::time::single;
 
 /// How long the excitation stays paused after the tilt sensor is back, s:
 /// the pitch and yaw observers ran open loop through the dropout and need
@@ -243,7 +245,8 @@ impl<T: RealField + Copy> Observers<T> {
     fn gyro_rates(&self, roll_rad: T, gyro_rad_s: &[f64; 3]) -> [T; 3] {
         let w = lit::<T>(self.orbit_rate_rad_s);
         let [gx, gy, gz] = gyro_rad_s.map(lit::<T>);
-        [gx, gy - w * roll_rad.sin(), gz - w * roll_rad.cos()]
+        let (sin_roll, cos_roll) = sin_cos(roll_rad);
+        [gx, gy - w * sin_roll, gz - w * cos_roll]
     }
 
     /// Take the sample's angles (`meas`, each with its sensor's `valid`)
@@ -446,6 +449,40 @@ impl<T: RealField + Copy> Observers<T> {
     }
 }
 
+/// `(sin x, cos x)` in the flight software's float type: libm's in `f64`
+/// (the f64 build's numbers as they were); in `f32` the Cephes
+/// polynomials of the excitation ([`sin_cos_quarter`]) after taking off
+/// the nearest quarter turn in `f32`, since libm's `sinf` and `cosf`
+/// evaluate their kernels in `f64`, software double on the M4F. Enough
+/// for the gyro's rates: the quarter turn is taken off in two parts of
+/// `pi / 2` ([`PIO2_HI_F32`]), to a few 1e-8 rad up to 1e3 rad of roll (an estimated roll is nrad to mrad); the polynomials' 2e-7
+/// relative error moves `w sin(roll)` by under 1e-9 rad/s at any orbit
+/// rate below 5e-3 rad/s, against the gyro's 1e-8 rad/s a sample.
+fn sin_cos<T: RealField + Copy>(x: T) -> (T, T) {
+    if !single::<T>() {
+        return (x.sin(), x.cos());
+    }
+    let x = nalgebra::try_convert::<T, f32>(x).unwrap_or(f32::NAN);
+    // `as` saturates, and gives 0 for NaN, which then stays NaN.
+    let q = (x * core::f32::consts::FRAC_2_PI + 0.5_f32.copysign(x)) as i32;
+    let qf = q as f32;
+    let r = (x - qf * PIO2_HI_F32) - qf * PIO2_LO_F32;
+    let (s, c) = sin_cos_quarter(r);
+    let (s, c) = match q & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    };
+    (nalgebra::convert(s), nalgebra::convert(c))
+}
+
+/// `pi / 2` in two parts (Cody and Waite): the first with 8 significant
+/// bits, so that `q` times it is exact for `|q| < 2^16` and `x - q hi` is
+/// exact near a quarter turn; the second the rest, to an `f32`'s 24 bits.
+const PIO2_HI_F32: f32 = 1.570_312_5;
+const PIO2_LO_F32: f32 = 4.838_268e-4;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -576,5 +613,26 @@ mod tests {
             "carried: open {open_carried:e}, gyro {gyro_carried:e} rad"
         );
         Ok(())
+    }
+
+    /// The f32 sine and cosine against f64 libm's, from nrad to 1e3 rad
+    /// of either sign and at the quarter turns' edges; the f64 build's are
+    /// libm's own.
+    #[test]
+    fn sin_cos_in_f32_is_libm_in_f64_to_3e_7() {
+        let mut worst = 0.0_f64;
+        let edges = (-8..=8).map(|k| f64::from(k) * core::f64::consts::FRAC_PI_4);
+        let spread = (0..2000).map(|i| 1e-9 * libm::pow(1e12, f64::from(i) / 1999.0));
+        for x in edges.chain(spread.clone()).chain(spread.map(|x| -x)) {
+            let (s, c) = sin_cos(x as f32);
+            let x32 = f64::from(x as f32);
+            worst = worst
+                .max((f64::from(s) - libm::sin(x32)).abs())
+                .max((f64::from(c) - libm::cos(x32)).abs());
+        }
+        assert!(worst < 3e-7, "worst {worst:e}");
+        assert_eq!(sin_cos(0.7_f64), (libm::sin(0.7), libm::cos(0.7)));
+        let (s, c) = sin_cos(f32::NAN);
+        assert!(s.is_nan() && c.is_nan());
     }
 }
