@@ -36,12 +36,12 @@ fn bench_one<T: nalgebra::RealField + Copy>(c: &mut Criterion, name: &str, cfg: 
     // Warm the filters past their first updates.
     for _ in 0..1000 {
         k += 1;
-        let _ = est.step(&input(k));
+        let _ = est.step(&input(k).in_float());
     }
     c.bench_function(name, |b| {
         b.iter(|| {
             k += 1;
-            let r = est.step(black_box(&input(k)));
+            let r = est.step(black_box(&input(k).in_float()));
             black_box(r)
         })
     });

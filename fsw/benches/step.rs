@@ -150,7 +150,7 @@ fn bench_estimator<T: RealField + Copy>(c: &mut Criterion, name: &str) {
         return;
     };
     // Inputs precomputed so the timed loop holds only `step`.
-    let inputs: Vec<EstimatorInput> = (1..=20_000).map(est_input).collect();
+    let inputs: Vec<EstimatorInput<T>> = (1..=20_000).map(|k| est_input(k).in_float()).collect();
     let (warm, rest) = inputs.split_at(1000);
     for i in warm {
         let _ = est.step(i);

@@ -44,10 +44,15 @@ pub fn vec3_to_f64<T: RealField + Copy>(v: &Vector3<T>) -> [f64; 3] {
     [to_f64(v.x), to_f64(v.y), to_f64(v.z)]
 }
 
-/// True when every component is finite.
+/// True when every component is finite: the bits with the sign cleared
+/// below the infinity's (the non-negative doubles order as their bits,
+/// and the infinities and NaNs lie above every finite one), which is
+/// `is_finite` for every `f64` and no software-double comparison on a
+/// single-precision FPU.
 #[inline]
 pub fn all_finite(v: &[f64]) -> bool {
-    v.iter().all(|x| x.is_finite())
+    v.iter()
+        .all(|x| x.to_bits() & !(1 << 63) < f64::INFINITY.to_bits())
 }
 
 #[cfg(test)]

@@ -21,6 +21,7 @@ use crate::estimation::{self, EstimateSummary, Estimator, EstimatorError, Estima
 use crate::maneuver::{
     missed_steps_between, Maneuver, ManeuverError, ManeuverInput, ManeuverOutput, MAX_THRUSTERS,
 };
+use crate::math::lit;
 use nalgebra::RealField;
 use protocol::{
     command_flags, health, valid, CommandFrame, ConfigError, ConfigFrame, EstimateFrame,
@@ -152,7 +153,7 @@ struct Active<T: RealField + Copy> {
     sticky_health: u16,
     min_margin_rad: f64,
     plan_scale: f64,
-    dir_squares: heapless::Vec<[f64; 3], MAX_THRUSTERS>,
+    dir_squares: heapless::Vec<[T; 3], MAX_THRUSTERS>,
     /// Estimation-only: a sensor frame was taken and its command has not
     /// come yet.
     command_due: bool,
@@ -494,13 +495,14 @@ fn flew_over_step<T: RealField + Copy>(
 
 /// The squares of the layout's thruster directions' components, the
 /// products [`firing_axes`] sums, found once here rather than at every
-/// step. Pushed one by one: `collect` into a `heapless::Vec` panics on
+/// step, in f64 and then in `T` (the f64 build's values as they were).
+/// Pushed one by one: `collect` into a `heapless::Vec` panics on
 /// overflow, and the two have the same capacity, so nothing is ever left
 /// out.
-fn dir_squares(c: &ConfigFrame) -> heapless::Vec<[f64; 3], MAX_THRUSTERS> {
+fn dir_squares<T: RealField + Copy>(c: &ConfigFrame) -> heapless::Vec<[T; 3], MAX_THRUSTERS> {
     let mut dirs = heapless::Vec::new();
     for t in &c.thrusters {
-        if dirs.push(t.dir.map(|x| x * x)).is_err() {
+        if dirs.push(t.dir.map(|x| lit(x * x))).is_err() {
             break;
         }
     }
@@ -511,13 +513,15 @@ fn dir_squares(c: &ConfigFrame) -> heapless::Vec<[f64; 3], MAX_THRUSTERS> {
 /// estimator weighs each accelerometer axis by the noise it actually got.
 /// `f > 0` is read from the bits (positive and not NaN: above +0, at most
 /// +inf), which on the f32 firmware saves a software-double comparison
-/// per thruster.
-fn firing_axes(thrust_n: &[f64], dir_squares: &[[f64; 3]]) -> [f64; 3] {
-    let mut firing_axes = [0.0; 3];
+/// per thruster. Summed in `T`: in f64 the sums as before; in f32 a
+/// count of a few unit-sized squares, to 1e-7 of the noise variance it
+/// weights.
+fn firing_axes<T: RealField + Copy>(thrust_n: &[f64], dir_squares: &[[T; 3]]) -> [T; 3] {
+    let mut firing_axes = [T::zero(); 3];
     for (f, squares) in thrust_n.iter().zip(dir_squares.iter()) {
         if (1..=f64::INFINITY.to_bits()).contains(&f.to_bits()) {
             for (acc, c2) in firing_axes.iter_mut().zip(squares.iter()) {
-                *acc += c2;
+                *acc += *c2;
             }
         }
     }

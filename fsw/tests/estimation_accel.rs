@@ -146,7 +146,7 @@ fn run<T: nalgebra::RealField + Copy>(
 ) -> fsw::EstimateSummary {
     let mut est = Estimator::<T>::new(cfg).unwrap();
     for inp in &sc.inputs {
-        assert!(est.step(inp).is_ok());
+        assert!(est.step(&inp.in_float::<T>()).is_ok());
     }
     est.estimate()
 }

@@ -38,7 +38,7 @@ fn non_finite_input_is_an_error_and_changes_nothing() {
         let mut e32 = Estimator::<f32>::new(&cfg).unwrap();
         for k in 1..=20 {
             assert!(e64.step(&quiet_input(k as f64 * 0.1)).is_ok());
-            assert!(e32.step(&quiet_input(k as f64 * 0.1)).is_ok());
+            assert!(e32.step(&quiet_input(k as f64 * 0.1).in_float()).is_ok());
         }
         let before64 = e64.estimate();
         let before32 = e32.estimate();
@@ -68,7 +68,7 @@ fn non_finite_input_is_an_error_and_changes_nothing() {
             cases.push(a);
             for c in &cases {
                 if f32_path {
-                    assert_eq!(e32.step(c), Err(EstimatorError::NonFiniteInput));
+                    assert_eq!(e32.step(&c.in_float()), Err(EstimatorError::NonFiniteInput));
                 } else {
                     assert_eq!(e64.step(c), Err(EstimatorError::NonFiniteInput));
                 }

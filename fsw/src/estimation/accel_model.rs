@@ -29,6 +29,7 @@ use super::consider::ThrusterConsider;
 use super::kf::{ConstantKf, KfError, UpdateReport};
 use super::scaling::ACC_UNITS_PER_M_S2;
 use crate::math::{lit, skew};
+use crate::time::{single, Instant};
 use protocol::units::UM_PER_M;
 use protocol::MAX_THRUSTERS;
 
@@ -140,7 +141,8 @@ pub fn accel_measurement_matrix<T: RealField + Copy>(
 #[derive(Debug, Clone)]
 pub struct AccelModel<T: RealField + Copy> {
     kf: ConstantKf<T, 9>,
-    t0_s: Option<f64>,
+    /// The first sample's instant, from which `t_k` counts.
+    t0: Option<Instant>,
     /// The thrusters' errors the filter carries but does not estimate
     /// (`None`: the catalogue is exact).
     consider: Option<ThrusterConsider<T>>,
@@ -168,7 +170,7 @@ impl<T: RealField + Copy> AccelModel<T> {
     pub(crate) fn blank() -> Self {
         Self {
             kf: ConstantKf::blank(),
-            t0_s: None,
+            t0: None,
             consider: None,
             drift_prior: [T::zero(); 2],
             reopened: 0,
@@ -191,29 +193,39 @@ impl<T: RealField + Copy> AccelModel<T> {
         }
         self.kf
             .init(SVector::zeros(), SMatrix::from_diagonal(&diag))?;
-        self.t0_s = None;
+        self.t0 = None;
         self.consider = None;
         self.drift_prior = [lit(sa * sa), lit(sb * sb)];
         self.reopened = 0;
         Ok(())
     }
 
-    /// Time in internal units (ks from the first sample).
-    fn t_ks(&self, t_s: f64) -> f64 {
-        (t_s - self.t0_s.unwrap_or(t_s)) / TIME_UNIT_S
+    /// Time in internal units (ks from the first sample, or from `t`
+    /// itself before one), in `T`: in f64 the seconds' difference over
+    /// [`TIME_UNIT_S`] as before; in f32 the nanoseconds' (exact) in `f32`
+    /// over 1e12, two roundings (1.2e-7 of `t_k`, a fraction of a
+    /// millisecond of the drift's clock at 3600 s), and no software double.
+    fn t_ks(&self, t: Instant) -> T {
+        let t0 = self.t0.unwrap_or(t);
+        if single::<T>() {
+            nalgebra::convert(t.ns.saturating_sub(t0.ns) as f32 / 1e12_f32)
+        } else {
+            lit((t.s - t0.s) / TIME_UNIT_S)
+        }
     }
 
     /// Prediction with process noise on `l` (random walk, m^2/s) and on
     /// `beta` ((m/s^2)^2/s) over `dt_s`.
-    pub fn predict(&mut self, dt_s: f64, q_l_m2_s: f64, q_beta_m2_s5: f64) -> Result<(), KfError> {
-        if q_l_m2_s <= 0.0 && q_beta_m2_s5 <= 0.0 {
+    pub fn predict(&mut self, dt_s: T, q_l_m2_s: T, q_beta_m2_s5: T) -> Result<(), KfError> {
+        if q_l_m2_s <= T::zero() && q_beta_m2_s5 <= T::zero() {
             return Ok(());
         }
-        let ql = q_l_m2_s * dt_s * UM_PER_M * UM_PER_M;
-        let qb = q_beta_m2_s5 * dt_s * ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
+        let (um, acc) = (lit::<T>(UM_PER_M), lit::<T>(ACC_UNITS_PER_M_S2));
+        let ql = q_l_m2_s * dt_s * um * um;
+        let qb = q_beta_m2_s5 * dt_s * acc * acc;
         let q = SVector::<T, 9>::from_fn(|i, _| match i {
-            0..=2 => lit(ql),
-            6..=8 => lit(qb),
+            0..=2 => ql,
+            6..=8 => qb,
             _ => T::zero(),
         });
         self.kf.predict_diagonal(&q)
@@ -242,25 +254,24 @@ impl<T: RealField + Copy> AccelModel<T> {
     /// consider covariance only).
     pub fn update(
         &mut self,
-        t_s: f64,
+        t: Instant,
         a_m_s2: &Vector3<T>,
         a_mat: &Matrix3<T>,
-        r_m2_s4: [f64; 3],
+        r_m2_s4: [T; 3],
         gate: Option<T>,
         thrust_n: &[f64; MAX_THRUSTERS],
     ) -> Result<UpdateReport<T>, KfError> {
-        let t0 = self.t0_s.unwrap_or(t_s);
-        let t_ks: T = lit((t_s - t0) / TIME_UNIT_S);
+        let t0 = self.t0.unwrap_or(t);
+        let t_ks = self.t_ks(t);
         let z = a_m_s2 * lit::<T>(ACC_UNITS_PER_M_S2);
         let h = accel_measurement_matrix(&(a_mat * lit::<T>(REGRESSOR_SCALE)), t_ks);
-        let u2 = ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2;
-        let r =
-            SMatrix::<T, 3, 3>::from_diagonal(&Vector3::from(r_m2_s4.map(|v| lit::<T>(v * u2))));
+        let u2 = lit::<T>(ACC_UNITS_PER_M_S2 * ACC_UNITS_PER_M_S2);
+        let r = SMatrix::<T, 3, 3>::from_diagonal(&Vector3::from(r_m2_s4.map(|v| v * u2)));
         let (rep, gain) = self.kf.update_with_gain(&z, &h, &r, gate)?;
         if let (Some(c), Some(k)) = (self.consider.as_mut(), gain) {
             c.after_update(&k, &h, thrust_n);
         }
-        self.t0_s = Some(t0);
+        self.t0 = Some(t0);
         if self.kf.gated_in_a_row() >= LOCKOUT_SAMPLES {
             self.reopen_drift();
         }
@@ -282,12 +293,12 @@ impl<T: RealField + Copy> AccelModel<T> {
         self.reopened
     }
 
-    /// The estimated drift `alpha t + beta` at `t_s` (m/s^2).
-    pub fn drift_m_s2(&self, t_s: f64) -> Vector3<T> {
+    /// The estimated drift `alpha t + beta` at `t` (m/s^2).
+    pub fn drift_m_s2(&self, t: Instant) -> Vector3<T> {
         let x = self.kf.state();
         let alpha = x.fixed_rows::<3>(3).into_owned();
         let beta = x.fixed_rows::<3>(6).into_owned();
-        (alpha * lit::<T>(self.t_ks(t_s)) + beta) / lit::<T>(ACC_UNITS_PER_M_S2)
+        (alpha * self.t_ks(t) + beta) / lit::<T>(ACC_UNITS_PER_M_S2)
     }
 
     /// `l` (m) and its covariance (m^2): the filter's, plus what the

@@ -10,7 +10,7 @@ use super::dyn_model::{DirectFilter, DynModel};
 use super::interface::{EstimatorConfig, EstimatorError, FusionWeights};
 use super::outlier::OutlierFilter;
 use super::summary::mat3_to_f64;
-use super::{health, Consistency, Estimator, InversionPath};
+use super::{health, Consistency, Estimator, InversionPath, StepNoise};
 use crate::math::lit;
 use protocol::MAX_THRUSTERS;
 
@@ -146,8 +146,9 @@ impl<T: RealField + Copy> Estimator<T> {
             dynamics,
             attitude: AttitudeResponse::blank(),
             attitude_gate,
-            fit_accel: Consistency::NEW,
-            fit_dyn: Consistency::NEW,
+            noise: StepNoise::of(cfg),
+            fit_accel: Consistency::new(),
+            fit_dyn: Consistency::new(),
             inv_accel: InversionPath {
                 filter: inv_accel,
                 rejected_outlier: 0,
@@ -163,7 +164,7 @@ impl<T: RealField + Copy> Estimator<T> {
                 cfg.outlier_window,
                 cfg.outlier_min_samples,
             ),
-            last_t_s: None,
+            last: None,
             prev_gyro: None,
             health: health::NO_ACCEL_DATA,
             frames: 0,

@@ -93,12 +93,13 @@ impl<T: RealField + Copy> DynModel<T> {
     }
 
     /// Prediction with a random walk on `d` (m^2/s) over `dt_s`.
-    pub fn predict(&mut self, dt_s: f64, q_d_m2_s: f64) -> Result<(), KfError> {
-        if q_d_m2_s <= 0.0 {
+    pub fn predict(&mut self, dt_s: T, q_d_m2_s: T) -> Result<(), KfError> {
+        if q_d_m2_s <= T::zero() {
             return Ok(());
         }
-        let q = q_d_m2_s * dt_s * UM_PER_M * UM_PER_M;
-        self.kf.predict(&(SMatrix::identity() * lit::<T>(q)))
+        let um = lit::<T>(UM_PER_M);
+        let q = q_d_m2_s * dt_s * um * um;
+        self.kf.predict(&(SMatrix::identity() * q))
     }
 
     /// Update with a torque residual `y_nm` [N m], the net force `f_net_n`

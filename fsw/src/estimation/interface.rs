@@ -85,9 +85,11 @@ pub struct EstimatorConfig {
     pub paper_sigma_dyn_m: f64,
 }
 
-/// One control step's input: a decoded sensor frame plus the applied command.
+/// One control step's input: a decoded sensor frame plus the applied
+/// command; the wire's values in `f64`, what the flight software derives
+/// from them (`firing_axes`) in its float type `T`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EstimatorInput {
+pub struct EstimatorInput<T = f64> {
     /// Sample time (s), strictly increasing.
     pub t_s: f64,
     /// Gyro angular rate at `t_s` (body, rad/s).
@@ -111,7 +113,7 @@ pub struct EstimatorInput {
     /// (a thruster pushing along X counts 1 on X and 0 on Y and Z). The
     /// thrust noise variance on axis i is `sigma_thrust^2 * firing_axes[i]`;
     /// `[n_firing; 3]` is the conservative isotropic bound.
-    pub firing_axes: [f64; 3],
+    pub firing_axes: [T; 3],
     /// Beam tilt at `t_s` (pitch, yaw; rad): what the attitude-response
     /// model compares its integrated torque balance with.
     pub tilt_rad: [f64; 2],
@@ -119,6 +121,27 @@ pub struct EstimatorInput {
     pub tilt_valid: bool,
     /// False when the frame is not to be used (skipped and counted).
     pub valid: bool,
+}
+
+impl EstimatorInput {
+    /// The same input for the estimator in the float type `T`: the
+    /// derived `firing_axes` rounded to it, the wire's values as they are.
+    pub fn in_float<T: nalgebra::RealField + Copy>(&self) -> EstimatorInput<T> {
+        EstimatorInput {
+            t_s: self.t_s,
+            gyro_rad_s: self.gyro_rad_s,
+            ang_accel_rad_s2: self.ang_accel_rad_s2,
+            accel_m_s2: self.accel_m_s2,
+            torque_cmd_nm: self.torque_cmd_nm,
+            force_cmd_n: self.force_cmd_n,
+            n_firing: self.n_firing,
+            thrust_n: self.thrust_n,
+            firing_axes: self.firing_axes.map(crate::math::lit),
+            tilt_rad: self.tilt_rad,
+            tilt_valid: self.tilt_valid,
+            valid: self.valid,
+        }
+    }
 }
 
 /// Why the estimator refused a configuration or an input.

@@ -40,6 +40,7 @@ mod summary;
 use nalgebra::{Matrix3, RealField, Vector3};
 
 use crate::math::{lit, to_f64, vec3_from_f64};
+use crate::time::{single, Instant};
 use accel_model::{per_sample_inversion, rotation_regressor, AccelModel};
 use attitude_response::AttitudeResponse;
 use dyn_model::{
@@ -87,6 +88,8 @@ pub mod health {
 /// Samples over which a model's innovation statistics are averaged
 /// (exponentially) for the fusion's consistency check.
 pub const CONSISTENCY_WINDOW: f64 = 600.0;
+/// [`CONSISTENCY_WINDOW`] as a count.
+const WINDOW_SAMPLES: u32 = CONSISTENCY_WINDOW as u32;
 /// A model whose mean NIS per degree of freedom exceeds this is left out
 /// of the fusion. For a consistent model the mean over 600 samples of a
 /// chi-square per degree of freedom is 1 with a 1-sigma of about 0.05
@@ -101,33 +104,128 @@ pub const NIS_CAP: f64 = 4.0;
 
 /// Running mean of a model's NIS per degree of freedom (capped), every
 /// update counted (a gated one too: a gate rejecting sample after sample
-/// is the inconsistency itself).
+/// is the inconsistency itself). In `T`: in f64 the operations it had in
+/// f64; in f32 the mean's rounding (a few 1e-8 a sample, forgotten over
+/// the window) is nothing against the 0.5 between a consistent model's 1
+/// and [`NIS_LIMIT`], which is all it is read for.
 #[derive(Debug, Clone, Copy, PartialEq)]
-struct Consistency {
-    mean: f64,
+struct Consistency<T> {
+    mean: T,
     samples: u32,
 }
 
-impl Consistency {
-    const NEW: Self = Self {
-        mean: 1.0,
-        samples: 0,
-    };
+impl<T: RealField + Copy> Consistency<T> {
+    fn new() -> Self {
+        Self {
+            mean: T::one(),
+            samples: 0,
+        }
+    }
 
-    fn add(&mut self, nis: f64, dof: f64) {
+    fn add(&mut self, nis: T, dof: T) {
         if !nis.is_finite() {
             return;
         }
         self.samples = self.samples.saturating_add(1);
         // Plain mean until the window is full, then exponential.
-        let w = 1.0 / libm::fmin(f64::from(self.samples), CONSISTENCY_WINDOW);
-        self.mean += w * (libm::fmin(nis / dof, NIS_CAP) - self.mean);
+        let w = T::one() / count::<T>(self.samples.min(WINDOW_SAMPLES));
+        self.mean += w * ((nis / dof).min(lit(NIS_CAP)) - self.mean);
     }
 
     /// Too few samples say nothing: a model is trusted until its window
     /// is full.
     fn fits(&self) -> bool {
-        f64::from(self.samples) < CONSISTENCY_WINDOW || self.mean <= NIS_LIMIT
+        self.samples < WINDOW_SAMPLES || self.mean <= lit(NIS_LIMIT)
+    }
+}
+
+/// A count in `T`: in f64 `f64::from(n)` as before; in f32 the hardware
+/// conversion (exact to 2^24) rather than a software-double one.
+fn count<T: RealField + Copy>(n: u32) -> T {
+    if single::<T>() {
+        nalgebra::convert(n as f32)
+    } else {
+        lit(f64::from(n))
+    }
+}
+
+/// The configuration's noise figures a step uses, in `T`, made once: the
+/// step multiplies them in `T`, so in f64 it does the operations it did
+/// on the same values (the f64 build's numbers do not move) and in f32
+/// no software double.
+#[derive(Debug, Clone, Copy)]
+struct StepNoise<T> {
+    /// Accelerometer white noise variance, (m/s^2)^2.
+    sigma_accel_m2_s4: T,
+    /// Thrust noise per firing thruster over the mass, m/s^2.
+    thrust_accel_m_s2: T,
+    /// [`EstimatorConfig::thrust_noise_axis_fraction`].
+    axis_fraction: T,
+    /// Thrust noise times the thruster arm, N m.
+    thrust_torque_nm: T,
+    /// [`EstimatorConfig::process_noise_d_m2_s`].
+    q_d_m2_s: T,
+    /// [`EstimatorConfig::process_noise_bias_m2_s5`].
+    q_bias_m2_s5: T,
+    /// [`EstimatorConfig::min_net_force_n`].
+    min_net_force_n: T,
+    /// [`EstimatorConfig::sigma_ang_accel_rad_s2`].
+    sigma_ang_accel_rad_s2: T,
+    /// [`EstimatorConfig::sigma_gyro_rad_s`].
+    sigma_gyro_rad_s: T,
+    /// A quarter of the prior variance of `d`, m^2: where the dynamics
+    /// model's information is still weak.
+    weak_variance_m2: T,
+}
+
+impl<T: RealField + Copy> StepNoise<T> {
+    fn of(cfg: &EstimatorConfig) -> Self {
+        let sa = lit::<T>(cfg.sigma_accel_m_s2);
+        Self {
+            sigma_accel_m2_s4: sa * sa,
+            thrust_accel_m_s2: lit::<T>(cfg.thrust_noise_n) / lit::<T>(cfg.mass_kg),
+            axis_fraction: lit(cfg.thrust_noise_axis_fraction),
+            thrust_torque_nm: lit::<T>(cfg.thrust_noise_n) * lit::<T>(cfg.thruster_arm_m),
+            q_d_m2_s: lit(cfg.process_noise_d_m2_s),
+            q_bias_m2_s5: lit(cfg.process_noise_bias_m2_s5),
+            min_net_force_n: lit(cfg.min_net_force_n),
+            sigma_ang_accel_rad_s2: lit(cfg.sigma_ang_accel_rad_s2),
+            sigma_gyro_rad_s: lit(cfg.sigma_gyro_rad_s),
+            weak_variance_m2: lit(0.25 * cfg.initial_sigma_d_m * cfg.initial_sigma_d_m),
+        }
+    }
+}
+
+/// The instant of a sample at `t_s`: in f32 with its nanoseconds
+/// ([`crate::time::ns_from_s`], integer only), which the f32 build's time arithmetic
+/// uses; in f64 the seconds alone, as before.
+fn sample_instant<T>(t_s: f64) -> Instant {
+    if single::<T>() {
+        Instant::from_s(t_s)
+    } else {
+        Instant { s: t_s, ns: 0 }
+    }
+}
+
+/// `now - last`, s, in `T`: in f64 the seconds' difference as before; in
+/// f32 the nanoseconds' (exact) over 1e9 (exact in f32), one rounding.
+fn elapsed_s<T: RealField + Copy>(last: Instant, now: Instant) -> T {
+    if single::<T>() {
+        let dt_ns = now.ns.saturating_sub(last.ns);
+        nalgebra::convert(dt_ns as f32 / 1e9_f32)
+    } else {
+        lit(now.s - last.s)
+    }
+}
+
+/// `now` is after `last`: in f32 by the nanoseconds, in f64 by the
+/// seconds (two seconds less than half a nanosecond apart are the same
+/// instant in f32: the frames' times are whole nanoseconds).
+fn after<T>(now: Instant, last: Instant) -> bool {
+    if single::<T>() {
+        now.ns > last.ns
+    } else {
+        now.s > last.s
     }
 }
 
@@ -150,12 +248,13 @@ pub struct Estimator<T: RealField + Copy> {
     dynamics: DynModel<T>,
     attitude: AttitudeResponse<T>,
     attitude_gate: Option<T>,
-    fit_accel: Consistency,
-    fit_dyn: Consistency,
+    noise: StepNoise<T>,
+    fit_accel: Consistency<T>,
+    fit_dyn: Consistency<T>,
     inv_accel: InversionPath<T>,
     inv_dyn: InversionPath<T>,
     outliers: OutlierFilter<T>,
-    last_t_s: Option<f64>,
+    last: Option<Instant>,
     prev_gyro: Option<Vector3<T>>,
     health: u16,
     frames: u32,
@@ -178,10 +277,11 @@ impl<T: RealField + Copy> Estimator<T> {
     /// a model (a singular `A`, a failed update) keep that model's state,
     /// are counted per model and flagged in the health bits; the step still
     /// returns `Ok` so that the other model runs.
-    pub fn step(&mut self, input: &EstimatorInput) -> Result<(), EstimatorError> {
-        self.check_input(input)?;
+    pub fn step(&mut self, input: &EstimatorInput<T>) -> Result<(), EstimatorError> {
+        let now = sample_instant::<T>(input.t_s);
+        self.check_input(input, now)?;
         let keep = self.health & health::NO_ACCEL_DATA;
-        let dt_s = self.last_t_s.map(|t| input.t_s - t);
+        let dt_s: Option<T> = self.last.map(|last| elapsed_s(last, now));
         // The thrusters acted whether or not the gyro and accelerometer
         // sample is usable, so the attitude response is carried over every
         // step; only its update needs the tilt.
@@ -190,7 +290,7 @@ impl<T: RealField + Copy> Estimator<T> {
             self.step_attitude(input, dt_s, &mut attitude_flags);
         }
         if !input.valid {
-            self.skip_invalid_frame(input.t_s, keep | attitude_flags);
+            self.skip_invalid_frame(now, keep | attitude_flags);
             return Ok(());
         }
         let mut flags = keep | attitude_flags;
@@ -211,18 +311,11 @@ impl<T: RealField + Copy> Estimator<T> {
         if let Some(dt) = dt_s {
             self.predict_models(dt, &mut flags);
         }
-        self.update_accel(
-            input.t_s,
-            &a_meas,
-            &a_mat,
-            r_acc,
-            &input.thrust_n,
-            &mut flags,
-        );
+        self.update_accel(now, &a_meas, &a_mat, r_acc, &input.thrust_n, &mut flags);
 
         // Dynamics model: measured omega_dot.
         let omega_dot_meas = self.measured_omega_dot(&omega, &ang_accel, dt_s);
-        let has_force = to_f64(f_net.norm()) > self.cfg.min_net_force_n;
+        let has_force = f_net.norm() > self.noise.min_net_force_n;
         if !has_force {
             flags |= health::DYN_NO_NET_FORCE;
         }
@@ -230,13 +323,13 @@ impl<T: RealField + Copy> Estimator<T> {
         if let (Some(y), Some((_, sig)), true, false) =
             (y, omega_dot_meas, has_force, self.attitude_response())
         {
-            let r = self.dynamics_noise_covariance(sig, f64::from(input.n_firing));
+            let r = self.dynamics_noise_covariance(sig, input.n_firing);
             self.update_dynamics(&y, &f_net, &r, &mut flags);
         }
 
         // Paper-literal per-sample paths.
         if self.cfg.per_sample_inversion {
-            self.invert_accel_sample(input.t_s, &a_mat, &a_meas, &mut flags);
+            self.invert_accel_sample(now, &a_mat, &a_meas, &mut flags);
             if let (Some(y), true) = (y, has_force) {
                 self.invert_dynamics_sample(&f_net, &y, &mut flags);
             }
@@ -247,15 +340,15 @@ impl<T: RealField + Copy> Estimator<T> {
         }
         self.health = flags;
         self.frames = self.frames.saturating_add(1);
-        self.last_t_s = Some(input.t_s);
+        self.last = Some(now);
         self.prev_gyro = Some(omega);
         Ok(())
     }
 
     /// The attitude-response model's step: the torque and force the
     /// thrusters held over the step just ended, then the tilt at its end.
-    fn step_attitude(&mut self, input: &EstimatorInput, dt_s: Option<f64>, flags: &mut u16) {
-        if let Some(dt) = dt_s {
+    fn step_attitude(&mut self, input: &EstimatorInput<T>, dt_s: Option<T>, flags: &mut u16) {
+        if let Some(dt) = dt_s.map(to_f64) {
             let tau: Vector3<T> = vec3_from_f64(input.torque_cmd_nm);
             let f: Vector3<T> = vec3_from_f64(input.force_cmd_n);
             if self
@@ -269,7 +362,7 @@ impl<T: RealField + Copy> Estimator<T> {
         if input.tilt_valid {
             match self.attitude.update(&input.tilt_rad, self.attitude_gate) {
                 Ok(rep) => {
-                    self.fit_dyn.add(to_f64(rep.nis), 2.0);
+                    self.fit_dyn.add(rep.nis, lit(2.0));
                     if !rep.accepted {
                         *flags |= health::DYN_GATED;
                     }
@@ -281,8 +374,8 @@ impl<T: RealField + Copy> Estimator<T> {
 
     /// Refusing a bad input before anything is touched is what lets a
     /// caller retry or skip the frame with the estimator exactly as it was.
-    fn check_input(&self, input: &EstimatorInput) -> Result<(), EstimatorError> {
-        let finite = input.t_s.is_finite()
+    fn check_input(&self, input: &EstimatorInput<T>, now: Instant) -> Result<(), EstimatorError> {
+        let finite = crate::math::all_finite(&[input.t_s])
             && crate::math::all_finite(&input.gyro_rad_s)
             && crate::math::all_finite(&input.ang_accel_rad_s2)
             && crate::math::all_finite(&input.accel_m_s2)
@@ -293,7 +386,7 @@ impl<T: RealField + Copy> Estimator<T> {
         if !finite {
             return Err(EstimatorError::NonFiniteInput);
         }
-        if self.last_t_s.is_some_and(|t| input.t_s <= t) {
+        if self.last.is_some_and(|last| !after::<T>(now, last)) {
             return Err(EstimatorError::NonIncreasingTime);
         }
         Ok(())
@@ -301,10 +394,10 @@ impl<T: RealField + Copy> Estimator<T> {
 
     /// An invalid frame carries no information, but its time still orders
     /// the next one, and the gyro difference must not span it.
-    fn skip_invalid_frame(&mut self, t_s: f64, keep: u16) {
+    fn skip_invalid_frame(&mut self, now: Instant, keep: u16) {
         self.invalid_frames = self.invalid_frames.saturating_add(1);
         self.health = keep | health::INVALID_FRAME;
-        self.last_t_s = Some(t_s);
+        self.last = Some(now);
         self.prev_gyro = None;
     }
 
@@ -329,31 +422,18 @@ impl<T: RealField + Copy> Estimator<T> {
 
     /// Per-axis accelerometer noise variance: the thrusters' net-force noise
     /// reaches the accelerometer axis by axis, as the firing thrusters point.
-    fn accel_noise_variance(&self, firing_axes: [f64; 3]) -> [f64; 3] {
-        let st = self.cfg.thrust_noise_n / self.cfg.mass_kg;
-        firing_axes.map(|share| {
-            self.cfg.sigma_accel_m_s2 * self.cfg.sigma_accel_m_s2
-                + share * self.cfg.thrust_noise_axis_fraction * st * st
-        })
+    fn accel_noise_variance(&self, firing_axes: [T; 3]) -> [T; 3] {
+        let n = &self.noise;
+        let st = n.thrust_accel_m_s2;
+        firing_axes.map(|share| n.sigma_accel_m2_s4 + share * n.axis_fraction * st * st)
     }
 
     /// Both recursive models are propagated over the same interval so that
     /// their covariances stay comparable for the fusion; a failure keeps the
     /// state and is only flagged.
-    fn predict_models(&mut self, dt: f64, flags: &mut u16) {
-        if self
-            .accel
-            .predict(
-                dt,
-                self.cfg.process_noise_d_m2_s,
-                self.cfg.process_noise_bias_m2_s5,
-            )
-            .is_err()
-            || self
-                .dynamics
-                .predict(dt, self.cfg.process_noise_d_m2_s)
-                .is_err()
-        {
+    fn predict_models(&mut self, dt: T, flags: &mut u16) {
+        let (q_d, q_bias) = (self.noise.q_d_m2_s, self.noise.q_bias_m2_s5);
+        if self.accel.predict(dt, q_d, q_bias).is_err() || self.dynamics.predict(dt, q_d).is_err() {
             *flags |= health::FILTER_ERROR;
         }
     }
@@ -362,19 +442,19 @@ impl<T: RealField + Copy> Estimator<T> {
     /// `NO_ACCEL_DATA`; a gated or failed one leaves the state as it was.
     fn update_accel(
         &mut self,
-        t_s: f64,
+        now: Instant,
         a_meas: &Vector3<T>,
         a_mat: &Matrix3<T>,
-        r_acc: [f64; 3],
+        r_acc: [T; 3],
         thrust_n: &[f64; MAX_THRUSTERS],
         flags: &mut u16,
     ) {
         match self
             .accel
-            .update(t_s, a_meas, a_mat, r_acc, self.gate, thrust_n)
+            .update(now, a_meas, a_mat, r_acc, self.gate, thrust_n)
         {
             Ok(rep) => {
-                self.fit_accel.add(to_f64(rep.nis), 3.0);
+                self.fit_accel.add(rep.nis, lit(3.0));
                 if rep.accepted {
                     *flags &= !health::NO_ACCEL_DATA;
                 } else {
@@ -391,16 +471,16 @@ impl<T: RealField + Copy> Estimator<T> {
         &self,
         omega: &Vector3<T>,
         ang_accel: &Vector3<T>,
-        dt_s: Option<f64>,
-    ) -> Option<(Vector3<T>, f64)> {
+        dt_s: Option<T>,
+    ) -> Option<(Vector3<T>, T)> {
         match self.cfg.dyn_omega_dot_source {
             DynOmegaDotSource::AngularAccelOutput => {
-                Some((*ang_accel, self.cfg.sigma_ang_accel_rad_s2))
+                Some((*ang_accel, self.noise.sigma_ang_accel_rad_s2))
             }
             DynOmegaDotSource::GyroDifference => match (self.prev_gyro, dt_s) {
-                (Some(p), Some(dt)) if dt > 0.0 => Some((
-                    (omega - p) / lit::<T>(dt),
-                    core::f64::consts::SQRT_2 * self.cfg.sigma_gyro_rad_s / dt,
+                (Some(p), Some(dt)) if dt > T::zero() => Some((
+                    (omega - p) / dt,
+                    lit::<T>(core::f64::consts::SQRT_2) * self.noise.sigma_gyro_rad_s / dt,
                 )),
                 _ => None,
             },
@@ -411,11 +491,11 @@ impl<T: RealField + Copy> Estimator<T> {
 
     /// Covariance of the torque residual: `R = J (sig^2 I) J^T` plus the
     /// thrust-noise torque of the firing thrusters.
-    fn dynamics_noise_covariance(&self, sig: f64, n_firing: f64) -> Matrix3<T> {
-        let tn = self.cfg.thrust_noise_n * self.cfg.thruster_arm_m;
-        self.j * self.j.transpose() * lit::<T>(sig * sig)
-            + Matrix3::identity()
-                * lit::<T>(n_firing * self.cfg.thrust_noise_axis_fraction * tn * tn)
+    fn dynamics_noise_covariance(&self, sig: T, n_firing: u8) -> Matrix3<T> {
+        let tn = self.noise.thrust_torque_nm;
+        let n = count::<T>(u32::from(n_firing));
+        self.j * self.j.transpose() * (sig * sig)
+            + Matrix3::identity() * (n * self.noise.axis_fraction * tn * tn)
     }
 
     /// A gated or failed dynamics update keeps the state and is flagged.
@@ -438,12 +518,12 @@ impl<T: RealField + Copy> Estimator<T> {
     /// separate it from `A l`; a singular `A` is counted, not fatal.
     fn invert_accel_sample(
         &mut self,
-        t_s: f64,
+        now: Instant,
         a_mat: &Matrix3<T>,
         a_meas: &Vector3<T>,
         flags: &mut u16,
     ) {
-        let a_rota = a_meas - self.accel.drift_m_s2(t_s);
+        let a_rota = a_meas - self.accel.drift_m_s2(now);
         match per_sample_inversion(a_mat, &a_rota) {
             Ok(l) => self.feed_inversion(true, &(-l), flags),
             Err(_) => {
@@ -468,7 +548,7 @@ impl<T: RealField + Copy> Estimator<T> {
     /// nothing, and the fusion should not be read as two independent models.
     fn dynamics_information_weak(&self) -> bool {
         let (_, p_dyn) = self.dynamics_d_m();
-        let lim = lit::<T>(0.25 * self.cfg.initial_sigma_d_m * self.cfg.initial_sigma_d_m);
+        let lim = self.noise.weak_variance_m2;
         (0..3).any(|i| p_dyn.get((i, i)).is_none_or(|v| *v > lim))
     }
 
