@@ -58,7 +58,12 @@ pub(super) fn command_frame(
 /// it when the wire carries it in single precision).
 fn single_not_above(f: f64) -> f32 {
     let x = f as f32;
-    if f64::from(x) > f && x > 0.0 {
+    // With `x` above zero (its bits: as a float comparison the compiler
+    // turns it into one of `f`, in software double) both are positive and
+    // not NaN, so `f64::from(x) > f` is their bits' order: the same answer
+    // with no software-double comparison for every thruster.
+    let positive = (1..=f32::INFINITY.to_bits()).contains(&x.to_bits());
+    if positive && f64::from(x).to_bits() > f.to_bits() {
         f32::from_bits(x.to_bits().saturating_sub(1))
     } else {
         x
