@@ -283,6 +283,14 @@ impl<T: RealField + Copy> Allocator<T> {
         self.max_n.get(k).copied()
     }
 
+    /// The most each thruster of the layout may be commanded, N (0 for a
+    /// [disabled](Allocator::disable) one): [`Allocator::max_n`] of every
+    /// thruster at once, for loops over the layout that would otherwise
+    /// ask for each thruster's bound one at a time.
+    pub fn max_thrusts_n(&self) -> &[T] {
+        self.max_n.get(..self.count).unwrap_or(&[])
+    }
+
     /// Fly without thruster `k` from now on (a failed thruster): its column
     /// and its upper bound become 0, so no solution commands it, bounded or
     /// not (the unbounded solve that starts the bisection has no bound

@@ -65,22 +65,35 @@ impl<T: RealField + Copy> Couples<T> {
         torque_nm: &Vector3<T>,
     ) -> [T; MAX_THRUSTERS] {
         let [roll, pitch, yaw] = &self.per_nm;
+        let (pitch, pitch_nm) = signed(pitch, torque_nm.y);
+        let (yaw, yaw_nm) = signed(yaw, torque_nm.z);
+        let (roll, roll_nm) = signed(roll, torque_nm.x);
+        // Over the layout's thrusters only, each bound read once, and
+        // each thruster's sum and its part of the headroom in one pass:
+        // past the layout every couple is zero, so every thrust stays
+        // zero, and each thrust's operations are those of summing the
+        // couples whole and then scaling (the same numbers, at a third
+        // of the instructions: this ran twice a step on each spacecraft).
+        let max = alloc.max_thrusts_n();
         let mut x = [T::zero(); MAX_THRUSTERS];
-        add_couple(&mut x, pitch, torque_nm.y);
-        add_couple(&mut x, yaw, torque_nm.z);
-        let fraction = headroom(alloc, &[T::zero(); MAX_THRUSTERS], &x);
-        for xk in x.iter_mut() {
-            *xk *= fraction;
+        let mut fraction = T::one();
+        for (((xk, p), y), m) in x.iter_mut().zip(pitch).zip(yaw).zip(max) {
+            *xk = T::zero() + *p * pitch_nm + *y * yaw_nm;
+            fraction = headroom(fraction, *m - T::zero(), *xk);
         }
         let mut r = [T::zero(); MAX_THRUSTERS];
-        add_couple(&mut r, roll, torque_nm.x);
-        let fraction = headroom(alloc, &x, &r);
+        let mut roll_fraction = T::one();
+        for (((xk, rk), c), m) in x.iter_mut().zip(r.iter_mut()).zip(roll).zip(max) {
+            *xk *= fraction;
+            *rk = T::zero() + *c * roll_nm;
+            roll_fraction = headroom(roll_fraction, *m - *xk, *rk);
+        }
         // Clamped as well: the fractions' rounding can put a thrust at its
         // maximum one f32 step above it.
-        for (k, (xk, rk)) in x.iter_mut().zip(r.iter()).enumerate() {
-            let max = alloc.max_n(k).unwrap_or_else(T::zero);
-            *xk = (*xk + *rk * fraction).min(max);
-            if *xk < lit(MIN_COMMAND_N) {
+        let floor = lit::<T>(MIN_COMMAND_N);
+        for ((xk, rk), m) in x.iter_mut().zip(r.iter()).zip(max) {
+            *xk = (*xk + *rk * roll_fraction).min(*m);
+            if *xk < floor {
                 *xk = T::zero();
             }
         }
@@ -88,38 +101,31 @@ impl<T: RealField + Copy> Couples<T> {
     }
 }
 
-/// Add the couple of `size` N m about an axis (`signs`: its couples per
-/// N m, positive and negative) to the thrusts `x`.
-fn add_couple<T: RealField + Copy>(
-    x: &mut [T; MAX_THRUSTERS],
+/// The couple per N m of an axis for a torque of `size` N m about it
+/// (`signs`: its couples per N m, positive and negative), and the torque's
+/// size.
+fn signed<T: RealField + Copy>(
     [pos, neg]: &[[T; MAX_THRUSTERS]; 2],
     size: T,
-) {
-    let (couple, size) = if size >= T::zero() {
+) -> (&[T; MAX_THRUSTERS], T) {
+    if size >= T::zero() {
         (pos, size)
     } else {
         (neg, -size)
-    };
-    for (xk, c) in x.iter_mut().zip(couple.iter()) {
-        *xk += *c * size;
     }
 }
 
-/// The largest fraction in [0, 1] of the non-negative thrusts `add` that
-/// the thrusts `base` leave room for under every thruster's maximum.
-fn headroom<T: RealField + Copy>(
-    alloc: &Allocator<T>,
-    base: &[T; MAX_THRUSTERS],
-    add: &[T; MAX_THRUSTERS],
-) -> T {
-    let mut fraction = T::one();
-    for (k, (b, a)) in base.iter().zip(add.iter()).enumerate() {
-        let room = alloc.max_n(k).unwrap_or_else(T::zero) - *b;
-        if *a > T::zero() && *a * fraction > room {
-            fraction = (room / *a).max(T::zero());
-        }
+/// The largest fraction, at most `fraction`, of a thruster's non-negative
+/// thrust `add` that fits in its `room`: taken over every thruster in
+/// turn, the largest fraction in [0, 1] of the thrusts added that leaves
+/// each within its maximum.
+#[inline]
+fn headroom<T: RealField + Copy>(fraction: T, room: T, add: T) -> T {
+    if add > T::zero() && add * fraction > room {
+        (room / add).max(T::zero())
+    } else {
+        fraction
     }
-    fraction
 }
 
 #[cfg(test)]

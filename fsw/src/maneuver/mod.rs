@@ -501,44 +501,48 @@ impl<T: RealField + Copy> Maneuver<T> {
         }
         let dt = lit::<T>(self.dt_s);
         let roll_limit = planned_next.applied_rad_s2.x.abs();
-        let brake_steps = protocol::BRAKE_STEPS;
-        let brake_s = dt * lit::<T>(f64::from(brake_steps));
+        let brake_s = dt * lit::<T>(f64::from(protocol::BRAKE_STEPS));
         let mut net = Vector3::new(after[0].omega, after[1].omega, after[2].omega) / -brake_s;
         net.x = net.x.max(-roll_limit).min(roll_limit);
-        let mut planned = [*planned_next; 2];
-        let mut thrusts = [[0.0; MAX_THRUSTERS]; 2];
-        let (stuck_force, stuck_torque) = n.stuck;
-        for (k, (p, t)) in planned.iter_mut().zip(thrusts.iter_mut()).enumerate() {
-            if k == 1 {
-                net = Vector3::zeros();
-            }
-            let bias = Vector3::new(after[0].bias, after[1].bias, after[2].bias);
-            let wanted_torque = self.j * (net - bias) + n.gyro_torque;
-            // A stuck-on thruster gives its torque whatever it is told.
-            let forces_n = couples.thrusts(n.alloc, &(wanted_torque - stuck_torque));
-            let (force_n, torque_nm) = n.alloc.wrench(&forces_n);
-            let torque_nm = torque_nm + stuck_torque;
-            let applied = self.j_inv * (torque_nm - n.gyro_torque);
-            let body = if self.hold_only {
-                Vector3::zeros()
-            } else {
-                applied + bias
-            };
-            *p = Planned {
-                applied_rad_s2: applied,
-                exc_rad_s2: body,
-                force_n: force_n + stuck_force,
-                thrust_n: forces_n,
-            };
-            *t = thrusts_f64(&forces_n);
-            for _ in 0..brake_steps {
-                for ((ax, a_app), a_exc) in after.iter_mut().zip(applied.iter()).zip(body.iter()) {
-                    ax.propagate(*a_app, *a_exc);
-                }
-            }
-        }
-        let [brake, hold] = planned;
+        // The hold takes nothing of where the brake leaves the body but
+        // the disturbance (the observers' bias, which propagating them
+        // leaves as it is): the brake's two steps need not be propagated.
+        let bias = Vector3::new(after[0].bias, after[1].bias, after[2].bias);
+        let brake = self.by_couples(couples, &net, &bias, n);
+        let hold = self.by_couples(couples, &Vector3::zeros(), &bias, n);
+        let thrusts = [thrusts_f64(&brake.thrust_n), thrusts_f64(&hold.thrust_n)];
         (Fallback { brake, hold }, thrusts)
+    }
+
+    /// A step of the fallback ([`Maneuver::fallback`]) that takes the
+    /// acceleration `net` out, the disturbance (`bias`) and the gyroscopic
+    /// torque fed forward: the sum of the allocator's pure couples for its
+    /// torque, around a stuck thruster's.
+    fn by_couples(
+        &self,
+        couples: &Couples<T>,
+        net: &Vector3<T>,
+        bias: &Vector3<T>,
+        n: &NextInputs<'_, T>,
+    ) -> Planned<T> {
+        let (stuck_force, stuck_torque) = n.stuck;
+        let wanted_torque = self.j * (net - bias) + n.gyro_torque;
+        // A stuck-on thruster gives its torque whatever it is told.
+        let forces_n = couples.thrusts(n.alloc, &(wanted_torque - stuck_torque));
+        let (force_n, torque_nm) = n.alloc.wrench(&forces_n);
+        let torque_nm = torque_nm + stuck_torque;
+        let applied = self.j_inv * (torque_nm - n.gyro_torque);
+        let body = if self.hold_only {
+            Vector3::zeros()
+        } else {
+            applied + bias
+        };
+        Planned {
+            applied_rad_s2: applied,
+            exc_rad_s2: body,
+            force_n: force_n + stuck_force,
+            thrust_n: forces_n,
+        }
     }
 
     /// The wrench wanted of the thrusters (force, torque about the nominal
