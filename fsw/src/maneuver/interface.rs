@@ -171,8 +171,10 @@ pub struct ManeuverOutput {
     /// The command for the step after, should its own not come.
     pub next: Option<NextCommand>,
     /// The thrusts of the brake and the hold ([`protocol::Flown::Brake`],
-    /// [`protocol::Flown::Hold`]), N.
-    pub fallback_thrust_n: Option<[[f64; MAX_THRUSTERS]; 2]>,
+    /// [`protocol::Flown::Hold`]) as the wire carries them, each the
+    /// largest single-precision value not above the thrust
+    /// ([`thrusts_single`]), N.
+    pub fallback_thrust_n: Option<[[f32; MAX_THRUSTERS]; 2]>,
 }
 
 /// Maneuver failures.
@@ -232,4 +234,35 @@ pub(super) fn thrusts_f64<T: RealField + Copy>(
         *o = to_f64(*f);
     }
     thrust_n
+}
+
+/// Per-thruster forces as the wire's single precision carries them, each
+/// the largest `f32` not above its force ([`single_not_above`]), so that
+/// a thrust at its maximum stays within it. The f32 build's forces are
+/// those values already: taken as they are, not through a double (about
+/// a hundred soft-double instructions a thrust on a single-precision
+/// FPU, 24 thrusts a step).
+pub(super) fn thrusts_single<T: RealField + Copy>(
+    forces_n: &[T; MAX_THRUSTERS],
+) -> [f32; MAX_THRUSTERS] {
+    let mut thrust_n = [0.0; MAX_THRUSTERS];
+    for (o, f) in thrust_n.iter_mut().zip(forces_n.iter()) {
+        let any: &dyn core::any::Any = f;
+        *o = match any.downcast_ref::<f32>() {
+            Some(single) => *single,
+            None => single_not_above(to_f64(*f)),
+        };
+    }
+    thrust_n
+}
+
+/// The largest f32 not above `f` (a thrust at its maximum stays within
+/// it when the wire carries it in single precision).
+pub(crate) fn single_not_above(f: f64) -> f32 {
+    let x = f as f32;
+    if f64::from(x) > f && x > 0.0 {
+        f32::from_bits(x.to_bits().saturating_sub(1))
+    } else {
+        x
+    }
 }

@@ -54,7 +54,9 @@ pub use excitation::{Channel, ExcitationPlan, Waveform};
 use fault::{allocate_around_stuck, in_force, FaultResponse};
 pub use fault::{RECOVERY_BANDWIDTH_RAD_S, RECOVERY_S};
 use guard::{Guard, PlanCache};
-use interface::thrusts_f64;
+#[cfg(test)]
+pub(crate) use interface::single_not_above;
+use interface::{thrusts_f64, thrusts_single};
 pub use interface::{ManeuverConfig, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand};
 pub use link::missed_steps;
 pub(crate) use link::MAX_CATCH_UP_S;
@@ -490,7 +492,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         predicted: &[AxisLoop<T>; 3],
         planned_next: &Planned<T>,
         n: &NextInputs<'_, T>,
-    ) -> (Fallback<T>, [[f64; MAX_THRUSTERS]; 2]) {
+    ) -> (Fallback<T>, [[f32; MAX_THRUSTERS]; 2]) {
         let mut after = *predicted;
         for ((ax, a_app), a_exc) in after
             .iter_mut()
@@ -510,7 +512,10 @@ impl<T: RealField + Copy> Maneuver<T> {
         let bias = Vector3::new(after[0].bias, after[1].bias, after[2].bias);
         let brake = self.by_couples(couples, &net, &bias, n);
         let hold = self.by_couples(couples, &Vector3::zeros(), &bias, n);
-        let thrusts = [thrusts_f64(&brake.thrust_n), thrusts_f64(&hold.thrust_n)];
+        let thrusts = [
+            thrusts_single(&brake.thrust_n),
+            thrusts_single(&hold.thrust_n),
+        ];
         (Fallback { brake, hold }, thrusts)
     }
 

@@ -28,13 +28,8 @@ pub(super) fn command_frame(
         .as_ref()
         .map(|c: &NextCommand| layout(&c.thrust_n))
         .unwrap_or_default();
-    let single = |t: &[f64; MAX_THRUSTERS]| {
-        let mut v = heapless::Vec::new();
-        for f in t.iter().take(n) {
-            // As many as the layout: never full.
-            let _ = v.push(single_not_above(*f));
-        }
-        v
+    let single = |t: &[f32; MAX_THRUSTERS]| {
+        heapless::Vec::from_slice(t.get(..n).unwrap_or(&[])).unwrap_or_default()
     };
     let [brake_thrust_n, hold_thrust_n] = out
         .fallback_thrust_n
@@ -51,17 +46,6 @@ pub(super) fn command_frame(
         hold_thrust_n,
         excitation_scale,
         flags,
-    }
-}
-
-/// The largest f32 not above `f` (a thrust at its maximum stays within
-/// it when the wire carries it in single precision).
-fn single_not_above(f: f64) -> f32 {
-    let x = f as f32;
-    if f64::from(x) > f && x > 0.0 {
-        f32::from_bits(x.to_bits().saturating_sub(1))
-    } else {
-        x
     }
 }
 
@@ -92,7 +76,7 @@ fn seconds_to_ns(t_s: f64) -> u64 {
 
 #[cfg(test)]
 mod tests {
-    use super::single_not_above;
+    use crate::maneuver::single_not_above;
 
     #[test]
     fn single_precision_never_rounds_a_thrust_above_itself() {
