@@ -30,6 +30,32 @@ pub const fn max_encoded_len(len: usize) -> usize {
 /// one ending at its last byte), not once a zero, and a code is written
 /// with no test of its size.
 pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
+    #[cfg(target_pointer_width = "64")]
+    {
+        encode_words(src, dst, close_word)
+    }
+    #[cfg(not(target_pointer_width = "64"))]
+    {
+        encode_words(src, dst, close_runs)
+    }
+}
+
+/// [`encode`] with each zero's code written one at a time
+/// ([`close_runs`]): what 32-bit targets (the flight build) run, where
+/// [`close_word`]'s table would cost 2 KiB of flash and its 64-bit
+/// multiply three; the same bytes.
+pub fn encode_zero_by_zero(src: &[u8], dst: &mut [u8]) -> Option<usize> {
+    encode_words(src, dst, close_runs)
+}
+
+/// [`encode`], each whole word's zeros closed by `close` (the word's
+/// offset in `src` and its bytes or zero mask as `close` takes them).
+#[inline(always)]
+fn encode_words(
+    src: &[u8],
+    dst: &mut [u8],
+    close: impl Fn(&mut [u8], usize, usize, u64) -> usize,
+) -> Option<usize> {
     let n = src.len();
     let out = dst.get_mut(..n + 1)?;
     copy_into(out.get_mut(1..)?, src);
@@ -44,7 +70,7 @@ pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
         if base + 8 - code_at > MID_RUN_CODE_MAX {
             return encode_blocks(src, dst);
         }
-        code_at = close_runs(out, code_at, base, zero_mask(u64::from_le_bytes(word)));
+        code_at = close(out, code_at, base, u64::from_le_bytes(word));
         base += 8;
     }
     // The last bytes as a word padded with non-zero bytes, which close no
@@ -56,7 +82,7 @@ pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
     }
     let mut tail = [0xffu8; 8];
     copy_into(&mut tail, src.get(base..).unwrap_or(&[]));
-    code_at = close_runs(out, code_at, base, zero_mask(u64::from_le_bytes(tail)));
+    code_at = close_runs(out, code_at, base, u64::from_le_bytes(tail));
     close_run(out, code_at, n + 1);
     Some(n + 1)
 }
@@ -65,12 +91,13 @@ pub fn encode(src: &[u8], dst: &mut [u8]) -> Option<usize> {
 /// a full block (0xff) and an empty one, not one code.
 const MID_RUN_CODE_MAX: usize = 0xfe;
 
-/// Write the code of each zero of the word at `base` (its [`zero_mask`]
-/// `mask`), the first closing the run whose code goes at `code_at`;
+/// Write the code of each zero of the word `word` at `base`, one zero at
+/// a time, the first closing the run whose code goes at `code_at`;
 /// returns where the next code goes. The caller has checked that no run
 /// closed here is longer than [`MID_RUN_CODE_MAX`].
 #[inline]
-fn close_runs(out: &mut [u8], mut code_at: usize, base: usize, mut mask: u64) -> usize {
+fn close_runs(out: &mut [u8], mut code_at: usize, base: usize, word: u64) -> usize {
+    let mut mask = zero_mask(word);
     while mask != 0 {
         let next = base + (mask.trailing_zeros() / 8) as usize + 1;
         close_run(out, code_at, next);
@@ -78,6 +105,84 @@ fn close_runs(out: &mut [u8], mut code_at: usize, base: usize, mut mask: u64) ->
         mask &= mask - 1;
     }
     code_at
+}
+
+/// [`close_runs`] for a whole word of `src` at `base` (`out` holds `src`
+/// shifted by one byte, so the word's bytes are `out[base + 1..base +
+/// 9]`), all its zeros at once: the first zero's code goes at `code_at`
+/// (its run began before the word), every later zero's is its distance
+/// to the zero before it, a function of the word's zero pattern alone,
+/// looked up ([`WORD_CODES`]) and written with the word's bytes in one
+/// store; the last zero's place is where the next code goes. About a
+/// third of the instructions of a code a zero: a frame's zeros come
+/// several to a word (a zero thrust is four or eight of them).
+#[cfg(target_pointer_width = "64")]
+#[inline]
+fn close_word(out: &mut [u8], code_at: usize, base: usize, word: u64) -> usize {
+    let mask = zero_mask(word);
+    if mask == 0 {
+        return code_at;
+    }
+    let first = (mask.trailing_zeros() / 8) as usize;
+    let last = ((63 - mask.leading_zeros()) / 8) as usize;
+    close_run(out, code_at, base + first + 1);
+    let codes = WORD_CODES
+        .get(zero_pattern(mask))
+        .copied()
+        .unwrap_or_default();
+    if let Some(Ok(slot)) = out
+        .get_mut(base + 1..base + 9)
+        .map(<&mut [u8; 8]>::try_from)
+    {
+        *slot = (word | codes).to_le_bytes();
+    }
+    base + last + 1
+}
+
+/// The zero pattern of a [`zero_mask`] (bit `i` set: byte `i` is zero):
+/// the high bit of each byte moved to the top byte, bit `8 i + 7` to
+/// bit `56 + i`, by one multiply (each of the eight partial products
+/// lands on its own bit, so no two add and none carries into the top
+/// byte).
+#[cfg(target_pointer_width = "64")]
+#[inline]
+fn zero_pattern(mask: u64) -> usize {
+    ((mask >> 7).wrapping_mul(0x0102_0408_1020_4080) >> 56) as usize
+}
+
+/// By a word's zero pattern (bit `i` set: byte `i` is zero), the codes of
+/// its zeros but the first as they go in the word's encoded bytes: a
+/// zero `j` that an earlier zero `i` of the word precedes (no zero
+/// between) closes the run that starts at `i`'s place, so byte `i`
+/// holds `j - i`; every other byte 0 (the word's own bytes go there).
+#[cfg(target_pointer_width = "64")]
+static WORD_CODES: [u64; 256] = word_codes();
+
+/// Evaluated by the compiler only ([`WORD_CODES`]), where an index out of
+/// range fails the build instead of panicking, and a slice's `get_mut`
+/// is not available.
+#[cfg(target_pointer_width = "64")]
+#[allow(clippy::indexing_slicing)]
+const fn word_codes() -> [u64; 256] {
+    let mut table = [0u64; 256];
+    let mut pattern = 0usize;
+    while pattern < 256 {
+        let mut codes = 0u64;
+        let mut before: Option<usize> = None;
+        let mut j = 0usize;
+        while j < 8 {
+            if pattern >> j & 1 == 1 {
+                if let Some(i) = before {
+                    codes |= ((j - i) as u64) << (8 * i);
+                }
+                before = Some(j);
+            }
+            j += 1;
+        }
+        table[pattern] = codes;
+        pattern += 1;
+    }
+    table
 }
 
 /// Write at `code_at` the code of the run ending at `next_code_at` (the

@@ -203,7 +203,9 @@ fn block_cobs_edge_cases() {
 /// before one and between two.
 #[test]
 fn word_cobs_matches_the_cobs_crate_on_its_edges() {
-    use protocol::cobs_fast::{decode, decode_in_place, encode, max_encoded_len};
+    use protocol::cobs_fast::{
+        decode, decode_in_place, encode, encode_zero_by_zero, max_encoded_len,
+    };
     let check = |data: &[u8]| {
         let mut out = vec![0u8; max_encoded_len(data.len())];
         let n = encode(data, &mut out).unwrap_or(usize::MAX);
@@ -212,6 +214,9 @@ fn word_cobs_matches_the_cobs_crate_on_its_edges() {
             cobs::encode_vec(data)[..],
             "{data:?}"
         );
+        let mut by_zero = vec![0u8; max_encoded_len(data.len())];
+        let m = encode_zero_by_zero(data, &mut by_zero).unwrap_or(usize::MAX);
+        assert_eq!(by_zero[..m.min(by_zero.len())], out[..n.min(out.len())]);
         let mut copy = vec![0u8; n];
         assert_eq!(decode(&out[..n], &mut copy), Some(data.len()), "{data:?}");
         assert_eq!(copy[..data.len()], data[..]);
@@ -231,6 +236,30 @@ fn word_cobs_matches_the_cobs_crate_on_its_edges() {
                 })
                 .collect();
             check(&data);
+        }
+    }
+    // Each zero pattern of a whole word after each pattern of up to
+    // eight bytes before it (the word's first code closes a run begun
+    // anywhere before it), with bytes after it.
+    for lead in 0..=8usize {
+        for before in 0..(1u32 << lead) {
+            for pattern in 0..256u32 {
+                let data: Vec<u8> = (0..lead + 8 + 3)
+                    .map(|i| {
+                        let zero = if i < lead {
+                            before >> i & 1 == 1
+                        } else {
+                            i < lead + 8 && pattern >> (i - lead) & 1 == 1
+                        };
+                        if zero {
+                            0
+                        } else {
+                            (i as u8).wrapping_mul(23) | 1
+                        }
+                    })
+                    .collect();
+                check(&data);
+            }
         }
     }
     for run in 240..=262usize {
