@@ -208,7 +208,9 @@ impl<T: RealField + Copy> LinkRecovery<T> {
         counts: &mut (u32, u32),
     ) -> Option<Planned<T>> {
         use protocol::Flown;
-        let last = self.last_step?;
+        // By reference: a copy of the last step (five plans, about 1 KB in
+        // f64) cost more than most of what is read of it.
+        let last = self.last_step.as_ref()?;
         let nothing = Planned {
             applied_rad_s2: last.free_rad_s2,
             exc_rad_s2: Vector3::zeros(),
@@ -226,8 +228,8 @@ impl<T: RealField + Copy> LinkRecovery<T> {
         // The fallback of the last command taken `age` steps after it,
         // for an interval starting at `t0_s`.
         let dt_s = self.dt_s;
-        let anchor = self.anchor;
-        let fallback_at = |t0_s: f64| anchor.and_then(|(ta, f)| f.at((t0_s - ta) / dt_s));
+        let anchor = self.anchor.as_ref();
+        let fallback_at = |t0_s: f64| anchor.and_then(|(ta, f)| f.at((t0_s - *ta) / dt_s));
         let mut closing = match closing_said {
             Flown::Command => None,
             Flown::Next => Some(last.alt.unwrap_or(nothing)),
@@ -340,7 +342,7 @@ impl<T: RealField + Copy> LinkRecovery<T> {
         fallback: Fallback<T>,
         gyro_torque: Vector3<T>,
     ) {
-        let alt = self.last_step.and_then(|l| {
+        let alt = self.last_step.as_ref().and_then(|l| {
             let consecutive = missed_steps(l.t_s, t_s, self.dt_s) == 0 && t_s > l.t_s;
             if consecutive {
                 l.next

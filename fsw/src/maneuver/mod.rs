@@ -257,15 +257,20 @@ impl<T: RealField + Copy> Maneuver<T> {
         }
         // What a step sets before it can fail goes back when it does.
         let (delay_s, recover_until_s) = (self.link.plan_delay_s, self.link.recover_until_s);
-        let (anchor, paused_until_s, plan) =
-            (self.link.anchor, self.link.paused_until_s, self.cfg_plan);
-        let out = self.step_inner(input);
+        let (anchor, paused_until_s) = (self.link.anchor, self.link.paused_until_s);
+        // The plan as it was, kept only by a step that holds it
+        // ([`Maneuver::hold_plan`], the one change a step makes to it): a
+        // copy every step was about 190 instructions.
+        let mut plan_before_hold = None;
+        let out = self.step_inner(input, &mut plan_before_hold);
         if out.is_err() {
             self.link.recover_until_s = recover_until_s;
             self.link.anchor = anchor;
             if self.link.paused_until_s != paused_until_s {
                 self.link.paused_until_s = paused_until_s;
-                self.cfg_plan = plan;
+                if let Some(plan) = plan_before_hold {
+                    self.cfg_plan = plan;
+                }
                 self.guard.forget_plan();
             }
             if self.link.plan_delay_s != delay_s {
@@ -276,13 +281,17 @@ impl<T: RealField + Copy> Maneuver<T> {
         out
     }
 
-    fn step_inner(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
+    fn step_inner(
+        &mut self,
+        input: &ManeuverInput,
+        plan_before_hold: &mut Option<ExcitationPlan>,
+    ) -> Result<ManeuverOutput, ManeuverError> {
         Self::check_input(input)?;
         let (uq, star_roll) = self.attitude(&input.star_q_bn)?;
         // Work on a copy so that an error leaves the state untouched.
         let mut next = self.axes;
         let caught = self.link.catch_up_link(&mut next, input);
-        self.replan_after_loss(&caught, &mut next, input.t_s);
+        self.replan_after_loss(&caught, &mut next, input.t_s, plan_before_hold);
         let recover_until_s = caught.recover_until_s;
         let sensed = self.obs.observe(&mut next, star_roll, input);
         // The fault response below changes the allocator, so a fault is
@@ -446,11 +455,20 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// The plan after what the link lost (`caught`): put behind by steps
     /// flown with nothing (the guard's plan cache is stale), held after a
     /// brake or hold ([`Maneuver::hold_plan`]).
-    fn replan_after_loss(&mut self, caught: &CatchUp<T>, next: &mut [AxisLoop<T>; 3], t_s: f64) {
+    /// The plan before the hold goes into `plan_before_hold`, for a step
+    /// that fails to put back.
+    fn replan_after_loss(
+        &mut self,
+        caught: &CatchUp<T>,
+        next: &mut [AxisLoop<T>; 3],
+        t_s: f64,
+        plan_before_hold: &mut Option<ExcitationPlan>,
+    ) {
         if caught.plan_moved {
             self.guard.forget_plan();
         }
         if caught.held {
+            plan_before_hold.get_or_insert(self.cfg_plan);
             self.hold_plan(next, t_s);
         }
     }
