@@ -54,7 +54,9 @@ pub use excitation::{Channel, ExcitationPlan, Waveform};
 use fault::{allocate_around_stuck, in_force, FaultResponse};
 pub use fault::{RECOVERY_BANDWIDTH_RAD_S, RECOVERY_S};
 use guard::{Guard, PlanCache};
-use interface::thrusts_f64;
+#[cfg(test)]
+pub(crate) use interface::single_not_above;
+use interface::{thrusts_f64, thrusts_single};
 pub use interface::{ManeuverConfig, ManeuverError, ManeuverInput, ManeuverOutput, NextCommand};
 pub use link::missed_steps;
 pub(crate) use link::MAX_CATCH_UP_S;
@@ -256,15 +258,20 @@ impl<T: RealField + Copy> Maneuver<T> {
         }
         // What a step sets before it can fail goes back when it does.
         let (delay_s, recover_until_s) = (self.link.plan_delay_s, self.link.recover_until_s);
-        let (anchor, paused_until_s, plan) =
-            (self.link.anchor, self.link.paused_until_s, self.cfg_plan);
-        let out = self.step_inner(input);
+        let (anchor, paused_until_s) = (self.link.anchor, self.link.paused_until_s);
+        // The plan as it was, kept only by a step that holds it
+        // ([`Maneuver::hold_plan`], the one change a step makes to it): a
+        // copy every step was about 190 instructions.
+        let mut plan_before_hold = None;
+        let out = self.step_inner(input, &mut plan_before_hold);
         if out.is_err() {
             self.link.recover_until_s = recover_until_s;
             self.link.anchor = anchor;
             if self.link.paused_until_s != paused_until_s {
                 self.link.paused_until_s = paused_until_s;
-                self.cfg_plan = plan;
+                if let Some(plan) = plan_before_hold {
+                    self.cfg_plan = plan;
+                }
                 self.guard.forget_plan();
             }
             if self.link.plan_delay_s != delay_s {
@@ -275,13 +282,17 @@ impl<T: RealField + Copy> Maneuver<T> {
         out
     }
 
-    fn step_inner(&mut self, input: &ManeuverInput) -> Result<ManeuverOutput, ManeuverError> {
+    fn step_inner(
+        &mut self,
+        input: &ManeuverInput,
+        plan_before_hold: &mut Option<ExcitationPlan>,
+    ) -> Result<ManeuverOutput, ManeuverError> {
         Self::check_input(input)?;
         let (uq, star_roll) = self.attitude(&input.star_q_bn)?;
         // Work on a copy so that an error leaves the state untouched.
         let mut next = self.axes;
         let caught = self.link.catch_up_link(&mut next, input);
-        self.replan_after_loss(&caught, &mut next, input.t_s);
+        self.replan_after_loss(&caught, &mut next, input.t_s, plan_before_hold);
         let recover_until_s = caught.recover_until_s;
         let sensed = self.obs.observe(&mut next, star_roll, input);
         // The fault response below changes the allocator, so a fault is
@@ -445,11 +456,20 @@ impl<T: RealField + Copy> Maneuver<T> {
     /// The plan after what the link lost (`caught`): put behind by steps
     /// flown with nothing (the guard's plan cache is stale), held after a
     /// brake or hold ([`Maneuver::hold_plan`]).
-    fn replan_after_loss(&mut self, caught: &CatchUp<T>, next: &mut [AxisLoop<T>; 3], t_s: f64) {
+    /// The plan before the hold goes into `plan_before_hold`, for a step
+    /// that fails to put back.
+    fn replan_after_loss(
+        &mut self,
+        caught: &CatchUp<T>,
+        next: &mut [AxisLoop<T>; 3],
+        t_s: f64,
+        plan_before_hold: &mut Option<ExcitationPlan>,
+    ) {
         if caught.plan_moved {
             self.guard.forget_plan();
         }
         if caught.held {
+            plan_before_hold.get_or_insert(self.cfg_plan);
             self.hold_plan(next, t_s);
         }
     }
@@ -491,7 +511,7 @@ impl<T: RealField + Copy> Maneuver<T> {
         predicted: &[AxisLoop<T>; 3],
         planned_next: &Planned<T>,
         n: &NextInputs<'_, T>,
-    ) -> (Fallback<T>, [[f64; MAX_THRUSTERS]; 2]) {
+    ) -> (Fallback<T>, [[f32; MAX_THRUSTERS]; 2]) {
         let mut after = *predicted;
         for ((ax, a_app), a_exc) in after
             .iter_mut()
@@ -502,44 +522,51 @@ impl<T: RealField + Copy> Maneuver<T> {
         }
         let dt = lit::<T>(self.dt_s);
         let roll_limit = planned_next.applied_rad_s2.x.abs();
-        let brake_steps = protocol::BRAKE_STEPS;
-        let brake_s = dt * lit::<T>(f64::from(brake_steps));
+        let brake_s = dt * lit::<T>(f64::from(protocol::BRAKE_STEPS));
         let mut net = Vector3::new(after[0].omega, after[1].omega, after[2].omega) / -brake_s;
         net.x = net.x.max(-roll_limit).min(roll_limit);
-        let mut planned = [*planned_next; 2];
-        let mut thrusts = [[0.0; MAX_THRUSTERS]; 2];
-        let (stuck_force, stuck_torque) = n.stuck;
-        for (k, (p, t)) in planned.iter_mut().zip(thrusts.iter_mut()).enumerate() {
-            if k == 1 {
-                net = Vector3::zeros();
-            }
-            let bias = Vector3::new(after[0].bias, after[1].bias, after[2].bias);
-            let wanted_torque = self.j * (net - bias) + n.gyro_torque;
-            // A stuck-on thruster gives its torque whatever it is told.
-            let forces_n = couples.thrusts(n.alloc, &(wanted_torque - stuck_torque));
-            let (force_n, torque_nm) = n.alloc.wrench(&forces_n);
-            let torque_nm = torque_nm + stuck_torque;
-            let applied = self.j_inv * (torque_nm - n.gyro_torque);
-            let body = if self.hold_only {
-                Vector3::zeros()
-            } else {
-                applied + bias
-            };
-            *p = Planned {
-                applied_rad_s2: applied,
-                exc_rad_s2: body,
-                force_n: force_n + stuck_force,
-                thrust_n: forces_n,
-            };
-            *t = thrusts_f64(&forces_n);
-            for _ in 0..brake_steps {
-                for ((ax, a_app), a_exc) in after.iter_mut().zip(applied.iter()).zip(body.iter()) {
-                    ax.propagate(*a_app, *a_exc);
-                }
-            }
-        }
-        let [brake, hold] = planned;
+        // The hold takes nothing of where the brake leaves the body but
+        // the disturbance (the observers' bias, which propagating them
+        // leaves as it is): the brake's two steps need not be propagated.
+        let bias = Vector3::new(after[0].bias, after[1].bias, after[2].bias);
+        let brake = self.by_couples(couples, &net, &bias, n);
+        let hold = self.by_couples(couples, &Vector3::zeros(), &bias, n);
+        let thrusts = [
+            thrusts_single(&brake.thrust_n),
+            thrusts_single(&hold.thrust_n),
+        ];
         (Fallback { brake, hold }, thrusts)
+    }
+
+    /// A step of the fallback ([`Maneuver::fallback`]) that takes the
+    /// acceleration `net` out, the disturbance (`bias`) and the gyroscopic
+    /// torque fed forward: the sum of the allocator's pure couples for its
+    /// torque, around a stuck thruster's.
+    fn by_couples(
+        &self,
+        couples: &Couples<T>,
+        net: &Vector3<T>,
+        bias: &Vector3<T>,
+        n: &NextInputs<'_, T>,
+    ) -> Planned<T> {
+        let (stuck_force, stuck_torque) = n.stuck;
+        let wanted_torque = self.j * (net - bias) + n.gyro_torque;
+        // A stuck-on thruster gives its torque whatever it is told.
+        let forces_n = couples.thrusts(n.alloc, &(wanted_torque - stuck_torque));
+        let (force_n, torque_nm) = n.alloc.wrench(&forces_n);
+        let torque_nm = torque_nm + stuck_torque;
+        let applied = self.j_inv * (torque_nm - n.gyro_torque);
+        let body = if self.hold_only {
+            Vector3::zeros()
+        } else {
+            applied + bias
+        };
+        Planned {
+            applied_rad_s2: applied,
+            exc_rad_s2: body,
+            force_n: force_n + stuck_force,
+            thrust_n: forces_n,
+        }
     }
 
     /// The wrench wanted of the thrusters (force, torque about the nominal
