@@ -60,6 +60,19 @@ pub struct KfCounters {
     pub errors: u32,
 }
 
+impl KfCounters {
+    /// Count one update's outcome: accepted, gated (`Some(false)`) or
+    /// failed (`None`).
+    pub(super) fn count(&mut self, accepted: Option<bool>) {
+        let c = match accepted {
+            Some(true) => &mut self.accepted,
+            Some(false) => &mut self.rejected_gate,
+            None => &mut self.errors,
+        };
+        *c = c.saturating_add(1);
+    }
+}
+
 /// `(m + m^T) / 2`.
 fn symmetrised<T: RealField + Copy, const N: usize>(m: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
     (m + m.transpose()) * lit::<T>(0.5)
@@ -68,7 +81,9 @@ fn symmetrised<T: RealField + Copy, const N: usize>(m: &SMatrix<T, N, N>) -> SMa
 /// Over the storage as one slice: the matrix iterator's per-entry stride
 /// logic cost more than the test (about 1,500 host instructions a control
 /// step in the estimator).
-fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
+pub(super) fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(
+    m: &SMatrix<T, R, C>,
+) -> bool {
     m.as_slice().iter().all(|v| v.is_finite())
 }
 
@@ -268,18 +283,15 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         gate: Option<T>,
     ) -> Result<(UpdateReport<T>, Option<SMatrix<T, N, M>>), KfError> {
         let result = self.try_update(z, h, r, gate);
-        match &result {
-            Ok((rep, _)) => {
-                if rep.accepted {
-                    self.counters.accepted = self.counters.accepted.saturating_add(1);
-                    self.gated_in_a_row = 0;
-                } else {
-                    self.counters.rejected_gate = self.counters.rejected_gate.saturating_add(1);
-                    self.gated_in_a_row = self.gated_in_a_row.saturating_add(1);
-                }
-                self.last = Some(*rep);
-            }
-            Err(_) => self.counters.errors = self.counters.errors.saturating_add(1),
+        self.counters
+            .count(result.as_ref().ok().map(|(rep, _)| rep.accepted));
+        if let Ok((rep, _)) = &result {
+            self.gated_in_a_row = if rep.accepted {
+                0
+            } else {
+                self.gated_in_a_row.saturating_add(1)
+            };
+            self.last = Some(*rep);
         }
         result
     }

@@ -24,7 +24,7 @@
 
 use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
-use super::kf::{KfCounters, KfError, UpdateReport};
+use super::kf::{all_finite, KfCounters, KfError, UpdateReport};
 
 /// Entry `(i, j)`; zero outside the matrix (never asked for: the loops
 /// below stay inside, and indexing that could panic is not allowed here).
@@ -58,10 +58,6 @@ fn el<T: RealField + Copy, const N: usize>(v: &SVector<T, N>, i: usize) -> T {
 #[inline]
 fn positive<T: RealField + Copy>(v: T) -> bool {
     v > T::zero() && v.is_finite()
-}
-
-fn all_finite<T: RealField + Copy, const R: usize, const C: usize>(m: &SMatrix<T, R, C>) -> bool {
-    m.as_slice().iter().all(|v| v.is_finite())
 }
 
 /// `P = U D U^T` for a symmetric positive-definite `P` (the upper modified
@@ -295,7 +291,7 @@ impl<T: RealField + Copy, const N: usize> UdKf<T, N> {
                 Ok(())
             }
             Err(e) => {
-                self.counters.errors = self.counters.errors.saturating_add(1);
+                self.counters.count(None);
                 Err(e)
             }
         }
@@ -320,16 +316,10 @@ impl<T: RealField + Copy, const N: usize> UdKf<T, N> {
         gate: Option<T>,
     ) -> Result<UpdateReport<T>, KfError> {
         let result = self.try_update(z, h, r, gate);
-        match &result {
-            Ok(rep) => {
-                if rep.accepted {
-                    self.counters.accepted = self.counters.accepted.saturating_add(1);
-                } else {
-                    self.counters.rejected_gate = self.counters.rejected_gate.saturating_add(1);
-                }
-                self.last = Some(*rep);
-            }
-            Err(_) => self.counters.errors = self.counters.errors.saturating_add(1),
+        self.counters
+            .count(result.as_ref().ok().map(|rep| rep.accepted));
+        if let Ok(rep) = &result {
+            self.last = Some(*rep);
         }
         result
     }
