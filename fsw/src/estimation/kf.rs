@@ -73,6 +73,15 @@ impl KfCounters {
     }
 }
 
+/// `P` symmetric positive definite: its UD factors exist with every
+/// `d_j > 0` (the same test as a Cholesky factorisation, by
+/// [`super::ud::ud_factor`], written with no indexing that could panic:
+/// nalgebra's Cholesky of the 15-state triangle model kept a
+/// dimension assertion, and so a panic, in the f64 flight build).
+fn positive_definite<T: RealField + Copy, const N: usize>(p: &SMatrix<T, N, N>) -> bool {
+    super::ud::ud_factor(p).is_ok()
+}
+
 /// `(m + m^T) / 2`.
 fn symmetrised<T: RealField + Copy, const N: usize>(m: &SMatrix<T, N, N>) -> SMatrix<T, N, N> {
     (m + m.transpose()) * lit::<T>(0.5)
@@ -146,7 +155,7 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
             return Err(KfError::NonFiniteInput);
         }
         let p = symmetrised(&p0);
-        if Cholesky::new(p).is_none() {
+        if !positive_definite(&p) {
             return Err(KfError::NotPositiveDefinite);
         }
         self.x = x0;
@@ -214,7 +223,7 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
             return Err(KfError::NonFiniteInput);
         }
         let p = symmetrised(&(self.p + q));
-        if !all_finite(&p) || Cholesky::new(p).is_none() {
+        if !all_finite(&p) || !positive_definite(&p) {
             self.counters.errors = self.counters.errors.saturating_add(1);
             return Err(KfError::NotPositiveDefinite);
         }
@@ -336,7 +345,7 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         let x = self.x + k * nu;
         // Eq. 48 (Joseph form), then re-symmetrised.
         let p = symmetrised(&joseph(&self.p, &pht, &k, h, r));
-        if !all_finite(&x) || !all_finite(&p) || Cholesky::new(p).is_none() {
+        if !all_finite(&x) || !all_finite(&p) || !positive_definite(&p) {
             return Err(KfError::NotPositiveDefinite);
         }
         self.x = x;
