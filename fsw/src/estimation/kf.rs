@@ -75,11 +75,11 @@ impl KfCounters {
 
 /// `P` symmetric positive definite: its UD factors exist with every
 /// `d_j > 0` (the same test as a Cholesky factorisation, by
-/// [`super::ud::ud_factor`], written with no indexing that could panic:
+/// [`super::ud_factor::factor`], written with no indexing that could panic:
 /// nalgebra's Cholesky of the 15-state triangle model kept a
 /// dimension assertion, and so a panic, in the f64 flight build).
 fn positive_definite<T: RealField + Copy, const N: usize>(p: &SMatrix<T, N, N>) -> bool {
-    super::ud::ud_factor(p).is_ok()
+    super::ud_factor::factor(p).is_some()
 }
 
 /// `(m + m^T) / 2`.

@@ -37,6 +37,7 @@ pub mod outlier;
 pub mod scaling;
 mod summary;
 pub mod ud;
+mod ud_factor;
 
 use nalgebra::{Matrix3, RealField, Vector3};
 

@@ -25,40 +25,7 @@
 use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
 use super::kf::{all_finite, KfCounters, KfError, UpdateReport};
-
-/// Entry `(i, j)`; zero outside the matrix (never asked for: the loops
-/// below stay inside, and indexing that could panic is not allowed here).
-#[inline]
-fn at<T: RealField + Copy, const R: usize, const C: usize>(
-    m: &SMatrix<T, R, C>,
-    i: usize,
-    j: usize,
-) -> T {
-    m.get((i, j)).copied().unwrap_or_else(T::zero)
-}
-
-#[inline]
-fn put<T: RealField + Copy, const R: usize, const C: usize>(
-    m: &mut SMatrix<T, R, C>,
-    i: usize,
-    j: usize,
-    v: T,
-) {
-    if let Some(e) = m.get_mut((i, j)) {
-        *e = v;
-    }
-}
-
-#[inline]
-fn el<T: RealField + Copy, const N: usize>(v: &SVector<T, N>, i: usize) -> T {
-    v.get(i).copied().unwrap_or_else(T::zero)
-}
-
-/// Finite and above zero (false for NaN).
-#[inline]
-fn positive<T: RealField + Copy>(v: T) -> bool {
-    v > T::zero() && v.is_finite()
-}
+use super::ud_factor::{at, el, factor, positive, put};
 
 /// `P = U D U^T` for a symmetric positive-definite `P` (the upper modified
 /// Cholesky factorisation, last column first). Only the upper triangle of
@@ -69,29 +36,7 @@ pub fn ud_factor<T: RealField + Copy, const N: usize>(
     if !all_finite(p) {
         return Err(KfError::NonFiniteInput);
     }
-    let mut u = SMatrix::<T, N, N>::identity();
-    let mut d = SVector::<T, N>::zeros();
-    for j in (0..N).rev() {
-        let mut dj = at(p, j, j);
-        for k in j + 1..N {
-            let ujk = at(&u, j, k);
-            dj -= el(&d, k) * ujk * ujk;
-        }
-        if !positive(dj) {
-            return Err(KfError::NotPositiveDefinite);
-        }
-        if let Some(e) = d.get_mut(j) {
-            *e = dj;
-        }
-        for i in 0..j {
-            let mut pij = at(p, i, j);
-            for k in j + 1..N {
-                pij -= el(&d, k) * at(&u, i, k) * at(&u, j, k);
-            }
-            put(&mut u, i, j, pij / dj);
-        }
-    }
-    Ok((u, d))
+    factor(p).ok_or(KfError::NotPositiveDefinite)
 }
 
 /// `U D U^T`.
