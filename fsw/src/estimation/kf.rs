@@ -73,6 +73,17 @@ impl KfCounters {
     }
 }
 
+/// A measurement update's inputs (`z`, `H`, `R` and the gate) all finite:
+/// the check both filters make before they touch their state.
+pub(super) fn update_inputs_finite<T: RealField + Copy, const N: usize, const M: usize>(
+    z: &SVector<T, M>,
+    h: &SMatrix<T, M, N>,
+    r: &SMatrix<T, M, M>,
+    gate: Option<T>,
+) -> bool {
+    all_finite(z) && all_finite(h) && all_finite(r) && gate.is_none_or(|g| g.is_finite())
+}
+
 /// `P` symmetric positive definite: its UD factors exist with every
 /// `d_j > 0` (the same test as a Cholesky factorisation, by
 /// [`super::ud_factor::factor`], written with no indexing that could panic:
@@ -312,11 +323,7 @@ impl<T: RealField + Copy, const N: usize> ConstantKf<T, N> {
         r: &SMatrix<T, M, M>,
         gate: Option<T>,
     ) -> Result<(UpdateReport<T>, Option<SMatrix<T, N, M>>), KfError> {
-        if !all_finite(z)
-            || !all_finite(h)
-            || !all_finite(r)
-            || gate.is_some_and(|g| !g.is_finite())
-        {
+        if !update_inputs_finite(z, h, r, gate) {
             return Err(KfError::NonFiniteInput);
         }
         // Eq. 44: predicted measurement; innovation and its covariance.

@@ -24,7 +24,7 @@
 
 use nalgebra::{Cholesky, RealField, SMatrix, SVector};
 
-use super::kf::{all_finite, KfCounters, KfError, UpdateReport};
+use super::kf::{all_finite, update_inputs_finite, KfCounters, KfError, UpdateReport};
 use super::ud_factor::{at, el, factor, positive, put};
 
 /// `P = U D U^T` for a symmetric positive-definite `P` (the upper modified
@@ -276,11 +276,7 @@ impl<T: RealField + Copy, const N: usize> UdKf<T, N> {
         r: &SMatrix<T, M, M>,
         gate: Option<T>,
     ) -> Result<UpdateReport<T>, KfError> {
-        if !all_finite(z)
-            || !all_finite(h)
-            || !all_finite(r)
-            || gate.is_some_and(|g| !g.is_finite())
-        {
+        if !update_inputs_finite(z, h, r, gate) {
             return Err(KfError::NonFiniteInput);
         }
         let chol = Cholesky::new(*r).ok_or(KfError::SingularInnovation)?;
